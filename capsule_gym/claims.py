@@ -1,0 +1,554 @@
+"""The paper's Section 6 results as computable claims C1-C8, judged on nine passive runs.
+
+The paper describes Figs. 18-25 only in words (``model-notes.md`` section 5). Each claim
+here turns those words into numbered checks with a named tolerance, so a reproduction can
+say, claim by claim and with the measured numbers, which results hold and which do not.
+Nothing in this module knows the values of any particular run: the verdicts and their
+explanations are computed from the time histories handed in.
+
+Conventions
+-----------
+* Bogie displacement of one run in one direction is judged on the front and rear bogie
+  together: RMS over both records, peak = largest |x| of either.
+* RMS is over the whole record, the same as ``SimResult.summary``.
+* Ratios compare like with like ("B / A" is design B's value over design A's).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+from scipy import signal
+
+from .params import KMH
+from .simulate import SimResult
+
+#: Designs and speeds (km/h) of the paper's Section 6 simulations.
+DESIGNS: tuple[str, ...] = ("A", "B", "C")
+SPEEDS_KMH: tuple[int, ...] = (300, 600, 900)
+
+# ---- how the paper's words are read (every tolerance in one place) -----------------------
+
+#: "slightly larger / slightly more": the ratio of the larger to the smaller quantity lies in
+#: (SLIGHTLY_MIN, SLIGHTLY_MAX]; above that the paper would have said "much larger".
+SLIGHTLY_MIN = 1.0
+SLIGHTLY_MAX = 1.5
+#: "much / significantly larger": ratio above this (the upper end of "slightly").
+MUCH_LARGER_MIN = 1.5
+#: "similar / largely the same over the designs": max / min of the RMS over A, B, C.
+SIMILAR_MAX_RATIO = 1.2
+#: "larger / higher / lowest" without qualifier: a strict ordering, ratio > this.
+ORDER_MIN_RATIO = 1.0
+
+#: C1: "a delay time of approximately 0.2 s" between front and rear bogie at 300 km/h.
+C1_SPEED_KMH = 300
+DELAY_PAPER_S = 0.2
+#: "approximately 0.2 s": the measured lag lies within this fraction of 0.2 s.
+DELAY_REL_TOL = 0.15
+#: "the dynamic behaviour is almost the same": Pearson correlation of rear and front after
+#: shifting the front record by the measured lag.
+ALIGNED_CORR_MIN = 0.9
+#: Cross-correlation lags searched (s): at least this, and at least twice spacing / v, so
+#: both the paper's 0.2 s and the geometric delay lie well inside the window.
+LAG_SEARCH_MIN_S = 1.0
+
+#: C2: "fluctuations within +-10 mm for the vertical displacement" at 300 km/h.
+BOGIE_VERTICAL_BOUND_MM = 10.0
+
+#: C6: "within +-20 mm/s^2" for carbody vertical and lateral acceleration, every case.
+CARBODY_ACC_BOUND_MM_S2 = 20.0
+#: C6: the speed at which the paper says the vertical period is shorter (Fig. 22).
+PERIOD_SPEED_KMH = 300
+#: Welch segment length (s) for the dominant period: 0.1 Hz resolution, enough to separate
+#: the carbody's bounce and sway modes (both below 1 Hz) without a single-segment estimate.
+WELCH_SEGMENT_S = 10.0
+#: C6: "an oscillation period of approximately 12 s after running for approximately 10 s"
+#: at 900 km/h: periods in [8, 16] s (12 s +-1/3), judged on t > SLOW_ONSET_S.
+SLOW_SPEED_KMH = 900
+SLOW_PERIOD_MIN_S = 8.0
+SLOW_PERIOD_MAX_S = 16.0
+SLOW_ONSET_S = 10.0
+#: "appears" (is visible in the figure): the best-fitting sinusoid with a period in that
+#: range carries at least this share of the RMS over t > SLOW_ONSET_S (see slow_share).
+SLOW_SHARE_MIN = 0.3
+#: Period grid of the slow-sinusoid fit (s).
+SLOW_PERIOD_STEP_S = 0.1
+
+#: C7: "increased by approximately 0.6 mm/s^2 ... decreased by approximately 0.65 mm/s^2".
+VERTICAL_RISE_MM_S2 = 0.6
+VERTICAL_FALL_MM_S2 = -0.65
+#: "approximately X" for an RMS change: within +-ABOUT_REL_TOL * |X| of X.
+ABOUT_REL_TOL = 0.5
+
+# ---- result types -------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class Check:
+    """One measured number against one criterion.
+
+    Attributes
+    ----------
+    name : str
+        What was measured, with design, speed and unit.
+    value : float
+        The measured number (NaN if it could not be measured; such a check fails).
+    criterion : str
+        The condition ``value`` must meet, in words and numbers.
+    passed : bool
+    """
+
+    name: str
+    value: float
+    criterion: str
+    passed: bool
+
+    def as_dict(self) -> dict[str, Any]:
+        return {"name": self.name, "value": _finite_or_none(self.value),
+                "criterion": self.criterion, "passed": self.passed}
+
+
+@dataclass(frozen=True)
+class ClaimVerdict:
+    """A paper claim, its checks, and whether all of them pass.
+
+    Build with :func:`make_verdict`, which computes ``holds`` and ``explanation``.
+    """
+
+    claim: str
+    statement: str
+    checks: list[Check] = field(default_factory=list)
+    holds: bool = False
+    explanation: str = ""
+
+    @property
+    def verdict(self) -> str:
+        return "holds" if self.holds else "does not hold"
+
+    def as_dict(self) -> dict[str, Any]:
+        return {"claim": self.claim, "statement": self.statement, "holds": self.holds,
+                "verdict": self.verdict, "explanation": self.explanation,
+                "checks": [c.as_dict() for c in self.checks]}
+
+
+#: Failed checks named in full in an explanation; the rest are counted.
+EXPLAIN_MAX_FAILED = 4
+
+
+def _finite_or_none(x: float) -> float | None:
+    return float(x) if math.isfinite(x) else None
+
+
+def _fmt(x: float) -> str:
+    return "NaN (not measurable)" if not math.isfinite(x) else f"{x:.4g}"
+
+
+def explain(checks: Sequence[Check]) -> str:
+    """One sentence: all checks pass, or which fail, with value and criterion."""
+    if not checks:
+        return "Does not hold: no checks could be evaluated."
+    failed = [c for c in checks if not c.passed]
+    if not failed:
+        return f"Holds: all {len(checks)} checks pass."
+    parts = [f"{c.name} = {_fmt(c.value)}, needs {c.criterion}"
+             for c in failed[:EXPLAIN_MAX_FAILED]]
+    more = len(failed) - EXPLAIN_MAX_FAILED
+    tail = f"; and {more} more" if more > 0 else ""
+    return (f"Does not hold: {len(failed)} of {len(checks)} checks fail ("
+            + "; ".join(parts) + tail + ").")
+
+
+def make_verdict(claim: str, statement: str, checks: Sequence[Check]) -> ClaimVerdict:
+    """The verdict of ``checks``: holds iff there is at least one check and all pass."""
+    cs = list(checks)
+    holds = bool(cs) and all(c.passed for c in cs)
+    return ClaimVerdict(claim, statement, cs, holds, explain(cs))
+
+
+def _check(name: str, value: float, criterion: str, ok: Callable[[float], bool]) -> Check:
+    v = float(value)
+    return Check(name, v, criterion, bool(math.isfinite(v) and ok(v)))
+
+
+def _slightly(name: str, ratio: float) -> Check:
+    return _check(name, ratio, f"in ({SLIGHTLY_MIN:g}, {SLIGHTLY_MAX:g}] (slightly larger)",
+                  lambda r: SLIGHTLY_MIN < r <= SLIGHTLY_MAX)
+
+
+def _much(name: str, ratio: float) -> Check:
+    return _check(name, ratio, f"> {MUCH_LARGER_MIN:g} (much larger)",
+                  lambda r: r > MUCH_LARGER_MIN)
+
+
+def _larger(name: str, ratio: float) -> Check:
+    return _check(name, ratio, f"> {ORDER_MIN_RATIO:g} (larger)", lambda r: r > ORDER_MIN_RATIO)
+
+
+def _similar(name: str, ratio: float) -> Check:
+    return _check(name, ratio, f"<= {SIMILAR_MAX_RATIO:g} (similar)",
+                  lambda r: r <= SIMILAR_MAX_RATIO)
+
+
+def _about(name: str, value: float, target: float) -> Check:
+    lo, hi = sorted((target * (1 - ABOUT_REL_TOL), target * (1 + ABOUT_REL_TOL)))
+    return _check(name, value, f"in [{lo:.4g}, {hi:.4g}] (about {target:g}, "
+                  f"+-{ABOUT_REL_TOL:.0%})", lambda x: lo <= x <= hi)
+
+
+# ---- measures on one run ------------------------------------------------------------------
+
+
+def _rms(x: np.ndarray) -> float:
+    return float(np.sqrt(np.mean(np.square(x)))) if x.size else math.nan
+
+
+def bogie_rms_mm(res: SimResult, direction: str) -> float:
+    """RMS over the front and rear bogie of ``direction`` ("vertical" or "lateral"), mm."""
+    ch = res.channels()
+    both = np.concatenate([ch[f"bogie_front_{direction}_mm"], ch[f"bogie_rear_{direction}_mm"]])
+    return _rms(both)
+
+
+def bogie_peak_mm(res: SimResult, direction: str) -> float:
+    """Largest |displacement| of the front or rear bogie in ``direction``, mm."""
+    ch = res.channels()
+    return float(max(np.max(np.abs(ch[f"bogie_front_{direction}_mm"])),
+                     np.max(np.abs(ch[f"bogie_rear_{direction}_mm"]))))
+
+
+def carbody_acc_mm_s2(res: SimResult, direction: str) -> np.ndarray:
+    """Carbody acceleration at the centre in ``direction``, mm/s^2."""
+    return res.channels()[f"carbody_{direction}_acc_mm_s2"]
+
+
+def _sample_interval(t: np.ndarray) -> float:
+    if t.size < 2:
+        raise ValueError("need at least two samples")
+    dt = float(np.median(np.diff(t)))
+    if not dt > 0:
+        raise ValueError("time samples must increase")
+    return dt
+
+
+@dataclass(frozen=True)
+class Lag:
+    """Delay of ``later`` behind ``earlier`` from their normalised cross-correlation."""
+
+    lag_s: float          # sub-sample (parabolic) peak of the correlation curve
+    correlation: float    # Pearson coefficient at the best integer lag (after alignment)
+
+
+def delay(t: np.ndarray, earlier: np.ndarray, later: np.ndarray, max_lag_s: float) -> Lag:
+    """Lag tau maximising corr(later(t), earlier(t - tau)) over |tau| <= ``max_lag_s``.
+
+    The Pearson coefficient is computed on the overlapping part at every integer lag, so
+    lags near the window edge are not favoured or penalised by the shrinking overlap.
+    """
+    dt = _sample_interval(t)
+    n = earlier.size
+    kmax = min(round(max_lag_s / dt), n - 3)
+    if kmax < 1:
+        return Lag(math.nan, math.nan)
+    ks = np.arange(-kmax, kmax + 1)
+    r = np.full(ks.size, np.nan)
+    for i, k in enumerate(ks):
+        a = earlier[: n - k] if k >= 0 else earlier[-k:]
+        b = later[k:] if k >= 0 else later[: n + k]
+        sa, sb = float(np.std(a)), float(np.std(b))
+        if sa > 0 and sb > 0:
+            r[i] = float(np.mean((a - a.mean()) * (b - b.mean())) / (sa * sb))
+    if not np.any(np.isfinite(r)):
+        return Lag(math.nan, math.nan)
+    i = int(np.nanargmax(r))
+    frac = 0.0
+    if 0 < i < ks.size - 1 and np.all(np.isfinite(r[i - 1: i + 2])):
+        # parabola through the peak and its neighbours: the lag to a fraction of a sample
+        den = r[i - 1] - 2 * r[i] + r[i + 1]
+        if den < 0:
+            frac = float(0.5 * (r[i - 1] - r[i + 1]) / den)
+    return Lag(float((ks[i] + frac) * dt), float(r[i]))
+
+
+def dominant_period_s(t: np.ndarray, x: np.ndarray) -> float:
+    """Period of the largest Welch power-spectrum peak of ``x`` (DC excluded), s."""
+    fs = 1.0 / _sample_interval(t)
+    nper = min(x.size, max(8, round(WELCH_SEGMENT_S * fs)))
+    f, p = signal.welch(x - np.mean(x), fs=fs, nperseg=nper)
+    keep = f > 0
+    if not np.any(keep) or not np.any(p[keep] > 0):
+        return math.nan
+    return float(1.0 / f[keep][int(np.argmax(p[keep]))])
+
+
+def slow_share(t: np.ndarray, x: np.ndarray) -> tuple[float, float]:
+    """Share of ``x`` (t > SLOW_ONSET_S) carried by one slow sinusoid, and its period.
+
+    A sinusoid plus a constant is least-squares fitted to the record after SLOW_ONSET_S for
+    each period on a SLOW_PERIOD_STEP_S grid in [SLOW_PERIOD_MIN_S, SLOW_PERIOD_MAX_S]; the
+    share is RMS(fitted sinusoid) / RMS(x - mean) for the best period. A fit rather than a
+    band-pass filter: a filter this narrow rings for ~1 / bandwidth = 16 s, as long as the
+    record after 10 s, and under-reads a clean 12 s sine by about 30 %.
+
+    Returns
+    -------
+    (share, period_s)
+        NaN, NaN when less than one shortest period remains after SLOW_ONSET_S.
+    """
+    late = t > SLOW_ONSET_S
+    tl, xl = t[late], x[late]
+    if tl.size < 3 or tl[-1] - tl[0] < SLOW_PERIOD_MIN_S:
+        return math.nan, math.nan
+    xc = xl - np.mean(xl)
+    total = _rms(xc)
+    if not total > 0:
+        return math.nan, math.nan
+    best = (-1.0, math.nan)
+    periods = np.arange(SLOW_PERIOD_MIN_S, SLOW_PERIOD_MAX_S + 1e-9, SLOW_PERIOD_STEP_S)
+    for period in periods:
+        w = 2 * np.pi / period
+        basis = np.column_stack([np.sin(w * tl), np.cos(w * tl), np.ones_like(tl)])
+        coef, *_ = np.linalg.lstsq(basis, xl, rcond=None)
+        share = _rms(basis[:, :2] @ coef[:2]) / total
+        if share > best[0]:
+            best = (share, float(period))
+    return best
+
+
+# ---- the claims -----------------------------------------------------------------------------
+
+
+Results = Mapping[tuple[str, int], SimResult]
+
+
+def _get(results: Results, design: str, speed: int) -> SimResult:
+    return results[(design, speed)]
+
+
+def _c1(results: Results, spacing_m: float) -> ClaimVerdict:
+    v = C1_SPEED_KMH * KMH
+    geo = spacing_m / v
+    window = max(LAG_SEARCH_MIN_S, 2 * geo, 2 * DELAY_PAPER_S)
+    lo, hi = DELAY_PAPER_S * (1 - DELAY_REL_TOL), DELAY_PAPER_S * (1 + DELAY_REL_TOL)
+    checks: list[Check] = []
+    for d in DESIGNS:
+        res = _get(results, d, C1_SPEED_KMH)
+        ch = res.channels()
+        for direction in ("vertical", "lateral"):
+            lag = delay(res.t, ch[f"bogie_front_{direction}_mm"],
+                        ch[f"bogie_rear_{direction}_mm"], window)
+            checks.append(_check(
+                f"{d} {C1_SPEED_KMH} km/h rear-behind-front {direction} lag (s)", lag.lag_s,
+                f"in [{lo:.3g}, {hi:.3g}] (about {DELAY_PAPER_S:g} s; spacing/v = {geo:.4g} s)",
+                lambda x: lo <= x <= hi))
+            checks.append(_check(
+                f"{d} {C1_SPEED_KMH} km/h {direction} correlation after alignment",
+                lag.correlation, f"> {ALIGNED_CORR_MIN:g} (almost the same)",
+                lambda r: r > ALIGNED_CORR_MIN))
+    return make_verdict(
+        "C1", "Front and rear bogie move almost alike with a delay of about 0.2 s "
+        f"at {C1_SPEED_KMH} km/h (spacing {spacing_m:g} m).", checks)
+
+
+def _c2(results: Results) -> ClaimVerdict:
+    s = SPEEDS_KMH[0]
+    checks: list[Check] = []
+    for d in DESIGNS:
+        res = _get(results, d, s)
+        checks.append(_check(f"{d} {s} km/h peak |bogie vertical| (mm)",
+                             bogie_peak_mm(res, "vertical"),
+                             f"<= {BOGIE_VERTICAL_BOUND_MM:g} mm",
+                             lambda x: x <= BOGIE_VERTICAL_BOUND_MM))
+    for d in DESIGNS:
+        res = _get(results, d, s)
+        checks.append(_slightly(f"{d} {s} km/h bogie RMS lateral / vertical",
+                                bogie_rms_mm(res, "lateral") / bogie_rms_mm(res, "vertical")))
+    return make_verdict(
+        "C2", f"At {s} km/h bogie vertical displacement stays within +-10 mm for all designs; "
+        "lateral fluctuates slightly more than vertical.", checks)
+
+
+def _c3(results: Results) -> ClaimVerdict:
+    lo, mid = SPEEDS_KMH[0], SPEEDS_KMH[1]
+    checks: list[Check] = []
+    for d in DESIGNS:
+        checks.append(_slightly(
+            f"{d} bogie vertical RMS {mid}/{lo} km/h",
+            bogie_rms_mm(_get(results, d, mid), "vertical")
+            / bogie_rms_mm(_get(results, d, lo), "vertical")))
+    for d in DESIGNS:
+        checks.append(_much(
+            f"{d} bogie lateral RMS {mid}/{lo} km/h",
+            bogie_rms_mm(_get(results, d, mid), "lateral")
+            / bogie_rms_mm(_get(results, d, lo), "lateral")))
+    a = bogie_rms_mm(_get(results, "A", mid), "lateral")
+    for d in ("B", "C"):
+        checks.append(_slightly(f"{mid} km/h bogie lateral RMS {d} / A",
+                                bogie_rms_mm(_get(results, d, mid), "lateral") / a))
+    return make_verdict(
+        "C3", f"At {mid} km/h bogie vertical is slightly larger than at {lo} km/h, lateral much "
+        "larger; lateral of B and C slightly larger than A.", checks)
+
+
+def _c4(results: Results) -> ClaimVerdict:
+    s = SPEEDS_KMH[2]
+    vert = [bogie_rms_mm(_get(results, d, s), "vertical") for d in DESIGNS]
+    checks = [_similar(f"{s} km/h bogie vertical RMS max/min over designs",
+                       max(vert) / min(vert))]
+    a = bogie_rms_mm(_get(results, "A", s), "lateral")
+    for d in ("B", "C"):
+        checks.append(_larger(f"{s} km/h bogie lateral RMS {d} / A",
+                              bogie_rms_mm(_get(results, d, s), "lateral") / a))
+    return make_verdict(
+        "C4", f"At {s} km/h bogie vertical is similar for all designs; lateral of B and C "
+        "larger than A.", checks)
+
+
+def _c5(results: Results) -> ClaimVerdict:
+    checks: list[Check] = []
+    for direction in ("vertical", "lateral"):
+        for d in DESIGNS:
+            r = [bogie_rms_mm(_get(results, d, s), direction) for s in SPEEDS_KMH]
+            for s0, s1, r0, r1 in zip(SPEEDS_KMH, SPEEDS_KMH[1:], r, r[1:], strict=False):
+                checks.append(_larger(f"{d} bogie {direction} RMS {s1}/{s0} km/h", r1 / r0))
+    for s in SPEEDS_KMH[:2]:
+        vert = [bogie_rms_mm(_get(results, d, s), "vertical") for d in DESIGNS]
+        checks.append(_similar(f"{s} km/h bogie vertical RMS max/min over designs",
+                               max(vert) / min(vert)))
+    s = SPEEDS_KMH[2]
+    vb = {d: bogie_rms_mm(_get(results, d, s), "vertical") for d in DESIGNS}
+    checks.append(_larger(f"{s} km/h bogie vertical RMS B / max(A, C) (B highest)",
+                          vb["B"] / max(vb["A"], vb["C"])))
+    for s in SPEEDS_KMH:
+        lat = {d: bogie_rms_mm(_get(results, d, s), "lateral") for d in DESIGNS}
+        checks.append(_larger(f"{s} km/h bogie lateral RMS C / max(A, B) (C highest)",
+                              lat["C"] / max(lat["A"], lat["B"])))
+        checks.append(_larger(f"{s} km/h bogie lateral RMS min(B, C) / A (A lowest)",
+                              min(lat["B"], lat["C"]) / lat["A"]))
+    return make_verdict(
+        "C5", "RMS bogie displacement (vertical and lateral) grows with speed for every "
+        "design; vertical alike over designs up to 600 km/h, B highest at 900 km/h; lateral: "
+        "C highest and A lowest at every speed.", checks)
+
+
+def _c6(results: Results) -> ClaimVerdict:
+    checks: list[Check] = []
+    for s in SPEEDS_KMH:
+        for direction in ("vertical", "lateral"):
+            peaks = {d: float(np.max(np.abs(carbody_acc_mm_s2(_get(results, d, s), direction))))
+                     for d in DESIGNS}
+            worst = max(peaks, key=lambda k: peaks[k])
+            checks.append(_check(
+                f"{s} km/h peak |carbody {direction} acc| (mm/s^2, max over designs: {worst})",
+                peaks[worst], f"<= {CARBODY_ACC_BOUND_MM_S2:g} mm/s^2",
+                lambda x: x <= CARBODY_ACC_BOUND_MM_S2))
+    s = PERIOD_SPEED_KMH
+    for d in DESIGNS:
+        res = _get(results, d, s)
+        tv = dominant_period_s(res.t, carbody_acc_mm_s2(res, "vertical"))
+        tl = dominant_period_s(res.t, carbody_acc_mm_s2(res, "lateral"))
+        checks.append(_check(
+            f"{d} {s} km/h dominant period vertical/lateral carbody acc "
+            f"(T_v = {_fmt(tv)} s, T_l = {_fmt(tl)} s)", tv / tl,
+            "< 1 (vertical period shorter)", lambda r: r < 1.0))
+    s = SLOW_SPEED_KMH
+    for d in DESIGNS:
+        res = _get(results, d, s)
+        for direction in ("vertical", "lateral"):
+            share, period = slow_share(res.t, carbody_acc_mm_s2(res, direction))
+            checks.append(_check(
+                f"{d} {s} km/h carbody {direction} acc RMS share of the best "
+                f"{SLOW_PERIOD_MIN_S:g}-{SLOW_PERIOD_MAX_S:g} s sinusoid after "
+                f"{SLOW_ONSET_S:g} s (period {_fmt(period)} s)", share,
+                f">= {SLOW_SHARE_MIN:g} (a visible slow oscillation)",
+                lambda x: x >= SLOW_SHARE_MIN))
+    return make_verdict(
+        "C6", "Carbody vertical and lateral acceleration within +-20 mm/s^2 at every speed and "
+        "design; vertical period shorter than lateral; at 900 km/h a slow oscillation of about "
+        "12 s period after about 10 s.", checks)
+
+
+def _c7(results: Results) -> ClaimVerdict:
+    lo, mid, hi = SPEEDS_KMH
+
+    def rms(d: str, s: int, direction: str) -> float:
+        return _rms(carbody_acc_mm_s2(_get(results, d, s), direction))
+
+    checks: list[Check] = []
+    for d in DESIGNS:
+        checks.append(_about(f"{d} carbody vertical acc RMS change {lo}->{mid} km/h (mm/s^2)",
+                             rms(d, mid, "vertical") - rms(d, lo, "vertical"),
+                             VERTICAL_RISE_MM_S2))
+        checks.append(_about(f"{d} carbody vertical acc RMS change {mid}->{hi} km/h (mm/s^2)",
+                             rms(d, hi, "vertical") - rms(d, mid, "vertical"),
+                             VERTICAL_FALL_MM_S2))
+    for d in DESIGNS:
+        for s0, s1 in ((lo, mid), (mid, hi)):
+            checks.append(_check(
+                f"{d} carbody lateral acc RMS {s1}/{s0} km/h",
+                rms(d, s1, "lateral") / rms(d, s0, "lateral"), "< 1 (falls with speed)",
+                lambda r: r < 1.0))
+    lat = {d: rms(d, mid, "lateral") for d in DESIGNS}
+    checks.append(_larger(f"{mid} km/h carbody lateral acc RMS A / max(B, C) (A highest)",
+                          lat["A"] / max(lat["B"], lat["C"])))
+    lat = {d: rms(d, hi, "lateral") for d in DESIGNS}
+    checks.append(_larger(f"{hi} km/h carbody lateral acc RMS min(B, C) / A (A lowest)",
+                          min(lat["B"], lat["C"]) / lat["A"]))
+    return make_verdict(
+        "C7", "RMS carbody vertical acceleration rises by about 0.6 mm/s^2 from 300 to 600 km/h "
+        "and falls by about 0.65 mm/s^2 from 600 to 900 km/h; RMS lateral acceleration falls "
+        "with speed; A highest at 600 km/h and lowest at 900 km/h.", checks)
+
+
+def _c8(results: Results) -> ClaimVerdict:
+    checks: list[Check] = []
+    for s in SPEEDS_KMH:
+        lat = {d: bogie_rms_mm(_get(results, d, s), "lateral") for d in DESIGNS}
+        checks.append(_larger(f"{s} km/h bogie lateral RMS min(B, C) / A",
+                              min(lat["B"], lat["C"]) / lat["A"]))
+    s = SPEEDS_KMH[2]
+    acc = {d: _rms(carbody_acc_mm_s2(_get(results, d, s), "lateral")) for d in DESIGNS}
+    checks.append(_larger(f"{s} km/h carbody lateral acc RMS min(B, C) / A",
+                          min(acc["B"], acc["C"]) / acc["A"]))
+    return make_verdict(
+        "C8", "Design A is the most advantageous; read as: A has the lowest RMS bogie lateral "
+        "displacement at every speed and the lowest RMS carbody lateral acceleration at "
+        "900 km/h (the two measures on which the paper's conclusions (1)-(2) rank A best).",
+        checks)
+
+
+def evaluate_claims(results: Mapping[tuple[str, int], SimResult],
+                    spacing_m: float) -> list[ClaimVerdict]:
+    """Judge the paper's claims C1-C8 on the nine passive runs.
+
+    Parameters
+    ----------
+    results : mapping
+        ``(design, speed_kmh) -> SimResult`` for designs A, B, C and speeds 300, 600,
+        900 km/h. Only ``t``, ``q`` and ``acc`` are read (through ``channels()``), sampled
+        uniformly.
+    spacing_m : float
+        Bogie-centre spacing (``cfg.vehicle.bogie_spacing_m``): the geometric front-rear
+        delay spacing / v is reported beside the paper's 0.2 s in C1.
+
+    Returns
+    -------
+    list of ClaimVerdict
+        C1..C8 in order.
+
+    Raises
+    ------
+    ValueError
+        If a case is missing or ``spacing_m`` is not a positive finite number.
+    """
+    missing = [(d, s) for d in DESIGNS for s in SPEEDS_KMH if (d, s) not in results]
+    if missing:
+        raise ValueError(f"results: missing cases {missing}; need designs {DESIGNS} "
+                         f"at speeds {SPEEDS_KMH} km/h")
+    if not (isinstance(spacing_m, int | float) and math.isfinite(spacing_m) and spacing_m > 0):
+        raise ValueError(f"spacing_m: must be a positive finite length, got {spacing_m!r}")
+    return [_c1(results, float(spacing_m)), _c2(results), _c3(results), _c4(results),
+            _c5(results), _c6(results), _c7(results), _c8(results)]

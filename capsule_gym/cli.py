@@ -1,0 +1,217 @@
+"""``capsule-gym`` command line: forces, equilibrium, modes, simulate, reproduce.
+
+Every user error (bad design, speed, preset, config) ends as one line on stderr naming the
+argument and the allowed values, with exit status 2; never a traceback.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any, NoReturn
+
+from .config import ConfigError
+
+
+def _print_json(obj: Any) -> None:
+    print(json.dumps(obj, indent=2))
+
+
+def _speed(text: str) -> float:
+    try:
+        return float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number in km/h, got {text!r}") from None
+
+
+def cmd_forces(args: argparse.Namespace) -> int:
+    from .reference import compare_forces
+
+    rows = compare_forces()
+    if args.json:
+        _print_json([r.as_dict() for r in rows])
+        return 0
+    print("Traveling body at 500 km/h: paper (Tables 2, 3, Eq. 3) vs model")
+    print(f"{'design':6} {'quantity':32} {'paper':>10} {'model':>10} {'rel_error':>10}")
+    for r in rows:
+        print(f"{r.design:6} {r.quantity:32} {r.paper:10.4f} {r.model:10.4f} "
+              f"{100 * r.rel_error:+9.2f}%  {r.note}")
+    return 0
+
+
+def cmd_equilibrium(args: argparse.Namespace) -> int:
+    from .model import equilibrium
+    from .params import load_model_config
+
+    cfg = load_model_config(args.design, args.config)
+    eq = equilibrium(cfg, args.speed_kmh)
+    out = {
+        "design": args.design, "speed_kmh": eq.speed_kmh, "force_law": cfg.simulation.force_law,
+        "running_height_front_bogie_mm": 1e3 * eq.z_abs_m,
+        "running_height_rear_bogie_mm": 1e3 * eq.z_abs_m,
+        "magnet_force_kN": eq.magnet_force_N / 1e3,
+        "bogie_load_kN": cfg.vehicle.bogie_load_N / 1e3,
+        "k_lev_tangent_per_magnet_kN_m": eq.k_lev_tangent_N_m / 1e3,
+        "k_lev_secant_per_magnet_kN_m": eq.k_lev_secant_N_m / 1e3,
+        "k_guid_per_magnet_kN_m": eq.k_guid_N_m / 1e3,
+        "k_lev_tangent_per_bogie_kN_m": 8 * eq.k_lev_tangent_N_m / 1e3,
+        "k_guid_per_bogie_kN_m": 8 * eq.k_guid_N_m / 1e3,
+        "liftoff_speed_kmh": eq.liftoff_speed_kmh,
+        "balance_residual": eq.balance_residual,
+    }
+    if args.json:
+        _print_json(out)
+    else:
+        for k, v in out.items():
+            print(f"{k:34} {v:.6g}" if isinstance(v, float) else f"{k:34} {v}")
+    return 0
+
+
+def cmd_modes(args: argparse.Namespace) -> int:
+    from .linear import modes
+    from .params import load_model_config
+
+    cfg = load_model_config(args.design, args.config)
+    ms = modes(cfg, args.speed_kmh)
+    if args.json:
+        _print_json([m.as_dict() for m in ms])
+        return 0
+    print(f"Modes of design {args.design} at {args.speed_kmh:g} km/h (ripple averaged)")
+    print(f"{'frequency_hz':>12} {'damping_ratio':>14}  dominant_dof")
+    for m in ms:
+        print(f"{m.frequency_hz:12.3f} {m.damping_ratio:14.4f}  {m.dominant_dof}")
+    return 0
+
+
+def cmd_simulate(args: argparse.Namespace) -> int:
+    from .simulate import simulate, write_result
+
+    res = simulate(args.design, args.speed_kmh, args.duration_s, args.seed, args.irregularity,
+                   args.config, coil_ripple=args.coil_ripple)
+    if args.out:
+        write_result(res, Path(args.out))
+    if args.json:
+        _print_json(res.summary)
+    else:
+        s = res.summary
+        print(f"design {s['design']}, {s['speed_kmh']:g} km/h, {s['duration_s']:g} s, "
+              f"seed {s['seed']}, irregularity {s['irregularity']}")
+        print(f"{'channel':32} {'rms':>10} {'peak':>10}")
+        for k in s["rms"]:
+            print(f"{k:32} {s['rms'][k]:10.3f} {s['peak'][k]:10.3f}")
+        if args.out:
+            print(f"wrote {Path(args.out) / 'summary.json'} and timeseries.csv")
+    return 0
+
+
+def cmd_reproduce(args: argparse.Namespace) -> int:
+    from .reproduce import run_reproduction
+
+    info = run_reproduction(Path(args.out), duration_s=args.duration_s, seed=args.seed,
+                            irregularity=args.irregularity, config=args.config)
+    print(f"wrote {info['report']}")
+    return 0
+
+
+def _positive(text: str) -> float:
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a positive number, got {text!r}") from None
+    if not (v > 0 and math.isfinite(v)):
+        raise argparse.ArgumentTypeError(f"expected a positive finite number, got {text!r}")
+    return v
+
+
+def _seed(text: str) -> int:
+    try:
+        v = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a non-negative integer, got {text!r}") from None
+    if v < 0:
+        raise argparse.ArgumentTypeError(f"expected a non-negative integer, got {text!r}")
+    return v
+
+
+def _bool(text: str) -> bool:
+    if text.lower() in ("on", "true", "1", "yes"):
+        return True
+    if text.lower() in ("off", "false", "0", "no"):
+        return False
+    raise argparse.ArgumentTypeError(f"expected on or off, got {text!r}")
+
+
+class _Parser(argparse.ArgumentParser):
+    """argparse with one-line errors (no usage dump), like the rest of the CLI."""
+
+    def error(self, message: str) -> NoReturn:
+        self.exit(2, f"{self.prog}: error: {message}\n")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = _Parser(prog="capsule-gym", description=__doc__.split("\n")[0])
+    sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser)
+
+    def common(sp: argparse.ArgumentParser, speed: float | None = 600.0,
+               design: bool = True) -> None:
+        if design:
+            sp.add_argument("--design", default="A", help="levitation-coil design: A, B or C")
+        if speed is not None:
+            sp.add_argument("--speed-kmh", dest="speed_kmh", type=_speed, default=speed,
+                            help="running speed in km/h")
+        sp.add_argument("--config", default=None,
+                        help="YAML file of overrides {design:, vehicle:, simulation:}")
+        sp.add_argument("--json", action="store_true", help="print JSON")
+
+    sp = sub.add_parser("forces", help="Tables 2 and 3 of the paper beside the model")
+    sp.add_argument("--json", action="store_true", help="print JSON rows")
+    sp.set_defaults(func=cmd_forces)
+
+    sp = sub.add_parser("equilibrium", help="running height, stiffness, lift-off speed")
+    common(sp, 300.0)
+    sp.set_defaults(func=cmd_equilibrium)
+
+    sp = sub.add_parser("modes", help="modes of the linearised capsule")
+    common(sp, 600.0)
+    sp.set_defaults(func=cmd_modes)
+
+    sp = sub.add_parser("simulate", help="one passive run; summary and time histories")
+    common(sp, 600.0)
+    sp.add_argument("--duration-s", dest="duration_s", type=_positive, default=30.0)
+    sp.add_argument("--seed", type=_seed, default=0)
+    sp.add_argument("--irregularity", default="paper", help="irregularity preset name")
+    sp.add_argument("--coil-ripple", dest="coil_ripple", type=_bool, default=None,
+                    help="on/off (default: configs/simulation.yaml)")
+    sp.add_argument("--out", default=None, help="folder for summary.json and timeseries.csv")
+    sp.set_defaults(func=cmd_simulate)
+
+    sp = sub.add_parser("reproduce", help="the paper's Figs. 18-25 and claims C1-C8")
+    sp.add_argument("--out", default="reproduction", help="output folder")
+    sp.add_argument("--duration-s", dest="duration_s", type=_positive, default=30.0)
+    sp.add_argument("--seed", type=_seed, default=0)
+    sp.add_argument("--irregularity", default="paper")
+    sp.add_argument("--config", default=None)
+    sp.set_defaults(func=cmd_reproduce)
+    return p
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point of the ``capsule-gym`` console script."""
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        return int(args.func(args))
+    except ConfigError as exc:
+        print(f"capsule-gym {args.command}: error: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print(f"capsule-gym {args.command}: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

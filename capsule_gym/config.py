@@ -1,0 +1,185 @@
+"""Typed, frozen parameter dataclasses loaded from YAML with validation.
+
+Every loader in capsule-gym goes through :func:`from_dict`, so an unknown key, a wrong
+type or a value outside its documented range is reported the same way everywhere: one
+line naming the field (as a dotted path) and what is allowed.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import os
+import types
+import typing
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any, TypeVar, Union, get_args, get_origin, get_type_hints
+
+import yaml
+
+T = TypeVar("T")
+
+
+class ConfigError(ValueError):
+    """A configuration value that is missing, unknown, mistyped or out of range."""
+
+
+def config_dir() -> Path:
+    """Folder holding the shipped YAML configs (``configs/`` at the repository root).
+
+    ``CAPSULE_GYM_CONFIG_DIR`` overrides it, for users who keep their own copies.
+    """
+    env = os.environ.get("CAPSULE_GYM_CONFIG_DIR")
+    if env:
+        return Path(env)
+    return Path(__file__).resolve().parent.parent / "configs"
+
+
+def load_yaml(path: str | os.PathLike[str]) -> dict[str, Any]:
+    """Read a YAML mapping, turning parse errors into a one-line :class:`ConfigError`."""
+    p = Path(path)
+    if not p.is_file():
+        raise ConfigError(f"config file not found: {p}")
+    try:
+        with p.open() as fh:
+            data = yaml.safe_load(fh)
+    except yaml.YAMLError as exc:
+        mark = getattr(exc, "problem_mark", None)
+        where = f" at line {mark.line + 1}" if mark is not None else ""
+        raise ConfigError(f"{p}: malformed YAML{where}") from None
+    if data is None:
+        return {}
+    if not isinstance(data, dict):
+        raise ConfigError(f"{p}: top level must be a mapping, got {type(data).__name__}")
+    return data
+
+
+def merge(base: Mapping[str, Any], override: Mapping[str, Any] | None) -> dict[str, Any]:
+    """Recursive dict merge: ``override`` wins, nested mappings are merged key by key."""
+    out = dict(base)
+    for key, val in (override or {}).items():
+        if isinstance(val, Mapping) and isinstance(out.get(key), Mapping):
+            out[key] = merge(out[key], val)
+        else:
+            out[key] = val
+    return out
+
+
+def _type_name(tp: Any) -> str:
+    return getattr(tp, "__name__", str(tp))
+
+
+def _convert(value: Any, tp: Any, path: str) -> Any:
+    origin = get_origin(tp)
+    if origin in (Union, types.UnionType):
+        args = get_args(tp)
+        if value is None and type(None) in args:
+            return None
+        errors = []
+        for arg in args:
+            if arg is type(None):
+                continue
+            try:
+                return _convert(value, arg, path)
+            except ConfigError as exc:
+                errors.append(str(exc))
+        raise ConfigError(errors[0] if errors else f"{path}: invalid value {value!r}")
+    if origin is typing.Literal:
+        allowed = get_args(tp)
+        if value not in allowed:
+            raise ConfigError(
+                f"{path}: {value!r} is not allowed; allowed values: "
+                + ", ".join(repr(a) for a in allowed)
+            )
+        return value
+    if origin in (tuple, list):
+        if not isinstance(value, list | tuple):
+            raise ConfigError(f"{path}: expected a list, got {type(value).__name__}")
+        args = get_args(tp)
+        if origin is tuple and len(args) == 2 and args[1] is Ellipsis:
+            return tuple(_convert(v, args[0], f"{path}[{i}]") for i, v in enumerate(value))
+        if origin is tuple:
+            if len(value) != len(args):
+                raise ConfigError(f"{path}: expected {len(args)} items, got {len(value)}")
+            return tuple(_convert(v, a, f"{path}[{i}]")
+                         for i, (v, a) in enumerate(zip(value, args, strict=True)))
+        return [_convert(v, args[0], f"{path}[{i}]") for i, v in enumerate(value)]
+    if isinstance(tp, type) and dataclasses.is_dataclass(tp):
+        if isinstance(value, tp):
+            return value
+        if not isinstance(value, Mapping):
+            raise ConfigError(f"{path}: expected a mapping, got {type(value).__name__}")
+        return from_dict(tp, value, path)
+    if tp is float:
+        if isinstance(value, bool) or not isinstance(value, int | float):
+            raise ConfigError(f"{path}: expected a number, got {value!r}")
+        return float(value)
+    if tp is int:
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise ConfigError(f"{path}: expected an integer, got {value!r}")
+        return value
+    if tp is bool:
+        if not isinstance(value, bool):
+            raise ConfigError(f"{path}: expected true or false, got {value!r}")
+        return value
+    if tp is str:
+        if not isinstance(value, str):
+            raise ConfigError(f"{path}: expected a string, got {value!r}")
+        return value
+    if tp is Any:
+        return value
+    raise ConfigError(f"{path}: unsupported field type {_type_name(tp)}")
+
+
+def from_dict(cls: type[T], data: Mapping[str, Any], path: str = "") -> T:
+    """Build the frozen dataclass ``cls`` from ``data``, validating every field.
+
+    Unknown keys, missing required keys and wrong types raise :class:`ConfigError`.
+    After construction the dataclass's own ``__post_init__`` checks ranges.
+    """
+    if not isinstance(data, Mapping):
+        raise ConfigError(f"{path or cls.__name__}: expected a mapping")
+    hints = get_type_hints(cls)
+    fields = {f.name: f for f in dataclasses.fields(cls)}  # type: ignore[arg-type]
+    unknown = sorted(set(data) - set(fields))
+    prefix = f"{path}." if path else ""
+    if unknown:
+        raise ConfigError(
+            f"{prefix}{unknown[0]}: unknown key; allowed keys: " + ", ".join(sorted(fields))
+        )
+    kwargs: dict[str, Any] = {}
+    for name, f in fields.items():
+        if name in data:
+            kwargs[name] = _convert(data[name], hints[name], prefix + name)
+        elif f.default is dataclasses.MISSING and f.default_factory is dataclasses.MISSING:
+            raise ConfigError(f"{prefix}{name}: required key is missing")
+    try:
+        return cls(**kwargs)
+    except ConfigError as exc:
+        raise ConfigError(f"{prefix}{exc}" if prefix and not str(exc).startswith(prefix)
+                          else str(exc)) from None
+
+
+def to_dict(obj: Any) -> Any:
+    """Plain-Python (YAML/JSON-ready) form of a config dataclass."""
+    if dataclasses.is_dataclass(obj) and not isinstance(obj, type):
+        return {f.name: to_dict(getattr(obj, f.name)) for f in dataclasses.fields(obj)}
+    if isinstance(obj, tuple | list):
+        return [to_dict(v) for v in obj]
+    return obj
+
+
+def check_positive(obj: Any, *names: str) -> None:
+    """Raise :class:`ConfigError` unless each named field is finite and > 0."""
+    for n in names:
+        v = getattr(obj, n)
+        if not (isinstance(v, int | float) and v > 0 and v < float("inf")):
+            raise ConfigError(f"{n}: must be a positive finite number, got {v!r}")
+
+
+def check_nonnegative(obj: Any, *names: str) -> None:
+    """Raise :class:`ConfigError` unless each named field is finite and >= 0."""
+    for n in names:
+        v = getattr(obj, n)
+        if not (isinstance(v, int | float) and v >= 0 and v < float("inf")):
+            raise ConfigError(f"{n}: must be a non-negative finite number, got {v!r}")

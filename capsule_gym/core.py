@@ -1,0 +1,376 @@
+"""The batched physics core: 15-DOF capsule right-hand side and a fixed-step RK4 integrator.
+
+This is the only hot loop of capsule-gym. It steps ``n`` vehicles at once; the single
+simulation, the Gymnasium env and its vector env all call :func:`advance`. Parameters
+arrive as one flat float64 row per vehicle (built by :mod:`capsule_gym.model`), so vehicles
+in one batch may differ in design, speed and configuration.
+
+State of one vehicle (length ``NS = 36``)::
+
+    s[0:15]  q  : displacements in the paper's order (Eq. 37)
+                  z_fb z_rb z_c | y_fb y_rb y_c | roll_fb roll_rb roll_c |
+                  pitch_fb pitch_rb pitch_c | yaw_fb yaw_rb yaw_c
+                  (the paper's theta, O, phi are roll, pitch, yaw: Table 10's inertias)
+    s[15:30] dq : their rates
+    s[30:36] f  : applied secondary actuator forces (N), first-order lag of the command
+
+Axes: x forward, y left, z up; small rotations. A point at body coordinates (x, y, z)
+moves by dz = roll*y - pitch*x and dy = yaw*x - roll*z. Displacements are measured from
+the static equilibrium (running height ``z_eq`` below the coil centre for the magnets).
+
+Actuator channels: 0/1 front bogie left/right vertical, 2/3 rear bogie left/right
+vertical, 4/5 front/rear lateral. Positive pushes the carbody up / to the left and the
+bogie the other way.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+from .eds import stiffnesses
+
+NQ = 15
+NS = 36
+NU = 6
+NPOS = 8  # distinct magnet track positions: 4 per bogie (left and right share x)
+
+# DOF indices (Eq. 37 order)
+ZF, ZR, ZC, YF, YR, YC, RF, RR, RC, PF, PR, PC, WF, WR, WC = range(15)
+DOF_NAMES: tuple[str, ...] = (
+    "z_fb", "z_rb", "z_c", "y_fb", "y_rb", "y_c", "roll_fb", "roll_rb", "roll_c",
+    "pitch_fb", "pitch_rb", "pitch_c", "yaw_fb", "yaw_rb", "yaw_c",
+)
+
+# Layout of a vehicle's parameter row. Module-level ints are compile-time constants.
+P_V = 0          # speed (m/s)
+P_SFL = 1        # levitation speed factor
+P_SFG = 2        # guidance speed factor
+P_SCALE = 3      # traveling-body forces per magnet (4.6 / 4)
+P_ZEQ = 4        # running height of the magnets z_abs at equilibrium (m, < 0)
+P_LAW = 5        # 0 force law, 1 deviation law
+P_RIP = 6        # 1.0 coil ripple on, 0.0 off
+P_WRIP = 7       # ripple angular frequency 2 pi v / tau_l (rad/s)
+P_LOAD = 8       # weight carried by each bogie's magnets (N); 0 for the deviation law
+P_CZ = 9         # primary vertical damping per magnet (N s/m)
+P_CY = 10        # primary lateral damping per magnet (N s/m)
+P_KSV = 11       # secondary vertical stiffness of ONE side's unit (N/m)
+P_KSL = 12       # secondary lateral stiffness of a whole bogie (N/m)
+P_CSV = 13       # secondary vertical damping of one side's unit (N s/m)
+P_CSL = 14       # secondary lateral damping of a whole bogie (N s/m)
+P_LH = 15        # half bogie spacing (m)
+P_BS = 16        # secondary half track (m)
+P_HC = 17        # secondary height relative to carbody CoM (m)
+P_HB = 18        # secondary height relative to bogie CoM (m)
+P_BM = 19        # magnet half track (m)
+P_HM = 20        # magnet height relative to bogie CoM (m)
+P_TAU = 21       # actuator lag time constant (s); 0 = no lag
+P_X0 = 22        # track position of profile sample 0 relative to the vehicle centre at t=0
+P_DX = 23        # profile sample spacing (m)
+P_MINV = 24      # 15 inverse generalised masses (diagonal mass matrix)
+P_XM = P_MINV + 15       # 4 magnet x positions on a bogie (m)
+P_COEF = P_XM + 4        # 12 stiffness polynomial coefficients (eds.design_coefficients)
+P_CPH = P_COEF + 12      # cos of the ripple phase at each of the 8 magnet positions
+P_SPH = P_CPH + NPOS     # sin of the ripple phase
+P_XPOS = P_SPH + NPOS    # track offset of each of the 8 magnet positions from the centre
+NP = P_XPOS + NPOS
+
+
+@njit(cache=True, error_model="numpy")
+def excitation(t: float, p: np.ndarray, prof: np.ndarray, e: np.ndarray) -> None:
+    """Guideway input at the 8 magnet positions at time ``t`` into ``e`` (8 x 5).
+
+    Columns: vertical profile, its time rate, lateral alignment, its rate, and the ripple
+    sin(2 pi x / tau_l) (Eqs. 18, 33). The profile is cubic-Hermite interpolated from its
+    samples and slopes (``prof`` rows z, dz/dx, y, dy/dx), so input and rate agree.
+    """
+    v = p[P_V]
+    dx = p[P_DX]
+    inv_dx = 1.0 / dx
+    n = prof.shape[1]
+    s = v * t
+    if p[P_RIP] != 0.0:
+        wt = p[P_WRIP] * t
+        st = math.sin(wt)
+        ct = math.cos(wt)
+    else:
+        st = 0.0
+        ct = 0.0
+    for j in range(NPOS):
+        u = (s + p[P_XPOS + j] - p[P_X0]) * inv_dx
+        k = int(math.floor(u))
+        if k < 0:
+            k = 0
+        elif k > n - 2:
+            k = n - 2
+        r = u - k
+        r2 = r * r
+        r3 = r2 * r
+        h00 = 2.0 * r3 - 3.0 * r2 + 1.0
+        h10 = (r3 - 2.0 * r2 + r) * dx
+        h01 = -2.0 * r3 + 3.0 * r2
+        h11 = (r3 - r2) * dx
+        g00 = (6.0 * r2 - 6.0 * r) * inv_dx
+        g10 = 3.0 * r2 - 4.0 * r + 1.0
+        g01 = -g00
+        g11 = 3.0 * r2 - 2.0 * r
+        z0 = prof[0, k]
+        z1 = prof[0, k + 1]
+        d0 = prof[1, k]
+        d1 = prof[1, k + 1]
+        e[j, 0] = h00 * z0 + h10 * d0 + h01 * z1 + h11 * d1
+        e[j, 1] = v * (g00 * z0 + g10 * d0 + g01 * z1 + g11 * d1)
+        y0 = prof[2, k]
+        y1 = prof[2, k + 1]
+        b0 = prof[3, k]
+        b1 = prof[3, k + 1]
+        e[j, 2] = h00 * y0 + h10 * b0 + h01 * y1 + h11 * b1
+        e[j, 3] = v * (g00 * y0 + g10 * b0 + g01 * y1 + g11 * b1)
+        # sin(w t + phi_j) by angle addition: two trig calls per time instead of eight
+        e[j, 4] = st * p[P_CPH + j] + ct * p[P_SPH + j]
+
+
+@njit(cache=True, error_model="numpy")
+def rhs(s: np.ndarray, p: np.ndarray, e: np.ndarray, u: np.ndarray, ds: np.ndarray) -> None:
+    """Time derivative ``ds`` of the state ``s`` under guideway input ``e``.
+
+    ``u`` holds the 6 commanded actuator forces (N).
+    """
+    # generalised forces accumulate in ds[NQ:] and are divided by the masses at the end,
+    # which avoids allocating inside the hot loop
+    gen = ds[NQ:2 * NQ]
+    for i in range(NQ):
+        gen[i] = 0.0
+    c = p[P_COEF:P_COEF + 12]
+    sfl = p[P_SFL]
+    sfg = p[P_SFG]
+    scale = p[P_SCALE]
+    zeq = p[P_ZEQ]
+    deviation = p[P_LAW] != 0.0
+    rip_on = p[P_RIP]
+    cz = p[P_CZ]
+    cy = p[P_CY]
+    bm = p[P_BM]
+    hm = p[P_HM]
+    # --- primary: 16 magnets, each a force element at its own track position
+    for b in range(2):
+        zb = s[ZF + b]
+        yb = s[YF + b]
+        rb = s[RF + b]
+        pb = s[PF + b]
+        wb = s[WF + b]
+        zbd = s[NQ + ZF + b]
+        ybd = s[NQ + YF + b]
+        rbd = s[NQ + RF + b]
+        pbd = s[NQ + PF + b]
+        wbd = s[NQ + WF + b]
+        fz_sum = 0.0
+        fy_sum = 0.0
+        m_roll = 0.0
+        m_pitch = 0.0
+        m_yaw = 0.0
+        for m in range(4):
+            j = 4 * b + m
+            xm = p[P_XM + m]
+            rip = e[j, 4] * rip_on
+            y_rel = yb + xm * wb - hm * rb - e[j, 2]
+            y_reld = ybd + xm * wbd - hm * rbd - e[j, 3]
+            z_com = zb - xm * pb - e[j, 0]
+            z_comd = zbd - xm * pbd - e[j, 1]
+            for side in range(2):
+                sg = 1.0 - 2.0 * side  # +1 left, -1 right
+                z_rel = z_com + sg * bm * rb
+                z_reld = z_comd + sg * bm * rbd
+                z_abs = zeq + z_rel
+                kl, kg = stiffnesses(c, sfl, sfg, z_abs, y_rel, rip)
+                if deviation:
+                    # paper's reading: spring on the deviation from balance, gravity implicit
+                    fz = -scale * kl * z_rel - cz * z_reld
+                else:
+                    # Eq. (4) read as k = F / z_abs: F_z = -k_l(z_abs) z_abs (model-notes 2.3)
+                    fz = -scale * kl * z_abs - cz * z_reld
+                fy = -scale * kg * y_rel - cy * y_reld  # Eq. (5): F_y = -k_g y
+                fz_sum += fz
+                fy_sum += fy
+                m_roll += sg * bm * fz - hm * fy
+                m_pitch -= xm * fz
+                m_yaw += xm * fy
+        gen[ZF + b] += fz_sum - p[P_LOAD]
+        gen[YF + b] += fy_sum
+        gen[RF + b] += m_roll
+        gen[PF + b] += m_pitch
+        gen[WF + b] += m_yaw
+    # --- secondary: a vertical and a lateral spring-damper per bogie side, plus actuators
+    lag = p[P_TAU] > 0.0
+    ksv = p[P_KSV]
+    ksl = p[P_KSL]
+    csv = p[P_CSV]
+    csl = p[P_CSL]
+    bs = p[P_BS]
+    hc = p[P_HC]
+    hb = p[P_HB]
+    zc = s[ZC]
+    yc = s[YC]
+    rc = s[RC]
+    pc = s[PC]
+    wc = s[WC]
+    zcd = s[NQ + ZC]
+    ycd = s[NQ + YC]
+    rcd = s[NQ + RC]
+    pcd = s[NQ + PC]
+    wcd = s[NQ + WC]
+    for b in range(2):
+        xb = p[P_LH] * (1.0 - 2.0 * b)  # front bogie ahead of the carbody centre
+        rb = s[RF + b]
+        rbd = s[NQ + RF + b]
+        dy = (yc + xb * wc - hc * rc) - (s[YF + b] - hb * rb)
+        dyd = (ycd + xb * wcd - hc * rcd) - (s[NQ + YF + b] - hb * rbd)
+        f_lat_act = s[30 + 4 + b] if lag else u[4 + b]
+        fl = -ksl * dy - csl * dyd + f_lat_act  # P_KSL/P_CSL: whole bogie (both sides)
+        for side in range(2):
+            sg = 1.0 - 2.0 * side
+            dz = (zc + sg * bs * rc - xb * pc) - (s[ZF + b] + sg * bs * rb)
+            dzd = (zcd + sg * bs * rcd - xb * pcd) - (s[NQ + ZF + b] + sg * bs * rbd)
+            f_act = s[30 + 2 * b + side] if lag else u[2 * b + side]
+            fv = -ksv * dz - csv * dzd + f_act
+            gen[ZC] += fv
+            gen[RC] += sg * bs * fv
+            gen[PC] -= xb * fv
+            gen[ZF + b] -= fv
+            gen[RF + b] -= sg * bs * fv
+        gen[YC] += fl
+        gen[RC] -= hc * fl
+        gen[WC] += xb * fl
+        gen[YF + b] -= fl
+        gen[RF + b] += hb * fl
+    for i in range(NQ):
+        ds[i] = s[NQ + i]
+        gen[i] *= p[P_MINV + i]
+    if lag:
+        inv_tau = 1.0 / p[P_TAU]
+        for k in range(NU):
+            ds[30 + k] = (u[k] - s[30 + k]) * inv_tau
+    else:
+        for k in range(NU):
+            ds[30 + k] = 0.0
+
+
+@njit(cache=True, error_model="numpy")
+def _finite(s: np.ndarray) -> bool:
+    acc = 0.0
+    for i in range(s.shape[0]):
+        acc += s[i] * 0.0
+    return acc == 0.0  # NaN or inf anywhere makes the sum NaN
+
+
+@njit(cache=True, error_model="numpy")
+def _culprit(prev: np.ndarray) -> int:
+    """Index of the state component to blame when a step produced non-finite numbers:
+    a non-finite one in the state before the step, else the displacement that had run
+    away furthest (NaN spreads to every DOF within one RK4 step)."""
+    for q in range(NS):
+        if not math.isfinite(prev[q]):
+            return q
+    worst = 0
+    for q in range(NQ):
+        if abs(prev[q]) > abs(prev[worst]):
+            worst = q
+    return worst
+
+
+@njit(cache=True, error_model="numpy")
+def advance(
+    states: np.ndarray,   # (n, NS), updated in place
+    times: np.ndarray,    # (n,), updated in place
+    params: np.ndarray,   # (n, NP)
+    profiles: np.ndarray,  # (n, 4, G)
+    u: np.ndarray,        # (n, NU) actuator commands, held over the call
+    dt: np.ndarray,       # (n,) RK4 step
+    nsub: np.ndarray,     # (n,) RK4 steps per output sample
+    nout: int,            # output samples to produce
+    rec_s: np.ndarray,    # (n, nout, NS) state at each sample (may have nout = 0 rows)
+    rec_a: np.ndarray,    # (n, nout, NQ) accelerations at each sample
+    msq: np.ndarray,      # (n, 2) accumulated sum of carbody acc^2 * dt (vertical, lateral)
+    status: np.ndarray,   # (n,) 0 ok; on failure 1 + index of the state to blame
+) -> None:
+    """Advance every vehicle by ``nout * nsub[i]`` RK4 steps, recording after each
+    ``nsub[i]`` steps. Vehicles whose state stops being finite are frozen with ``status``
+    set; the caller raises or terminates them. ``msq`` integrates the carbody vertical and
+    lateral acceleration squared (left-point rule over the RK4 steps) for the reward.
+    """
+    n = states.shape[0]
+    record = rec_s.shape[1] > 0
+    k1 = np.empty(NS)
+    k2 = np.empty(NS)
+    k3 = np.empty(NS)
+    k4 = np.empty(NS)
+    tmp = np.empty(NS)
+    prev = np.empty(NS)
+    ea = np.empty((NPOS, 5))
+    eh = np.empty((NPOS, 5))
+    eb = np.empty((NPOS, 5))
+    for i in range(n):
+        if status[i] != 0:
+            continue
+        s = states[i]
+        p = params[i]
+        prof = profiles[i]
+        ui = u[i]
+        h = dt[i]
+        t = times[i]
+        excitation(t, p, prof, ea)
+        for o in range(nout):
+            for _ in range(nsub[i]):
+                for q in range(NS):
+                    prev[q] = s[q]
+                excitation(t + 0.5 * h, p, prof, eh)
+                excitation(t + h, p, prof, eb)
+                rhs(s, p, ea, ui, k1)
+                msq[i, 0] += k1[NQ + ZC] * k1[NQ + ZC] * h
+                msq[i, 1] += k1[NQ + YC] * k1[NQ + YC] * h
+                for q in range(NS):
+                    tmp[q] = s[q] + 0.5 * h * k1[q]
+                rhs(tmp, p, eh, ui, k2)
+                for q in range(NS):
+                    tmp[q] = s[q] + 0.5 * h * k2[q]
+                rhs(tmp, p, eh, ui, k3)
+                for q in range(NS):
+                    tmp[q] = s[q] + h * k3[q]
+                rhs(tmp, p, eb, ui, k4)
+                for q in range(NS):
+                    s[q] += h / 6.0 * (k1[q] + 2.0 * k2[q] + 2.0 * k3[q] + k4[q])
+                t += h
+                for q in range(NPOS):
+                    for c in range(5):
+                        ea[q, c] = eb[q, c]
+                if not _finite(s):
+                    status[i] = 1 + _culprit(prev)
+                    for q in range(NS):
+                        s[q] = prev[q]  # leave the last finite state for the caller
+                    t -= h
+                    break
+            if status[i] != 0:
+                break
+            if record:
+                rhs(s, p, ea, ui, k1)
+                for q in range(NS):
+                    rec_s[i, o, q] = s[q]
+                for q in range(NQ):
+                    rec_a[i, o, q] = k1[NQ + q]
+        times[i] = t
+
+
+@njit(cache=True, error_model="numpy")
+def rhs_at(t: float, s: np.ndarray, p: np.ndarray, prof: np.ndarray, u: np.ndarray
+           ) -> np.ndarray:
+    """The right-hand side at time ``t`` for one vehicle (for solve_ivp and linearisation).
+
+    It calls the same :func:`excitation` and :func:`rhs` as :func:`advance`.
+    """
+    e = np.empty((NPOS, 5))
+    excitation(t, p, prof, e)
+    ds = np.empty(NS)
+    rhs(s, p, e, u, ds)
+    return ds

@@ -1,0 +1,462 @@
+"""Reproduce the paper's Section 6 (Figs. 18-25) and judge its claims C1-C8.
+
+:func:`run_reproduction` runs the nine passive cases (designs A, B, C at 300, 600 and
+900 km/h) in one batched core call, draws the model's versions of Figs. 18-25, and writes
+``summary.json`` and ``report.md``: the settings, the force tables against the paper's
+Tables 2 and 3, the modal table, the RMS/peak table and the verdict of every claim with
+its measured numbers (:mod:`capsule_gym.claims`).
+
+Figures are drawn with matplotlib's object API on the Agg canvas (``Figure`` +
+``FigureCanvasAgg``): no pyplot, so no global backend switch, no display needed and no
+figure registry to leak.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+import os
+import tempfile
+import time
+from collections.abc import Callable, Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .claims import (
+    DESIGNS,
+    SPEEDS_KMH,
+    ClaimVerdict,
+    bogie_rms_mm,
+    carbody_acc_mm_s2,
+    evaluate_claims,
+)
+from .guideway import resolve_irregularity
+from .linear import Mode, modes
+from .model import equilibrium, liftoff_speed_kmh
+from .params import ModelConfig, load_model_config
+from .reference import Row, compare_forces
+from .simulate import SUMMARY_KEYS, RunSpec, SimResult, simulate_many, write_atomic
+
+#: File names of the model's versions of the paper's figures.
+FIGURES: dict[str, str] = {
+    "fig18": "fig18_bogie_300kmh.png",
+    "fig19": "fig19_bogie_600kmh.png",
+    "fig20": "fig20_bogie_900kmh.png",
+    "fig21": "fig21_bogie_rms.png",
+    "fig22": "fig22_carbody_300kmh.png",
+    "fig23": "fig23_carbody_600kmh.png",
+    "fig24": "fig24_carbody_900kmh.png",
+    "fig25": "fig25_carbody_rms.png",
+}
+#: Figure numbers of the time-history figures per speed (bogie, carbody).
+_TIME_FIGS: dict[int, tuple[str, str]] = {
+    300: ("fig18", "fig22"), 600: ("fig19", "fig23"), 900: ("fig20", "fig24"),
+}
+#: Speed at which the modal table is reported (the middle of the paper's range).
+MODES_SPEED_KMH = 600
+#: Plotted points per line at most: a 30 s record at 100 Hz is 3000 samples, and more
+#: points than pixels only slow the rasteriser.
+MAX_POINTS = 3000
+DPI = 100
+_COLORS = {"A": "tab:blue", "B": "tab:orange", "C": "tab:green"}
+
+Progress = Callable[[str], object] | None
+
+
+# ---- files --------------------------------------------------------------------------------
+
+
+def _save_png(fig: Any, path: Path) -> None:
+    """Render ``fig`` to ``path`` through a temporary file in the same folder and a rename."""
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    try:
+        with os.fdopen(fd, "wb") as fh:
+            fig.savefig(fh, format="png", dpi=DPI)
+        os.chmod(tmp, 0o644)  # mkstemp makes 0600; figures are meant to be shared
+        os.replace(tmp, path)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        raise
+
+
+def _jsonable(x: Any) -> Any:
+    """Plain JSON data: numpy scalars unwrapped, non-finite floats as null, paths as str."""
+    if isinstance(x, Mapping):
+        return {str(k): _jsonable(v) for k, v in x.items()}
+    if isinstance(x, list | tuple):
+        return [_jsonable(v) for v in x]
+    if isinstance(x, np.generic):
+        x = x.item()
+    if isinstance(x, float):
+        return x if math.isfinite(x) else None
+    if isinstance(x, Path):
+        return str(x)
+    return x
+
+
+# ---- figures ------------------------------------------------------------------------------
+
+
+def _new_figure(nrows: int, ncols: int, height: float) -> tuple[Any, Any]:
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=(11, height), dpi=DPI)
+    FigureCanvasAgg(fig)
+    axes = fig.subplots(nrows, ncols, squeeze=False)
+    # fixed margins (inches): constrained layout would double the rendering time
+    fig.subplots_adjust(left=0.7 / 11, right=1 - 0.2 / 11, top=1 - 0.6 / height,
+                        bottom=0.55 / height, hspace=0.55, wspace=0.18)
+    return fig, axes
+
+
+def _thin(t: np.ndarray, *ys: np.ndarray) -> tuple[np.ndarray, ...]:
+    step = max(1, math.ceil(t.size / MAX_POINTS))
+    return (t[::step],) + tuple(y[::step] for y in ys)
+
+
+def _bogie_time_figure(cases: Mapping[tuple[str, int], SimResult], speed: int, num: int,
+                       path: Path) -> None:
+    fig, axes = _new_figure(len(DESIGNS), 2, 2.4 * len(DESIGNS) + 0.6)
+    for i, d in enumerate(DESIGNS):
+        res = cases[(d, speed)]
+        ch = res.channels()
+        for j, direction in enumerate(("vertical", "lateral")):
+            ax = axes[i, j]
+            t, f, r = _thin(res.t, ch[f"bogie_front_{direction}_mm"],
+                            ch[f"bogie_rear_{direction}_mm"])
+            ax.plot(t, f, lw=0.7, label="front bogie")
+            ax.plot(t, r, lw=0.7, label="rear bogie", alpha=0.8)
+            ax.set_title(f"Design {d}: {direction} displacement", fontsize=10)
+            ax.set_ylabel("mm")
+            ax.grid(alpha=0.3)
+            if i == len(DESIGNS) - 1:
+                ax.set_xlabel("time (s)")
+    axes[0, 0].legend(loc="upper right", fontsize=8)
+    fig.suptitle(f"Fig. {num} (model): front and rear bogie displacement at {speed} km/h")
+    _save_png(fig, path)
+
+
+def _carbody_time_figure(cases: Mapping[tuple[str, int], SimResult], speed: int, num: int,
+                         path: Path) -> None:
+    fig, axes = _new_figure(len(DESIGNS), 2, 2.4 * len(DESIGNS) + 0.6)
+    for i, d in enumerate(DESIGNS):
+        res = cases[(d, speed)]
+        for j, direction in enumerate(("vertical", "lateral")):
+            ax = axes[i, j]
+            t, a = _thin(res.t, carbody_acc_mm_s2(res, direction))
+            ax.plot(t, a, lw=0.7, color=_COLORS[d])
+            ax.set_title(f"Design {d}: carbody {direction} acceleration", fontsize=10)
+            ax.set_ylabel("mm/s$^2$")
+            ax.grid(alpha=0.3)
+            if i == len(DESIGNS) - 1:
+                ax.set_xlabel("time (s)")
+    fig.suptitle(f"Fig. {num} (model): carbody acceleration at {speed} km/h")
+    _save_png(fig, path)
+
+
+def _rms_figure(table: Mapping[str, Mapping[str, Sequence[float]]], title: str, unit: str,
+                path: Path) -> None:
+    """``table[direction][design]`` = RMS at SPEEDS_KMH."""
+    fig, axes = _new_figure(1, 2, 3.8)
+    for j, direction in enumerate(("vertical", "lateral")):
+        ax = axes[0, j]
+        for d in DESIGNS:
+            ax.plot(SPEEDS_KMH, table[direction][d], marker="o", color=_COLORS[d],
+                    label=f"Design {d}")
+        ax.set_title(f"RMS {direction}", fontsize=10)
+        ax.set_xlabel("speed (km/h)")
+        ax.set_ylabel(unit)
+        ax.set_xticks(list(SPEEDS_KMH))
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=8)
+    fig.suptitle(title)
+    _save_png(fig, path)
+
+
+def _rms_tables(cases: Mapping[tuple[str, int], SimResult]
+                ) -> tuple[dict[str, dict[str, list[float]]], dict[str, dict[str, list[float]]]]:
+    bogie = {dr: {d: [bogie_rms_mm(cases[(d, s)], dr) for s in SPEEDS_KMH] for d in DESIGNS}
+             for dr in ("vertical", "lateral")}
+    body = {dr: {d: [float(np.sqrt(np.mean(carbody_acc_mm_s2(cases[(d, s)], dr) ** 2)))
+                     for s in SPEEDS_KMH] for d in DESIGNS}
+            for dr in ("vertical", "lateral")}
+    return bogie, body
+
+
+def _draw_figures(cases: Mapping[tuple[str, int], SimResult], out: Path) -> dict[str, Path]:
+    paths = {k: out / v for k, v in FIGURES.items()}
+    for speed, (fb, fc) in _TIME_FIGS.items():
+        _bogie_time_figure(cases, speed, int(fb[3:]), paths[fb])
+        _carbody_time_figure(cases, speed, int(fc[3:]), paths[fc])
+    bogie, body = _rms_tables(cases)
+    _rms_figure(bogie, "Fig. 21 (model): RMS bogie displacement (front and rear) vs speed",
+                "mm", paths["fig21"])
+    _rms_figure(body, "Fig. 25 (model): RMS carbody acceleration vs speed", "mm/s$^2$",
+                paths["fig25"])
+    return paths
+
+
+# ---- report -------------------------------------------------------------------------------
+
+
+def _cell(text: str) -> str:
+    # check names such as "peak |bogie vertical|" would otherwise split the table's cells
+    return text.replace("|", "\\|")
+
+
+def _md_table(header: Sequence[str], rows: Sequence[Sequence[str]]) -> list[str]:
+    lines = ["| " + " | ".join(map(_cell, header)) + " |", "|" + "---|" * len(header)]
+    lines += ["| " + " | ".join(map(_cell, r)) + " |" for r in rows]
+    return lines + [""]
+
+
+def _g(x: float, digits: int = 4) -> str:
+    return "n/a" if not math.isfinite(x) else f"{x:.{digits}g}"
+
+
+def _force_section(rows: Sequence[Row]) -> list[str]:
+    def line(r: Row, label: str) -> list[str]:
+        mark = " (†)" if r.note else ""
+        return [r.design, label + mark, f"{r.paper:.4g}", f"{r.model:.4g}",
+                f"{100 * r.rel_error:+.1f} %", r.note]
+
+    head = ["design", "quantity", "paper", "model", "rel. error", "note"]
+    t2 = [line(r, r.quantity.replace("levitation_force_kN@", "F_z (kN) at "))
+          for r in rows if r.quantity.startswith("levitation_force_kN@")]
+    t3 = [line(r, r.quantity) for r in rows
+          if r.quantity.startswith(("levitation_mean", "levitation_ripple", "guidance_"))]
+    eq3 = [line(r, r.quantity) for r in rows if r.quantity == "ripple_period_ms"]
+    out = ["## Forces: paper Tables 2 and 3 against the model", "",
+           "Traveling body at 500 km/h (Table 2: y = 0; Table 3: balance height, y = 0 for "
+           "levitation and y = 0.02 m for guidance). (†) marks a known inconsistency of the "
+           "source; see its note.", "", "### Table 2: levitation force", ""]
+    out += _md_table(head, t2)
+    out += ["### Table 3: mean and 0-peak ripple (kN)", ""]
+    out += _md_table(head, t3)
+    out += ["### Eq. (3): ripple period tau_l / v at 500 km/h", ""]
+    out += _md_table(head, eq3)
+    return out
+
+
+def _modes_section(mode_tab: Mapping[str, Sequence[Mode]],
+                   heights: Mapping[str, Mapping[int, float]],
+                   liftoff: Mapping[str, float]) -> list[str]:
+    out = [f"## Modes at {MODES_SPEED_KMH} km/h, running height and lift-off speed", "",
+           "Linearised about the ripple-averaged equilibrium (`capsule_gym.linear.modes`); "
+           "frequency is |lambda| / 2 pi, damping ratio -Re(lambda) / |lambda|, dominant DOF "
+           "by kinetic energy.", ""]
+    n = max(len(m) for m in mode_tab.values())
+    head = ["#"] + [f"{d}: {c}" for d in DESIGNS for c in ("f (Hz)", "zeta", "DOF")]
+    rows = []
+    for k in range(n):
+        row = [str(k + 1)]
+        for d in DESIGNS:
+            ms = mode_tab[d]
+            row += ([f"{ms[k].frequency_hz:.3f}", f"{ms[k].damping_ratio:.3f}",
+                     ms[k].dominant_dof] if k < len(ms) else ["", "", ""])
+        rows.append(row)
+    out += _md_table(head, rows)
+    head = ["design", "lift-off speed (km/h)"] + [f"z_abs at {s} km/h (mm)" for s in SPEEDS_KMH]
+    rows = [[d, _g(liftoff[d], 4)] + [f"{heights[d][s]:.2f}" for s in SPEEDS_KMH]
+            for d in DESIGNS]
+    out += ["Equilibrium running height (magnet below the coil null-flux centre) and lift-off "
+            "speed (no levitated equilibrium below it):", ""]
+    out += _md_table(head, rows)
+    return out
+
+
+_SHORT = {
+    "bogie_front_vertical_mm": "front z (mm)", "bogie_rear_vertical_mm": "rear z (mm)",
+    "bogie_front_lateral_mm": "front y (mm)", "bogie_rear_lateral_mm": "rear y (mm)",
+    "carbody_vertical_acc_mm_s2": "body z acc (mm/s^2)",
+    "carbody_lateral_acc_mm_s2": "body y acc (mm/s^2)",
+}
+
+
+def _runs_section(cases: Mapping[tuple[str, int], SimResult]) -> list[str]:
+    keys = list(SUMMARY_KEYS)
+    out = ["## RMS and peak of the nine runs", "",
+           "Bogie displacement from the running height; carbody acceleration at its centre. "
+           "Peak is max |x| over the record.", ""]
+    for stat in ("rms", "peak"):
+        head = ["design", "speed (km/h)"] + [_SHORT.get(k, k) for k in keys]
+        rows = [[d, str(s)] + [f"{cases[(d, s)].summary[stat][k]:.3f}" for k in keys]
+                for d in DESIGNS for s in SPEEDS_KMH]
+        out += [f"### {stat.upper()}", ""] + _md_table(head, rows)
+    return out
+
+
+def _claims_section(verdicts: Sequence[ClaimVerdict]) -> list[str]:
+    out = ["## The paper's claims", "",
+           "Tolerances and how they read the paper's words: `capsule_gym/claims.py` "
+           "(module constants).", ""]
+    out += _md_table(["claim", "verdict", "checks passed"],
+                     [[v.claim, v.verdict, f"{sum(c.passed for c in v.checks)}/{len(v.checks)}"]
+                      for v in verdicts])
+    for v in verdicts:
+        out += [f"### {v.claim}: {v.verdict}", "", f"*Paper:* {v.statement}", "",
+                f"*Verdict:* **{v.verdict}**. {v.explanation}", ""]
+        out += _md_table(["check", "measured", "criterion", "result"],
+                         [[c.name, _g(c.value), c.criterion, "pass" if c.passed else "FAIL"]
+                          for c in v.checks])
+    return out
+
+
+def _report(settings: Mapping[str, Any], rows: Sequence[Row],
+            mode_tab: Mapping[str, Sequence[Mode]], heights: Mapping[str, Mapping[int, float]],
+            liftoff: Mapping[str, float], cases: Mapping[tuple[str, int], SimResult],
+            verdicts: Sequence[ClaimVerdict], figures: Mapping[str, Path]) -> str:
+    irr = settings["irregularity_spec"]
+    lines = ["# capsule-gym: reproduction of the paper's Section 6 (Figs. 18-25)", "",
+             "## Settings", "",
+             f"- duration: {settings['duration_s']:g} s per run (recorded at "
+             f"{settings['output_hz']:g} Hz)",
+             f"- seed: {settings['seed']}",
+             f"- irregularity: `{settings['irregularity']}` -> "
+             + ", ".join(f"{k}={v}" for k, v in irr.items() if k != "source"),
+             f"  (source: {irr.get('source', '')})",
+             f"- force law: `{settings['force_law']}`; coil ripple: {settings['coil_ripple']}",
+             "- integrator steps (s): "
+             + ", ".join(f"{d}@{s}: {dt:.3g}" for (d, s), dt in settings["integrator_dt_s"]),
+             f"- bogie spacing: {settings['bogie_spacing_m']:g} m",
+             f"- config overrides: `{json.dumps(settings['config'], default=str)}`",
+             f"- simulation wall time: {settings['simulate_s']:.2f} s (9 runs, one batched "
+             "call)", ""]
+    lines += _force_section(rows)
+    lines += _modes_section(mode_tab, heights, liftoff)
+    lines += _runs_section(cases)
+    lines += ["## Figures", ""]
+    captions = {
+        "fig18": "bogie displacement, 300 km/h", "fig19": "bogie displacement, 600 km/h",
+        "fig20": "bogie displacement, 900 km/h", "fig21": "RMS bogie displacement vs speed",
+        "fig22": "carbody acceleration, 300 km/h", "fig23": "carbody acceleration, 600 km/h",
+        "fig24": "carbody acceleration, 900 km/h", "fig25": "RMS carbody acceleration vs speed",
+    }
+    for k, p in figures.items():
+        lines += [f"![Fig. {k[3:]}: {captions[k]}]({p.name})", ""]
+    lines += _claims_section(verdicts)
+    return "\n".join(lines) + "\n"
+
+
+# ---- entry point --------------------------------------------------------------------------
+
+
+def run_reproduction(out: Path, duration_s: float = 30.0, seed: int = 0,
+                     irregularity: str | Mapping[str, Any] = "paper",
+                     config: Mapping[str, Any] | None = None,
+                     progress: Progress = print) -> dict[str, Any]:
+    """Run the nine Section 6 cases, draw Figs. 18-25, write ``summary.json`` and ``report.md``.
+
+    Parameters
+    ----------
+    out : Path
+        Output folder (created). Every file is written atomically.
+    duration_s : float
+        Simulated time per run (s). The paper's figures span about 30 s; C6's slow
+        oscillation is judged after 10 s, so shorter runs can only fail that check.
+    seed : int
+        Seed of the guideway realisation (the same seed for all nine runs).
+    irregularity : str or mapping
+        Irregularity preset or spec (:func:`capsule_gym.guideway.resolve_irregularity`).
+    config : mapping, optional
+        Model config overrides, applied to all three designs.
+    progress : callable, optional
+        Called with one-line status messages; ``None`` for silence.
+
+    Returns
+    -------
+    dict
+        ``out``, ``report``, ``summary`` (paths), ``figures`` (name -> path),
+        ``claims`` (list of :class:`~capsule_gym.claims.ClaimVerdict`), ``verdicts``
+        (claim -> "holds" / "does not hold"), ``holds`` (claim -> bool) and
+        ``wall_time_s``.
+    """
+    t_start = time.perf_counter()
+
+    def say(msg: str) -> None:
+        if progress is not None:
+            progress(msg)
+
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    spec = resolve_irregularity(irregularity)  # fail on a bad preset before simulating
+    cfgs: dict[str, ModelConfig] = {d: load_model_config(d, config) for d in DESIGNS}
+    specs = [RunSpec(d, float(s), duration_s, seed, irregularity, config)
+             for d in DESIGNS for s in SPEEDS_KMH]
+    say(f"reproduce: simulating {len(specs)} runs of {duration_s:g} s "
+        f"(irregularity {irregularity!r}, seed {seed})")
+    t0 = time.perf_counter()
+    results = simulate_many(specs)
+    t_sim = time.perf_counter() - t0
+    cases = {(r.design, int(r.speed_kmh)): res for r, res in zip(specs, results, strict=True)}
+    say(f"reproduce: simulated in {t_sim:.2f} s; judging claims")
+
+    spacing = cfgs[DESIGNS[0]].vehicle.bogie_spacing_m
+    verdicts = evaluate_claims(cases, spacing)
+
+    say("reproduce: drawing figures")
+    t0 = time.perf_counter()
+    figures = _draw_figures(cases, out)
+    t_fig = time.perf_counter() - t0
+
+    rows = compare_forces()
+    mode_tab = {d: modes(cfgs[d], MODES_SPEED_KMH) for d in DESIGNS}
+    heights = {d: {s: 1e3 * equilibrium(cfgs[d], s).z_abs_m for s in SPEEDS_KMH}
+               for d in DESIGNS}
+    liftoff = {d: liftoff_speed_kmh(cfgs[d]) for d in DESIGNS}
+
+    first = results[0].summary
+    laws = sorted({str(r.summary["force_law"]) for r in results})
+    ripples = sorted({bool(r.summary["coil_ripple"]) for r in results})
+    settings: dict[str, Any] = {
+        "duration_s": float(first["duration_s"]), "seed": int(seed),
+        "irregularity": irregularity if isinstance(irregularity, str) else dict(irregularity),
+        "irregularity_spec": dataclasses.asdict(spec),
+        "force_law": ", ".join(laws), "coil_ripple": ", ".join(map(str, ripples)),
+        "output_hz": float(cfgs[DESIGNS[0]].simulation.output_hz),
+        "integrator_dt_s": [((d, s), float(cases[(d, s)].summary["integrator_dt_s"]))
+                            for d in DESIGNS for s in SPEEDS_KMH],
+        "bogie_spacing_m": float(spacing),
+        "config": (None if config is None else
+                   _jsonable(config) if isinstance(config, Mapping) else str(config)),
+        "simulate_s": t_sim, "figures_s": t_fig,
+    }
+
+    report_path = out / "report.md"
+    summary_path = out / "summary.json"
+    write_atomic(report_path, _report(settings, rows, mode_tab, heights, liftoff, cases,
+                                      verdicts, figures))
+    bogie_rms, body_rms = _rms_tables(cases)
+    wall = time.perf_counter() - t_start
+    data = {
+        "settings": {**settings,
+                     "integrator_dt_s": [{"design": d, "speed_kmh": s, "dt_s": dt}
+                                         for (d, s), dt in settings["integrator_dt_s"]]},
+        "cases": [{"design": d, "speed_kmh": s, "summary": cases[(d, s)].summary}
+                  for d in DESIGNS for s in SPEEDS_KMH],
+        "bogie_rms_front_and_rear_mm": bogie_rms,
+        "carbody_acc_rms_mm_s2": body_rms,
+        "claims": [v.as_dict() for v in verdicts],
+        "forces": [r.as_dict() for r in rows],
+        f"modes_{MODES_SPEED_KMH}kmh": {d: [m.as_dict() for m in mode_tab[d]]
+                                        for d in DESIGNS},
+        "equilibrium": {d: {"liftoff_speed_kmh": liftoff[d],
+                            "running_height_mm": {str(s): heights[d][s] for s in SPEEDS_KMH}}
+                        for d in DESIGNS},
+        "figures": {k: p.name for k, p in figures.items()},
+        "wall_time_s": wall,
+    }
+    write_atomic(summary_path, json.dumps(_jsonable(data), indent=2) + "\n")
+    held = [v.claim for v in verdicts if v.holds]
+    say(f"reproduce: wrote {report_path} in {wall:.1f} s; claims holding: "
+        f"{', '.join(held) if held else 'none'}")
+    return {
+        "out": out, "report": report_path, "summary": summary_path, "figures": figures,
+        "claims": verdicts, "verdicts": {v.claim: v.verdict for v in verdicts},
+        "holds": {v.claim: v.holds for v in verdicts}, "wall_time_s": wall,
+    }

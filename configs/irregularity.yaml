@@ -1,0 +1,92 @@
+# Guideway irregularity presets: name -> capsule_gym.guideway.IrregularitySpec fields.
+# Spectra and constants: /work/shared/notes/comfort-and-guideway.md, "Guideway irregularity
+# spectra". Select one with irregularity: <name> (or {preset: <name>, <field>: <override>}).
+# vertical_scale / lateral_scale are amplitude factors (the PSD scales with their squares).
+# The `paper` entry must stay LAST: scripts/calibrate_paper_irregularity.py rewrites it.
+# Keep comments in this header only (the calibration script does not preserve others).
+
+none:
+  spectrum: none
+  source: "smooth guideway: zero vertical profile and lateral alignment"
+
+fra1:
+  spectrum: fra
+  fra_class: 1
+  wavelength_min_m: 1.524
+  wavelength_max_m: 304.8
+  vertical_scale: 1.0
+  lateral_scale: 1.0
+  source: "US FRA class 1, A_v=1.2107, A_a=3.3634 cm^2 rad/m, k=0.25, Oc=0.8245 rad/m, 1.524-304.8 m (comfort-and-guideway.md)"
+
+fra2:
+  spectrum: fra
+  fra_class: 2
+  wavelength_min_m: 1.524
+  wavelength_max_m: 304.8
+  vertical_scale: 1.0
+  lateral_scale: 1.0
+  source: "US FRA class 2, A_v=1.0181, A_a=1.2107 cm^2 rad/m, k=0.25, Oc=0.8245 rad/m, 1.524-304.8 m (comfort-and-guideway.md)"
+
+fra3:
+  spectrum: fra
+  fra_class: 3
+  wavelength_min_m: 1.524
+  wavelength_max_m: 304.8
+  vertical_scale: 1.0
+  lateral_scale: 1.0
+  source: "US FRA class 3, A_v=0.6816, A_a=0.4128 cm^2 rad/m, k=0.25, Oc=0.8245 rad/m, 1.524-304.8 m (comfort-and-guideway.md)"
+
+fra4:
+  spectrum: fra
+  fra_class: 4
+  wavelength_min_m: 1.524
+  wavelength_max_m: 304.8
+  vertical_scale: 1.0
+  lateral_scale: 1.0
+  source: "US FRA class 4, A_v=0.5376, A_a=0.3027 cm^2 rad/m, k=0.25, Oc=0.8245 rad/m, 1.524-304.8 m (comfort-and-guideway.md)"
+
+fra5:
+  spectrum: fra
+  fra_class: 5
+  wavelength_min_m: 1.524
+  wavelength_max_m: 304.8
+  vertical_scale: 1.0
+  lateral_scale: 1.0
+  source: "US FRA class 5, A_v=0.2095, A_a=0.0762 cm^2 rad/m, k=0.25, Oc=0.8245 rad/m, 1.524-304.8 m (comfort-and-guideway.md)"
+
+fra6:
+  spectrum: fra
+  fra_class: 6
+  wavelength_min_m: 1.524
+  wavelength_max_m: 304.8
+  vertical_scale: 1.0
+  lateral_scale: 1.0
+  source: "US FRA class 6, A_v=0.0339, A_a=0.0339 cm^2 rad/m, k=0.25, Oc=0.8245 rad/m, 1.524-304.8 m (comfort-and-guideway.md)"
+
+german-low:
+  spectrum: german
+  german_level: low
+  wavelength_min_m: 1.524
+  wavelength_max_m: 304.8
+  vertical_scale: 1.0
+  lateral_scale: 1.0
+  source: "German high-speed, low interference, A_v=4.032e-7, A_a=2.119e-7 m rad, Oc=0.8246, Or=0.0206 rad/m, 1.524-304.8 m (comfort-and-guideway.md)"
+
+german-high:
+  spectrum: german
+  german_level: high
+  wavelength_min_m: 1.524
+  wavelength_max_m: 304.8
+  vertical_scale: 1.0
+  lateral_scale: 1.0
+  source: "German high-speed, high interference, A_v=1.080e-6, A_a=6.125e-7 m rad, Oc=0.8246, Or=0.0206 rad/m, 1.524-304.8 m (comfort-and-guideway.md)"
+
+paper:
+  spectrum: fra
+  fra_class: 6
+  wavelength_min_m: 1.524
+  wavelength_max_m: 60.0
+  vertical_scale: 0.26712
+  lateral_scale: 0.16095
+  lateral_wavelength_max_m: 304.8
+  source: 'calibrated by scripts/calibrate_paper_irregularity.py (seed 0, 30 s): passive peaks bogie vertical 300 km/h 5.67 mm (C2: 5-10), carbody acc 300: 17.6/13.0, 600: 17.5/12.2, 900: 12.7/16.5 mm/s^2 vert/lat (C6: 10-20)'

@@ -1,0 +1,119 @@
+"""The command line as a user meets it: JSON shapes, and one-line errors for bad input."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from capsule_gym.config import ConfigError
+from capsule_gym.params import load_model_config
+from capsule_gym.simulate import simulate
+
+
+def run(*args: str) -> subprocess.CompletedProcess[str]:
+    return subprocess.run([sys.executable, "-m", "capsule_gym", *args], capture_output=True,
+                          text=True, timeout=300)
+
+
+def test_forces_json_rows() -> None:
+    r = run("forces", "--json")
+    assert r.returncode == 0, r.stderr
+    rows = json.loads(r.stdout)
+    assert {"design", "quantity", "paper", "model", "rel_error"} <= set(rows[0])
+    names = {(x["design"], x["quantity"]) for x in rows}
+    assert ("A", "levitation_force_kN@z=-0.04") in names
+    assert ("C", "guidance_ripple_kN") in names
+
+
+def test_equilibrium_json() -> None:
+    r = run("equilibrium", "--design", "A", "--speed-kmh", "300", "--json")
+    assert r.returncode == 0, r.stderr
+    out = json.loads(r.stdout)
+    assert out["running_height_front_bogie_mm"] == pytest.approx(-59.1, abs=0.1)
+    assert out["liftoff_speed_kmh"] == pytest.approx(132.9, abs=0.1)
+
+
+def test_modes_json() -> None:
+    r = run("modes", "--design", "A", "--speed-kmh", "600", "--json")
+    assert r.returncode == 0, r.stderr
+    ms = json.loads(r.stdout)
+    assert len(ms) == 15
+    assert all({"frequency_hz", "damping_ratio", "dominant_dof"} <= set(m) for m in ms)
+    assert all(m["damping_ratio"] > 0 for m in ms)
+
+
+def test_simulate_writes_summary_and_matches_api(tmp_path: Path) -> None:
+    r = run("simulate", "--design", "B", "--speed-kmh", "450", "--duration-s", "2",
+            "--seed", "5", "--irregularity", "fra6", "--out", str(tmp_path), "--json")
+    assert r.returncode == 0, r.stderr
+    summ = json.loads(r.stdout)
+    assert json.loads((tmp_path / "summary.json").read_text()) == summ
+    for key in ("dt_s", "substeps", "rms", "peak"):
+        assert key in summ
+    assert set(summ["rms"]) == {
+        "bogie_front_vertical_mm", "bogie_front_lateral_mm", "bogie_rear_vertical_mm",
+        "bogie_rear_lateral_mm", "carbody_vertical_acc_mm_s2", "carbody_lateral_acc_mm_s2"}
+    api = simulate("B", 450.0, 2.0, 5, "fra6")
+    assert api.summary["rms"] == summ["rms"]
+    lines = (tmp_path / "timeseries.csv").read_text().splitlines()
+    assert lines[0].startswith("t_s,bogie_front_vertical_mm")
+    assert len(lines) == 1 + 200
+
+
+BAD = [
+    (["simulate", "--design", "D"], "design: 'D' is not a design; allowed values: A, B, C"),
+    (["simulate", "--speed-kmh", "nan"], "speed_kmh: nan is not a positive finite speed"),
+    (["simulate", "--speed-kmh", "inf"], "speed_kmh: inf is not a positive finite speed"),
+    (["modes", "--speed-kmh", "0"], "speed_kmh: 0.0 is not a positive finite speed"),
+    (["equilibrium", "--speed-kmh", "100"], "below the lift-off speed 132.9 km/h"),
+    (["equilibrium", "--speed-kmh", "1200"], "above the fits' valid range 1000 km/h"),
+    (["simulate", "--irregularity", "bumpy"], "irregularity: 'bumpy' is not a preset"),
+    (["simulate", "--duration-s", "-1"], "argument --duration-s"),
+    (["simulate", "--speed-kmh", "fast"], "argument --speed-kmh"),
+]
+
+
+@pytest.mark.parametrize("args,message", BAD, ids=[" ".join(a) for a, _ in BAD])
+def test_bad_input_one_line_error(args: list[str], message: str) -> None:
+    r = run(*args)
+    assert r.returncode == 2
+    err = r.stderr.strip()
+    assert "\n" not in err and "Traceback" not in err, err
+    assert message in err
+
+
+@pytest.mark.parametrize("yaml_text,message", [
+    ("vehicle:\n  bogie_mas_kg: 3\n", "vehicle.bogie_mas_kg: unknown key; allowed keys:"),
+    ("vehicle:\n  bogie_mass_kg: heavy\n", "vehicle.bogie_mass_kg: expected a number"),
+    ("vehicle:\n  bogie_mass_kg: -3\n", "vehicle.bogie_mass_kg: must be a positive"),
+    ("vehicle: [1, 2\n", "malformed YAML"),
+    ("simulation:\n  force_law: magic\n", "allowed values: 'force', 'deviation'"),
+    ("carbody: {}\n", "config.carbody: unknown key; allowed keys: design, vehicle, simulation"),
+])
+def test_bad_config_file(tmp_path: Path, yaml_text: str, message: str) -> None:
+    path = tmp_path / "bad.yaml"
+    path.write_text(yaml_text)
+    r = run("modes", "--config", str(path))
+    assert r.returncode == 2
+    err = r.stderr.strip()
+    assert "\n" not in err and "Traceback" not in err, err
+    assert message in err
+    with pytest.raises(ConfigError):
+        load_model_config("A", path)
+
+
+def test_bad_input_through_the_api() -> None:
+    with pytest.raises(ConfigError, match="design"):
+        simulate("Z")
+    with pytest.raises(ConfigError, match="lift-off"):
+        simulate("A", 120.0)
+    with pytest.raises(ConfigError, match="duration_s"):
+        simulate("A", 600.0, float("nan"))
+    with pytest.raises(ConfigError, match="seed"):
+        simulate("A", 600.0, 1.0, -1)
+    with pytest.raises(ConfigError, match="irregularity"):
+        simulate("A", 600.0, 1.0, 0, "nope")
