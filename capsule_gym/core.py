@@ -30,12 +30,14 @@ import math
 import numpy as np
 from numba import njit
 
-from .eds import stiffnesses
-
 NQ = 15
 NS = 36
 NU = 6
 NPOS = 8  # distinct magnet track positions: 4 per bogie (left and right share x)
+#: carbody acceleration pairs (k, l), k <= l, over (bounce, lateral, roll, pitch, yaw),
+#: in the order :func:`advance` accumulates their products into ``msq``
+MSQ_PAIRS: tuple[tuple[int, int], ...] = tuple((a, b) for a in range(5) for b in range(a, 5))
+NMSQ = 15
 
 # DOF indices (Eq. 37 order)
 ZF, ZR, ZC, YF, YR, YC, RF, RR, RC, PF, PR, PC, WF, WR, WC = range(15)
@@ -136,19 +138,31 @@ def excitation(t: float, p: np.ndarray, prof: np.ndarray, e: np.ndarray) -> None
 def rhs(s: np.ndarray, p: np.ndarray, e: np.ndarray, u: np.ndarray, ds: np.ndarray) -> None:
     """Time derivative ``ds`` of the state ``s`` under guideway input ``e``.
 
-    ``u`` holds the 6 commanded actuator forces (N).
+    ``u`` holds the 6 commanded actuator forces (N). The stiffness terms are
+    :func:`capsule_gym.eds.stiffnesses` expanded by hand: the factors that depend only on
+    the magnet's lateral offset are shared by its left and right magnet, and the constant
+    factors 1e3 * speed factor * force scale are folded once (this is the hot loop).
     """
-    # generalised forces accumulate in ds[NQ:] and are divided by the masses at the end,
-    # which avoids allocating inside the hot loop
-    gen = ds[NQ:2 * NQ]
-    for i in range(NQ):
-        gen[i] = 0.0
-    c = p[P_COEF:P_COEF + 12]
-    sfl = p[P_SFL]
-    sfg = p[P_SFG]
-    scale = p[P_SCALE]
+    # Table 6/9 coefficients (eds.design_coefficients order)
+    lp0 = p[P_COEF + 0]
+    lp2 = p[P_COEF + 1]
+    lq0 = p[P_COEF + 2]
+    lop0 = p[P_COEF + 3]
+    lop2 = p[P_COEF + 4]
+    loq0 = p[P_COEF + 5]
+    gp0 = p[P_COEF + 6]
+    gp2 = p[P_COEF + 7]
+    gq0 = p[P_COEF + 8]
+    gop0 = p[P_COEF + 9]
+    gop2 = p[P_COEF + 10]
+    goq0 = p[P_COEF + 11]
+    # 1e3 (Tables 6, 9 are in kN/m) x speed factor x traveling bodies per magnet
+    cl = 1e3 * p[P_SFL] * p[P_SCALE]
+    cg = 1e3 * p[P_SFG] * p[P_SCALE]
     zeq = p[P_ZEQ]
-    deviation = p[P_LAW] != 0.0
+    # force law (Eq. 4 read as k = F / z_abs): F_z = -k_l(z_abs) z_abs; the paper's
+    # deviation law springs on z_abs - zeq instead, gravity implicit
+    zoff = 0.0 if p[P_LAW] != 0.0 else zeq
     rip_on = p[P_RIP]
     cz = p[P_CZ]
     cy = p[P_CY]
@@ -174,34 +188,40 @@ def rhs(s: np.ndarray, p: np.ndarray, e: np.ndarray, u: np.ndarray, ds: np.ndarr
         for m in range(4):
             j = 4 * b + m
             xm = p[P_XM + m]
-            rip = e[j, 4] * rip_on
+            rip = e[j, 4] * rip_on  # sin(2 pi x / tau_l), Eqs. 18 and 33
             y_rel = yb + xm * wb - hm * rb - e[j, 2]
             y_reld = ybd + xm * wbd - hm * rbd - e[j, 3]
             z_com = zb - xm * pb - e[j, 0]
             z_comd = zbd - xm * pbd - e[j, 1]
+            y2 = 1e4 * y_rel * y_rel
+            # Table 6 / Table 9: k = (p0 + p2 z^2)(q0 + 1e4 y^2) [+ ripple term]
+            ly = lq0 + y2
+            loy = (loq0 + y2) * rip
+            gy = gq0 + y2
+            goy = (goq0 + y2) * rip
+            fy_pair = 0.0
             for side in range(2):
                 sg = 1.0 - 2.0 * side  # +1 left, -1 right
                 z_rel = z_com + sg * bm * rb
                 z_reld = z_comd + sg * bm * rbd
                 z_abs = zeq + z_rel
-                kl, kg = stiffnesses(c, sfl, sfg, z_abs, y_rel, rip)
-                if deviation:
-                    # paper's reading: spring on the deviation from balance, gravity implicit
-                    fz = -scale * kl * z_rel - cz * z_reld
-                else:
-                    # Eq. (4) read as k = F / z_abs: F_z = -k_l(z_abs) z_abs (model-notes 2.3)
-                    fz = -scale * kl * z_abs - cz * z_reld
-                fy = -scale * kg * y_rel - cy * y_reld  # Eq. (5): F_y = -k_g y
+                z2 = z_abs * z_abs
+                kl = cl * ((lp0 + lp2 * z2) * ly + (lop0 + lop2 * z2) * loy)
+                kg = cg * ((gp0 + gp2 * z2) * gy + (gop0 + gop2 * z2) * goy)
+                fz = -kl * (z_rel + zoff) - cz * z_reld
+                fy = -kg * y_rel - cy * y_reld  # Eq. (5): F_y = -k_g y
                 fz_sum += fz
-                fy_sum += fy
-                m_roll += sg * bm * fz - hm * fy
+                fy_pair += fy
+                m_roll += sg * bm * fz
                 m_pitch -= xm * fz
-                m_yaw += xm * fy
-        gen[ZF + b] += fz_sum - p[P_LOAD]
-        gen[YF + b] += fy_sum
-        gen[RF + b] += m_roll
-        gen[PF + b] += m_pitch
-        gen[WF + b] += m_yaw
+            fy_sum += fy_pair
+            m_roll -= hm * fy_pair
+            m_yaw += xm * fy_pair
+        ds[NQ + ZF + b] = fz_sum - p[P_LOAD]
+        ds[NQ + YF + b] = fy_sum
+        ds[NQ + RF + b] = m_roll
+        ds[NQ + PF + b] = m_pitch
+        ds[NQ + WF + b] = m_yaw
     # --- secondary: a vertical and a lateral spring-damper per bogie side, plus actuators
     lag = p[P_TAU] > 0.0
     ksv = p[P_KSV]
@@ -221,6 +241,11 @@ def rhs(s: np.ndarray, p: np.ndarray, e: np.ndarray, u: np.ndarray, ds: np.ndarr
     rcd = s[NQ + RC]
     pcd = s[NQ + PC]
     wcd = s[NQ + WC]
+    f_zc = 0.0
+    f_yc = 0.0
+    m_rc = 0.0
+    m_pc = 0.0
+    m_wc = 0.0
     for b in range(2):
         xb = p[P_LH] * (1.0 - 2.0 * b)  # front bogie ahead of the carbody centre
         rb = s[RF + b]
@@ -229,25 +254,32 @@ def rhs(s: np.ndarray, p: np.ndarray, e: np.ndarray, u: np.ndarray, ds: np.ndarr
         dyd = (ycd + xb * wcd - hc * rcd) - (s[NQ + YF + b] - hb * rbd)
         f_lat_act = s[30 + 4 + b] if lag else u[4 + b]
         fl = -ksl * dy - csl * dyd + f_lat_act  # P_KSL/P_CSL: whole bogie (both sides)
+        fz_b = 0.0
+        mr_b = 0.0
         for side in range(2):
             sg = 1.0 - 2.0 * side
             dz = (zc + sg * bs * rc - xb * pc) - (s[ZF + b] + sg * bs * rb)
             dzd = (zcd + sg * bs * rcd - xb * pcd) - (s[NQ + ZF + b] + sg * bs * rbd)
             f_act = s[30 + 2 * b + side] if lag else u[2 * b + side]
             fv = -ksv * dz - csv * dzd + f_act
-            gen[ZC] += fv
-            gen[RC] += sg * bs * fv
-            gen[PC] -= xb * fv
-            gen[ZF + b] -= fv
-            gen[RF + b] -= sg * bs * fv
-        gen[YC] += fl
-        gen[RC] -= hc * fl
-        gen[WC] += xb * fl
-        gen[YF + b] -= fl
-        gen[RF + b] += hb * fl
+            fz_b += fv
+            mr_b += sg * bs * fv
+        f_zc += fz_b
+        m_rc += mr_b - hc * fl
+        m_pc -= xb * fz_b
+        f_yc += fl
+        m_wc += xb * fl
+        ds[NQ + ZF + b] -= fz_b
+        ds[NQ + RF + b] += hb * fl - mr_b
+        ds[NQ + YF + b] -= fl
+    ds[NQ + ZC] = f_zc
+    ds[NQ + YC] = f_yc
+    ds[NQ + RC] = m_rc
+    ds[NQ + PC] = m_pc
+    ds[NQ + WC] = m_wc
     for i in range(NQ):
         ds[i] = s[NQ + i]
-        gen[i] *= p[P_MINV + i]
+        ds[NQ + i] *= p[P_MINV + i]
     if lag:
         inv_tau = 1.0 / p[P_TAU]
         for k in range(NU):
@@ -267,8 +299,8 @@ def _finite(s: np.ndarray) -> bool:
 
 @njit(cache=True, error_model="numpy")
 def _culprit(prev: np.ndarray) -> int:
-    """Index of the state component to blame when a step produced non-finite numbers:
-    a non-finite one in the state before the step, else the displacement that had run
+    """Index of the state component to blame when an interval produced non-finite
+    numbers: a non-finite one in the state before it, else the displacement that had run
     away furthest (NaN spreads to every DOF within one RK4 step)."""
     for q in range(NS):
         if not math.isfinite(prev[q]):
@@ -290,15 +322,23 @@ def advance(
     dt: np.ndarray,       # (n,) RK4 step
     nsub: np.ndarray,     # (n,) RK4 steps per output sample
     nout: int,            # output samples to produce
-    rec_s: np.ndarray,    # (n, nout, NS) state at each sample (may have nout = 0 rows)
+    rec_s: np.ndarray,    # (n, nout, NS) state at each sample (may have 0 samples)
     rec_a: np.ndarray,    # (n, nout, NQ) accelerations at each sample
-    msq: np.ndarray,      # (n, 2) accumulated sum of carbody acc^2 * dt (vertical, lateral)
+    msq: np.ndarray,      # (n, NMSQ) accumulated carbody acceleration products * dt
+    exc: np.ndarray,      # (n, NPOS, 5) guideway input at the final time (output)
     status: np.ndarray,   # (n,) 0 ok; on failure 1 + index of the state to blame
 ) -> None:
     """Advance every vehicle by ``nout * nsub[i]`` RK4 steps, recording after each
-    ``nsub[i]`` steps. Vehicles whose state stops being finite are frozen with ``status``
-    set; the caller raises or terminates them. ``msq`` integrates the carbody vertical and
-    lateral acceleration squared (left-point rule over the RK4 steps) for the reward.
+    ``nsub[i]`` steps.
+
+    ``msq`` integrates (left-point rule over the RK4 steps) the products a_k a_l of the
+    carbody accelerations a = (bounce, lateral, roll, pitch, yaw), k <= l, in
+    :data:`MSQ_PAIRS` order: the mean square acceleration of any carbody floor point over
+    the interval is a quadratic form in them, so rewards need no extra pass.
+
+    A vehicle whose state stops being finite within an output interval is put back to
+    the start of that interval and frozen with ``status`` set; the caller raises or
+    terminates it. Checking once per interval keeps the check out of the inner loop.
     """
     n = states.shape[0]
     record = rec_s.shape[1] > 0
@@ -308,9 +348,10 @@ def advance(
     k4 = np.empty(NS)
     tmp = np.empty(NS)
     prev = np.empty(NS)
-    ea = np.empty((NPOS, 5))
+    prev_msq = np.empty(NMSQ)
+    ac = np.empty(5)
+    ebuf = np.empty((2, NPOS, 5))  # input at the step start and end, swapped each step
     eh = np.empty((NPOS, 5))
-    eb = np.empty((NPOS, 5))
     for i in range(n):
         if status[i] != 0:
             continue
@@ -320,16 +361,30 @@ def advance(
         ui = u[i]
         h = dt[i]
         t = times[i]
-        excitation(t, p, prof, ea)
+        cur = 0
+        excitation(t, p, prof, ebuf[cur])
         for o in range(nout):
+            t_start = t
+            for q in range(NS):
+                prev[q] = s[q]
+            for q in range(NMSQ):
+                prev_msq[q] = msq[i, q]
             for _ in range(nsub[i]):
-                for q in range(NS):
-                    prev[q] = s[q]
+                ea = ebuf[cur]
+                eb = ebuf[1 - cur]
                 excitation(t + 0.5 * h, p, prof, eh)
                 excitation(t + h, p, prof, eb)
                 rhs(s, p, ea, ui, k1)
-                msq[i, 0] += k1[NQ + ZC] * k1[NQ + ZC] * h
-                msq[i, 1] += k1[NQ + YC] * k1[NQ + YC] * h
+                ac[0] = k1[NQ + ZC]
+                ac[1] = k1[NQ + YC]
+                ac[2] = k1[NQ + RC]
+                ac[3] = k1[NQ + PC]
+                ac[4] = k1[NQ + WC]
+                m = 0
+                for a1 in range(5):
+                    for a2 in range(a1, 5):
+                        msq[i, m] += ac[a1] * ac[a2] * h
+                        m += 1
                 for q in range(NS):
                     tmp[q] = s[q] + 0.5 * h * k1[q]
                 rhs(tmp, p, eh, ui, k2)
@@ -342,24 +397,26 @@ def advance(
                 for q in range(NS):
                     s[q] += h / 6.0 * (k1[q] + 2.0 * k2[q] + 2.0 * k3[q] + k4[q])
                 t += h
-                for q in range(NPOS):
-                    for c in range(5):
-                        ea[q, c] = eb[q, c]
-                if not _finite(s):
-                    status[i] = 1 + _culprit(prev)
-                    for q in range(NS):
-                        s[q] = prev[q]  # leave the last finite state for the caller
-                    t -= h
-                    break
-            if status[i] != 0:
+                cur = 1 - cur
+            if not _finite(s):
+                status[i] = 1 + _culprit(prev)
+                for q in range(NS):
+                    s[q] = prev[q]  # leave the last finite state for the caller
+                for q in range(NMSQ):
+                    msq[i, q] = prev_msq[q]
+                t = t_start
+                excitation(t, p, prof, ebuf[cur])
                 break
             if record:
-                rhs(s, p, ea, ui, k1)
+                rhs(s, p, ebuf[cur], ui, k1)
                 for q in range(NS):
                     rec_s[i, o, q] = s[q]
                 for q in range(NQ):
                     rec_a[i, o, q] = k1[NQ + q]
         times[i] = t
+        for j in range(NPOS):
+            for c in range(5):
+                exc[i, j, c] = ebuf[cur, j, c]
 
 
 @njit(cache=True, error_model="numpy")

@@ -97,6 +97,10 @@ class Fleet:
     prof: np.ndarray = field(init=False)
     status: np.ndarray = field(init=False)
     msq: np.ndarray = field(init=False)
+    exc: np.ndarray = field(init=False)
+    u: np.ndarray = field(init=False)
+    dt: np.ndarray = field(init=False)
+    nsub: np.ndarray = field(init=False)
 
     def __post_init__(self) -> None:
         n = self.params.shape[0]
@@ -114,7 +118,8 @@ class Fleet:
         self.states = np.zeros((n, core.NS))
         self.times = np.zeros(n)
         self.status = np.zeros(n, dtype=np.int64)
-        self.msq = np.zeros((n, 2))
+        self.msq = np.zeros((n, core.NMSQ))
+        self.exc = np.zeros((n, core.NPOS, 5))
         self.u = np.zeros((n, core.NU))
 
     @property
@@ -127,7 +132,7 @@ class Fleet:
         rec_s = np.zeros((self.n, m, core.NS))
         rec_a = np.zeros((self.n, m, core.NQ))
         core.advance(self.states, self.times, self.params, self.prof, self.u, self.dt,
-                     self.nsub, nout, rec_s, rec_a, self.msq, self.status)
+                     self.nsub, nout, rec_s, rec_a, self.msq, self.exc, self.status)
         return rec_s, rec_a
 
     def raise_if_failed(self) -> None:

@@ -156,3 +156,35 @@ def test_magnets_far_beyond_fold_fail_cleanly() -> None:
     with a named error, never return NaN."""
     with pytest.raises(IntegrationError, match="non-finite"):
         simulate("A", 300.0, 5.0, 0, {"preset": "fra1", "vertical_scale": 200.0})
+
+
+@pytest.mark.parametrize("law", ["force", "deviation"])
+def test_core_magnet_forces_equal_the_traveling_body_model(law: str) -> None:
+    """The hand-expanded stiffness in the core equals eds.TravelingBody (Tables 6, 9)."""
+    from capsule_gym.eds import TravelingBody
+
+    cfg = load_model_config("B", {"simulation": {"force_law": law}})
+    speed = 700.0
+    p = param_row(cfg, speed, coil_ripple=True)
+    p[core.P_CZ] = p[core.P_CY] = 0.0
+    tb = TravelingBody(cfg.design)
+    scale = cfg.vehicle.force_scale_per_magnet
+    zeq = p[core.P_ZEQ]
+    for dz, dy, rip in [(0.004, 0.003, 0.0), (-0.006, -0.01, 0.7), (0.0, 0.02, -1.0)]:
+        s = np.zeros(core.NS)
+        s[core.ZF], s[core.YF] = dz, dy
+        e = np.zeros((core.NPOS, 5))
+        e[:, 4] = rip
+        ds = np.empty(core.NS)
+        core.rhs(s, p, e, np.zeros(core.NU), ds)
+        fz, fy = tb.forces(speed, zeq + dz, dy, rip)
+        if law == "deviation":
+            kl = -fz / (zeq + dz)
+            fz = -kl * dz
+        # secondary spring forces on the displaced bogie
+        f_sec_z = -2 * p[core.P_KSV] * dz
+        f_sec_y = -p[core.P_KSL] * dy
+        mb = cfg.vehicle.bogie_mass_kg
+        assert ds[core.NQ + core.ZF] * mb == pytest.approx(
+            8 * scale * fz - p[core.P_LOAD] + f_sec_z, rel=1e-12)
+        assert ds[core.NQ + core.YF] * mb == pytest.approx(8 * scale * fy + f_sec_y, rel=1e-12)
