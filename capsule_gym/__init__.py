@@ -1,0 +1,31 @@
+"""capsule-gym: a maglev capsule on a sidewall EDS, as a Gymnasium environment.
+
+Importing the package registers ``CapsuleEDS-v0`` (idempotently)::
+
+    import gymnasium as gym
+    import capsule_gym  # noqa: F401
+    env = gym.make("CapsuleEDS-v0", design="A")
+    venv = gym.make_vec("CapsuleEDS-v0", num_envs=64)   # native batched VectorEnv
+"""
+
+from __future__ import annotations
+
+__version__ = "0.1.0"
+
+ENV_ID = "CapsuleEDS-v0"
+
+
+def register_envs() -> None:
+    """Register CapsuleEDS-v0 with Gymnasium unless it already is (re-imports, workers)."""
+    import gymnasium as gym
+
+    if ENV_ID in gym.registry:
+        return
+    gym.register(
+        id=ENV_ID,
+        entry_point="capsule_gym.env:CapsuleEDSEnv",
+        vector_entry_point="capsule_gym.vector_env:CapsuleEDSVectorEnv",
+    )
+
+
+register_envs()

@@ -38,6 +38,8 @@ NPOS = 8  # distinct magnet track positions: 4 per bogie (left and right share x
 #: in the order :func:`advance` accumulates their products into ``msq``
 MSQ_PAIRS: tuple[tuple[int, int], ...] = tuple((a, b) for a in range(5) for b in range(a, 5))
 NMSQ = 15
+MSQ_VV = MSQ_PAIRS.index((0, 0))  # bounce^2
+MSQ_LL = MSQ_PAIRS.index((1, 1))  # lateral^2
 
 # DOF indices (Eq. 37 order)
 ZF, ZR, ZC, YF, YR, YC, RF, RR, RC, PF, PR, PC, WF, WR, WC = range(15)
@@ -431,3 +433,49 @@ def rhs_at(t: float, s: np.ndarray, p: np.ndarray, prof: np.ndarray, u: np.ndarr
     ds = np.empty(NS)
     rhs(s, p, e, u, ds)
     return ds
+
+
+@njit(cache=True, error_model="numpy")
+def evaluate(states: np.ndarray, times: np.ndarray, params: np.ndarray, profiles: np.ndarray,
+             u: np.ndarray, exc: np.ndarray, acc: np.ndarray) -> None:
+    """Guideway input ``exc`` (n, NPOS, 5) and accelerations ``acc`` (n, NQ) at the current
+    state of every vehicle, without stepping (an episode's first observation)."""
+    ds = np.empty(NS)
+    for i in range(states.shape[0]):
+        excitation(times[i], params[i], profiles[i], exc[i])
+        rhs(states[i], params[i], exc[i], u[i], ds)
+        for q in range(NQ):
+            acc[i, q] = ds[NQ + q]
+
+
+@njit(cache=True, error_model="numpy")
+def sense(states: np.ndarray, params: np.ndarray, exc: np.ndarray, gap_z: np.ndarray,
+          gap_y: np.ndarray, stroke_v: np.ndarray, stroke_l: np.ndarray) -> None:
+    """Magnet gap deviations and secondary strokes, with the kinematics of :func:`rhs`.
+
+    gap_z (n, 16): vertical gap deviation of each magnet (positions 0-7 left, then right);
+    gap_y (n, 8): lateral gap deviation at each magnet position; stroke_v (n, 4): vertical
+    secondary strokes (front left, front right, rear left, rear right); stroke_l (n, 2).
+    """
+    for i in range(states.shape[0]):
+        s = states[i]
+        p = params[i]
+        e = exc[i]
+        bm = p[P_BM]
+        hm = p[P_HM]
+        for b in range(2):
+            for m in range(4):
+                j = 4 * b + m
+                xm = p[P_XM + m]
+                z_com = s[ZF + b] - xm * s[PF + b] - e[j, 0]
+                gap_z[i, j] = z_com + bm * s[RF + b]
+                gap_z[i, NPOS + j] = z_com - bm * s[RF + b]
+                gap_y[i, j] = s[YF + b] + xm * s[WF + b] - hm * s[RF + b] - e[j, 2]
+            xb = p[P_LH] * (1.0 - 2.0 * b)
+            for side in range(2):
+                sg = 1.0 - 2.0 * side
+                stroke_v[i, 2 * b + side] = (
+                    (s[ZC] + sg * p[P_BS] * s[RC] - xb * s[PC])
+                    - (s[ZF + b] + sg * p[P_BS] * s[RF + b]))
+            stroke_l[i, b] = ((s[YC] + xb * s[WC] - p[P_HC] * s[RC])
+                              - (s[YF + b] - p[P_HB] * s[RF + b]))

@@ -105,22 +105,38 @@ class Fleet:
     def __post_init__(self) -> None:
         n = self.params.shape[0]
         g = max(p.z.size for p in self.profiles)
+        rows = np.ascontiguousarray(self.params, dtype=np.float64)
+        self.params = np.zeros((n, core.NP))
         self.prof = np.zeros((n, 4, g))
-        self.params = np.ascontiguousarray(self.params, dtype=np.float64).copy()
-        for i, p in enumerate(self.profiles):
-            self.prof[i, :, : p.z.size] = p.as_array()
-            # hold the last sample beyond the profile's own end (never reached in range)
-            self.prof[i, :, p.z.size:] = self.prof[i, :, p.z.size - 1: p.z.size]
-            self.params[i, core.P_X0] = p.x0_m
-            self.params[i, core.P_DX] = p.dx_m
-        self.dt = np.array([pl.dt_s for pl in self.plans])
-        self.nsub = np.array([pl.substeps for pl in self.plans], dtype=np.int64)
+        self.dt = np.zeros(n)
+        self.nsub = np.zeros(n, dtype=np.int64)
         self.states = np.zeros((n, core.NS))
         self.times = np.zeros(n)
         self.status = np.zeros(n, dtype=np.int64)
         self.msq = np.zeros((n, core.NMSQ))
         self.exc = np.zeros((n, core.NPOS, 5))
         self.u = np.zeros((n, core.NU))
+        for i in range(n):
+            self.load(i, rows[i], self.profiles[i], self.plans[i])
+
+    def load(self, i: int, row: np.ndarray, profile: Profile, plan: StepPlan) -> None:
+        """Put a new vehicle (parameters, guideway, step) in slot ``i``, at rest at t = 0."""
+        g = self.prof.shape[2]
+        if profile.z.size > g:
+            raise ValueError(f"profile of {profile.z.size} samples exceeds capacity {g}")
+        self.params[i] = row
+        self.prof[i, :, : profile.z.size] = profile.as_array()
+        # hold the last sample beyond the profile's own end (never reached in range)
+        self.prof[i, :, profile.z.size:] = self.prof[i, :, profile.z.size - 1: profile.z.size]
+        self.params[i, core.P_X0] = profile.x0_m
+        self.params[i, core.P_DX] = profile.dx_m
+        self.dt[i] = plan.dt_s
+        self.nsub[i] = plan.substeps
+        self.states[i] = 0.0
+        self.times[i] = 0.0
+        self.status[i] = 0
+        self.msq[i] = 0.0
+        self.u[i] = 0.0
 
     @property
     def n(self) -> int:

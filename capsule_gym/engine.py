@@ -1,0 +1,374 @@
+"""The batched environment engine: N capsules on the physics core, with observations,
+rewards, limits and episode bookkeeping vectorised over the batch.
+
+:class:`~capsule_gym.env.CapsuleEDSEnv` is its one-vehicle case and
+:class:`~capsule_gym.vector_env.CapsuleEDSVectorEnv` its N-vehicle case: one physics code
+path (:func:`capsule_gym.core.advance`), one observation and reward code path.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Literal
+
+import numpy as np
+from gymnasium.utils import seeding
+
+from . import core
+from .config import ConfigError, load_yaml
+from .env_config import EnvParams, load_env_params
+from .guideway import IrregularitySpec, resolve_irregularity
+from .model import check_speed, magnet_track_offsets, param_row, step_plan, track_extent
+from .params import ModelConfig, check_design, load_model_config
+from .simulate import Fleet, draw_episode
+
+Control = Literal["passive", "active"]
+ObservationMode = Literal["full", "sensors"]
+CONTROLS: tuple[str, ...] = ("passive", "active")
+OBSERVATIONS: tuple[str, ...] = ("full", "sensors")
+CARBODY = (core.ZC, core.YC, core.RC, core.PC, core.WC)
+CARBODY_IDX = np.array(CARBODY)
+
+#: Termination reasons reported in ``info["termination_reason"]`` ("" while running).
+REASONS: tuple[str, ...] = (
+    "", "magnet_gap_vertical", "magnet_gap_lateral", "secondary_stroke_vertical",
+    "secondary_stroke_lateral", "non_finite_state",
+)
+
+_REASONS_ARR = np.array(REASONS, dtype=object)
+
+
+@dataclass(frozen=True)
+class EnvSettings:
+    """Validated constructor arguments of the environment (see the env docstring)."""
+
+    design: str
+    speed_kmh: tuple[float, float]
+    control: Control
+    irregularity: IrregularitySpec
+    duration_s: float
+    control_hz: float
+    coil_ripple: bool
+    observation: ObservationMode
+    model: ModelConfig
+    env: EnvParams
+
+    @property
+    def episode_steps(self) -> int:
+        return max(1, round(self.duration_s * self.control_hz))
+
+
+def _number(name: str, value: object) -> float:
+    if isinstance(value, bool) or not isinstance(value, int | float | np.integer | np.floating):
+        raise ConfigError(f"{name}: expected a number, got {value!r}")
+    v = float(value)
+    if not math.isfinite(v) or v <= 0:
+        raise ConfigError(f"{name}: must be a positive finite number, got {value!r}")
+    return v
+
+
+def make_settings(
+    design: str = "A",
+    speed_kmh: float | Sequence[float] = 600.0,
+    control: str = "active",
+    irregularity: str | Mapping[str, Any] | None = "paper",
+    duration_s: float = 30.0,
+    control_hz: float = 100.0,
+    coil_ripple: bool = True,
+    observation: str = "full",
+    config: str | Path | Mapping[str, Any] | None = None,
+) -> EnvSettings:
+    """Check every argument at the boundary and resolve configs (one-line errors)."""
+    check_design(design)
+    if control not in CONTROLS:
+        raise ConfigError(f"control: {control!r} is not allowed; allowed values: passive, active")
+    if observation not in OBSERVATIONS:
+        raise ConfigError(
+            f"observation: {observation!r} is not allowed; allowed values: full, sensors")
+    if not isinstance(coil_ripple, bool | np.bool_):
+        raise ConfigError(f"coil_ripple: expected true or false, got {coil_ripple!r}")
+    duration = _number("duration_s", duration_s)
+    hz = _number("control_hz", control_hz)
+    if isinstance(config, str | Path):
+        config = load_yaml(config)
+    config = dict(config or {})
+    unknown = sorted(set(config) - {"design", "vehicle", "simulation", "env"})
+    if unknown:
+        raise ConfigError(f"config.{unknown[0]}: unknown key; allowed keys: design, vehicle, "
+                          "simulation, env")
+    env_over = config.pop("env", None)
+    model = load_model_config(design, config)
+    envp = load_env_params(env_over)
+    if isinstance(speed_kmh, list | tuple | np.ndarray):
+        if len(speed_kmh) != 2:
+            raise ConfigError(f"speed_kmh: a range must be [lo, hi], got {speed_kmh!r}")
+        lo, hi = (check_speed(model, float(v) if not isinstance(v, bool) else v)
+                  for v in speed_kmh)
+        if lo > hi:
+            raise ConfigError(f"speed_kmh: range [{lo:g}, {hi:g}] has lo > hi")
+    else:
+        lo = hi = check_speed(model, speed_kmh)
+    spec = resolve_irregularity(irregularity)
+    return EnvSettings(design, (lo, hi), control, spec, duration, hz,  # type: ignore[arg-type]
+                       bool(coil_ripple), observation, model, envp)  # type: ignore[arg-type]
+
+
+class CapsuleBatch:
+    """``n`` capsules with their own random streams, episodes and counters.
+
+    Parameters
+    ----------
+    n : int
+        Number of vehicles.
+    settings : EnvSettings
+    """
+
+    def __init__(self, n: int, settings: EnvSettings) -> None:
+        self.n = n
+        self.s = settings
+        cfg = settings.model
+        self.cfg = cfg
+        veh = cfg.vehicle
+        self.interval = 1.0 / settings.control_hz
+        self.steps_per_episode = settings.episode_steps
+        self.active = settings.control == "active"
+        self.tau = settings.env.actuator.tau_s if self.active else 0.0
+        act = settings.env.actuator
+        self.force_max = np.array([act.vertical_force_max_kN] * 4
+                                  + [act.lateral_force_max_kN] * 2) * 1e3
+        # capacity of the guideway arrays: the longest episode track at the top speed
+        x0, length = track_extent(cfg, settings.speed_kmh[1], self.steps_per_episode
+                                  * self.interval)
+        g = math.ceil(length / cfg.simulation.profile_dx_m) + 16
+        # geometry for gaps, strokes and floor points (vectorised over the batch)
+        self.xm = np.asarray(veh.magnet_x_m)
+        self.lh = 0.5 * veh.bogie_spacing_m
+        self.xb = np.array([self.lh, -self.lh])
+        self.bm, self.hm = veh.magnet_half_track_m, veh.magnet_height_m
+        self.bs = veh.secondary_half_track_m
+        self.hc, self.hb = veh.secondary_height_carbody_m, veh.secondary_height_bogie_m
+        self.offsets = magnet_track_offsets(cfg)
+        pts = np.asarray(settings.env.reward.floor_points_m, dtype=float)
+        # floor point acceleration = W @ (a_z, a_y, a_roll, a_pitch, a_yaw)
+        self.w_vert = np.stack([np.ones(len(pts)), np.zeros(len(pts)), pts[:, 1], -pts[:, 0],
+                                np.zeros(len(pts))], axis=1)
+        self.w_lat = np.stack([np.zeros(len(pts)), np.ones(len(pts)), -pts[:, 2],
+                               np.zeros(len(pts)), pts[:, 0]], axis=1)
+        # mean over floor points of (w . a)^2 = sum over pairs k <= l of c_kl a_k a_l:
+        # the core integrates the products a_k a_l, so the reward is a dot product
+        self.msq_to_vert = self._pair_weights(self.w_vert)
+        self.msq_to_lat = self._pair_weights(self.w_lat)
+        self.gap_z = np.zeros((n, 2 * core.NPOS))
+        self.gap_y = np.zeros((n, core.NPOS))
+        self.stroke_v = np.zeros((n, 4))
+        self.stroke_l = np.zeros((n, 2))
+        op = settings.env.observation
+        self.obs_inv_scale = 1.0 / np.array(
+            [op.displacement_scale_m] * 6 + [op.rotation_scale_rad] * 9
+            + [op.velocity_scale_m_s] * 6 + [op.rotation_rate_scale_rad_s] * 9
+            + [op.acc_scale_m_s2] * 2 + [op.rotation_acc_scale_rad_s2] * 3)
+        self.iso = settings.env.reward.iso_weighting
+        if self.iso:
+            from .comfort import StreamingWeighting
+
+            self.wk = StreamingWeighting("Wk", settings.control_hz, n * len(pts))
+            self.wd = StreamingWeighting("Wd", settings.control_hz, n * len(pts))
+        self.rngs: list[np.random.Generator] = [seeding.np_random(None)[0] for _ in range(n)]
+        # a placeholder vehicle fills every slot until its first reset
+        row = param_row(cfg, settings.speed_kmh[0], coil_ripple=settings.coil_ripple,
+                        actuator_tau_s=self.tau)
+        from .guideway import Profile
+        flat = Profile(x0_m=x0, dx_m=cfg.simulation.profile_dx_m, z=np.zeros(g),
+                       dz=np.zeros(g), y=np.zeros(g), dy=np.zeros(g))
+        plan = step_plan(cfg, settings.speed_kmh[0], self.interval, settings.coil_ripple)
+        self.fleet = Fleet(np.tile(row, (n, 1)), [flat] * n, [plan] * n)
+        self.speed_kmh = np.full(n, settings.speed_kmh[0])
+        self.step_count = np.zeros(n, dtype=np.int64)
+        self.rec_s = np.zeros((n, 1, core.NS))
+        self.rec_a = np.zeros((n, 1, core.NQ))
+        self.msq_prev = np.zeros((n, core.NMSQ))
+        self.clipped = np.zeros(n, dtype=np.int64)
+        self.needs_reset = np.ones(n, dtype=bool)
+
+    @staticmethod
+    def _pair_weights(w: np.ndarray) -> np.ndarray:
+        out = np.zeros(core.NMSQ)
+        for m, (k, l) in enumerate(core.MSQ_PAIRS):
+            out[m] = np.mean(w[:, k] * w[:, l]) * (1.0 if k == l else 2.0)
+        return out
+
+    # ------------------------------------------------------------------ episodes
+    def seed(self, i: int, seed: int | None) -> None:
+        """Give vehicle ``i`` a fresh random stream (Gymnasium's ``np_random``)."""
+        self.rngs[i] = seeding.np_random(seed)[0]
+
+    def reset_one(self, i: int, options: Mapping[str, Any] | None = None) -> None:
+        """Start a new episode for vehicle ``i``: draw speed (if a range) and guideway."""
+        opts = dict(options or {})
+        unknown = sorted(set(opts) - {"speed_kmh"})
+        if unknown:
+            raise ConfigError(f"options.{unknown[0]}: unknown reset option; allowed: speed_kmh")
+        rng = self.rngs[i]
+        lo, hi = self.s.speed_kmh
+        if "speed_kmh" in opts:
+            speed = check_speed(self.cfg, opts["speed_kmh"])
+            if not lo <= speed <= hi:
+                raise ConfigError(f"options.speed_kmh: {speed:g} outside the env's range "
+                                  f"[{lo:g}, {hi:g}] km/h")
+        elif hi > lo:
+            speed = float(rng.uniform(lo, hi))
+        else:
+            speed = lo
+        duration = self.steps_per_episode * self.interval
+        ep = draw_episode(self.cfg, speed, duration, self.s.irregularity, rng)
+        row = param_row(self.cfg, speed, coil_ripple=self.s.coil_ripple,
+                        actuator_tau_s=self.tau)
+        plan = step_plan(self.cfg, speed, self.interval, self.s.coil_ripple)
+        self.fleet.load(i, row, ep.profile, plan)
+        # guideway input and accelerations at t = 0 (the first observation)
+        f = self.fleet
+        core.evaluate(f.states[i:i + 1], f.times[i:i + 1], f.params[i:i + 1],
+                      f.prof[i:i + 1], f.u[i:i + 1], f.exc[i:i + 1], self.rec_a[i:i + 1, 0])
+        self.speed_kmh[i] = speed
+        self.step_count[i] = 0
+        self.rec_s[i] = 0.0
+        self.msq_prev[i] = 0.0
+        self.clipped[i] = 0
+        self.needs_reset[i] = False
+        if self.iso:
+            k = len(self.s.env.reward.floor_points_m)
+            idx = np.arange(i * k, (i + 1) * k)
+            self.wk.reset(idx)
+            self.wd.reset(idx)
+
+    # ------------------------------------------------------------------ stepping
+    def forces_from_action(self, action: np.ndarray) -> np.ndarray:
+        """Normalised actions (n, 6) in [-1, 1] to commanded forces (N); clipping counted."""
+        a = np.asarray(action, dtype=np.float64)
+        clipped = np.clip(a, -1.0, 1.0)
+        self.clipped += np.count_nonzero(clipped != a, axis=1)
+        return clipped * self.force_max
+
+    def step(self, forces: np.ndarray | None) -> dict[str, Any]:
+        """Advance all vehicles one control interval under commanded ``forces`` (n, 6)."""
+        f = self.fleet
+        if forces is not None:
+            f.u[:] = forces
+        core.advance(f.states, f.times, f.params, f.prof, f.u, f.dt, f.nsub, 1,
+                     self.rec_s, self.rec_a, f.msq, f.exc, f.status)
+        self.step_count += 1
+        return self._evaluate()
+
+    def _gaps_and_strokes(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        f = self.fleet
+        core.sense(f.states, f.params, f.exc, self.gap_z, self.gap_y, self.stroke_v,
+                   self.stroke_l)
+        return self.gap_z, self.gap_y, self.stroke_v, self.stroke_l
+
+    def _evaluate(self) -> dict[str, Any]:
+        """Reward, termination and info for the state after a step (or at reset)."""
+        st = self.s.env
+        rew = st.reward
+        lim = st.limits
+        dmsq = self.fleet.msq - self.msq_prev
+        self.msq_prev = self.fleet.msq.copy()
+        acc5 = self.rec_a[:, 0, CARBODY_IDX]
+        if self.iso:
+            av = (acc5[:, None, :] * self.w_vert[None]).sum(axis=2).reshape(-1)
+            al = (acc5[:, None, :] * self.w_lat[None]).sum(axis=2).reshape(-1)
+            ms_v = (self.wk(av) ** 2).reshape(self.n, -1).mean(axis=1)
+            ms_l = (self.wd(al) ** 2).reshape(self.n, -1).mean(axis=1)
+        else:
+            # row-wise sums, not BLAS: a vehicle's reward must not depend on the batch size
+            ms_v = (dmsq * self.msq_to_vert).sum(axis=1) / self.interval
+            ms_l = (dmsq * self.msq_to_lat).sum(axis=1) / self.interval
+        comfort = -(rew.vertical_weight * ms_v + rew.lateral_weight * ms_l) / (
+            rew.acc_scale_m_s2 ** 2)
+        applied = self.applied_forces()
+        force_pen = -rew.force_weight / core.NU * np.square(applied / self.force_max).sum(1)
+        z_gap, y_gap, sv, sl = self._gaps_and_strokes()
+        stroke_pen = -rew.stroke_weight * 0.5 * (
+            np.square(sv).sum(1) / (4 * lim.stroke_vertical_m ** 2)
+            + np.square(sl).sum(1) / (2 * lim.stroke_lateral_m ** 2))
+        reason = np.zeros(self.n, dtype=np.int64)
+        checks = [
+            (np.abs(z_gap).max(axis=1) > lim.magnet_vertical_m, 1),
+            (np.abs(y_gap).max(axis=1) > lim.magnet_lateral_m, 2),
+            (np.abs(sv).max(axis=1) > lim.stroke_vertical_m, 3),
+            (np.abs(sl).max(axis=1) > lim.stroke_lateral_m, 4),
+            (self.fleet.status != 0, 5),
+        ]
+        for hit, code in reversed(checks):  # the first listed reason wins
+            reason[hit] = code
+        terminated = reason != 0
+        # the NaN that ended a run never reaches a reward: its interval was rolled back
+        comfort[terminated & (self.fleet.status != 0)] = 0.0
+        left = np.maximum(self.steps_per_episode - self.step_count, 0)
+        term_pen = np.where(terminated, -rew.termination_penalty_per_step * left, 0.0)
+        truncated = ~terminated & (self.step_count >= self.steps_per_episode)
+        reward = comfort + force_pen + stroke_pen + term_pen
+        t = np.maximum(self.fleet.times, 1e-12)
+        return {
+            "reward": reward, "terminated": terminated, "truncated": truncated,
+            "reward_terms": {"comfort": comfort, "force_penalty": force_pen,
+                             "stroke_penalty": stroke_pen, "termination_penalty": term_pen},
+            "rms_acc_vertical": np.sqrt(self.fleet.msq[:, core.MSQ_VV] / t),
+            "rms_acc_lateral": np.sqrt(self.fleet.msq[:, core.MSQ_LL] / t),
+            "actuator_force_N": applied,
+            "action_clipped": self.clipped.copy(),
+            "termination_reason": _REASONS_ARR[reason],
+            "speed_kmh": self.speed_kmh.copy(),
+            "time_s": self.fleet.times.copy(),
+            "carbody_acc_m_s2": self.rec_a[:, 0, [core.ZC, core.YC]],
+        }
+
+    def applied_forces(self) -> np.ndarray:
+        """Forces the actuators apply now (N): the lagged state, or the command if ideal."""
+        if not self.active:
+            return np.zeros((self.n, core.NU))
+        if self.tau > 0:
+            return self.fleet.states[:, 2 * core.NQ:].copy()
+        return self.fleet.u.copy()
+
+    # ------------------------------------------------------------------ observations
+    def observation_size(self) -> int:
+        return 36 if self.s.observation == "full" else 37
+
+    def observe(self) -> np.ndarray:
+        """Scaled, clipped float32 observations (n, obs_dim) of the current state."""
+        op = self.s.env.observation
+        s = self.fleet.states
+        acc = self.rec_a[:, 0, :]
+        if self.s.observation == "full":
+            obs = np.empty((self.n, 36))
+            obs[:, :30] = s[:, : 2 * core.NQ]
+            obs[:, 30:35] = acc[:, CARBODY_IDX]
+            obs[:, :35] *= self.obs_inv_scale
+            obs[:, 35] = self.speed_kmh / op.speed_scale_kmh
+        else:
+            sen = self.s.env.sensors
+            a5 = acc[:, CARBODY_IDX]
+            vert = []
+            for b in range(2):
+                for sg in (1.0, -1.0):
+                    vert.append(a5[:, 0] + sg * self.bs * a5[:, 2] - self.xb[b] * a5[:, 3])
+            lat = [a5[:, 1] + self.xb[b] * a5[:, 4] - self.hc * a5[:, 2] for b in range(2)]
+            accel = np.stack(vert + lat, axis=1)
+            z_gap, y_gap, sv, sl = self._gaps_and_strokes()
+            gaps = np.concatenate([z_gap, y_gap], axis=1)
+            strokes = np.concatenate([sv, sl], axis=1)
+            if sen.accelerometer_noise_m_s2 or sen.gap_noise_m or sen.stroke_noise_m:
+                for i in range(self.n):
+                    r = self.rngs[i]
+                    accel[i] += sen.accelerometer_noise_m_s2 * r.standard_normal(6)
+                    gaps[i] += sen.gap_noise_m * r.standard_normal(24)
+                    strokes[i] += sen.stroke_noise_m * r.standard_normal(6)
+            obs = np.concatenate([
+                accel / op.acc_scale_m_s2, gaps / op.gap_scale_m, strokes / op.stroke_scale_m,
+                (self.speed_kmh / op.speed_scale_kmh)[:, None],
+            ], axis=1)
+        obs = np.nan_to_num(obs, nan=0.0, posinf=op.clip, neginf=-op.clip)
+        return np.clip(obs, -op.clip, op.clip).astype(np.float32)
