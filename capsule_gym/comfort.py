@@ -30,9 +30,10 @@ checked against an independent form, Sperling's classical frequency-correction f
 
 (as used in an independent open-source ride-index script). For one sinusoid the two forms
 agree when B(f) = 0.896^(10/3) * (F(f) / f)^(1/3) (derivation in
-:func:`sperling_weighting`); the smooth B_z stays within 14 % of this piecewise
-curve between 1 and 16 Hz (4 % from 1 to 10 Hz away from the 5.9 Hz corner of F), i.e.
-within about 4 % in Wz, and both peak near 5-6 Hz (5.2 Hz and 5.9 Hz). The
+:func:`sperling_weighting`); between 1 and 16 Hz the smooth B_z stays within 14 % of this
+piecewise curve (8 % up to 12 Hz, the largest gap there being at the 5.9 Hz break of F;
+B_y within 11 % of the lateral F), i.e. within 5 % in Wz, and both peak near 5-6 Hz
+(5.2 Hz and 5.9 Hz). The
 constant 4.42 of Wz = 4.42 a_w^0.3 is (100 sqrt 2)^0.3: Sperling's Wz = (A B)^0.3 with the
 amplitude A in cm/s^2 rewritten for an RMS in m/s^2. The scales in
 :func:`iso2631_comfort_label` (Annex C) and the EN 12299 / Sperling scales in the notes are
@@ -57,8 +58,8 @@ SperlingDirection = Literal["vertical", "lateral"]
 FloatArray = npt.NDArray[np.float64]
 ComplexArray = npt.NDArray[np.complex128]
 
-WEIGHTINGS: tuple[str, ...] = get_args(Weighting)
-SPERLING_DIRECTIONS: tuple[str, ...] = get_args(SperlingDirection)
+WEIGHTINGS: tuple[Weighting, ...] = get_args(Weighting)
+SPERLING_DIRECTIONS: tuple[SperlingDirection, ...] = get_args(SperlingDirection)
 
 # Minimum sample rate, as a multiple of the 100 Hz band limit f2, below which the low-pass
 # stage Hl is dropped from the digital filter (see weighting_sos).
@@ -227,8 +228,9 @@ def weighting_sos(kind: Weighting, fs_hz: float) -> FloatArray:
 
     The 100 Hz low-pass (band limit) is dropped when ``fs_hz < 2.5 * 100 Hz``: its corner
     then lies above or too close to the Nyquist frequency fs / 2 to be represented (below
-    fs = 200 Hz it cannot be prewarped at all), and within the band such a rate resolves
-    its analog gain 1 / sqrt(1 + (f / 100)^4) is above 0.99 up to 37 Hz, so leaving it out
+    fs = 200 Hz it cannot even be prewarped, tan() passing pi / 2). In the band such a rate
+    resolves accurately (below about fs / 5 <= 50 Hz) its analog gain
+    1 / sqrt(1 + (f / 100)^4) is above 0.97 (above 0.99 up to 37 Hz), so leaving it out
     costs less than its distorted digital version would.
 
     Accuracy (measured in ``tests/test_comfort.py``): at fs = 1000 Hz the digital magnitude
@@ -236,7 +238,8 @@ def weighting_sos(kind: Weighting, fs_hz: float) -> FloatArray:
     compression near Nyquist dominates, and no choice of a single prewarp frequency removes
     it: where |W| falls as 1/f the digital magnitude is (pi f / fs) / tan(pi f / fs) of the
     analog one (0.87 at f = fs / 5). At fs = 100 Hz the error reaches 3 % at 16 Hz for Wk,
-    9.7 Hz for Wd, 19 Hz for Wb.
+    9.7 Hz for Wd, 12.7 Hz for Wc and 19 Hz for Wb (8 %, 13 %, 12 % and 4 % at 20 Hz); keep
+    fs >= about 10 times the highest frequency of interest for 3 % accuracy.
 
     Parameters
     ----------
@@ -248,8 +251,8 @@ def weighting_sos(kind: Weighting, fs_hz: float) -> FloatArray:
     Returns
     -------
     numpy.ndarray
-        Array of shape (n_sections, 6) for :func:`scipy.signal.sosfilt` (read-only,
-        cached).
+        Array of shape (n_sections, 6) for :func:`scipy.signal.sosfilt` (a copy of a
+        cached design).
 
     Raises
     ------
@@ -257,7 +260,7 @@ def weighting_sos(kind: Weighting, fs_hz: float) -> FloatArray:
         If `kind` is unknown or `fs_hz` is not a finite number > 0.
     """
     _check_kind(kind)
-    return _sos_cached(kind, _check_fs(fs_hz))
+    return _sos_cached(kind, _check_fs(fs_hz)).copy()
 
 
 def weighted(a: npt.ArrayLike, fs_hz: float, kind: Weighting, axis: int = -1) -> FloatArray:
@@ -589,9 +592,7 @@ def en12299_nmv(
         raise ValueError(f"window_s must be a finite number > 0, got {window_s!r}")
     x, y, z = _as_record("ax", ax), _as_record("ay", ay), _as_record("az", az)
     if not x.size == y.size == z.size:
-        raise ValueError(
-            f"ax, ay, az must have the same length, got {x.size}, {y.size}, {z.size}"
-        )
+        raise ValueError(f"ax, ay, az must have the same length, got {x.size}, {y.size}, {z.size}")
     n_win = max(1, round(win * fs))
     n_windows = x.size // n_win
     if n_windows < 1:
@@ -600,7 +601,8 @@ def en12299_nmv(
             f"(window_s = {win:.6g} s)"
         )
     p95 = []
-    for sig, kind in ((x, "Wd"), (y, "Wd"), (z, "Wb")):
+    axes: tuple[tuple[FloatArray, Weighting], ...] = ((x, "Wd"), (y, "Wd"), (z, "Wb"))
+    for sig, kind in axes:
         w = weighted(sig, fs, kind)[: n_windows * n_win].reshape(n_windows, n_win)
         p95.append(float(np.percentile(rms(w, axis=1), 95.0)))
     # EN 12299 (notes): N_MV = 6 sqrt(aXP95^2 + aYP95^2 + aZP95^2)

@@ -196,8 +196,8 @@ class CapsuleBatch:
     @staticmethod
     def _pair_weights(w: np.ndarray) -> np.ndarray:
         out = np.zeros(core.NMSQ)
-        for m, (k, l) in enumerate(core.MSQ_PAIRS):
-            out[m] = np.mean(w[:, k] * w[:, l]) * (1.0 if k == l else 2.0)
+        for m, (k, j) in enumerate(core.MSQ_PAIRS):
+            out[m] = np.mean(w[:, k] * w[:, j]) * (1.0 if k == j else 2.0)
         return out
 
     # ------------------------------------------------------------------ episodes

@@ -186,7 +186,7 @@ class CapsuleEDSEnv(gym.Env[np.ndarray, np.ndarray]):
                                                 dict[str, Any]]:
         if self.batch.needs_reset[0]:
             raise RuntimeError("step: the episode has ended (or never started); call reset()")
-        a = check_action(action, self.action_space.shape)
+        a = check_action(action, tuple(self.action_space.shape or ()))
         forces = self.batch.forces_from_action(a[None, :]) if a.size else None
         info = self.batch.step(forces)
         self._last = info
@@ -213,7 +213,7 @@ class CapsuleEDSEnv(gym.Env[np.ndarray, np.ndarray]):
                             (float(acc[2]), float(acc[5])), guide,
                             speed_kmh=float(b.speed_kmh[0]))
 
-    def render(self) -> np.ndarray | None:  # type: ignore[override]
+    def render(self) -> np.ndarray | None:
         if self.render_mode is None:
             gym.logger.warn("render: no render_mode was set when the env was made")
             return None

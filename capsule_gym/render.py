@@ -288,9 +288,10 @@ class CapsuleRenderer:
 
         edge = {"ec": "k", "lw": 0.7}
         self._gw_line = line(ax_s, color=_C_GUIDEWAY, lw=1.6, solid_capstyle="butt")
+        # bogies over the carbody: at x100 they may overlap it, and they move most
+        self._p_side_car = poly(ax_s, self._carbody_side, fc=_C_CARBODY, **edge)
         self._p_side_bogie = [poly(ax_s, self._bogie_side, fc=c, alpha=0.9, **edge)
                               for c in (_C_FRONT, _C_REAR)]
-        self._p_side_car = poly(ax_s, self._carbody_side, fc=_C_CARBODY, **edge)
         self._l_side_sec = line(ax_s, color="k", lw=1.2)
         self._l_side_mag = line(ax_s, ls="none", marker="s", ms=3.0, mfc="k", mec="k")
 
@@ -298,11 +299,11 @@ class CapsuleRenderer:
             [poly(ax_f, w, fc=_C_GUIDEWAY, alpha=0.55, ec="none") for w in self._walls],
             [poly(ax_f, w, fill=False, ec=_C_GUIDEWAY, lw=0.8, ls="--") for w in self._walls],
         ]
+        self._p_front_car = poly(ax_f, self._carbody_front, fc=_C_CARBODY, alpha=0.8, **edge)
         self._p_front_bogie = [
             poly(ax_f, self._bogie_front, fc=_C_FRONT, alpha=0.85, **edge),
             poly(ax_f, self._bogie_front, fill=False, ec=_C_REAR, lw=1.2, ls="--"),
         ]
-        self._p_front_car = poly(ax_f, self._carbody_front, fc=_C_CARBODY, alpha=0.8, **edge)
         self._l_front_sec = line(ax_f, color="k", lw=1.0)
         self._l_front_mag = [
             line(ax_f, ls="none", marker="s", ms=3.5, mfc="k", mec="k"),
@@ -323,13 +324,13 @@ class CapsuleRenderer:
         # status line: static labels in the background, only the numbers are redrawn
         # (glyph rendering is the most expensive part of a frame)
         zt = 1.0 - 8.0 / self.height
-        txt = {"fontsize": fs + 1, "va": "top", "family": "monospace"}
+        txt: dict[str, Any] = {"fontsize": fs + 1, "va": "top", "family": "monospace"}
         fig.text(0.010, zt, "t =", ha="left", **txt)
-        fig.text(0.103, zt, "s", ha="left", **txt)
-        self._t_text = fig.text(0.098, zt, "", ha="right", animated=True, **txt)
-        self._v_labels = (fig.text(0.150, zt, "v =", ha="left", visible=False, **txt),
-                          fig.text(0.228, zt, "km/h", ha="left", visible=False, **txt))
-        self._v_text = fig.text(0.223, zt, "", ha="right", animated=True, **txt)
+        fig.text(0.120, zt, "s", ha="left", **txt)
+        self._t_text = fig.text(0.115, zt, "", ha="right", animated=True, **txt)
+        self._v_labels = (fig.text(0.165, zt, "v =", ha="left", visible=False, **txt),
+                          fig.text(0.255, zt, "km/h", ha="left", visible=False, **txt))
+        self._v_text = fig.text(0.250, zt, "", ha="right", animated=True, **txt)
         fig.text(0.99, zt, f"displacements and rotations drawn {mag}", ha="right",
                  color="#444444", **{**txt, "fontsize": fs})
         anim += [self._t_text, self._v_text]
@@ -519,8 +520,8 @@ class CapsuleRenderer:
             canvas.restore_region(self._background)
         for a in self._anim:
             self._fig.draw_artist(a)
-        buf = np.asarray(canvas.buffer_rgba())
-        out = np.empty(buf.shape[:2] + (3,), dtype=np.uint8)
+        buf: np.ndarray = np.asarray(canvas.buffer_rgba())
+        out: np.ndarray = np.empty(buf.shape[:2] + (3,), dtype=np.uint8)
         for c in range(3):  # channel by channel: 5x faster than one strided copy
             out[:, :, c] = buf[:, :, c]
         if out.shape[:2] != (self.height, self.width):  # pragma: no cover - size rounding

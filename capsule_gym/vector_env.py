@@ -24,7 +24,7 @@ def _with_masks(info: dict[str, Any], mask: np.ndarray) -> dict[str, Any]:
     return out
 
 
-class CapsuleEDSVectorEnv(VectorEnv):  # type: ignore[type-arg]
+class CapsuleEDSVectorEnv(VectorEnv):
     """``num_envs`` capsules in one batch; arguments as :class:`CapsuleEDSEnv`.
 
     ``reset(seed=s)`` seeds sub-environment ``i`` with ``s + i`` (as ``SyncVectorEnv``), so
@@ -94,7 +94,7 @@ class CapsuleEDSVectorEnv(VectorEnv):  # type: ignore[type-arg]
                                                  np.ndarray, dict[str, Any]]:
         if self.batch.needs_reset.any():
             raise RuntimeError("step: call reset() before the first step")
-        a = check_action(actions, self.action_space.shape)
+        a = check_action(actions, tuple(self.action_space.shape or ()))
         forces = self.batch.forces_from_action(a) if a.size else None
         info = self.batch.step(forces)
         obs = self.batch.observe()
@@ -115,6 +115,6 @@ class CapsuleEDSVectorEnv(VectorEnv):  # type: ignore[type-arg]
             obs = self.batch.observe()
         return obs, reward.astype(np.float64), terminated.copy(), truncated.copy(), out
 
-    def render(self) -> tuple[np.ndarray, ...] | None:  # type: ignore[override]
+    def render(self) -> tuple[np.ndarray, ...] | None:
         """Frames are not drawn for batches; use the single env for videos."""
         return None

@@ -231,3 +231,28 @@ def test_vector_bad_actions() -> None:
         venv.step(np.zeros((3, 6)))
     with pytest.raises(ValueError, match="NaN or inf"):
         venv.step(np.full((2, 6), np.nan))
+
+
+def test_render_rgb_array_and_record_video(tmp_path) -> None:
+    pytest.importorskip("moviepy")
+    from gymnasium.wrappers import RecordVideo
+
+    env = gym.make("CapsuleEDS-v0", render_mode="rgb_array", duration_s=0.3,
+                   coil_ripple=False)
+    assert env.metadata["render_fps"] == 100.0
+    env = RecordVideo(env, str(tmp_path), episode_trigger=lambda e: True, disable_logger=True)
+    env.reset(seed=0)
+    frame = env.render()
+    assert frame.shape == (400, 640, 3) and frame.dtype == np.uint8
+    done = False
+    while not done:
+        _, _, te, tr, _ = env.step(env.action_space.sample())
+        done = te or tr
+    env.close()
+    videos = list(tmp_path.glob("*.mp4"))
+    assert videos and videos[0].stat().st_size > 1000
+
+
+def test_check_env_with_render() -> None:
+    env = gym.make("CapsuleEDS-v0", render_mode="rgb_array", **FAST)
+    check_env(env.unwrapped)
