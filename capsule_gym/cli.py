@@ -117,6 +117,37 @@ def cmd_reproduce(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_benchmark(args: argparse.Namespace) -> int:
+    from .benchmark import run_benchmark
+
+    def _list(text: str, name: str) -> list[str]:
+        items = [t.strip() for t in text.split(",") if t.strip()]
+        if not items:
+            raise ConfigError(f"{name}: expected a comma-separated list")
+        return items
+
+    try:
+        speeds = [float(x) for x in _list(args.speeds, "speeds")]
+    except ValueError:
+        raise ConfigError(f"speeds: expected numbers in km/h, got {args.speeds!r}") from None
+    info = run_benchmark(args.out, designs=_list(args.designs, "designs"), speeds=speeds,
+                         n_seeds=args.seeds, controllers=_list(args.controllers, "controllers"),
+                         duration_s=args.duration_s, policy_dir=args.policy_dir, progress=print)
+    print(f"wrote {info['md']}")
+    return 0
+
+
+def cmd_train(args: argparse.Namespace) -> int:
+    from .training import train
+
+    out = args.out or f"runs/{args.algo}_{args.design}_seed{args.seed}"
+    run = train(args.algo, args.design, out, seed=args.seed, timesteps=args.timesteps,
+                conf_file=args.conf_file, progress_bar=not args.no_progress,
+                command=["capsule-gym", *sys.argv[1:]])
+    print(f"wrote {run / 'model.zip'}")
+    return 0
+
+
 def _positive(text: str) -> float:
     try:
         v = float(text)
@@ -196,6 +227,30 @@ def build_parser() -> argparse.ArgumentParser:
     sp.add_argument("--irregularity", default="paper")
     sp.add_argument("--config", default=None)
     sp.set_defaults(func=cmd_reproduce)
+
+    sp = sub.add_parser("benchmark", help="passive vs skyhook vs LQR vs trained policies")
+    sp.add_argument("--out", default="benchmark", help="output folder")
+    sp.add_argument("--designs", default="A,B,C")
+    sp.add_argument("--speeds", default="300,600,900", help="km/h, comma-separated")
+    sp.add_argument("--seeds", type=int, default=5, help="number of held-out seeds")
+    sp.add_argument("--controllers", default="passive,skyhook,lqr,policy")
+    sp.add_argument("--duration-s", dest="duration_s", type=_positive, default=30.0)
+    sp.add_argument("--policy-dir", dest="policy_dir", default=None,
+                    help="folder with <design>/model.zip (default: the shipped policies/)")
+    sp.set_defaults(func=cmd_benchmark)
+
+    sp = sub.add_parser("train", help="train an SB3 ride-comfort controller (resumes)")
+    sp.add_argument("--algo", default="sac", help="sac, ppo or td3")
+    sp.add_argument("--design", default="A")
+    sp.add_argument("--seed", type=_seed, default=0)
+    sp.add_argument("--timesteps", type=int, default=None,
+                    help="override n_timesteps of the hyperparameter file")
+    sp.add_argument("--conf-file", dest="conf_file", default=None,
+                    help="rl_zoo3-format YAML (default configs/agents/<algo>.yml)")
+    sp.add_argument("--out", default=None,
+                    help="run folder (default runs/<algo>_<design>_seed<seed>)")
+    sp.add_argument("--no-progress", dest="no_progress", action="store_true")
+    sp.set_defaults(func=cmd_train)
     return p
 
 

@@ -323,6 +323,7 @@ class CapsuleBatch:
             "speed_kmh": self.speed_kmh.copy(),
             "time_s": self.fleet.times.copy(),
             "carbody_acc_m_s2": self.rec_a[:, 0, [core.ZC, core.YC]],
+            "secondary_stroke_m": np.concatenate([sv, sl], axis=1),
         }
 
     def applied_forces(self) -> np.ndarray:
@@ -334,20 +335,27 @@ class CapsuleBatch:
         return self.fleet.u.copy()
 
     # ------------------------------------------------------------------ observations
+    @staticmethod
+    def observation_size_for(observation: str) -> int:
+        """Length of the observation vector in mode ``observation``."""
+        return 42 if observation == "full" else 43
+
     def observation_size(self) -> int:
-        return 36 if self.s.observation == "full" else 37
+        return self.observation_size_for(self.s.observation)
 
     def observe(self) -> np.ndarray:
         """Scaled, clipped float32 observations (n, obs_dim) of the current state."""
         op = self.s.env.observation
         s = self.fleet.states
         acc = self.rec_a[:, 0, :]
+        force = self.applied_forces() / self.force_max
         if self.s.observation == "full":
-            obs = np.empty((self.n, 36))
+            obs = np.empty((self.n, 42))
             obs[:, :30] = s[:, : 2 * core.NQ]
             obs[:, 30:35] = acc[:, CARBODY_IDX]
             obs[:, :35] *= self.obs_inv_scale
-            obs[:, 35] = self.speed_kmh / op.speed_scale_kmh
+            obs[:, 35:41] = force
+            obs[:, 41] = self.speed_kmh / op.speed_scale_kmh
         else:
             sen = self.s.env.sensors
             a5 = acc[:, CARBODY_IDX]
@@ -368,7 +376,7 @@ class CapsuleBatch:
                     strokes[i] += sen.stroke_noise_m * r.standard_normal(6)
             obs = np.concatenate([
                 accel / op.acc_scale_m_s2, gaps / op.gap_scale_m, strokes / op.stroke_scale_m,
-                (self.speed_kmh / op.speed_scale_kmh)[:, None],
+                force, (self.speed_kmh / op.speed_scale_kmh)[:, None],
             ], axis=1)
         obs = np.nan_to_num(obs, nan=0.0, posinf=op.clip, neginf=-op.clip)
         return np.clip(obs, -op.clip, op.clip).astype(np.float32)

@@ -81,12 +81,13 @@ class CapsuleEDSEnv(gym.Env[np.ndarray, np.ndarray]):
     ``Box(-10, 10, float32)``, scaled to order one and clipped (scales in
     ``configs/env.yaml``).
 
-    * ``"full"`` (36): the 15 displacements and 15 rates relative to equilibrium
-      (order of Eq. 37), the 5 carbody accelerations (bounce, lateral, roll, pitch, yaw)
-      and the speed.
-    * ``"sensors"`` (37): what a vehicle can measure, with noise: 6 carbody accelerometers
+    * ``"full"`` (42): the 15 displacements and 15 rates relative to equilibrium
+      (order of Eq. 37), the 5 carbody accelerations (bounce, lateral, roll, pitch, yaw),
+      the 6 applied actuator forces / max force (zero when passive) and the speed.
+    * ``"sensors"`` (43): what a vehicle can measure, with noise: 6 carbody accelerometers
       at the actuator points (4 vertical, 2 lateral), 16 vertical and 8 lateral magnet gap
-      deviations, 6 secondary strokes (4 vertical, 2 lateral), and the speed.
+      deviations, 6 secondary strokes (4 vertical, 2 lateral), the 6 actuator load cells
+      (applied force / max force) and the speed.
 
     ## Rewards
 

@@ -41,7 +41,7 @@ def test_make_vec_is_native_batched() -> None:
     assert isinstance(venv.unwrapped, CapsuleEDSVectorEnv)
     assert venv.unwrapped.batch.n == 3  # one core batch, not three envs
     obs, info = venv.reset(seed=7)
-    assert obs.shape == (3, 36) and obs.dtype == np.float32
+    assert obs.shape == (3, 42) and obs.dtype == np.float32
     venv.close()
 
 

@@ -27,7 +27,7 @@ def test_adapter_autoreset_infos() -> None:
     venv = make_sb3_vec_env(num_envs=2, duration_s=0.05, coil_ripple=False)
     venv.seed(3)
     obs = venv.reset()
-    assert obs.shape == (2, 36)
+    assert obs.shape == (2, 42)
     for _ in range(4):
         obs, rew, dones, infos = venv.step(np.zeros((2, 6), dtype=np.float32))
         assert rew.dtype == np.float32 and dones.dtype == bool
@@ -36,7 +36,7 @@ def test_adapter_autoreset_infos() -> None:
     assert dones.all()
     for info in infos:
         assert info["TimeLimit.truncated"] is True
-        assert info["terminal_observation"].shape == (36,)
+        assert info["terminal_observation"].shape == (42,)
         assert "reward_terms" in info
 
 

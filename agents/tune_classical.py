@@ -1,0 +1,102 @@
+"""Tune the classical controllers' gains and write ``configs/controllers.yaml``.
+
+Procedure (reproducible, no hand-picked constants):
+
+* tuning runs: 600 km/h, 30 s, irregularity ``paper``, coil ripple off, seeds 1000-1002
+  (disjoint from training seeds, the training evaluation seeds 50000+ and the
+  benchmark's held-out seeds 900000+);
+* skyhook (``sensors`` observations, the passive damper cancelled): a log grid of skyhook
+  coefficients; the vertical coefficient minimises the mean vertical RMS carbody
+  acceleration and the lateral one the lateral RMS (the two directions barely couple),
+  among gains whose episodes all run to the end;
+* LQR (``full`` observations): the environment's own reward weights (force 0.01, stroke
+  0.1) are the Riccati weights; a sweep of the force weight x0.1, x1, x10 keeps the one
+  with the lowest comfort cost (mean of vertical^2 + lateral^2 RMS).
+
+Usage: python agents/tune_classical.py [--designs A,B,C] [--dry-run]
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+import numpy as np
+import yaml
+
+from capsule_gym.config import config_dir
+from capsule_gym.controllers import LQRController, LQRWeights, SkyhookController, SkyhookGains
+from capsule_gym.engine import make_settings
+from capsule_gym.evaluate import run_episodes
+from capsule_gym.simulate import write_atomic
+
+SEEDS = (1000, 1001, 1002)
+SPEED = 600.0
+SKY_GRID = (1e3, 4e3, 1.6e4, 6.4e4, 1.28e5, 2.56e5, 5.12e5, 1.024e6, 2.048e6)
+LQR_FORCE = (0.001, 0.01, 0.1)
+
+
+def _kw(design: str, observation: str) -> dict:
+    return {"design": design, "speed_kmh": SPEED, "duration_s": 30.0, "coil_ripple": False,
+            "observation": observation, "irregularity": "paper"}
+
+
+def tune(design: str) -> dict:
+    kw = _kw(design, "sensors")
+    st = make_settings(**kw)
+    rows = []
+    for c in SKY_GRID:
+        ctl = SkyhookController(st, SkyhookGains(c, c))
+        ms = run_episodes(ctl.act, SEEDS, kw, reset=ctl.reset)
+        rows.append((c, np.mean([m.rms_acc_vertical for m in ms]),
+                     np.mean([m.rms_acc_lateral for m in ms]), any(m.terminated for m in ms)))
+        print(f"{design} skyhook c={c:g}: vertical {rows[-1][1] * 1e3:.3f} mm/s^2, "
+              f"lateral {rows[-1][2] * 1e3:.3f}", file=sys.stderr)
+    ok = [r for r in rows if not r[3]]
+    cv = min(ok, key=lambda r: r[1])
+    cl = min(ok, key=lambda r: r[2])
+    kw_full = _kw(design, "full")
+    st_full = make_settings(**kw_full)
+    lq = []
+    for fw in LQR_FORCE:
+        ctl_l = LQRController(st_full, LQRWeights(fw, 0.1))
+        ms = run_episodes(ctl_l.act, SEEDS, kw_full, reset=ctl_l.reset)
+        v = np.mean([m.rms_acc_vertical for m in ms])
+        lat = np.mean([m.rms_acc_lateral for m in ms])
+        lq.append((fw, v, lat, v * v + lat * lat))
+        print(f"{design} lqr force_weight={fw:g}: vertical {v * 1e3:.3f}, lateral "
+              f"{lat * 1e3:.3f}", file=sys.stderr)
+    best = min(lq, key=lambda r: r[3])
+    return {
+        "skyhook": {"c_vertical_N_s_m": float(cv[0]), "c_lateral_N_s_m": float(cl[0]),
+                    "highpass_hz": 0.2, "cancel_passive": True,
+                    "tuned_rms_mm_s2": [round(float(cv[1]) * 1e3, 4),
+                                        round(float(cl[2]) * 1e3, 4)]},
+        "lqr": {"force_weight": float(best[0]), "stroke_weight": 0.1,
+                "tuned_rms_mm_s2": [round(float(best[1]) * 1e3, 4),
+                                    round(float(best[2]) * 1e3, 4)]},
+    }
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--designs", default="A,B,C")
+    ap.add_argument("--dry-run", action="store_true")
+    args = ap.parse_args(argv)
+    out = {d: tune(d) for d in args.designs.split(",")}
+    header = ("# Written by agents/tune_classical.py (procedure in its docstring): tuning seeds "
+              f"{list(SEEDS)}, {SPEED:g} km/h, 30 s, irregularity 'paper'.\n"
+              "# tuned_rms_mm_s2: [vertical, lateral] mean RMS carbody acceleration at the "
+              "chosen gains.\n")
+    text = header + yaml.safe_dump(out, sort_keys=False)
+    print(text)
+    if not args.dry_run:
+        path = Path(config_dir()) / "controllers.yaml"
+        write_atomic(path, text)
+        print(f"wrote {path}", file=sys.stderr)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

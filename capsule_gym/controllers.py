@@ -1,0 +1,348 @@
+"""Classical ride-comfort controllers with one interface: observations in, actions out.
+
+Each works on the single env (``obs`` of shape (d,)) and the vector env ((n, d)):
+
+* :class:`PassiveController`: no force (the paper's baseline).
+* :class:`SkyhookController`: F = -c_sky * absolute carbody velocity at each actuator point
+  (Li and Goodall's skyhook; comfort-and-guideway.md). In ``"full"`` mode the velocity is
+  read from the state, in ``"sensors"`` mode it is the leaky integral of the accelerometers
+  (high-passed at ``highpass_hz`` so that drift and gradients are not fought).
+* :class:`LQRController`: u = -K x, K from the physics core's linearisation (A, B) and the
+  environment's own cost (floor-point accelerations, force and stroke penalties) by
+  scipy's continuous Riccati solver; saturated by the env's [-1, 1] action bounds.
+
+Gains are not picked by hand: ``agents/tune_classical.py`` tunes them on tuning seeds
+(disjoint from the benchmark's held-out seeds) and writes ``configs/controllers.yaml``.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass
+from typing import Any, Protocol
+
+import numpy as np
+from scipy.linalg import expm, solve_discrete_are
+
+from . import core
+from .config import ConfigError, config_dir, load_yaml
+from .engine import EnvSettings
+from .linear import linearize
+
+
+class Controller(Protocol):
+    """Observation (n, d) to action (n, 6) in [-1, 1]; ``reset`` at episode starts."""
+
+    name: str
+
+    def reset(self, n: int, mask: np.ndarray | None = None) -> None: ...
+
+    def act(self, obs: np.ndarray) -> np.ndarray: ...
+
+
+def _batched(obs: np.ndarray) -> tuple[np.ndarray, bool]:
+    o = np.asarray(obs, dtype=np.float64)
+    return (o[None, :], True) if o.ndim == 1 else (o, False)
+
+
+class _Geometry:
+    """What the controllers need to know of the env: scales, geometry, force limits."""
+
+    def __init__(self, settings: EnvSettings) -> None:
+        self.settings = settings
+        veh = settings.model.vehicle
+        op = settings.env.observation
+        self.obs_mode = settings.observation
+        self.inv_scale = 1.0 / np.array(
+            [op.displacement_scale_m] * 6 + [op.rotation_scale_rad] * 9
+            + [op.velocity_scale_m_s] * 6 + [op.rotation_rate_scale_rad_s] * 9)
+        self.acc_scale = op.acc_scale_m_s2
+        self.speed_scale = op.speed_scale_kmh
+        act = settings.env.actuator
+        self.force_max = np.array([act.vertical_force_max_kN] * 4
+                                  + [act.lateral_force_max_kN] * 2) * 1e3
+        self.bs = veh.secondary_half_track_m
+        self.hc = veh.secondary_height_carbody_m
+        self.hb = veh.secondary_height_bogie_m
+        self.xb = 0.5 * veh.bogie_spacing_m * np.array([1.0, -1.0])
+        self.dt = 1.0 / settings.control_hz
+
+    def state(self, obs: np.ndarray) -> np.ndarray:
+        """The 30 mechanical states (SI) from "full" observations."""
+        return obs[:, :30] / self.inv_scale
+
+    def speed_kmh(self, obs: np.ndarray) -> np.ndarray:
+        return obs[:, -1] * self.speed_scale
+
+    def point_velocity(self, x: np.ndarray) -> np.ndarray:
+        """Absolute carbody velocity at the 6 actuator points, (n, 6)."""
+        v = x[:, core.NQ:]
+        out = np.empty((x.shape[0], 6))
+        k = 0
+        for b in range(2):
+            for sg in (1.0, -1.0):
+                out[:, k] = (v[:, core.ZC] + sg * self.bs * v[:, core.RC]
+                             - self.xb[b] * v[:, core.PC])
+                k += 1
+        for b in range(2):
+            out[:, 4 + b] = v[:, core.YC] + self.xb[b] * v[:, core.WC] - self.hc * v[:, core.RC]
+        return out
+
+    def bogie_point_velocity(self, x: np.ndarray) -> np.ndarray:
+        """Velocity of the bogie end of each actuator, (n, 6); point minus this = stroke rate."""
+        v = x[:, core.NQ:]
+        out = np.empty((x.shape[0], 6))
+        k = 0
+        for b in range(2):
+            for sg in (1.0, -1.0):
+                out[:, k] = v[:, core.ZF + b] + sg * self.bs * v[:, core.RF + b]
+                k += 1
+        for b in range(2):
+            out[:, 4 + b] = v[:, core.YF + b] - self.hb * v[:, core.RF + b]
+        return out
+
+
+class PassiveController:
+    """No actuator force."""
+
+    name = "passive"
+
+    def __init__(self, settings: EnvSettings | None = None) -> None:
+        self.n_act = 0 if settings is not None and settings.control == "passive" else 6
+
+    def reset(self, n: int, mask: np.ndarray | None = None) -> None:
+        return None
+
+    def act(self, obs: np.ndarray) -> np.ndarray:
+        o, single = _batched(obs)
+        a = np.zeros((o.shape[0], self.n_act), dtype=np.float32)
+        return a[0] if single else a
+
+
+@dataclass(frozen=True)
+class SkyhookGains:
+    c_vertical_N_s_m: float
+    c_lateral_N_s_m: float
+    highpass_hz: float = 0.2
+    cancel_passive: bool = True
+
+
+class SkyhookController:
+    """Skyhook damping at the actuator points (see module docstring).
+
+    With ``cancel_passive`` the actuator also supplies the passive secondary damper's
+    force with opposite sign (F = c_sec * stroke rate - c_sky * v_abs), so that the
+    carbody sees the skyhook damper instead of, not beside, the relative damper: the
+    classical full-active skyhook. Without it the passive damper keeps transmitting the
+    bogies' 3 Hz motion, which dominates the carbody acceleration here.
+    """
+
+    name = "skyhook"
+
+    def __init__(self, settings: EnvSettings, gains: SkyhookGains) -> None:
+        self.g = _Geometry(settings)
+        self.gains = gains
+        self.c = np.array([gains.c_vertical_N_s_m] * 4 + [gains.c_lateral_N_s_m] * 2)
+        veh = settings.model.vehicle
+        # passive damper at each actuator point: half of c_sv per side, c_sl per bogie
+        self.c_sec = np.array([0.5 * veh.secondary_vertical_damping_N_s_m] * 4
+                              + [veh.secondary_lateral_damping_N_s_m] * 2)
+        if not gains.cancel_passive:
+            self.c_sec = np.zeros(6)
+        self.v: np.ndarray | None = None
+        self.stroke_prev: np.ndarray | None = None
+        # leaky integrator v' = a - w_hp v, discretised exactly at the control step
+        self.decay = math.exp(-2 * math.pi * gains.highpass_hz * self.g.dt)
+        op = settings.env.observation
+        self.stroke_scale = op.stroke_scale_m
+
+    def reset(self, n: int, mask: np.ndarray | None = None) -> None:
+        if self.v is None or mask is None or self.v.shape[0] != n:
+            self.v = np.zeros((n, 6))
+            self.stroke_prev = None
+        else:
+            self.v[mask] = 0.0
+            if self.stroke_prev is not None:
+                self.stroke_prev[mask] = np.nan
+
+    def act(self, obs: np.ndarray) -> np.ndarray:
+        o, single = _batched(obs)
+        if self.g.obs_mode == "full":
+            x = self.g.state(o)
+            v = self.g.point_velocity(x)
+            rel = v - self.g.bogie_point_velocity(x)
+        else:
+            if self.v is None or self.v.shape[0] != o.shape[0]:
+                self.reset(o.shape[0])
+            assert self.v is not None
+            acc = o[:, :6] * self.g.acc_scale  # accelerometers at the actuator points
+            self.v = self.decay * self.v + acc * self.g.dt
+            v = self.v
+            stroke = o[:, 30:36] * self.stroke_scale  # sensors layout: 6 acc, 24 gaps, 6 strokes
+            if self.stroke_prev is None:
+                self.stroke_prev = stroke.copy()
+            prev = np.where(np.isnan(self.stroke_prev), stroke, self.stroke_prev)
+            rel = (stroke - prev) / self.g.dt
+            self.stroke_prev = stroke.copy()
+        f = self.c_sec * rel - self.c * v
+        a = np.clip(f / self.g.force_max, -1.0, 1.0).astype(np.float32)
+        return a[0] if single else a
+
+
+@dataclass(frozen=True)
+class LQRWeights:
+    force_weight: float       # on (F / F_max)^2, relative to the env's reward weights
+    stroke_weight: float      # on (stroke / limit)^2
+    speeds_kmh: tuple[float, ...] = (300.0, 450.0, 600.0, 750.0, 900.0)
+
+
+def lqr_gain(settings: EnvSettings, speed_kmh: float, weights: LQRWeights) -> np.ndarray:
+    """K (6 x 30) minimising the env's comfort cost plus ``weights`` at ``speed_kmh``.
+
+    Cost: integral of sum_p (a_v,p^2 + a_l,p^2) / (P a_ref^2) + w_f |F / F_max|^2 / 6
+    + w_s (|s_v / l_v|^2 / 4 + |s_l / l_l|^2 / 2) / 2, with the floor-point accelerations
+    a = C x + D u read off the linearisation (so the cross term N = C' D enters the
+    Riccati equation) and the strokes s = S x.
+    """
+    cfg = settings.model
+    lin = linearize(cfg, speed_kmh)
+    a_mat, b_mat = lin.A, lin.B
+    rew = settings.env.reward
+    lim = settings.env.limits
+    pts = np.asarray(rew.floor_points_m, dtype=float)
+    rows = [core.NQ + i for i in (core.ZC, core.YC, core.RC, core.PC, core.WC)]
+    acc_x, acc_u = a_mat[rows], b_mat[rows]  # carbody accelerations (5) = acc_x x + acc_u u
+    w_rows = []
+    for x, y, z in pts:
+        w_rows.append(np.sqrt(rew.vertical_weight) * np.array([1, 0, y, -x, 0]))
+        w_rows.append(np.sqrt(rew.lateral_weight) * np.array([0, 1, -z, 0, x]))
+    w = np.array(w_rows) / math.sqrt(len(pts)) / rew.acc_scale_m_s2
+    c_mat, d_mat = w @ acc_x, w @ acc_u
+    veh = cfg.vehicle
+    bs, hc, hb = veh.secondary_half_track_m, veh.secondary_height_carbody_m, \
+        veh.secondary_height_bogie_m
+    xb = 0.5 * veh.bogie_spacing_m * np.array([1.0, -1.0])
+    s_rows = []
+    for b in range(2):
+        for sg in (1.0, -1.0):
+            r = np.zeros(30)
+            r[core.ZC], r[core.RC], r[core.PC] = 1.0, sg * bs, -xb[b]
+            r[core.ZF + b], r[core.RF + b] = -1.0, -sg * bs
+            s_rows.append(r / lim.stroke_vertical_m / 2.0)
+    for b in range(2):
+        r = np.zeros(30)
+        r[core.YC], r[core.WC], r[core.RC] = 1.0, xb[b], -hc
+        r[core.YF + b], r[core.RF + b] = -1.0, hb
+        s_rows.append(r / lim.stroke_lateral_m / math.sqrt(2.0))
+    s_mat = np.array(s_rows) * math.sqrt(0.5 * weights.stroke_weight)
+    force_max = np.array([settings.env.actuator.vertical_force_max_kN] * 4
+                         + [settings.env.actuator.lateral_force_max_kN] * 2) * 1e3
+    # augment with the actuator lag f' = (u - f) / tau: the accelerations depend on the
+    # applied force f, the command u only reaches them through the lag
+    tau = settings.env.actuator.tau_s
+    nx, nu = a_mat.shape[0], b_mat.shape[1]
+    if tau > 0:
+        a_aug = np.block([[a_mat, b_mat], [np.zeros((nu, nx)), -np.eye(nu) / tau]])
+        b_aug = np.vstack([np.zeros((nx, nu)), np.eye(nu) / tau])
+        c_aug = np.hstack([c_mat, d_mat])
+        s_aug = np.hstack([s_mat, np.zeros((s_mat.shape[0], nu))])
+        q = c_aug.T @ c_aug + s_aug.T @ s_aug
+        # the force penalty is on the applied force (as in the reward), plus a small one
+        # on the command so that R is positive definite
+        fpen = weights.force_weight / 6.0 * np.diag(1.0 / force_max ** 2)
+        q[nx:, nx:] += fpen
+        r_mat = 1e-3 * fpen
+        n_mat = np.zeros((nx + nu, nu))
+    else:
+        a_aug, b_aug = a_mat, b_mat
+        q = c_mat.T @ c_mat + s_mat.T @ s_mat
+        r_mat = d_mat.T @ d_mat + weights.force_weight / 6.0 * np.diag(1.0 / force_max ** 2)
+        n_mat = c_mat.T @ d_mat
+    # discrete design at the control rate: the controller holds its command for one step
+    dt = 1.0 / settings.control_hz
+    ad, bd = _zoh(a_aug, b_aug, dt)
+    p = solve_discrete_are(ad, bd, q * dt, r_mat * dt, s=n_mat * dt)
+    return np.linalg.solve(r_mat * dt + bd.T @ p @ bd, bd.T @ p @ ad + (n_mat * dt).T)
+
+
+def _zoh(a: np.ndarray, b: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
+    """Zero-order-hold discretisation by the matrix exponential of [[A, B], [0, 0]]."""
+    n, m = b.shape
+    blk = np.zeros((n + m, n + m))
+    blk[:n, :n] = a * dt
+    blk[:n, n:] = b * dt
+    e = expm(blk)
+    return e[:n, :n], e[:n, n:]
+
+
+class LQRController:
+    """Full-state LQR (needs ``observation="full"``); one gain per speed on a grid."""
+
+    name = "lqr"
+
+    def __init__(self, settings: EnvSettings, weights: LQRWeights) -> None:
+        if settings.observation != "full":
+            raise ConfigError("controller lqr: needs observation='full' (the full state)")
+        self.g = _Geometry(settings)
+        lo, hi = settings.speed_kmh
+        grid = sorted({min(max(v, lo), hi) for v in weights.speeds_kmh} | {lo, hi})
+        self.speeds = np.array(grid)
+        self.gains = np.stack([lqr_gain(settings, v, weights) for v in grid])
+        tau = settings.env.actuator.tau_s
+        # per-step decay of the first-order actuator lag (exact for a held command)
+        self.lag = math.exp(-self.g.dt / tau) if tau > 0 else 0.0
+        self.f: np.ndarray | None = None
+
+    def reset(self, n: int, mask: np.ndarray | None = None) -> None:
+        if self.f is None or mask is None or self.f.shape[0] != n:
+            self.f = np.zeros((n, 6))
+        else:
+            self.f[mask] = 0.0
+
+    def act(self, obs: np.ndarray) -> np.ndarray:
+        o, single = _batched(obs)
+        x = self.g.state(o)
+        if self.f is None or self.f.shape[0] != o.shape[0]:
+            self.reset(o.shape[0])
+        assert self.f is not None
+        k = np.abs(self.speeds[None, :] - self.g.speed_kmh(o)[:, None]).argmin(axis=1)
+        gains = self.gains[k]
+        if self.lag > 0:
+            # applied forces: measured (the observation carries them) rather than modelled
+            self.f = o[:, 35:41] * self.g.force_max
+            z = np.concatenate([x, self.f], axis=1)
+        else:
+            z = x
+        u = -np.einsum("nij,nj->ni", gains, z)
+        a = np.clip(u / self.g.force_max, -1.0, 1.0)
+        a32 = a.astype(np.float32)
+        return a32[0] if single else a32
+
+
+def load_gains(design: str, path: str | None = None) -> dict[str, Any]:
+    """Tuned gains of ``design`` from ``configs/controllers.yaml``."""
+    data = load_yaml(path or config_dir() / "controllers.yaml")
+    if design not in data:
+        raise ConfigError(f"controllers.yaml: no gains for design {design!r}; run "
+                          "agents/tune_classical.py")
+    return dict(data[design])
+
+
+def make_controller(name: str, settings: EnvSettings,
+                    gains: Mapping[str, Any] | None = None) -> Controller:
+    """``passive``, ``skyhook`` or ``lqr`` for ``settings`` with tuned (or given) gains."""
+    if name == "passive":
+        return PassiveController(settings)
+    g = dict(gains) if gains is not None else load_gains(settings.design)
+    if name == "skyhook":
+        sk = g["skyhook"]
+        return SkyhookController(settings, SkyhookGains(
+            float(sk["c_vertical_N_s_m"]), float(sk["c_lateral_N_s_m"]),
+            float(sk.get("highpass_hz", 0.2)), bool(sk.get("cancel_passive", True))))
+    if name == "lqr":
+        lq = g["lqr"]
+        return LQRController(settings, LQRWeights(float(lq["force_weight"]),
+                                                  float(lq["stroke_weight"])))
+    raise ConfigError(f"controller: {name!r} is not known; allowed values: passive, skyhook, "
+                      "lqr, policy")

@@ -1,0 +1,75 @@
+"""Classical controllers: one interface on single and vector envs, and they work."""
+
+from __future__ import annotations
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+from capsule_gym.config import ConfigError
+from capsule_gym.controllers import make_controller
+from capsule_gym.engine import make_settings
+from capsule_gym.evaluate import run_episodes
+
+SHORT = {"design": "B", "speed_kmh": 600.0, "duration_s": 5.0, "coil_ripple": False}
+
+
+def _mean_rms(ms) -> tuple[float, float]:
+    return (float(np.mean([m.rms_acc_vertical for m in ms])),
+            float(np.mean([m.rms_acc_lateral for m in ms])))
+
+
+@pytest.fixture(scope="module")
+def passive_rms() -> tuple[float, float]:
+    kw = {**SHORT, "control": "passive"}
+    ctl = make_controller("passive", make_settings(**kw))
+    return _mean_rms(run_episodes(ctl.act, [7, 8], kw))
+
+
+@pytest.mark.parametrize("name,observation", [("skyhook", "sensors"), ("skyhook", "full"),
+                                              ("lqr", "full")])
+def test_controller_lowers_rms_against_passive(passive_rms, name: str, observation: str
+                                               ) -> None:
+    kw = {**SHORT, "observation": observation}
+    ctl = make_controller(name, make_settings(**kw))
+    v, lat = _mean_rms(run_episodes(ctl.act, [7, 8], kw, reset=ctl.reset))
+    assert v < 0.8 * passive_rms[0]
+    assert lat < 0.8 * passive_rms[1]
+
+
+@pytest.mark.parametrize("name", ["passive", "skyhook", "lqr"])
+def test_same_interface_single_and_vector(name: str) -> None:
+    kw = {**SHORT, "duration_s": 0.2}
+    st = make_settings(**kw)
+    ctl = make_controller(name, st)
+    env = gym.make("CapsuleEDS-v0", **kw)
+    obs, _ = env.reset(seed=0)
+    ctl.reset(1)
+    a = ctl.act(obs)
+    assert a.shape == (6,) and a.dtype == np.float32
+    env.step(a)
+    venv = gym.make_vec("CapsuleEDS-v0", num_envs=3, **kw)
+    obs, _ = venv.reset(seed=0)
+    ctl.reset(3)
+    acts = ctl.act(obs)
+    assert acts.shape == (3, 6)
+    venv.step(acts)
+    assert np.all(np.abs(acts) <= 1.0)
+
+
+def test_lqr_needs_full_state() -> None:
+    with pytest.raises(ConfigError, match="lqr: needs observation='full'"):
+        make_controller("lqr", make_settings(**{**SHORT, "observation": "sensors"}))
+
+
+def test_unknown_controller() -> None:
+    with pytest.raises(ConfigError, match="controller: 'pid' is not known; allowed values"):
+        make_controller("pid", make_settings(**SHORT))
+
+
+def test_gains_come_from_the_tuning_file() -> None:
+    from capsule_gym.controllers import load_gains
+
+    g = load_gains("A")
+    assert g["skyhook"]["c_vertical_N_s_m"] > 0
+    assert "tuned_rms_mm_s2" in g["lqr"]
