@@ -137,6 +137,22 @@ def cmd_benchmark(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_sweep(args: argparse.Namespace) -> int:
+    from .sweep import run_sweep
+
+    info = run_sweep(args.config, args.out, address=args.address,
+                     cpus_per_trial=args.cpus_per_trial, name=args.name)
+    return 1 if info["errors"] else 0
+
+
+def cmd_hpo(args: argparse.Namespace) -> int:
+    from .sweep import run_hpo
+
+    run_hpo(args.algo, args.design, args.out, n_trials=args.trials, timesteps=args.timesteps,
+            storage=args.storage, study_name=args.study_name, write_yaml=args.write_yaml)
+    return 0
+
+
 def cmd_train(args: argparse.Namespace) -> int:
     from .training import train
 
@@ -238,6 +254,27 @@ def build_parser() -> argparse.ArgumentParser:
     sp.add_argument("--policy-dir", dest="policy_dir", default=None,
                     help="folder with <design>/model.zip (default: the shipped policies/)")
     sp.set_defaults(func=cmd_benchmark)
+
+    sp = sub.add_parser("sweep", help="grid of training runs on Ray Tune (resumes)")
+    sp.add_argument("--config", default="configs/sweeps/default.yml")
+    sp.add_argument("--out", default="runs/sweep")
+    sp.add_argument("--name", default="sweep", help="experiment name (resume key)")
+    sp.add_argument("--address", default=None, help="Ray cluster address (default: local)")
+    sp.add_argument("--cpus-per-trial", dest="cpus_per_trial", type=_positive, default=None)
+    sp.set_defaults(func=cmd_sweep)
+
+    sp = sub.add_parser("hpo", help="Optuna hyperparameter search (TPE, median pruner)")
+    sp.add_argument("--algo", default="ppo")
+    sp.add_argument("--design", default="A")
+    sp.add_argument("--trials", type=int, default=20)
+    sp.add_argument("--timesteps", type=int, default=100_000)
+    sp.add_argument("--storage", default=None,
+                    help="SQLAlchemy URL (default sqlite:///<out>/optuna.db)")
+    sp.add_argument("--study-name", dest="study_name", default=None)
+    sp.add_argument("--out", default="runs/hpo")
+    sp.add_argument("--write-yaml", dest="write_yaml", default=None,
+                    help="rl_zoo3 YAML for the best parameters (default <out>/<algo>_best.yml)")
+    sp.set_defaults(func=cmd_hpo)
 
     sp = sub.add_parser("train", help="train an SB3 ride-comfort controller (resumes)")
     sp.add_argument("--algo", default="sac", help="sac, ppo or td3")

@@ -104,6 +104,11 @@ def _convert(value: Any, tp: Any, path: str) -> Any:
             return tuple(_convert(v, a, f"{path}[{i}]")
                          for i, (v, a) in enumerate(zip(value, args, strict=True)))
         return [_convert(v, args[0], f"{path}[{i}]") for i, v in enumerate(value)]
+    if origin is dict:
+        if not isinstance(value, Mapping):
+            raise ConfigError(f"{path}: expected a mapping, got {type(value).__name__}")
+        vt = get_args(tp)[1] if get_args(tp) else Any
+        return {str(k): _convert(v, vt, f"{path}.{k}") for k, v in value.items()}
     if isinstance(tp, type) and dataclasses.is_dataclass(tp):
         if isinstance(value, tp):
             return value

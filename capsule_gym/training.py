@@ -19,6 +19,7 @@ import re
 import shlex
 import signal
 import sys
+import threading
 import zipfile
 from collections.abc import Mapping, Sequence
 from pathlib import Path
@@ -132,10 +133,15 @@ def train(algo: str, design: str, out: str | Path, *, seed: int = 0,
           timesteps: int | None = None, conf_file: str | Path | None = None,
           n_eval_episodes: int = 4, eval_freq: int = 10_000, checkpoint_freq: int = 10_000,
           progress_bar: bool = True, resume: bool = True,
-          command: Sequence[str] | None = None) -> Path:
+          command: Sequence[str] | None = None,
+          overrides: Mapping[str, Any] | None = None,
+          env_overrides: Mapping[str, Any] | None = None,
+          extra_callbacks: Sequence[Any] = ()) -> Path:
     """Train ``algo`` on CapsuleEDS-v0 for ``design``; resume from ``out/checkpoints``.
 
-    Returns the run folder. ``timesteps`` overrides the file's ``n_timesteps``.
+    Returns the run folder. ``timesteps`` overrides the file's ``n_timesteps``;
+    ``overrides`` replaces hyperparameters of the file (rl_zoo3 keys), ``env_overrides``
+    entries of its ``env_kwargs`` (sweeps and hyperparameter search use both).
     """
     import torch
     from stable_baselines3.common.callbacks import (
@@ -151,9 +157,9 @@ def train(algo: str, design: str, out: str | Path, *, seed: int = 0,
     torch.set_num_threads(1)  # small MLPs: one thread is fastest and keeps runs reproducible
     cls = _algo_class(algo)
     check_design(design)
-    hp = load_hyperparams(algo, conf_file)
+    hp = {**load_hyperparams(algo, conf_file), **dict(overrides or {})}
     parts = split_hyperparams(hp)
-    env_kwargs = {**parts["env_kwargs"], "design": design}
+    env_kwargs = {**parts["env_kwargs"], **dict(env_overrides or {}), "design": design}
     total = int(timesteps) if timesteps is not None else parts["n_timesteps"]
     if total <= 0:
         raise ConfigError(f"timesteps: must be a positive integer, got {timesteps!r}")
@@ -209,12 +215,16 @@ def train(algo: str, design: str, out: str | Path, *, seed: int = 0,
         EvalCallback(eval_env, n_eval_episodes=n_eval_episodes,
                      eval_freq=max(1, eval_freq // n_envs), best_model_save_path=None,
                      log_path=str(run / "eval"), deterministic=True, verbose=0),
+        *extra_callbacks,
     ])
 
     def _on_term(signum: int, frame: FrameType | None) -> None:
         raise _Interrupted()
 
-    old = signal.signal(signal.SIGTERM, _on_term)
+    # SIGTERM (a scheduler stopping the job) checkpoints like Ctrl-C; only the main thread
+    # may set handlers (Ray Tune runs trials in threads)
+    main = threading.current_thread() is threading.main_thread()
+    old = signal.signal(signal.SIGTERM, _on_term) if main else None
     try:
         if remaining > 0:
             model.learn(remaining, callback=callbacks, progress_bar=progress_bar,
@@ -230,7 +240,8 @@ def train(algo: str, design: str, out: str | Path, *, seed: int = 0,
               file=sys.stderr)
         raise
     finally:
-        signal.signal(signal.SIGTERM, old)
+        if main:
+            signal.signal(signal.SIGTERM, old)
     model.save(str(run / "model.zip"))
     if norm is not None:
         venv.save(str(run / "vecnormalize.pkl"))
