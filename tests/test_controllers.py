@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import gymnasium as gym
 import numpy as np
 import pytest
@@ -73,3 +75,26 @@ def test_gains_come_from_the_tuning_file() -> None:
     g = load_gains("A")
     assert g["skyhook"]["c_vertical_N_s_m"] > 0
     assert "tuned_rms_mm_s2" in g["lqr"]
+
+
+POLICIES = Path(__file__).resolve().parent.parent / "policies"
+
+
+@pytest.mark.parametrize("design", sorted(p.name for p in POLICIES.iterdir() if p.is_dir())
+                         if POLICIES.is_dir() else [])
+def test_shipped_policy_lowers_rms_against_passive(design: str) -> None:
+    pytest.importorskip("stable_baselines3")
+    import json
+
+    from capsule_gym.training import PolicyController
+
+    meta = json.loads((POLICIES / design / "meta.json").read_text())
+    assert meta["design"] == design and "capsule-gym train" in meta["command"]
+    base = {"design": design, "speed_kmh": 600.0, "duration_s": 5.0, "coil_ripple": False}
+    kw_p = {**base, "control": "passive"}
+    passive = _mean_rms(run_episodes(make_controller("passive", make_settings(**kw_p)).act,
+                                     [7, 8], kw_p))
+    kw = {**base, "config": meta["env_kwargs"].get("config")}
+    pol = PolicyController(POLICIES / design, make_settings(**kw))
+    v, lat = _mean_rms(run_episodes(pol.act, [7, 8], kw))
+    assert v < 0.8 * passive[0] and lat < 0.8 * passive[1]
