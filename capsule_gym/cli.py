@@ -159,8 +159,9 @@ def cmd_train(args: argparse.Namespace) -> int:
     out = args.out or f"runs/{args.algo}_{args.design}_seed{args.seed}"
     run = train(args.algo, args.design, out, seed=args.seed, timesteps=args.timesteps,
                 conf_file=args.conf_file, progress_bar=not args.no_progress,
-                command=["capsule-gym", *sys.argv[1:]])
-    print(f"wrote {run / 'model.zip'}")
+                command=["capsule-gym", *sys.argv[1:]], select=not args.no_select)
+    print(f"wrote {run / 'model.zip'}" + ("" if args.no_select else
+                                          f" and the selected policy {run / 'best'}"))
     return 0
 
 
@@ -287,6 +288,8 @@ def build_parser() -> argparse.ArgumentParser:
     sp.add_argument("--out", default=None,
                     help="run folder (default runs/<algo>_<design>_seed<seed>)")
     sp.add_argument("--no-progress", dest="no_progress", action="store_true")
+    sp.add_argument("--no-select", dest="no_select", action="store_true",
+                    help="skip choosing the policy to ship (run/best) after training")
     sp.set_defaults(func=cmd_train)
     return p
 

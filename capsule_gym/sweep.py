@@ -118,7 +118,7 @@ def _trainable(config: dict[str, Any]) -> None:
     run = train(p["algo"], p["design"], out / "run", seed=int(p["seed"]),
                 timesteps=cfg.timesteps, overrides=cfg.overrides, env_overrides=env_over,
                 progress_bar=False, eval_freq=max(cfg.timesteps // 2, 1),
-                checkpoint_freq=max(cfg.timesteps // 4, 1))
+                checkpoint_freq=max(cfg.timesteps // 4, 1), select=False)
     ms = _evaluate_run(run, p["design"], cfg)
     write_atomic(out / "eval.json", json.dumps([m.as_dict() for m in ms], indent=1))
     tune.report({
@@ -250,7 +250,7 @@ def run_hpo(algo: str, design: str, out: str | Path, *, n_trials: int = 20,
         run = out / "trials" / f"trial_{trial.number}"
         train(algo, design, run, seed=seed, timesteps=timesteps, overrides=params,
               env_overrides=env_overrides, progress_bar=False, eval_freq=eval_every,
-              checkpoint_freq=timesteps, resume=False,
+              checkpoint_freq=timesteps, resume=False, select=False,
               extra_callbacks=[Report(trial, run / "eval")])
         res = np.load(run / "eval" / "evaluations.npz")["results"]
         return float(res[-1].mean())

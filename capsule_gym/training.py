@@ -34,6 +34,8 @@ from .config import ConfigError, config_dir
 from .simulate import write_atomic
 
 ALGOS: tuple[str, ...] = ("sac", "ppo", "td3")
+#: seeds of the checkpoint selection after training (disjoint from all others)
+VALID_SEED0 = 60_000
 #: seeds of the evaluation env during training: disjoint from training (seed + i) and from
 #: the benchmark's held-out seeds (capsule_gym.benchmark.HELD_OUT_SEED0)
 EVAL_SEED0 = 50_000
@@ -136,12 +138,13 @@ def train(algo: str, design: str, out: str | Path, *, seed: int = 0,
           command: Sequence[str] | None = None,
           overrides: Mapping[str, Any] | None = None,
           env_overrides: Mapping[str, Any] | None = None,
-          extra_callbacks: Sequence[Any] = ()) -> Path:
+          extra_callbacks: Sequence[Any] = (), select: bool = True) -> Path:
     """Train ``algo`` on CapsuleEDS-v0 for ``design``; resume from ``out/checkpoints``.
 
     Returns the run folder. ``timesteps`` overrides the file's ``n_timesteps``;
     ``overrides`` replaces hyperparameters of the file (rl_zoo3 keys), ``env_overrides``
-    entries of its ``env_kwargs`` (sweeps and hyperparameter search use both).
+    entries of its ``env_kwargs`` (sweeps and hyperparameter search use both). With
+    ``select`` the policy to ship is chosen by :func:`select_best` into ``out/best``.
     """
     import torch
     from stable_baselines3.common.callbacks import (
@@ -247,7 +250,75 @@ def train(algo: str, design: str, out: str | Path, *, seed: int = 0,
         venv.save(str(run / "vecnormalize.pkl"))
     meta["trained_timesteps"] = int(model.num_timesteps)
     write_atomic(run / "meta.json", json.dumps(meta, indent=2) + "\n")
+    if select:
+        select_best(run)
     return run
+
+
+def select_best(run: str | Path, top: int = 5, episodes: int = 8,
+                duration_s: float = 30.0) -> Path:
+    """Pick the policy to ship from a finished run and write it to ``run/best``.
+
+    Candidates: the final model and the ``top`` checkpoints with the highest EvalCallback
+    reward. Each is scored by its mean episode reward on ``episodes`` validation seeds
+    (``VALID_SEED0`` + k, used nowhere else) in the training env, but with episodes of
+    ``duration_s`` (the benchmark's length, longer than training episodes, so that slow
+    drift of the secondary strokes counts); the best one wins. On-policy training is not
+    monotonic (PPO's reward can fall late in a run), so the last model is not always the
+    best one.
+    """
+    from .engine import make_settings
+    from .evaluate import run_episodes
+
+    run = Path(run)
+    meta = json.loads((run / "meta.json").read_text())
+    ckpt = run / "checkpoints"
+    final_vn = run / "vecnormalize.pkl"
+    cands: list[tuple[str, Path, Path | None]] = [
+        ("final", run / "model.zip", final_vn if final_vn.is_file() else None)]
+    ev = run / "eval" / "evaluations.npz"
+    if ev.is_file():
+        data = np.load(ev)
+        order = np.argsort(data["results"].mean(axis=1))[::-1]
+        for t in data["timesteps"][order]:
+            m = ckpt / f"model_{int(t)}_steps.zip"
+            if m.is_file() and len(cands) <= top:
+                vn_ck = ckpt / f"model_vecnormalize_{int(t)}_steps.pkl"
+                cands.append((f"checkpoint {int(t)}", m, vn_ck if vn_ck.is_file() else None))
+    seeds = [VALID_SEED0 + k for k in range(episodes)]
+    kw = {**meta["env_kwargs"], "duration_s": duration_s}
+    scores = []
+    best_dir = run / "best"
+    for name, model, vn in cands:
+        tmp = run / ".candidate"
+        tmp.mkdir(exist_ok=True)
+        for f in tmp.iterdir():
+            f.unlink()
+        (tmp / "model.zip").write_bytes(model.read_bytes())
+        if vn is not None:
+            (tmp / "vecnormalize.pkl").write_bytes(vn.read_bytes())
+        (tmp / "meta.json").write_text(json.dumps(meta))
+        pol = PolicyController(tmp, make_settings(**kw))
+        ms = run_episodes(pol.act, seeds, kw)
+        scores.append((float(np.mean([m.episode_reward for m in ms])), name, model, vn))
+    score, name, model, vn = max(scores, key=lambda x: x[0])
+    best_dir.mkdir(exist_ok=True)
+    (best_dir / "model.zip").write_bytes(model.read_bytes())
+    if vn is not None:
+        (best_dir / "vecnormalize.pkl").write_bytes(vn.read_bytes())
+    if (run / "config.yml").is_file():
+        (best_dir / "config.yml").write_bytes((run / "config.yml").read_bytes())
+    meta["selected"] = {
+        "model": name, "validation_mean_episode_reward": score,
+        "validation_seeds": seeds,
+        "candidates": {n: sc for sc, n, _, _ in scores},
+        "procedure": "capsule_gym.training.select_best (run by capsule-gym train)",
+    }
+    write_atomic(best_dir / "meta.json", json.dumps(meta, indent=2) + "\n")
+    for f in (run / ".candidate").iterdir():
+        f.unlink()
+    (run / ".candidate").rmdir()
+    return best_dir
 
 
 def _plain(obj: Any) -> Any:

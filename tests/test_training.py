@@ -26,8 +26,8 @@ ROOT = Path(__file__).resolve().parent.parent
 @pytest.fixture(scope="module")
 def sac_run(tmp_path_factory: pytest.TempPathFactory) -> Path:
     out = tmp_path_factory.mktemp("sac") / "run"
-    train("sac", "B", out, timesteps=2500, eval_freq=2000, checkpoint_freq=1000,
-          progress_bar=False)
+    train("sac", "B", out, timesteps=2500, eval_freq=1000, checkpoint_freq=1000,
+          progress_bar=False, select=False)
     return out
 
 
@@ -48,7 +48,7 @@ def test_sac_train_save_load_evaluate(sac_run: Path) -> None:
 
 def test_ppo_train_save_load_evaluate(tmp_path: Path) -> None:
     out = tmp_path / "ppo"
-    train("ppo", "A", out, timesteps=4096, eval_freq=4096, progress_bar=False)
+    train("ppo", "A", out, timesteps=4096, eval_freq=4096, progress_bar=False, select=False)
     meta = json.loads((out / "meta.json").read_text())
     pol = PolicyController(out, make_settings(**{**meta["env_kwargs"], "duration_s": 1.0}))
     a = pol.act(np.zeros(42, dtype=np.float32))
@@ -59,7 +59,7 @@ def test_resume_after_interruption(tmp_path: Path) -> None:
     """SIGTERM mid-run saves a checkpoint; the same command resumes from it."""
     out = tmp_path / "run"
     cmd = [sys.executable, str(ROOT / "agents" / "train.py"), "--algo", "sac", "--design", "A",
-           "--timesteps", "40000", "--out", str(out), "--no-progress"]
+           "--timesteps", "40000", "--out", str(out), "--no-progress", "--no-select"]
     proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     t0 = time.time()
     while time.time() - t0 < 240:  # wait until training is under way (replay buffer fills)
@@ -129,3 +129,15 @@ def test_rl_zoo3_reads_the_config(tmp_path: Path) -> None:
         capture_output=True, text=True, timeout=600, env={**os.environ, "MPLBACKEND": "Agg"})
     assert r.returncode == 0, r.stderr[-2000:]
     assert list(tmp_path.glob("ppo/CapsuleEDS-v0_*/CapsuleEDS-v0.zip"))
+
+
+def test_select_best_picks_the_highest_validation_reward(sac_run: Path) -> None:
+    from capsule_gym.training import select_best
+
+    best = select_best(sac_run, top=2, episodes=2, duration_s=1.0)
+    meta = json.loads((best / "meta.json").read_text())
+    sel = meta["selected"]
+    assert sel["validation_mean_episode_reward"] == max(sel["candidates"].values())
+    assert "final" in sel["candidates"] and len(sel["candidates"]) >= 2
+    assert (best / "model.zip").is_file() and (best / "vecnormalize.pkl").is_file()
+    PolicyController(best)  # loadable as shipped

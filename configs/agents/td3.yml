@@ -18,7 +18,7 @@ CapsuleEDS-v0:
   env_kwargs:
     design: "A"
     speed_kmh: [300.0, 900.0]
-    duration_s: 10.0
+    duration_s: 30.0
     coil_ripple: false  # the ripple (0.3-0.9 kHz) does not reach the carbody; 10x cheaper
     # the LQR peaks at ~0.2 kN on the `paper` guideway: a 0.5 / 0.25 kN range lets
     # exploration stay near useful forces (random 2 kN forces swamp the comfort signal)
