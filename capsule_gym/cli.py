@@ -159,6 +159,8 @@ def cmd_train(args: argparse.Namespace) -> int:
     out = args.out or f"runs/{args.algo}_{args.design}_seed{args.seed}"
     run = train(args.algo, args.design, out, seed=args.seed, timesteps=args.timesteps,
                 conf_file=args.conf_file, progress_bar=not args.no_progress,
+                eval_freq=args.eval_freq, checkpoint_freq=args.eval_freq,
+                n_eval_episodes=args.eval_episodes,
                 command=["capsule-gym", *sys.argv[1:]], select=not args.no_select)
     print(f"wrote {run / 'model.zip'}" + ("" if args.no_select else
                                           f" and the selected policy {run / 'best'}"))
@@ -288,6 +290,9 @@ def build_parser() -> argparse.ArgumentParser:
     sp.add_argument("--out", default=None,
                     help="run folder (default runs/<algo>_<design>_seed<seed>)")
     sp.add_argument("--no-progress", dest="no_progress", action="store_true")
+    sp.add_argument("--eval-freq", dest="eval_freq", type=int, default=50_000,
+                    help="steps between evaluations and checkpoints")
+    sp.add_argument("--eval-episodes", dest="eval_episodes", type=int, default=2)
     sp.add_argument("--no-select", dest="no_select", action="store_true",
                     help="skip choosing the policy to ship (run/best) after training")
     sp.set_defaults(func=cmd_train)

@@ -142,9 +142,11 @@ class SimulationParams:
     output_hz: float
     profile_dx_m: float
     speed_kmh_max: float
+    irregularity_fade_in_m: float
 
     def __post_init__(self) -> None:
         check_positive(self, "max_step_s", "output_hz", "profile_dx_m", "speed_kmh_max")
+        check_nonnegative(self, "irregularity_fade_in_m")
         if self.points_per_ripple_period < 4:
             raise ConfigError("points_per_ripple_period: must be an integer >= 4")
 

@@ -21,7 +21,7 @@ import numpy as np
 from . import core
 from .config import ConfigError
 from .guideway import IrregularitySpec, Profile, resolve_irregularity, synthesize
-from .model import StepPlan, param_row, step_plan, track_extent
+from .model import StepPlan, magnet_track_offsets, param_row, step_plan, track_extent
 from .params import ModelConfig, load_model_config
 
 
@@ -49,11 +49,6 @@ def taper(profile: Profile, x_start_m: float, length_m: float) -> Profile:
     )
 
 
-#: Fade-in length of every episode's irregularity (m): one longest body wavelength at
-#: 300 km/h is ~250 m; 50 m keeps the start smooth without hiding much of the run.
-TAPER_M = 50.0
-
-
 @dataclass(frozen=True)
 class Episode:
     """Everything random about one run: the guideway seen by one vehicle."""
@@ -71,8 +66,8 @@ def draw_episode(cfg: ModelConfig, speed_kmh: float, duration_s: float,
     """
     x0, length = track_extent(cfg, speed_kmh, duration_s)
     prof = synthesize(spec, x0, length, cfg.simulation.profile_dx_m, rng)
-    off_min = x0 + 5.0  # rear-most magnet at t = 0 (track_extent's margin)
-    return Episode(taper(prof, off_min, TAPER_M), spec)
+    off_min = float(magnet_track_offsets(cfg).min())  # rear-most magnet at t = 0
+    return Episode(taper(prof, off_min, cfg.simulation.irregularity_fade_in_m), spec)
 
 
 @dataclass

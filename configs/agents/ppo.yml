@@ -1,6 +1,6 @@
 # rl_zoo3 format; see sac.yml.
 CapsuleEDS-v0:
-  n_timesteps: !!float 1.5e6
+  n_timesteps: !!float 1e6
   policy: 'MlpPolicy'
   n_envs: 16
   normalize: "{'norm_obs': True, 'norm_reward': True}"
