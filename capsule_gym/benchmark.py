@@ -114,12 +114,7 @@ def run_benchmark(out: str | Path, designs: Sequence[str] = ("A", "B", "C"),
     wall = time.perf_counter() - t0
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
-    buf = io.StringIO()
-    w = csv.DictWriter(buf, fieldnames=list(CSV_COLUMNS))
-    w.writeheader()
-    for r in rows:
-        w.writerow(r.as_csv())
-    write_atomic(out / "benchmark.csv", buf.getvalue())
+    write_csv(rows, out / "benchmark.csv")
     table = summarize(rows)
     md = report(table, rows, seeds, duration_s, coil_ripple, wall)
     write_atomic(out / "benchmark.md", md)
@@ -128,6 +123,16 @@ def run_benchmark(out: str | Path, designs: Sequence[str] = ("A", "B", "C"),
         progress(f"benchmark: {len(rows)} episodes in {wall:.0f} s; wrote {out}")
     return {"csv": out / "benchmark.csv", "md": out / "benchmark.md", "figures": figs,
             "table": table, "wall_s": wall}
+
+
+def write_csv(rows: Sequence[Row], path: Path) -> None:
+    """One line per episode, columns :data:`CSV_COLUMNS`, written atomically."""
+    buf = io.StringIO()
+    w = csv.DictWriter(buf, fieldnames=list(CSV_COLUMNS))
+    w.writeheader()
+    for r in rows:
+        w.writerow(r.as_csv())
+    write_atomic(path, buf.getvalue())
 
 
 def _progress(total: int) -> Callable[[str], None]:

@@ -15,8 +15,6 @@ Both need the ``sweep`` extra (``pip install -e ".[sweep]"``).
 
 from __future__ import annotations
 
-import csv
-import io
 import json
 import math
 from collections.abc import Callable, Mapping
@@ -28,7 +26,7 @@ import numpy as np
 import yaml
 
 from . import ENV_ID
-from .benchmark import CSV_COLUMNS, HELD_OUT_SEED0, Row, report, summarize
+from .benchmark import HELD_OUT_SEED0, Row, report, summarize, write_csv
 from .config import ConfigError, from_dict, load_yaml
 from .evaluate import EpisodeMetrics
 from .simulate import write_atomic
@@ -171,12 +169,7 @@ def run_sweep(config_path: str | Path, out: str | Path, *, address: str | None =
         for d in json.loads(f.read_text()):
             m = EpisodeMetrics(**d)
             rows.append(Row(_trial_name(p), p["design"], cfg.eval_speed_kmh, m))
-    buf = io.StringIO()
-    w = csv.DictWriter(buf, fieldnames=list(CSV_COLUMNS))
-    w.writeheader()
-    for r in rows:
-        w.writerow(r.as_csv())
-    write_atomic(out / "sweep.csv", buf.getvalue())
+    write_csv(rows, out / "sweep.csv")
     md = report(summarize(rows), rows, [HELD_OUT_SEED0 + k for k in range(cfg.eval_seeds)],
                 cfg.eval_duration_s, True, math.nan)
     write_atomic(out / "sweep.md",

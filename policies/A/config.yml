@@ -1,5 +1,5 @@
 CapsuleEDS-v0:
-  n_timesteps: 2000000.0
+  n_timesteps: 1000000.0
   policy: MlpPolicy
   n_envs: 16
   normalize: '{''norm_obs'': True, ''norm_reward'': True}'
@@ -17,7 +17,7 @@ CapsuleEDS-v0:
     speed_kmh:
     - 300.0
     - 900.0
-    duration_s: 10.0
+    duration_s: 30.0
     coil_ripple: false
     config:
       env:
