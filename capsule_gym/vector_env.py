@@ -3,8 +3,7 @@ of the compiled core per control step (``gym.make_vec("CapsuleEDS-v0", num_envs=
 
 from __future__ import annotations
 
-from collections.abc import Mapping, Sequence
-from pathlib import Path
+from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
@@ -37,30 +36,21 @@ class CapsuleEDSVectorEnv(VectorEnv):
     metadata: dict[str, Any] = {"render_modes": ["rgb_array"], "render_fps": 30,
                                 "autoreset_mode": AutoresetMode.SAME_STEP}
 
-    def __init__(
-        self,
-        num_envs: int = 1,
-        design: str = "A",
-        speed_kmh: float | Sequence[float] = 600.0,
-        control: str = "active",
-        irregularity: str | Mapping[str, Any] | None = "paper",
-        duration_s: float = 30.0,
-        control_hz: float = 100.0,
-        coil_ripple: bool = True,
-        observation: str = "full",
-        config: str | Path | Mapping[str, Any] | None = None,
-        render_mode: str | None = None,
-        max_episode_steps: int | None = None,
-    ) -> None:
+    def __init__(self, num_envs: int = 1, render_mode: str | None = None,
+                 max_episode_steps: int | None = None, **env_kwargs: Any) -> None:
+        """``env_kwargs`` are :class:`~capsule_gym.env.CapsuleEDSEnv`'s arguments (design,
+        speed_kmh, control, irregularity, duration_s, control_hz, coil_ripple, observation,
+        config); ``max_episode_steps`` (from ``make_vec``) caps the episode length."""
         if isinstance(num_envs, bool) or not isinstance(num_envs, int) or num_envs < 1:
             raise ValueError(f"num_envs: must be a positive integer, got {num_envs!r}")
         if render_mode not in (None, "rgb_array"):
             raise ValueError(f"render_mode: {render_mode!r} is not allowed; allowed values: "
                              "None, 'rgb_array'")
         if max_episode_steps is not None:
-            duration_s = min(float(duration_s), max_episode_steps / float(control_hz))
-        self.settings = make_settings(design, speed_kmh, control, irregularity, duration_s,
-                                      control_hz, coil_ripple, observation, config)
+            hz = float(env_kwargs.get("control_hz", 100.0))
+            env_kwargs["duration_s"] = min(float(env_kwargs.get("duration_s", 30.0)),
+                                           max_episode_steps / hz)
+        self.settings = make_settings(**env_kwargs)
         self.num_envs = num_envs
         self.batch = CapsuleBatch(num_envs, self.settings)
         self.single_observation_space = observation_space(self.batch)
