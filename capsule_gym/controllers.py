@@ -27,8 +27,9 @@ from scipy.linalg import expm, solve_discrete_are
 
 from . import core
 from .config import ConfigError, config_dir, load_yaml
-from .engine import EnvSettings
-from .linear import linearize
+from .engine import EnvSettings, force_limits_N, full_obs_scale
+from .linear import linearize, stroke_matrix
+from .model import param_row
 
 
 class Controller(Protocol):
@@ -47,26 +48,26 @@ def _batched(obs: np.ndarray) -> tuple[np.ndarray, bool]:
 
 
 class _Geometry:
-    """What the controllers need to know of the env: scales, geometry, force limits."""
+    """What the controllers need to know of the env: scales, stroke kinematics, force limits.
+
+    Scales and limits are the engine's own; the stroke matrix is read off the core's
+    kinematics (:func:`capsule_gym.linear.stroke_matrix`), nothing is restated here.
+    """
 
     def __init__(self, settings: EnvSettings) -> None:
         self.settings = settings
-        veh = settings.model.vehicle
         op = settings.env.observation
         self.obs_mode = settings.observation
-        self.inv_scale = 1.0 / np.array(
-            [op.displacement_scale_m] * 6 + [op.rotation_scale_rad] * 9
-            + [op.velocity_scale_m_s] * 6 + [op.rotation_rate_scale_rad_s] * 9)
+        self.inv_scale = 1.0 / full_obs_scale(settings.env)[: 2 * core.NQ]
         self.acc_scale = op.acc_scale_m_s2
         self.speed_scale = op.speed_scale_kmh
-        act = settings.env.actuator
-        self.force_max = np.array([act.vertical_force_max_kN] * 4
-                                  + [act.lateral_force_max_kN] * 2) * 1e3
-        self.bs = veh.secondary_half_track_m
-        self.hc = veh.secondary_height_carbody_m
-        self.hb = veh.secondary_height_bogie_m
-        self.xb = 0.5 * veh.bogie_spacing_m * np.array([1.0, -1.0])
+        self.force_max = force_limits_N(settings.env)
         self.dt = 1.0 / settings.control_hz
+        row = param_row(settings.model, settings.speed_kmh[0], coil_ripple=False)
+        self.stroke = stroke_matrix(row)  # stroke = S q: carbody point minus bogie point
+        carbody = [core.ZC, core.YC, core.RC, core.PC, core.WC]
+        self.stroke_carbody = np.zeros_like(self.stroke)
+        self.stroke_carbody[:, carbody] = self.stroke[:, carbody]
 
     def state(self, obs: np.ndarray) -> np.ndarray:
         """The 30 mechanical states (SI) from "full" observations."""
@@ -77,30 +78,11 @@ class _Geometry:
 
     def point_velocity(self, x: np.ndarray) -> np.ndarray:
         """Absolute carbody velocity at the 6 actuator points, (n, 6)."""
-        v = x[:, core.NQ:]
-        out = np.empty((x.shape[0], 6))
-        k = 0
-        for b in range(2):
-            for sg in (1.0, -1.0):
-                out[:, k] = (v[:, core.ZC] + sg * self.bs * v[:, core.RC]
-                             - self.xb[b] * v[:, core.PC])
-                k += 1
-        for b in range(2):
-            out[:, 4 + b] = v[:, core.YC] + self.xb[b] * v[:, core.WC] - self.hc * v[:, core.RC]
-        return out
+        return x[:, core.NQ:] @ self.stroke_carbody.T
 
-    def bogie_point_velocity(self, x: np.ndarray) -> np.ndarray:
-        """Velocity of the bogie end of each actuator, (n, 6); point minus this = stroke rate."""
-        v = x[:, core.NQ:]
-        out = np.empty((x.shape[0], 6))
-        k = 0
-        for b in range(2):
-            for sg in (1.0, -1.0):
-                out[:, k] = v[:, core.ZF + b] + sg * self.bs * v[:, core.RF + b]
-                k += 1
-        for b in range(2):
-            out[:, 4 + b] = v[:, core.YF + b] - self.hb * v[:, core.RF + b]
-        return out
+    def stroke_rate(self, x: np.ndarray) -> np.ndarray:
+        """Rate of the 6 secondary strokes (carbody point minus bogie point), (n, 6)."""
+        return x[:, core.NQ:] @ self.stroke.T
 
 
 class PassiveController:
@@ -171,7 +153,7 @@ class SkyhookController:
         if self.g.obs_mode == "full":
             x = self.g.state(o)
             v = self.g.point_velocity(x)
-            rel = v - self.g.bogie_point_velocity(x)
+            rel = self.g.stroke_rate(x)
         else:
             if self.v is None or self.v.shape[0] != o.shape[0]:
                 self.reset(o.shape[0])
@@ -219,25 +201,13 @@ def lqr_gain(settings: EnvSettings, speed_kmh: float, weights: LQRWeights) -> np
         w_rows.append(np.sqrt(rew.lateral_weight) * np.array([0, 1, -z, 0, x]))
     w = np.array(w_rows) / math.sqrt(len(pts)) / rew.acc_scale_m_s2
     c_mat, d_mat = w @ acc_x, w @ acc_u
-    veh = cfg.vehicle
-    bs, hc, hb = veh.secondary_half_track_m, veh.secondary_height_carbody_m, \
-        veh.secondary_height_bogie_m
-    xb = 0.5 * veh.bogie_spacing_m * np.array([1.0, -1.0])
-    s_rows = []
-    for b in range(2):
-        for sg in (1.0, -1.0):
-            r = np.zeros(30)
-            r[core.ZC], r[core.RC], r[core.PC] = 1.0, sg * bs, -xb[b]
-            r[core.ZF + b], r[core.RF + b] = -1.0, -sg * bs
-            s_rows.append(r / lim.stroke_vertical_m / 2.0)
-    for b in range(2):
-        r = np.zeros(30)
-        r[core.YC], r[core.WC], r[core.RC] = 1.0, xb[b], -hc
-        r[core.YF + b], r[core.RF + b] = -1.0, hb
-        s_rows.append(r / lim.stroke_lateral_m / math.sqrt(2.0))
-    s_mat = np.array(s_rows) * math.sqrt(0.5 * weights.stroke_weight)
-    force_max = np.array([settings.env.actuator.vertical_force_max_kN] * 4
-                         + [settings.env.actuator.lateral_force_max_kN] * 2) * 1e3
+    # strokes from the core's kinematics, normalised as in the reward's stroke penalty
+    strokes = stroke_matrix(param_row(cfg, speed_kmh, coil_ripple=False))
+    norm = np.array([1.0 / (lim.stroke_vertical_m * 2.0)] * 4
+                    + [1.0 / (lim.stroke_lateral_m * math.sqrt(2.0))] * 2)
+    s_mat = np.hstack([strokes * norm[:, None], np.zeros((6, core.NQ))])
+    s_mat *= math.sqrt(0.5 * weights.stroke_weight)
+    force_max = force_limits_N(settings.env)
     # augment with the actuator lag f' = (u - f) / tau: the accelerations depend on the
     # applied force f, the command u only reaches them through the lag
     tau = settings.env.actuator.tau_s

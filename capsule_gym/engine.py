@@ -61,6 +61,22 @@ class EnvSettings:
         return max(1, round(self.duration_s * self.control_hz))
 
 
+def force_limits_N(env: EnvParams) -> np.ndarray:
+    """Maximum force of the 6 actuators (N): 4 vertical, then 2 lateral."""
+    act = env.actuator
+    return np.array([act.vertical_force_max_kN] * 4 + [act.lateral_force_max_kN] * 2) * 1e3
+
+
+def full_obs_scale(env: EnvParams) -> np.ndarray:
+    """Scales of the first 35 "full" observations: 15 displacements, 15 rates, 5 carbody
+    accelerations (observation = value / scale)."""
+    op = env.observation
+    return np.array(
+        [op.displacement_scale_m] * 6 + [op.rotation_scale_rad] * 9
+        + [op.velocity_scale_m_s] * 6 + [op.rotation_rate_scale_rad_s] * 9
+        + [op.acc_scale_m_s2] * 2 + [op.rotation_acc_scale_rad_s2] * 3)
+
+
 def _number(name: str, value: object) -> float:
     if isinstance(value, bool) or not isinstance(value, int | float | np.integer | np.floating):
         raise ConfigError(f"{name}: expected a number, got {value!r}")
@@ -136,9 +152,7 @@ class CapsuleBatch:
         self.steps_per_episode = settings.episode_steps
         self.active = settings.control == "active"
         self.tau = settings.env.actuator.tau_s if self.active else 0.0
-        act = settings.env.actuator
-        self.force_max = np.array([act.vertical_force_max_kN] * 4
-                                  + [act.lateral_force_max_kN] * 2) * 1e3
+        self.force_max = force_limits_N(settings.env)
         # capacity of the guideway arrays: the longest episode track at the top speed
         x0, length = track_extent(cfg, settings.speed_kmh[1], self.steps_per_episode
                                   * self.interval)
@@ -165,11 +179,8 @@ class CapsuleBatch:
         self.gap_y = np.zeros((n, core.NPOS))
         self.stroke_v = np.zeros((n, 4))
         self.stroke_l = np.zeros((n, 2))
-        op = settings.env.observation
-        self.obs_inv_scale = 1.0 / np.array(
-            [op.displacement_scale_m] * 6 + [op.rotation_scale_rad] * 9
-            + [op.velocity_scale_m_s] * 6 + [op.rotation_rate_scale_rad_s] * 9
-            + [op.acc_scale_m_s2] * 2 + [op.rotation_acc_scale_rad_s2] * 3)
+        self.obs_inv_scale = 1.0 / full_obs_scale(settings.env)
+        self._sensed = False
         self.iso = settings.env.reward.iso_weighting
         if self.iso:
             from .comfort import StreamingWeighting
@@ -238,6 +249,7 @@ class CapsuleBatch:
         self.msq_prev[i] = 0.0
         self.clipped[i] = 0
         self.needs_reset[i] = False
+        self._sensed = False
         if self.iso:
             k = len(self.s.env.reward.floor_points_m)
             idx = np.arange(i * k, (i + 1) * k)
@@ -260,12 +272,16 @@ class CapsuleBatch:
         core.advance(f.states, f.times, f.params, f.prof, f.u, f.dt, f.nsub, 1,
                      self.rec_s, self.rec_a, f.msq, f.exc, f.status)
         self.step_count += 1
+        self._sensed = False
         return self._evaluate()
 
     def _gaps_and_strokes(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-        f = self.fleet
-        core.sense(f.states, f.params, f.exc, self.gap_z, self.gap_y, self.stroke_v,
-                   self.stroke_l)
+        # reward and sensors observation both need them: computed once per new state
+        if not self._sensed:
+            f = self.fleet
+            core.sense(f.states, f.params, f.exc, self.gap_z, self.gap_y, self.stroke_v,
+                       self.stroke_l)
+            self._sensed = True
         return self.gap_z, self.gap_y, self.stroke_v, self.stroke_l
 
     def _evaluate(self) -> dict[str, Any]:

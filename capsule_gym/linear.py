@@ -52,7 +52,6 @@ def linearize(cfg: ModelConfig, speed_kmh: float, eps: float = 1e-6) -> LinearMo
     """
     p = _row(cfg, speed_kmh)
     nx = 2 * core.NQ
-    prof = np.zeros((4, 4))
     p[core.P_X0] = -1e9
     p[core.P_DX] = 1e9  # one interval spans everything: the profile is flat zero
     e = np.zeros((core.NPOS, 5))
@@ -87,8 +86,26 @@ def linearize(cfg: ModelConfig, speed_kmh: float, eps: float = 1e-6) -> LinearMo
             ep[j, c] += eps
             em[j, c] -= eps
             E[:, 4 * j + c] = (f(s0, u0, ep) - f(s0, u0, em)) / (2 * eps)
-    del prof
     return LinearModel(A, B, E, float(speed_kmh), cfg.design.name)
+
+
+def stroke_matrix(p: np.ndarray) -> np.ndarray:
+    """S (6 x 15): secondary strokes (4 vertical, 2 lateral) = S q, for parameter row ``p``.
+
+    Read off :func:`capsule_gym.core.sense` (linear in q on a flat guideway), so the
+    controllers use the environment's own stroke kinematics.
+    """
+    s_mat = np.zeros((6, core.NQ))
+    states = np.zeros((1, core.NS))
+    exc = np.zeros((1, core.NPOS, 5))
+    gz, gy = np.zeros((1, 2 * core.NPOS)), np.zeros((1, core.NPOS))
+    sv, sl = np.zeros((1, 4)), np.zeros((1, 2))
+    for k in range(core.NQ):
+        states[:] = 0.0
+        states[0, k] = 1.0
+        core.sense(states, p[None, :], exc, gz, gy, sv, sl)
+        s_mat[:4, k], s_mat[4:, k] = sv[0], sl[0]
+    return s_mat
 
 
 @dataclass(frozen=True)
