@@ -162,6 +162,24 @@ def test_each_reward_term_on_a_constructed_state(form: str, formulation: str) ->
         assert 0.0 <= r <= 1.0
 
 
+def test_stroke_penalty_takes_the_largest_stroke_lateral_included() -> None:
+    """With the carbody displaced sideways only, the lateral stroke is the largest of the
+    six: the penalty is -w_s (s_l / l_l)^2 / C_max from the documented geometry."""
+    env = CapsuleEDSEnv(control="active", duration_s=1.0, config=_reward_cfg("log", "offset"),
+                        **QUIET)
+    env.reset(seed=0)
+    s0 = np.zeros(core.NS)
+    s0[5] = 0.02  # carbody lateral (m): 0.4 of the lateral stroke limit
+    env.batch.fleet.states[0] = s0
+    _, _, te, _, info = env.step(np.zeros(6))
+    sv, sl = _strokes(env.batch.fleet.states[0, :NQ])
+    lim = ENV.limits
+    lateral = np.max((sl / lim.stroke_lateral_m) ** 2)
+    assert lateral > 10 * np.max((sv / lim.stroke_vertical_m) ** 2) and not te
+    expected = -W_S * min(lateral, 1.0) / _c_max("log")
+    assert info["reward_terms"]["stroke_penalty"] == pytest.approx(expected, rel=1e-9)
+
+
 def test_comfort_cost_is_capped_at_a_max() -> None:
     """A mean square above a_max^2 costs c(a_max^2) per axis, the most a step can cost."""
     a_max = 1e-3  # far below the accelerations of the constructed state

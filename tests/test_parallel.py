@@ -68,13 +68,38 @@ def fleet() -> Fleet:
 
 
 @pytest.fixture
-def two_threads():
+def two_threads(monkeypatch: pytest.MonkeyPatch):
     if numba.config.NUMBA_NUM_THREADS < 2:
         pytest.skip("needs NUMBA_NUM_THREADS >= 2 (test_thread_count_from_the_environment "
                     "covers more threads in a subprocess)")
+    # these batches are small: make sure they do take the parallel path
+    monkeypatch.setattr(core, "PARALLEL_MIN_SUBSTEPS", 0)
     before = numba.get_num_threads()
     yield
     numba.set_num_threads(before)
+
+
+def test_small_calls_stay_on_the_calling_thread(fleet: Fleet, two_threads,
+                                                monkeypatch: pytest.MonkeyPatch) -> None:
+    """Below PARALLEL_MIN_SUBSTEPS substeps a call never enters numba's pool; at or above
+    it does; the bits are the same either way."""
+    launches = []
+    real = core._parallel_acquire
+
+    def counting() -> bool:
+        launches.append(1)
+        return real()
+
+    monkeypatch.setattr(core, "_parallel_acquire", counting)
+    numba.set_num_threads(2)
+    work = int(fleet.nsub.sum()) * NOUT
+    monkeypatch.setattr(core, "PARALLEL_MIN_SUBSTEPS", work + 1)
+    serial = _run(fleet)
+    assert launches == []
+    monkeypatch.setattr(core, "PARALLEL_MIN_SUBSTEPS", work)
+    parallel = _run(fleet)
+    assert launches == [1]
+    _same(serial, parallel)
 
 
 def test_one_thread_and_two_threads_give_the_same_bits(fleet: Fleet, two_threads) -> None:

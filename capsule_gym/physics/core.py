@@ -377,7 +377,8 @@ def advance(
     environment variable ``CAPSULE_GYM_THREADS`` or ``NUMBA_NUM_THREADS`` sets the count,
     1 for reproducible timing). Each vehicle is stepped by the same compiled code on
     whichever thread takes it, so results are bit-identical for any thread count and any
-    batch (a vehicle alone or among others).
+    batch (a vehicle alone or among others). A call with fewer than
+    :data:`PARALLEL_MIN_SUBSTEPS` substeps in all runs on the calling thread.
 
     **Coil ripple averaged** (``averaged[i] = 1`` with the ripple on; ``ripple_integration:
     smooth`` in ``configs/simulation.yaml``). The ripple (Eqs. 18, 33; 150-930 Hz at
@@ -401,6 +402,8 @@ def advance(
     """
     n = states.shape[0]
     chunks = min(n, numba.get_num_threads())
+    if chunks > 1 and int(nsub.sum()) * nout < PARALLEL_MIN_SUBSTEPS:
+        chunks = 1  # too little work to pay for waking the other threads
     if chunks > 1 and _parallel_acquire():
         try:
             _advance_parallel(chunks, states, times, params, profiles, u, dt, nsub, averaged,
@@ -494,6 +497,12 @@ if not os.environ.get("NUMBA_THREADING_LAYER") and vars(numba.config)["THREADING
     # it is fork-safe, and _parallel_acquire keeps it from being entered twice at once.
     # NUMBA_THREADING_LAYER chooses another (with omp, also set OMP_WAIT_POLICY=PASSIVE).
     vars(numba.config)["THREADING_LAYER"] = "workqueue"
+#: below this many RK4 substeps per call (all vehicles), :func:`advance` stays on the
+#: calling thread. A launch of numba's pool costs 0.1-0.3 ms here (its sleeping workers
+#: must be woken; measured on a 2-core VM), about 150-300 substeps: a call needs several
+#: times that before a second thread pays (the vector env's step at N = 16 ran at 0.46x
+#: on two threads). 1024 substeps is, e.g., 103 vehicles at 10 substeps per interval.
+PARALLEL_MIN_SUBSTEPS = 1024
 _PARALLEL_LOCK = threading.Lock()
 _POOL_PID: list[int] = []  # process that first launched numba's thread pool
 
@@ -600,9 +609,17 @@ def _advance_range(first: int, stride: int, states: np.ndarray, times: np.ndarra
                    nsub: np.ndarray, averaged: np.ndarray, nout: int, rec_s: np.ndarray,
                    rec_a: np.ndarray, msq: np.ndarray, exc: np.ndarray, status: np.ndarray
                    ) -> None:
-    """:func:`advance` for vehicles ``first``, ``first + stride``, ... on one thread."""
+    """:func:`advance` for vehicles ``first``, ``first + stride``, ... on one thread.
+
+    Each vehicle is stepped in this thread's own buffers (``s``, ``acc_msq``) and written
+    back once per call: rows of neighbouring vehicles share cache lines, which threads
+    writing them every substep would pass back and forth (false sharing). The arithmetic
+    is the same, so are the bits.
+    """
     n = states.shape[0]
     record = rec_s.shape[1] > 0
+    s = np.empty(NS)
+    acc_msq = np.empty(NMSQ)
     k1 = np.empty(NS)
     k2 = np.empty(NS)
     k3 = np.empty(NS)
@@ -618,7 +635,10 @@ def _advance_range(first: int, stride: int, states: np.ndarray, times: np.ndarra
     for i in range(first, n, stride):
         if status[i] != 0:
             continue
-        s = states[i]
+        for q in range(NS):
+            s[q] = states[i, q]
+        for q in range(NMSQ):
+            acc_msq[q] = msq[i, q]
         p = params[i]
         for q in range(NP):
             ps[q] = p[q]
@@ -636,7 +656,7 @@ def _advance_range(first: int, stride: int, states: np.ndarray, times: np.ndarra
             for q in range(NS):
                 prev[q] = s[q]
             for q in range(NMSQ):
-                prev_msq[q] = msq[i, q]
+                prev_msq[q] = acc_msq[q]
             for _ in range(nsub[i]):
                 ea = ebuf[cur]
                 eb = ebuf[1 - cur]
@@ -651,7 +671,7 @@ def _advance_range(first: int, stride: int, states: np.ndarray, times: np.ndarra
                 m = 0
                 for a1 in range(5):
                     for a2 in range(a1, 5):
-                        msq[i, m] += ac[a1] * ac[a2] * h
+                        acc_msq[m] += ac[a1] * ac[a2] * h
                         m += 1
                 for q in range(NS):
                     tmp[q] = s[q] + 0.5 * h * k1[q]
@@ -671,7 +691,7 @@ def _advance_range(first: int, stride: int, states: np.ndarray, times: np.ndarra
                 for q in range(NS):
                     s[q] = prev[q]  # leave the last finite state for the caller
                 for q in range(NMSQ):
-                    msq[i, q] = prev_msq[q]
+                    acc_msq[q] = prev_msq[q]
                 t = t_start
                 excitation(t, ps, prof, ebuf[cur])
                 break
@@ -689,6 +709,10 @@ def _advance_range(first: int, stride: int, states: np.ndarray, times: np.ndarra
                         rec_s[i, o, q] = s[q]
                 for q in range(NQ):
                     rec_a[i, o, q] = k1[NQ + q]
+        for q in range(NS):
+            states[i, q] = s[q]
+        for q in range(NMSQ):
+            msq[i, q] = acc_msq[q]
         times[i] = t
         if avg:
             excitation(t, p, prof, ebuf[cur])  # the input with the ripple, as when resolved
