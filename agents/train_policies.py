@@ -196,6 +196,10 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--timesteps", type=int, default=None, help="override n_timesteps (smoke)")
     ap.add_argument("--summarise-only", action="store_true",
                     help="only summarise the runs' result.json files found in --out")
+    ap.add_argument("--keep-others", action="store_true",
+                    help="take the runs not trained now (other algorithms or observations) "
+                         "from the existing --results summary.json, so that one algorithm "
+                         "can be retrained alone; a kept winner is already in policies/")
     args = ap.parse_args(argv)
     designs = args.designs.split(",")
     algos = args.algos.split(",")
@@ -216,12 +220,20 @@ def main(argv: list[str] | None = None) -> int:
                     for a, d, o in jobs]
             results = [f.result() for f in futs]
     wall = time.perf_counter() - t0
+    if args.summarise_only:  # the runs' own wall times, as if run --jobs at a time
+        wall = sum(r["wall_s"] for r in results) / args.jobs
+    if args.keep_others:
+        results += _kept_runs(Path(args.results) / "summary.json", designs, results)
     res_dir = Path(args.results)
     res_dir.mkdir(parents=True, exist_ok=True)
     summary: dict[str, Any] = {"total_wall_s": wall, "jobs": args.jobs, "designs": {}}
     lines = ["# Learning curves: steps to a 50 % RMS reduction against passive", "",
              f"600 km/h, seeds {list(CURVE_SEEDS)}, deterministic policy, 30 s, ripple on; "
-             f"{args.jobs} runs at a time on this machine; total {wall / 60:.1f} min.", "",
+             f"{args.jobs} runs at a time on this machine; total {wall / 60:.1f} min"
+             + (f" (the runs' wall times / {args.jobs})" if args.summarise_only else "")
+             + (f" for the {sum(not r.get('kept') for r in results)} runs trained now; the "
+                "runs marked 'earlier run' are kept from the previous summary (--keep-others)"
+                if any(r.get("kept") for r in results) else "") + ".", "",
              "| design | algorithm | observation | steps to 50 % | final RMS vert / lat "
              "(mm/s^2) | selected policy RMS vert / lat | wall (min) |",
              "|---|---|---|---|---|---|---|"]
@@ -242,7 +254,8 @@ def main(argv: list[str] | None = None) -> int:
                          f"{half if half is not None else 'not reached'} | "
                          f"{1e3 * last['rms_vertical']:.3f} / {1e3 * last['rms_lateral']:.3f} |"
                          f" {1e3 * r['best_rms'][0]:.3f} / {1e3 * r['best_rms'][1]:.3f}"
-                         f" ({r['best_rms'][2]} ended) | {r['wall_s'] / 60:.1f} |")
+                         f" ({r['best_rms'][2]} ended) | {r['wall_s'] / 60:.1f}"
+                         f"{' (earlier run)' if r.get('kept') else ''} |")
         entry["design_wall_s"] = sum(r["wall_s"] for r in rs) / args.jobs
         lines.append(f"| {d} | levels | | passive {1e3 * lev['passive'][0]:.3f} / "
                      f"{1e3 * lev['passive'][1]:.3f}, skyhook {1e3 * lev['skyhook'][0]:.3f} / "
@@ -255,16 +268,47 @@ def main(argv: list[str] | None = None) -> int:
             win = min(full, key=lambda r: r["best_rms"][0] + r["best_rms"][1])
             entry["shipped"] = win["algo"]
             if args.ship:
-                dst = ROOT / "policies" / d
-                _ship(Path(win["run"]) / "best", dst)
+                _ship_or_keep(win, ROOT / "policies" / d)
         prev = [r for r in rs if r["observation"] != "full"]
         if prev and args.ship:
-            _ship(Path(prev[0]["run"]) / "best", ROOT / "policies" / f"{d}_preview")
+            _ship_or_keep(prev[0], ROOT / "policies" / f"{d}_preview")
         summary["designs"][d] = entry
     (res_dir / "summary.json").write_text(json.dumps(summary, indent=1, default=float))
     (res_dir / "summary.md").write_text("\n".join(lines) + "\n")
     print("\n".join(lines))
     return 0
+
+
+def _kept_runs(summary: Path, designs: list[str], trained: list[dict[str, Any]]
+               ) -> list[dict[str, Any]]:
+    """The runs of an earlier summary that this call did not train (``--keep-others``)."""
+    if not summary.is_file():
+        raise SystemExit(f"--keep-others: {summary} not found")
+    old = json.loads(summary.read_text())["designs"]
+    done = {(r["design"], r["algo"], r["observation"]) for r in trained}
+    out = []
+    for d in designs:
+        for key, e in old.get(d, {}).get("runs", {}).items():
+            algo, _, prev = key.partition("_")
+            obs = "full_preview" if prev else "full"
+            if (d, algo, obs) in done:
+                continue
+            out.append({"algo": algo, "design": d, "observation": obs, "run": None, "kept": True,
+                        "wall_s": e["wall_s"], "curve": e["curve"],
+                        "best_rms": tuple(e["selected_rms"]), "selected": e["selected"]})
+    return out
+
+
+def _ship_or_keep(win: dict[str, Any], dst: Path) -> None:
+    """Copy the winner's selected policy into ``dst``; a kept run (no folder) must be the
+    one already shipped there."""
+    if win["run"] is not None:
+        _ship(Path(win["run"]) / "best", dst)
+        return
+    meta = json.loads((dst / "meta.json").read_text())
+    if meta.get("algo") != win["algo"]:
+        raise SystemExit(f"--ship: the kept winner {win['algo']} is not the policy in {dst} "
+                         f"({meta.get('algo')}); retrain it")
 
 
 def _ship(src: Path, dst: Path) -> None:

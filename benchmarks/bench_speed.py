@@ -8,6 +8,11 @@ Reports, as JSON (printed, and written to ``benchmarks/results.json`` unless ``-
   (``ripple_integration: smooth``, the default) and on and resolved;
 * ``vector_env``: control steps per second of the native vector env at the same N and
   ripple settings (100 Hz control, random active actions);
+* ``machine_ceiling``: what all threads give against one on three reference kernels with
+  fixed work per thread: vectorised multiply-adds, eight scalar multiply-add chains and a
+  dependent chain of sin calls: the ceiling this machine puts on any parallel speed-up of
+  floating-point code (on a VM whose vCPUs are one core's hyperthreads, or share a power
+  budget, the throughput kernels gain little from a second thread);
 * ``cli_wall_s``: wall time of ``capsule-gym reproduce`` and of the default
   ``capsule-gym benchmark`` (subprocesses, warm numba cache);
 
@@ -23,6 +28,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import os
 import platform
 import statistics
@@ -36,6 +42,7 @@ from typing import Any
 
 import gymnasium as gym
 import numpy as np
+from numba import njit, prange
 
 import capsule_gym  # noqa: F401  (registers CapsuleEDS-v0)
 from capsule_gym.io import write_atomic
@@ -126,6 +133,70 @@ def env_rates(n: int, mode: str, repeats: int, all_threads: int, quick: bool
             "control_steps_per_s": out}
 
 
+@njit(parallel=True, fastmath=True, cache=True)
+def _fma_kernel(x: np.ndarray, reps: int) -> None:  # pragma: no cover - compiled
+    # vectorised multiply-adds on rows that stay in L1: bound by the FP units' throughput
+    for c in prange(x.shape[0]):
+        a = x[c]
+        for _ in range(reps):
+            for i in range(a.shape[0]):
+                a[i] = a[i] * 0.999999 + 1e-7
+
+
+@njit(parallel=True, cache=True)
+def _scalar_fp_kernel(x: np.ndarray, reps: int) -> None:  # pragma: no cover - compiled
+    # eight independent scalar multiply-add chains per row: scalar FP throughput, the
+    # kind of arithmetic the RK4 right-hand side does
+    for c in prange(x.shape[0]):
+        a0, a1, a2, a3, a4, a5, a6, a7 = 1.0, 1.1, 1.2, 1.3, 1.4, 1.5, 1.6, 1.7
+        for _ in range(reps):
+            a0 = a0 * 0.9999999 + 1e-9
+            a1 = a1 * 0.9999999 + 1e-9
+            a2 = a2 * 0.9999999 + 1e-9
+            a3 = a3 * 0.9999999 + 1e-9
+            a4 = a4 * 0.9999999 + 1e-9
+            a5 = a5 * 0.9999999 + 1e-9
+            a6 = a6 * 0.9999999 + 1e-9
+            a7 = a7 * 0.9999999 + 1e-9
+        x[c, 0] = a0 + a1 + a2 + a3 + a4 + a5 + a6 + a7
+
+
+@njit(parallel=True, cache=True)
+def _latency_kernel(x: np.ndarray, reps: int) -> None:  # pragma: no cover - compiled
+    # one dependent chain of sin calls per row: bound by latency, not by the FP units
+    for c in prange(x.shape[0]):
+        acc = 0.0
+        for r in range(reps):
+            acc += math.sin(r * 1e-3 + acc * 1e-9 + c)
+        x[c, 0] = acc
+
+
+def machine_ceiling(repeats: int, all_threads: int, quick: bool) -> dict[str, Any]:
+    """What this machine's threads give on three reference kernels of fixed work per
+    thread: vectorised multiply-adds (the vector units' throughput), eight independent
+    scalar multiply-add chains (scalar FP throughput, like the RK4 right-hand side) and a
+    dependent chain of sin calls (latency). On vCPUs that are one physical core's
+    hyperthreads (or share a power budget) the throughput kernels gain little or nothing
+    from a second thread, the latency kernel nearly 2x."""
+    out: dict[str, Any] = {}
+    x = np.ones((all_threads, 512))
+    for name, kern, reps in (("vector_fp", _fma_kernel, 200_000 if quick else 1_000_000),
+                             ("scalar_fp", _scalar_fp_kernel,
+                              10_000_000 if quick else 50_000_000),
+                             ("latency", _latency_kernel, 2_000_000 if quick else 10_000_000)):
+        kern(x[:1], 10)  # compile / load the cache
+
+        def make(kern: Any = kern, reps: int = reps) -> Callable[[], float]:
+            def timed() -> float:
+                k = core.threads()
+                t0 = time.perf_counter()
+                kern(x[:k], reps)  # one row per thread: work grows with the threads
+                return k * reps / (time.perf_counter() - t0)
+            return timed
+        out[name] = _alternate(make, repeats, all_threads)
+    return out
+
+
 def cli_wall(args: list[str], threads: int, repeats: int) -> float | str:
     """Median wall time (s) of ``capsule-gym <args>``, or its error's last line."""
     exe = Path(sys.executable).with_name("capsule-gym")
@@ -160,6 +231,13 @@ def markdown(out: dict[str, Any]) -> str:
                      f"{c['all_threads']:.3g} | {c['ratio']:.2f}x | {e['one_thread']:.3g} | "
                      f"{e['all_threads']:.3g} | {e['ratio']:.2f}x | "
                      f"{env[(r['num_vehicles'], 'off')]['one_thread'] / e['one_thread']:.2f}x |")
+    ceil = out.get("machine_ceiling", {})
+    if ceil:
+        lines.append("\nThe machine's own ceiling (reference kernels, all threads against one, "
+                     "fixed work per thread): vectorised multiply-adds "
+                     f"{ceil['vector_fp']['ratio']:.2f}x, eight scalar multiply-add chains "
+                     f"{ceil['scalar_fp']['ratio']:.2f}x, a dependent chain of sin calls "
+                     f"{ceil['latency']['ratio']:.2f}x.")
     for name, w in out.get("cli_wall_s", {}).items():
         one, many = (f"{x:.1f} s" if isinstance(x, float) else x
                      for x in (w["one_thread"], w["all_threads"]))
@@ -188,6 +266,7 @@ def main() -> int:
         "core": [core_rates(n, m, args.repeats, all_threads, args.quick)
                  for m in MODES for n in NS_],
     }
+    out["machine_ceiling"] = machine_ceiling(args.repeats, all_threads, args.quick)
     import numba
 
     out["machine"]["numba_threading_layer"] = numba.threading_layer()

@@ -3,6 +3,7 @@ mismatched policies are refused, and a short SB3 SAC run learns on the defaults.
 
 from __future__ import annotations
 
+import json
 import math
 from typing import Any
 
@@ -184,18 +185,25 @@ def test_a_policy_trained_with_other_settings_is_refused(tmp_path: Any) -> None:
 
 
 def test_a_short_sb3_run_on_the_defaults_improves_on_passive(tmp_path: Any) -> None:
-    """SB3 PPO with ``configs/agents/ppo.yml`` on the default env arguments (speed drawn in
-    300-900 km/h) for 200k steps: its deterministic policy cuts the RMS carbody
+    """SB3 SAC with ``configs/agents/sac.yml`` on the default env arguments (speed drawn in
+    300-900 km/h), stopped after the first 50k of its 150k steps (its learning-rate
+    schedule runs over the file's 150k): the deterministic policy cuts the RMS carbody
     acceleration, vertical and lateral, by at least 30 % against passive at 600 km/h on
     held-out seeds, and no episode ends early."""
-    pytest.importorskip("stable_baselines3")
+    sb3 = pytest.importorskip("stable_baselines3")
     from capsule_gym.control.evaluate import run_episodes
     from capsule_gym.control.policy import PolicyController, policy_env_kwargs
     from capsule_gym.control.training import train
     from capsule_gym.envs.settings import make_settings
 
-    run = train("ppo", "A", tmp_path / "ppo", timesteps=200_000, progress_bar=False,
-                eval_freq=10**9, checkpoint_freq=10**9, select=False, n_eval_episodes=1)
+    class StopAt(sb3.common.callbacks.BaseCallback):
+        def _on_step(self) -> bool:
+            return bool(self.model.num_timesteps < 50_000)
+
+    run = train("sac", "A", tmp_path / "sac", progress_bar=False, eval_freq=10**9,
+                checkpoint_freq=10**9, select=False, n_eval_episodes=1,
+                extra_callbacks=[StopAt()])
+    assert 50_000 <= json.loads((run / "meta.json").read_text())["trained_timesteps"] < 51_000
     kw = policy_env_kwargs(run, speed_kmh=600.0, duration_s=30.0)
     pol = PolicyController(run, make_settings(**kw))
     seeds = [910_000, 910_001]

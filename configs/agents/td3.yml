@@ -1,4 +1,12 @@
 # rl_zoo3 format; see ppo.yml. Default env arguments apart from the speed range.
+#
+# TD3 does not learn this task yet. Its deterministic actor runs into the tanh bounds within
+# the first 10-20k steps and stays there (saturated forces, 12-40 mm/s^2 RMS, episodes end on
+# a stroke limit). Tried on design A, 40-60k steps each, none better than passive on both
+# axes: gamma 0.95 / 0.8 / 0.5, 4 gradient steps per env step, learning rate 1e-3 / 1e-4 /
+# linear from 3e-4 with batch 512, action noise 0.1 / 0.3, target policy noise 0.05,
+# policy delay 4, 10k random warm-up steps, 256x256 networks. SAC, with the same critic and
+# gamma 0.8 (sac.yml), learns: its entropy term keeps the actor off the bounds.
 CapsuleEDS-v0:
   n_timesteps: !!float 1e5
   policy: 'MlpPolicy'
