@@ -173,6 +173,7 @@ import hashlib, sys
 sys.path.insert(0, {tests!r})
 from test_parallel import _fleet, _run
 from capsule_gym.physics import core
+core.PARALLEL_MIN_SUBSTEPS = 0  # this small batch must take the parallel path
 f = _fleet()
 print(core.threads(), hashlib.sha256(b"".join(x.tobytes() for x in _run(f))).hexdigest())
 """

@@ -498,11 +498,13 @@ if not os.environ.get("NUMBA_THREADING_LAYER") and vars(numba.config)["THREADING
     # NUMBA_THREADING_LAYER chooses another (with omp, also set OMP_WAIT_POLICY=PASSIVE).
     vars(numba.config)["THREADING_LAYER"] = "workqueue"
 #: below this many RK4 substeps per call (all vehicles), :func:`advance` stays on the
-#: calling thread. A launch of numba's pool costs 0.1-0.3 ms here (its sleeping workers
-#: must be woken; measured on a 2-core VM), about 150-300 substeps: a call needs several
-#: times that before a second thread pays (the vector env's step at N = 16 ran at 0.46x
-#: on two threads). 1024 substeps is, e.g., 103 vehicles at 10 substeps per interval.
-PARALLEL_MIN_SUBSTEPS = 1024
+#: calling thread. Waking numba's pool costs 0.1-0.3 ms in the median and more in its
+#: jitter (measured on a 2-core VM), and a call must carry several milliseconds of work
+#: before a second thread pays: the vector env's one-interval steps ran at 0.74-0.86x on
+#: two threads with 1.6k-6.3k substeps per call (N = 16-256), and gained (1.41x) at 25k.
+#: 8192 substeps is about 7 ms of one thread's work; long runs (passive simulations, the
+#: reproduction, sweeps) step many intervals per call and stay far above it.
+PARALLEL_MIN_SUBSTEPS = 8192
 _PARALLEL_LOCK = threading.Lock()
 _POOL_PID: list[int] = []  # process that first launched numba's thread pool
 
