@@ -59,7 +59,8 @@ def _rms(ms: list[Any]) -> tuple[float, float, int]:
 
 
 def _job(algo: str, design: str, observation: str, out: str, curve_every: int,
-         seed: int, timesteps: int | None = None) -> dict[str, Any]:
+         seed: int, timesteps: int | None = None,
+         overrides: dict[str, Any] | None = None) -> dict[str, Any]:
     """One training run (in a worker process) with the RMS learning-curve callback."""
     import torch
     from stable_baselines3.common.callbacks import BaseCallback
@@ -100,7 +101,7 @@ def _job(algo: str, design: str, observation: str, out: str, curve_every: int,
     env_over = {} if observation == "full" else {"observation": observation}
     t0 = time.perf_counter()
     train(algo, design, run, seed=seed, progress_bar=False, env_overrides=env_over,
-          timesteps=timesteps,
+          timesteps=timesteps, overrides=overrides,
           extra_callbacks=[Curve()], resume=False, eval_freq=curve_every,
           checkpoint_freq=curve_every, n_eval_episodes=2,
           command=["python", "agents/train_policies.py", "--designs", design, "--algos",
@@ -200,7 +201,15 @@ def main(argv: list[str] | None = None) -> int:
                     help="take the runs not trained now (other algorithms or observations) "
                          "from the existing --results summary.json, so that one algorithm "
                          "can be retrained alone; a kept winner is already in policies/")
+    ap.add_argument("--override", action="append", default=[], metavar="KEY=VALUE",
+                    help="replace a hyperparameter of configs/agents/<algo>.yml (VALUE read "
+                         "as safe YAML), repeatable: the diagnostic runs quoted in those "
+                         "files' comments; not with --ship")
     args = ap.parse_args(argv)
+    overrides = _overrides(args.override)
+    if overrides and args.ship:
+        ap.error("--override: the shipped policies are trained on the files as they are; "
+                 "drop --ship")
     designs = args.designs.split(",")
     algos = args.algos.split(",")
     # the long PPO runs first, so that the two workers stay busy to the end
@@ -216,7 +225,8 @@ def main(argv: list[str] | None = None) -> int:
     else:
         with ProcessPoolExecutor(max_workers=args.jobs) as pool:
             futs = [pool.submit(_job, a, d, o, str(out / f"{d}_{a}_{o}"),
-                                args.curve_every or EVERY[a], args.seed, args.timesteps)
+                                args.curve_every or EVERY[a], args.seed, args.timesteps,
+                                overrides)
                     for a, d, o in jobs]
             results = [f.result() for f in futs]
     wall = time.perf_counter() - t0
@@ -277,6 +287,25 @@ def main(argv: list[str] | None = None) -> int:
     (res_dir / "summary.md").write_text("\n".join(lines) + "\n")
     print("\n".join(lines))
     return 0
+
+
+def _overrides(items: list[str]) -> dict[str, Any]:
+    """``KEY=VALUE`` pairs to a dict, each value read as safe YAML (``0.8``, ``lin_3e-4``)."""
+    import yaml
+
+    out: dict[str, Any] = {}
+    for item in items:
+        key, sep, value = item.partition("=")
+        if not sep or not key.strip():
+            raise SystemExit(f"--override: expected KEY=VALUE, got {item!r}")
+        parsed = yaml.safe_load(value)
+        if isinstance(parsed, str):  # YAML 1.1 reads 3e-4 (no dot) as a string
+            try:
+                parsed = float(parsed)
+            except ValueError:
+                pass
+        out[key.strip()] = parsed
+    return out
 
 
 def _kept_runs(summary: Path, designs: list[str], trained: list[dict[str, Any]]

@@ -190,13 +190,15 @@ def test_a_short_sb3_run_on_the_defaults_improves_on_passive(tmp_path: Any) -> N
     schedule runs over the file's 150k): the deterministic policy cuts the RMS carbody
     acceleration, vertical and lateral, by at least 30 % against passive at 600 km/h on
     held-out seeds, and no episode ends early."""
-    sb3 = pytest.importorskip("stable_baselines3")
+    pytest.importorskip("stable_baselines3")
+    from stable_baselines3.common.callbacks import BaseCallback
+
     from capsule_gym.control.evaluate import run_episodes
     from capsule_gym.control.policy import PolicyController, policy_env_kwargs
     from capsule_gym.control.training import train
     from capsule_gym.envs.settings import make_settings
 
-    class StopAt(sb3.common.callbacks.BaseCallback):
+    class StopAt(BaseCallback):
         def _on_step(self) -> bool:
             return bool(self.model.num_timesteps < 50_000)
 

@@ -65,3 +65,12 @@ def test_steps_to_half_needs_both_axes_and_no_episode_ended() -> None:
              {"steps": 30, "rms_vertical": 2.0, "rms_lateral": 1.0, "terminated": 0}]  # = half
     assert TP.steps_to_half(curve, passive) == 30
     assert TP.steps_to_half(curve[:2], passive) is None
+
+
+def test_overrides_are_read_as_yaml_values_and_refused_with_ship() -> None:
+    got = TP._overrides(["gamma=0.8", "learning_rate=3e-4", "lr2=lin_3e-4", "n=4"])
+    assert got == {"gamma": 0.8, "learning_rate": 3e-4, "lr2": "lin_3e-4", "n": 4}
+    with pytest.raises(SystemExit, match="KEY=VALUE"):
+        TP._overrides(["gamma"])
+    with pytest.raises(SystemExit):  # argparse's error, before any training
+        TP.main(["--override", "gamma=0.8", "--ship"])

@@ -498,10 +498,11 @@ if not os.environ.get("NUMBA_THREADING_LAYER") and vars(numba.config)["THREADING
     # NUMBA_THREADING_LAYER chooses another (with omp, also set OMP_WAIT_POLICY=PASSIVE).
     vars(numba.config)["THREADING_LAYER"] = "workqueue"
 #: below this many RK4 substeps per call (all vehicles), :func:`advance` stays on the
-#: calling thread. Waking numba's pool costs 0.1-0.3 ms in the median and more in its
-#: jitter (measured on a 2-core VM), and a call must carry several milliseconds of work
-#: before a second thread pays: the vector env's one-interval steps ran at 0.74-0.86x on
-#: two threads with 1.6k-6.3k substeps per call (N = 16-256), and gained (1.41x) at 25k.
+#: calling thread. Waking numba's pool costs ~0.1 ms in the median and more in its jitter
+#: (benchmarks/bench_launch.py on a 2-core VM), and a call must carry several milliseconds
+#: of work before a second thread pays: with this at 1024, benchmarks/bench_speed.py
+#: measured the vector env's one-interval steps at 0.74-0.86x on two threads with
+#: 1.6k-6.3k substeps per call (N = 16-256), and a gain (1.41x) at 25k.
 #: 8192 substeps is about 7 ms of one thread's work; long runs (passive simulations, the
 #: reproduction, sweeps) step many intervals per call and stay far above it.
 PARALLEL_MIN_SUBSTEPS = 8192
@@ -615,8 +616,9 @@ def _advance_range(first: int, stride: int, states: np.ndarray, times: np.ndarra
 
     Each vehicle is stepped in this thread's own buffers (``s``, ``acc_msq``) and written
     back once per call: rows of neighbouring vehicles share cache lines, which threads
-    writing them every substep would pass back and forth (false sharing). The arithmetic
-    is the same, so are the bits.
+    writing them every substep would pass back and forth (false sharing). On the 2-core
+    dev VM the difference was within the timing noise; it is meant for machines with more
+    cores. The arithmetic is the same, so are the bits.
     """
     n = states.shape[0]
     record = rec_s.shape[1] > 0

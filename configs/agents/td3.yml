@@ -6,8 +6,10 @@
 # axes: gamma 0.95 / 0.8 / 0.5, 4 gradient steps per env step, learning rate 1e-3 / 1e-4 /
 # 3e-5 / linear from 3e-4 with batch 512, action noise 0.1 / 0.3, target policy noise 0.05,
 # policy delay 4, 10k random warm-up steps, 256x256 networks, a 256x256 critic with a 64x64
-# actor. SAC, with the same critic and gamma 0.8 (sac.yml), learns: its entropy term keeps
-# the actor off the bounds.
+# actor (each one: python agents/train_policies.py --designs A --algos td3 --preview-algo ''
+# --timesteps 40000 --override KEY=VALUE ... --out runs/td3 --results runs/td3). SAC, with
+# the same critic and gamma 0.8 (sac.yml), learns: its entropy term keeps the actor off the
+# bounds.
 CapsuleEDS-v0:
   n_timesteps: !!float 1e5
   policy: 'MlpPolicy'
