@@ -1,14 +1,15 @@
 """Train the shipped policies: SB3 SAC, TD3 and PPO per design, learning curves, selection.
 
 ``python agents/train_policies.py [--designs A,B,C] [--algos sac,td3,ppo] [--jobs 2]
-[--preview-algo sac] [--out runs/policies] [--ship]``
+[--preview-algo td3] [--out runs/policies] [--ship]``
 
 Procedure (reproducible; the numbers it prints are what the README quotes):
 
 * every run is ``capsule_gym.control.training.train`` with ``configs/agents/<algo>.yml``
   (rl_zoo3 format) on the default env arguments, apart from the documented
   randomisation: the speed drawn per episode from 300-900 km/h and the training seeds;
-  ``--preview-algo`` also trains that algorithm on ``observation="full_preview"``;
+  ``--preview-algo`` (TD3 by default) also trains that algorithm on
+  ``observation="full_preview"``;
 * during training, every ``--curve-every`` steps the deterministic policy drives two
   30 s episodes at 600 km/h (seeds 70000 and 70001, used nowhere else, coil ripple on):
   its RMS carbody acceleration (vertical, lateral) is the learning curve, drawn with
@@ -19,7 +20,7 @@ Procedure (reproducible; the numbers it prints are what the README quotes):
 * ``--ship``: per design the algorithm whose selected policy (``best/``, chosen by
   ``select_best`` on validation seeds) has the lowest mean of its vertical and lateral
   RMS on the curve episodes at the end of training is copied into ``policies/<design>/``
-  (safe format), the preview run into ``policies/<design>_preview/``.
+  (safe format); the preview run chosen by the same rule into ``policies/<design>_preview/``.
 
 Runs go ``--jobs`` at a time (2 on a 2-core machine), one torch thread each.
 """
@@ -48,8 +49,9 @@ ROOT = Path(__file__).resolve().parents[1]
 def _curve_kwargs(observation: str) -> dict[str, Any]:
     from capsule_gym.envs.settings import env_default
 
+    # the default guideway, also for a policy trained on a list of them
     return {"speed_kmh": CURVE_SPEED, "duration_s": env_default("duration_s"),
-            "observation": observation}
+            "irregularity": env_default("irregularity"), "observation": observation}
 
 
 def _rms(ms: list[Any]) -> tuple[float, float, int]:
@@ -186,7 +188,7 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--designs", default="A,B,C")
     ap.add_argument("--algos", default=",".join(ALGOS))
-    ap.add_argument("--preview-algo", default="ppo", help="'' for none")
+    ap.add_argument("--preview-algo", default="td3", help="'' for none")
     ap.add_argument("--jobs", type=int, default=2)
     ap.add_argument("--curve-every", type=int, default=0,
                     help="steps between learning-curve points (0: per algorithm, EVERY)")
@@ -211,7 +213,11 @@ def main(argv: list[str] | None = None) -> int:
         ap.error("--override: the shipped policies are trained on the files as they are; "
                  "drop --ship")
     designs = args.designs.split(",")
-    algos = args.algos.split(",")
+    algos = [a for a in args.algos.split(",") if a]  # '' (only the preview run) is allowed
+    for a in [*algos, *([args.preview_algo] if args.preview_algo else [])]:
+        if a not in ALGOS:
+            ap.error(f"--algos / --preview-algo: {a!r} is not known; allowed: "
+                     + ", ".join(ALGOS))
     # the long PPO runs first, so that the two workers stay busy to the end
     jobs = [(a, d, "full") for a in sorted(algos, key=lambda a: a != "ppo") for d in designs]
     if args.preview_algo:
@@ -273,15 +279,13 @@ def main(argv: list[str] | None = None) -> int:
                      f"{1e3 * lev['lqr'][1]:.3f}, preview LQR "
                      f"{1e3 * lev['preview_lqr'][0]:.3f} / {1e3 * lev['preview_lqr'][1]:.3f}"
                      " | | | |")
-        full = [r for r in rs if r["observation"] == "full" and r["best_rms"][2] == 0]
-        if full:
-            win = min(full, key=lambda r: r["best_rms"][0] + r["best_rms"][1])
-            entry["shipped"] = win["algo"]
-            if args.ship:
-                _ship_or_keep(win, ROOT / "policies" / d)
-        prev = [r for r in rs if r["observation"] != "full"]
-        if prev and args.ship:
-            _ship_or_keep(prev[0], ROOT / "policies" / f"{d}_preview")
+        for obs, folder, key in (("full", d, "shipped"),
+                                 ("full_preview", f"{d}_preview", "shipped_preview")):
+            win = _winner(rs, obs)
+            if win is not None:
+                entry[key] = win["algo"]
+                if args.ship:
+                    _ship_or_keep(win, ROOT / "policies" / folder)
         summary["designs"][d] = entry
     (res_dir / "summary.json").write_text(json.dumps(summary, indent=1, default=float))
     (res_dir / "summary.md").write_text("\n".join(lines) + "\n")
@@ -326,6 +330,13 @@ def _kept_runs(summary: Path, designs: list[str], trained: list[dict[str, Any]]
                         "wall_s": e["wall_s"], "curve": e["curve"],
                         "best_rms": tuple(e["selected_rms"]), "selected": e["selected"]})
     return out
+
+
+def _winner(runs: list[dict[str, Any]], observation: str) -> dict[str, Any] | None:
+    """The run on ``observation`` whose selected policy ended no curve episode and has the
+    lowest mean of its vertical and lateral RMS (None if there is none)."""
+    ok = [r for r in runs if r["observation"] == observation and r["best_rms"][2] == 0]
+    return min(ok, key=lambda r: r["best_rms"][0] + r["best_rms"][1]) if ok else None
 
 
 def _ship_or_keep(win: dict[str, Any], dst: Path) -> None:

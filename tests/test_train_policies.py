@@ -58,6 +58,18 @@ def test_a_kept_winner_must_be_the_policy_in_place(tmp_path: Path) -> None:
         TP._ship_or_keep({"run": None, "algo": "sac"}, dst)
 
 
+def test_the_winner_per_observation_has_the_lowest_rms_and_ended_no_episode() -> None:
+    def run(algo: str, obs: str, v: float, lat: float, ended: int) -> dict[str, Any]:
+        return {"algo": algo, "observation": obs, "best_rms": (v, lat, ended)}
+
+    runs = [run("ppo", "full", 1.0, 1.0, 0), run("td3", "full", 0.5, 0.5, 1),  # td3 ended
+            run("sac", "full", 0.9, 1.0, 0), run("ppo", "full_preview", 0.2, 0.2, 0),
+            run("td3", "full_preview", 0.3, 0.05, 0)]
+    assert TP._winner(runs, "full")["algo"] == "sac"
+    assert TP._winner(runs, "full_preview")["algo"] == "td3"  # 0.35 < 0.4: the sum counts
+    assert TP._winner(runs[:2][1:], "full") is None
+
+
 def test_steps_to_half_needs_both_axes_and_no_episode_ended() -> None:
     passive = (4.0, 2.0, 0)
     curve = [{"steps": 10, "rms_vertical": 1.0, "rms_lateral": 1.5, "terminated": 0},  # lat

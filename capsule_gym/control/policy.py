@@ -55,7 +55,9 @@ def algo_class(algo: str) -> Any:
         raise ConfigError(f"algo: {algo!r} is not known; allowed values: " + ", ".join(ALGOS))
     import stable_baselines3 as sb3
 
-    return {"sac": sb3.SAC, "ppo": sb3.PPO, "td3": sb3.TD3}[algo]
+    from .td3 import RegularisedTD3  # SB3's TD3 plus an optional actor penalty
+
+    return {"sac": sb3.SAC, "ppo": sb3.PPO, "td3": RegularisedTD3}[algo]
 
 
 def shipped_policy_dir() -> Path:

@@ -137,8 +137,11 @@ class CapsuleBatch:
             speed = float(rng.uniform(lo, hi))
         else:
             speed = lo
+        specs = self.settings.irregularity
+        # one spectrum: no draw, so that a single-preset env's stream is what it always was
+        spec = specs[0] if len(specs) == 1 else specs[int(rng.integers(len(specs)))]
         duration = self.steps_per_episode * self.interval
-        slot = make_slot(self.cfg, speed, self.interval, duration, self.settings.irregularity, rng,
+        slot = make_slot(self.cfg, speed, self.interval, duration, spec, rng,
                          coil_ripple=self.settings.coil_ripple, actuator_tau_s=self.tau)
         self.fleet.load_slot(i, slot)
         # guideway input and accelerations at t = 0 (the first observation)

@@ -218,7 +218,8 @@ class CapsuleEDSEnv(gym.Env[np.ndarray, np.ndarray]):
 
     At rest in the static equilibrium of the episode's speed (magnets at their running
     height). The guideway is a new irregularity realisation drawn from ``np_random``; it
-    fades in over its first 50 m. A speed range draws the speed first.
+    fades in over its first 50 m. A speed range draws the speed first, then a list of
+    irregularity settings draws one of them.
 
     ## Episode End
 
@@ -239,7 +240,9 @@ class CapsuleEDSEnv(gym.Env[np.ndarray, np.ndarray]):
       above lift-off and at most 1000.
     * ``control``: ``"active"`` (default) or ``"passive"``.
     * ``irregularity``: a preset name (``"paper"`` by default, ``"none"``, ``"fra1"``..``"fra6"``,
-      ``"german-low"``, ``"german-high"``) or a spec dict.
+      ``"german-low"``, ``"german-high"``) or a spec dict; or a list of them, one drawn per
+      episode with equal probability (``["paper", "german-low"]``: domain randomisation over
+      the benchmark's two guideways; repeat an entry to weight it).
     * ``duration_s``: episode length, 30 s by default.
     * ``control_hz``: control rate, 100 Hz by default.
     * ``coil_ripple``: the coil-passing ripple, on (True) by default.

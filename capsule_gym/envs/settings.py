@@ -184,7 +184,7 @@ class EnvKwargs(TypedDict, total=False):
     design: str
     speed_kmh: float | Sequence[float]
     control: str
-    irregularity: str | Mapping[str, Any] | None
+    irregularity: str | Mapping[str, Any] | Sequence[str | Mapping[str, Any]] | None
     duration_s: float
     control_hz: float
     coil_ripple: bool
@@ -224,7 +224,8 @@ class EnvSettings:
     design: str
     speed_kmh: tuple[float, float]
     control: Control
-    irregularity: IrregularitySpec
+    #: the guideway spectra: one, or several of which each episode draws one (uniformly)
+    irregularity: tuple[IrregularitySpec, ...]
     duration_s: float
     control_hz: float
     coil_ripple: bool
@@ -284,6 +285,27 @@ def _speed(model: ModelConfig, name: str, value: object) -> float:
         msg = str(exc)
         raise ConfigError(name + msg[len("speed_kmh"):] if msg.startswith("speed_kmh")
                           else msg) from None
+
+
+def _irregularities(value: object) -> tuple[IrregularitySpec, ...]:
+    """The ``irregularity`` argument as specs: one setting (a preset name, a spec mapping or
+    None, see :func:`~capsule_gym.physics.guideway.resolve_irregularity`), or a non-empty list
+    of settings, one of which each episode draws (uniformly; repeat one to weight it)."""
+    if isinstance(value, list | tuple):
+        if not value:
+            raise ConfigError("irregularity: an empty list; allowed: a preset name, a spec "
+                              "mapping, or a non-empty list of them (one drawn per episode)")
+        out = []
+        for i, item in enumerate(value):
+            try:
+                out.append(resolve_irregularity(item))
+            except ConfigError as exc:  # name the entry: irregularity[1]: ...
+                msg = str(exc)
+                if msg.startswith("irregularity"):
+                    msg = f"irregularity[{i}]" + msg[len("irregularity"):]
+                raise ConfigError(msg) from None
+        return tuple(out)
+    return (resolve_irregularity(value),)  # type: ignore[arg-type]
 
 
 #: relative tolerance on duration_s x control_hz being a whole number of intervals
@@ -358,11 +380,12 @@ def make_settings(**kwargs: Unpack[EnvKwargs]) -> EnvSettings:
             raise ConfigError(f"speed_kmh: range [{lo:g}, {hi:g}] has lo > hi")
     else:
         lo = hi = _speed(model, "speed_kmh", speed_kmh)
-    spec = resolve_irregularity(irregularity)
+    specs = _irregularities(irregularity)
     ripple = bool(coil_ripple)
     interval = 1.0 / hz
-    check_work(model, hi, interval, steps * interval, spec, coil_ripple=ripple,
-               interval_name="control_hz", duration_name="duration_s")
+    for spec in specs:
+        check_work(model, hi, interval, steps * interval, spec, coil_ripple=ripple,
+                   interval_name="control_hz", duration_name="duration_s")
     tau = envp.actuator.tau_s
     dt = step_plan(model, lo, interval, ripple).dt_s
     if tau > 0 and dt > ACTUATOR_LAG_MAX_STEP * tau:
@@ -370,5 +393,5 @@ def make_settings(**kwargs: Unpack[EnvKwargs]) -> EnvSettings:
             f"env.actuator.bandwidth_hz: {envp.actuator.bandwidth_hz:g} Hz (lag {tau:.3g} s) "
             f"is not resolved by the RK4 step {dt:.3g} s at {lo:g} km/h; allowed: at most "
             f"{ACTUATOR_LAG_MAX_STEP / (2 * math.pi * dt):.4g} Hz here, or 0 (ideal actuator)")
-    return EnvSettings(str(design), (lo, hi), cast(Control, control), spec, duration, hz,
+    return EnvSettings(str(design), (lo, hi), cast(Control, control), specs, duration, hz,
                        ripple, cast(ObservationMode, observation), model, envp)

@@ -1,17 +1,20 @@
 CapsuleEDS-v0:
-  n_timesteps: 1000000.0
+  n_timesteps: 150000.0
   policy: MlpPolicy
-  n_envs: 16
-  normalize: '{''norm_obs'': True, ''norm_reward'': True}'
-  n_steps: 256
+  n_envs: 4
+  normalize: '{''norm_obs'': True, ''norm_reward'': False}'
+  learning_rate: lin_3e-4
+  buffer_size: 200000
   batch_size: 512
-  n_epochs: 10
-  learning_rate: 0.0003
-  gamma: 0.95
-  gae_lambda: 0.95
-  ent_coef: 0.0
-  clip_range: 0.2
-  policy_kwargs: dict(net_arch=[64, 64], log_std_init=-2.0)
+  gamma: 0.8
+  tau: 0.005
+  train_freq: 1
+  gradient_steps: 1
+  learning_starts: 4000
+  noise_type: normal
+  noise_std: 0.1
+  action_l2: 1.0
+  policy_kwargs: dict(net_arch=[64, 64])
   env_kwargs:
     speed_kmh:
     - 300.0
