@@ -58,7 +58,8 @@ class RegularisedTD3(TD3):
         return loss
 
     def train(self, gradient_steps: int, batch_size: int = 100) -> None:
-        # SB3 2.x TD3.train with the actor's loss of _actor_loss; the rest is SB3's
+        # SB3 2.9's TD3.train with the actor's loss of _actor_loss, the rest unchanged;
+        # tests/test_td3.py checks it against SB3's own, bit for bit, at action_l2 = 0
         self.policy.set_training_mode(True)
         self._update_learning_rate([self.actor.optimizer, self.critic.optimizer])
         actor_losses, critic_losses = [], []
@@ -66,7 +67,9 @@ class RegularisedTD3(TD3):
             self._n_updates += 1
             data = self.replay_buffer.sample(  # type: ignore[union-attr]
                 batch_size, env=self._vec_normalize_env)
-            discounts = data.discounts if data.discounts is not None else self.gamma
+            # n-step replay buffers store their own discounts; older SB3 replay data has none
+            discounts = getattr(data, "discounts", None)
+            discounts = self.gamma if discounts is None else discounts
             with th.no_grad():
                 noise = data.actions.clone().data.normal_(0, self.target_policy_noise)
                 noise = noise.clamp(-self.target_noise_clip, self.target_noise_clip)
