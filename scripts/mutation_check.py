@@ -69,6 +69,7 @@ CTRL = "capsule_gym/control/controllers.py"
 EVAL = "capsule_gym/control/evaluate.py"
 BENCH = "capsule_gym/studies/benchmark.py"
 SB3 = "capsule_gym/envs/sb3.py"
+TD3 = "capsule_gym/control/td3.py"
 
 T_INV = "tests/test_invariants.py"
 T_ENVX = "tests/test_env_exact.py"
@@ -288,6 +289,14 @@ MUTANTS: tuple[Mutant, ...] = (
     Mutant("ci95-quantile", BENCH, "stats.t.ppf(0.975, x.size - 1)",
            "stats.t.ppf(0.95, x.size - 1)", "95 % CI with the one-sided quantile",
            ("tests/test_benchmark.py",)),
+    Mutant("td3-penalty-on-actions", TD3, "loss = loss + self.action_l2 * pre.pow(2).mean()",
+           "loss = loss + self.action_l2 * th.tanh(pre).pow(2).mean()",
+           "TD3 penalty on the actions, which passes no gradient at the bounds",
+           ("tests/test_td3.py",)),
+    Mutant("irregularity-list-first-only", ENGINE,
+           "spec = specs[0] if len(specs) == 1 else specs[int(rng.integers(len(specs)))]",
+           "spec = specs[0]", "a list of guideways always runs the first",
+           ("tests/test_irregularity_choice.py",)),
 )
 
 

@@ -70,7 +70,7 @@ def test_the_weight_survives_save_and_load(tmp_path: Path) -> None:
     assert RegularisedTD3.load(tmp_path / "m.zip", device="cpu").action_l2 == 0.7
 
 
-@pytest.mark.parametrize("bad", [-1.0, float("nan"), "1"])
+@pytest.mark.parametrize("bad", [-1.0, float("nan"), "1", True])
 def test_a_bad_weight_is_refused_with_its_name(bad: object) -> None:
     with pytest.raises(ConfigError, match="action_l2: must be a finite number >= 0"):
         _model(RegularisedTD3, action_l2=bad)

@@ -4,16 +4,17 @@ SB3's TD3 as it is does not learn this task: within 10-20k steps its determinist
 runs into the tanh bounds and stays there (``configs/agents/td3.yml`` lists the variants
 tried). An action's effect on the reward is small against the critic's error, so the
 actor's gradient dQ/da is mostly the critic's error, and Adam, which normalises the step
-size, follows it at full speed to a bound; there the tanh has no gradient and the actor
+size, can follow it at full speed to a bound; there the tanh has no gradient and the actor
 cannot come back. SAC does not have the problem because its entropy term carries the tanh
 Jacobian, which grows without limit at the bounds.
 
 The fix is the one of Andrychowicz et al., "Hindsight Experience Replay" (NeurIPS 2017,
 appendix A): add the mean square of the actor's pre-activations u (a = tanh(u)) to its
 loss, ``actor_loss = -Q1(s, tanh(u)) + action_l2 * mean(u**2)``. Its gradient grows with u,
-so a saturated actor is pulled back, and the penalty is a weak prior towards small forces,
-the same direction as the reward's force term. ``action_l2 = 0`` is SB3's TD3 exactly.
-The critic's update is SB3's, unchanged.
+so a saturated actor is pulled back. It is also a prior towards small forces, the
+direction of the reward's force term; where the task needs the full force it may hold the
+actor back (``configs/agents/td3.yml``, the `rough` guideway). ``action_l2 = 0`` is SB3's
+TD3 exactly. The critic's update is SB3's, unchanged.
 """
 
 from __future__ import annotations
@@ -42,8 +43,8 @@ class RegularisedTD3(TD3):
     """
 
     def __init__(self, *args: Any, action_l2: float = 0.0, **kwargs: Any) -> None:
-        if not (isinstance(action_l2, (int, float)) and np.isfinite(action_l2)
-                and action_l2 >= 0):
+        if isinstance(action_l2, bool) or not (isinstance(action_l2, (int, float))
+                                                and np.isfinite(action_l2) and action_l2 >= 0):
             raise ConfigError(f"action_l2: must be a finite number >= 0, got {action_l2!r}")
         self.action_l2 = float(action_l2)
         super().__init__(*args, **kwargs)
