@@ -1,5 +1,5 @@
 CapsuleEDS-v0:
-  n_timesteps: 150000.0
+  n_timesteps: 300000.0
   policy: MlpPolicy
   n_envs: 4
   normalize: '{''norm_obs'': True, ''norm_reward'': False}'
