@@ -295,16 +295,8 @@ def _irregularities(value: object) -> tuple[IrregularitySpec, ...]:
         if not value:
             raise ConfigError("irregularity: an empty list; allowed: a preset name, a spec "
                               "mapping, or a non-empty list of them (one drawn per episode)")
-        out = []
-        for i, item in enumerate(value):
-            try:
-                out.append(resolve_irregularity(item))
-            except ConfigError as exc:  # name the entry: irregularity[1]: ...
-                msg = str(exc)
-                if msg.startswith("irregularity"):
-                    msg = f"irregularity[{i}]" + msg[len("irregularity"):]
-                raise ConfigError(msg) from None
-        return tuple(out)
+        return tuple(resolve_irregularity(item, f"irregularity[{i}]")
+                     for i, item in enumerate(value))
     return (resolve_irregularity(value),)  # type: ignore[arg-type]
 
 

@@ -280,6 +280,7 @@ def _lookup_preset(name: str, where: str) -> IrregularitySpec:
 
 def resolve_irregularity(
     value: str | Mapping[str, Any] | IrregularitySpec | None,
+    where: str = "irregularity",
 ) -> IrregularitySpec:
     """Turn a user-facing irregularity setting into a validated spec.
 
@@ -292,6 +293,8 @@ def resolve_irregularity(
           (the provenance ``source`` gets the overrides appended unless it is overridden);
         * a mapping of all :class:`IrregularitySpec` fields (``spectrum`` required);
         * an :class:`IrregularitySpec`, returned unchanged.
+    where
+        The argument's name in error messages (``irregularity[1]`` for a list entry).
 
     Raises
     ------
@@ -300,18 +303,18 @@ def resolve_irregularity(
         with ``irregularity`` and names the field.
     """
     if value is None:
-        return _lookup_preset("none", "irregularity")
+        return _lookup_preset("none", where)
     if isinstance(value, IrregularitySpec):
         return value
     if isinstance(value, str):
-        return _lookup_preset(value, "irregularity")
+        return _lookup_preset(value, where)
     if isinstance(value, Mapping):
         if "preset" not in value:
-            return from_dict(IrregularitySpec, value, "irregularity")
+            return from_dict(IrregularitySpec, value, where)
         name = value["preset"]
         if not isinstance(name, str):
-            raise ConfigError(f"irregularity.preset: expected a preset name, got {name!r}")
-        base = _lookup_preset(name, "irregularity.preset")
+            raise ConfigError(f"{where}.preset: expected a preset name, got {name!r}")
+        base = _lookup_preset(name, f"{where}.preset")
         overrides = {k: v for k, v in value.items() if k != "preset"}
         if not overrides:
             return base
@@ -319,9 +322,9 @@ def resolve_irregularity(
         if "source" not in overrides:
             changed = ", ".join(f"{k}={v!r}" for k, v in overrides.items())
             data["source"] = f"{base.source} [preset {name} with {changed}]".strip()
-        return from_dict(IrregularitySpec, data, "irregularity")
+        return from_dict(IrregularitySpec, data, where)
     raise ConfigError(
-        "irregularity: expected a preset name, a mapping or an IrregularitySpec, got "
+        f"{where}: expected a preset name, a mapping or an IrregularitySpec, got "
         f"{type(value).__name__}"
     )
 

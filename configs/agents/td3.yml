@@ -32,7 +32,8 @@
 #   'env_kwargs={speed_kmh: [300.0, 900.0], irregularity: german-low}', then capsule-gym
 #   benchmark --designs A --speeds 600 --scenarios rough --policy-dir DIR, with the run's
 #   best/ copied to DIR/A);
-# - sac.yml on german-low alone: 11.0 / 3.3, peak 0.23 kN; ppo.yml: 17.2 / 7.0.
+# - sac.yml on german-low alone: 11.0 / 3.3, peak 0.23 kN; ppo.yml: 17.2 / 7.0 (--algos sac
+#   or ppo with the same --override, each file's own schedule).
 #
 # Without the penalty, none of these variants learned (design A, 40-60k steps each, none
 # better than passive on both axes): gamma 0.95 / 0.8 / 0.5, 4 gradient steps per env step,
