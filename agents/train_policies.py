@@ -1,15 +1,17 @@
 """Train the shipped policies: SB3 SAC, TD3 and PPO per design, learning curves, selection.
 
-``python agents/train_policies.py [--designs A,B,C] [--algos sac,td3,ppo] [--jobs 2]
-[--preview-algo td3] [--out runs/policies] [--ship]``
+``python agents/train_policies.py [--designs A,B,C] [--algos sac,td3,ppo,td3_residual]
+[--jobs 2] [--preview-algo td3|td3_residual_preview] [--out runs/policies] [--ship]``
 
 Procedure (reproducible; the numbers it prints are what the README quotes):
 
 * every run is ``capsule_gym.control.training.train`` with ``configs/agents/<algo>.yml``
   (rl_zoo3 format) on the default env arguments, apart from the documented
-  randomisation: the speed drawn per episode from 300-900 km/h and the training seeds;
-  ``--preview-algo`` (TD3 by default) also trains that algorithm on
-  ``observation="full_preview"``;
+  randomisation: the speed drawn per episode from 300-900 km/h and the training seeds.
+  ``td3_residual`` is TD3 as a residual on the LQR (``configs/agents/td3_residual.yml``,
+  :mod:`capsule_gym.control.residual`). ``--preview-algo`` (TD3 by default) also trains
+  that algorithm on ``observation="full_preview"``; ``td3_residual_preview``, TD3 as a
+  residual on the preview LQR, runs only there;
 * during training, every ``--curve-every`` steps the deterministic policy drives two
   30 s episodes at 600 km/h (seeds 70000 and 70001, used nowhere else, coil ripple on):
   its RMS carbody acceleration (vertical, lateral) is the learning curve, drawn with
@@ -17,10 +19,12 @@ Procedure (reproducible; the numbers it prints are what the README quotes):
   ``results/learning_curves/<design>.png``; ``summary.json`` / ``summary.md`` there give
   the steps each algorithm needs to reach a 50 % reduction of both RMS values against
   passive, and the training wall time;
-* ``--ship``: per design the algorithm whose selected policy (``best/``, chosen by
-  ``select_best`` on validation seeds) has the lowest mean of its vertical and lateral
-  RMS on the curve episodes at the end of training is copied into ``policies/<design>/``
-  (safe format); the preview run chosen by the same rule into ``policies/<design>_preview/``.
+* each run's selected policy (``best/``, chosen by ``select_best`` on validation seeds)
+  drives the curve episodes and the same seeds on the benchmark's `rough` guideway; its
+  :func:`score` is the largest of its four RMS ratios to the LQR there;
+* ``--ship``: per design the run with the lowest score (no curve episode ended) is copied
+  into ``policies/<design>/`` (safe format); the preview run chosen by the same rule into
+  ``policies/<design>_preview/``.
 
 Runs go ``--jobs`` at a time (2 on a 2-core machine), one torch thread each.
 """
@@ -40,18 +44,46 @@ import numpy as np
 
 CURVE_SEEDS = (70_000, 70_001)
 CURVE_SPEED = 600.0
-ALGOS = ("sac", "td3", "ppo")
+#: what a run trains: an algorithm with ``configs/agents/<name>.yml``
+ALGOS = ("sac", "td3", "ppo", "td3_residual", "td3_residual_preview")
+#: the SB3 algorithm of each (td3_residual[_preview]: TD3 as a residual on the [preview] LQR)
+ALGO_OF = {"sac": "sac", "td3": "td3", "ppo": "ppo", "td3_residual": "td3",
+           "td3_residual_preview": "td3"}
+#: the only observation a residual run can have (its base controller's)
+ONLY_ON = {"td3_residual": "full", "td3_residual_preview": "full_preview"}
 #: learning-curve, EvalCallback and checkpoint interval per algorithm (PPO runs 10x the steps)
-EVERY = {"sac": 10_000, "td3": 10_000, "ppo": 100_000}
+EVERY = {"sac": 10_000, "td3": 10_000, "ppo": 100_000, "td3_residual": 10_000,
+         "td3_residual_preview": 10_000}
+#: the benchmark scenario the selected policies are also evaluated on
+ROUGH = "rough"
 ROOT = Path(__file__).resolve().parents[1]
 
 
-def _curve_kwargs(observation: str) -> dict[str, Any]:
+def _curve_kwargs(observation: str, scenario: str = "paper") -> dict[str, Any]:
+    """Env arguments of the curve episodes: the default guideway (also for a policy trained
+    on a list of them), or the guideway of benchmark ``scenario``."""
     from capsule_gym.envs.settings import env_default
+    from capsule_gym.studies.benchmark import SCENARIOS
 
-    # the default guideway, also for a policy trained on a list of them
+    irr = env_default("irregularity") if scenario == "paper" else \
+        SCENARIOS[scenario].irregularity
     return {"speed_kmh": CURVE_SPEED, "duration_s": env_default("duration_s"),
-            "irregularity": env_default("irregularity"), "observation": observation}
+            "irregularity": irr, "observation": observation}
+
+
+def _evaluate_selected(best: Path, observation: str) -> dict[str, tuple[float, float, int]]:
+    """RMS (vertical, lateral, terminated) of the selected policy in ``best`` on the curve
+    episodes of `paper` and of `rough`."""
+    from capsule_gym.control.evaluate import run_episodes
+    from capsule_gym.control.policy import PolicyController, policy_env_kwargs
+    from capsule_gym.envs.settings import make_settings
+
+    out = {}
+    for scenario in ("paper", ROUGH):
+        pkw = policy_env_kwargs(best, **_curve_kwargs(observation, scenario))
+        pol = PolicyController(best, make_settings(**pkw))
+        out[scenario] = _rms(run_episodes(pol.act, list(CURVE_SEEDS), pkw, reset=pol.reset))
+    return out
 
 
 def _rms(ms: list[Any]) -> tuple[float, float, int]:
@@ -68,7 +100,9 @@ def _job(algo: str, design: str, observation: str, out: str, curve_every: int,
     from stable_baselines3.common.callbacks import BaseCallback
 
     from capsule_gym.control.evaluate import run_episodes
+    from capsule_gym.control.residual import ResidualBase
     from capsule_gym.control.training import train
+    from capsule_gym.envs.settings import make_settings
 
     torch.set_num_threads(1)
     run = Path(out)
@@ -77,13 +111,18 @@ def _job(algo: str, design: str, observation: str, out: str, curve_every: int,
 
     class Curve(BaseCallback):
         def _evaluate(self) -> None:
+            from capsule_gym.control.residual_sb3 import find_base
+
             env = self.model.get_env()
             norm = env if hasattr(env, "normalize_obs") else None
+            train_base = find_base(env)  # a residual policy acts on top of its LQR
+            base = None if train_base is None else ResidualBase(
+                train_base.spec, make_settings(**kw), train_base.weights)
 
             def act(obs: np.ndarray) -> np.ndarray:
                 o = norm.normalize_obs(obs) if norm is not None else obs
                 a, _ = self.model.predict(o, deterministic=True)
-                return np.asarray(a)
+                return np.asarray(a) if base is None else base.act(obs, a)
 
             v, lat, term = _rms(run_episodes(act, list(CURVE_SEEDS), kw))
             curve.append({"steps": int(self.model.num_timesteps), "rms_vertical": v,
@@ -102,42 +141,41 @@ def _job(algo: str, design: str, observation: str, out: str, curve_every: int,
 
     env_over = {} if observation == "full" else {"observation": observation}
     t0 = time.perf_counter()
-    train(algo, design, run, seed=seed, progress_bar=False, env_overrides=env_over,
-          timesteps=timesteps, overrides=overrides,
+    conf = ROOT / "configs" / "agents" / f"{algo}.yml"
+    train(ALGO_OF[algo], design, run, seed=seed, progress_bar=False, env_overrides=env_over,
+          timesteps=timesteps, overrides=overrides, conf_file=conf,
           extra_callbacks=[Curve()], resume=False, eval_freq=curve_every,
           checkpoint_freq=curve_every, n_eval_episodes=2,
           command=["python", "agents/train_policies.py", "--designs", design, "--algos",
                    algo])
     wall = time.perf_counter() - t0
     meta = json.loads((run / "best" / "meta.json").read_text())
-    from capsule_gym.control.policy import PolicyController, policy_env_kwargs
-    from capsule_gym.envs.settings import make_settings
-
-    pkw = policy_env_kwargs(run / "best", **_curve_kwargs(observation))
-    pol = PolicyController(run / "best", make_settings(**pkw))
-    best = _rms(run_episodes(pol.act, list(CURVE_SEEDS), pkw))
+    sel = _evaluate_selected(run / "best", observation)
     result = {"algo": algo, "design": design, "observation": observation, "run": str(run),
-              "wall_s": wall, "curve": curve, "best_rms": best,
-              "selected": meta.get("selected", {}).get("model")}
+              "wall_s": wall, "curve": curve, "best_rms": sel["paper"],
+              "best_rms_rough": sel[ROUGH], "selected": meta.get("selected", {}).get("model")}
     (run / "result.json").write_text(json.dumps(result, indent=1))
     return result
 
 
 def levels(design: str) -> dict[str, tuple[float, float, int]]:
     """RMS (vertical, lateral, terminated) of passive, skyhook, LQR and the preview LQR
-    on the learning-curve episodes."""
+    on the learning-curve episodes, and of passive and the LQR (``<name>_rough``) on the
+    same episodes on the `rough` guideway."""
     from capsule_gym.control.controllers import make_controller
     from capsule_gym.control.evaluate import run_episodes
     from capsule_gym.envs.settings import make_settings
     from capsule_gym.studies.benchmark import OBS_MODE
 
     out = {}
-    for name in ("passive", "skyhook", "lqr", "preview_lqr"):
-        kw = {"design": design, **_curve_kwargs(OBS_MODE[name])}
+    for name, scenario in (("passive", "paper"), ("skyhook", "paper"), ("lqr", "paper"),
+                           ("preview_lqr", "paper"), ("passive", ROUGH), ("lqr", ROUGH)):
+        kw = {"design": design, **_curve_kwargs(OBS_MODE[name], scenario)}
         if name == "passive":
             kw["control"] = "passive"
         ctl = make_controller(name, make_settings(**kw))
-        out[name] = _rms(run_episodes(ctl.act, list(CURVE_SEEDS), kw, reset=ctl.reset))
+        key = name if scenario == "paper" else f"{name}_{scenario}"
+        out[key] = _rms(run_episodes(ctl.act, list(CURVE_SEEDS), kw, reset=ctl.reset))
     return out
 
 
@@ -187,7 +225,8 @@ def plot(design: str, results: list[dict[str, Any]], lev: dict[str, Any], path: 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--designs", default="A,B,C")
-    ap.add_argument("--algos", default=",".join(ALGOS))
+    ap.add_argument("--algos", default=",".join(a for a in ALGOS
+                                                if ONLY_ON.get(a, "full") == "full"))
     ap.add_argument("--preview-algo", default="td3", help="'' for none")
     ap.add_argument("--jobs", type=int, default=2)
     ap.add_argument("--curve-every", type=int, default=0,
@@ -214,10 +253,14 @@ def main(argv: list[str] | None = None) -> int:
                  "drop --ship")
     designs = args.designs.split(",")
     algos = [a for a in args.algos.split(",") if a]  # '' (only the preview run) is allowed
-    for a in [*algos, *([args.preview_algo] if args.preview_algo else [])]:
-        if a not in ALGOS:
-            ap.error(f"--algos / --preview-algo: {a!r} is not known; allowed: "
-                     + ", ".join(ALGOS))
+    for flag, names, obs in (("--algos", algos, "full"),
+                             ("--preview-algo", [args.preview_algo] if args.preview_algo
+                              else [], "full_preview")):
+        allowed = [a for a in ALGOS if ONLY_ON.get(a, obs) == obs]
+        for a in names:
+            if a not in allowed:
+                ap.error(f"{flag}: {a!r} is not known for observation {obs!r}; allowed: "
+                         + ", ".join(allowed))
     # the long PPO runs first, so that the two workers stay busy to the end
     jobs = [(a, d, "full") for a in sorted(algos, key=lambda a: a != "ppo") for d in designs]
     if args.preview_algo:
@@ -239,7 +282,7 @@ def main(argv: list[str] | None = None) -> int:
     if args.summarise_only:  # the runs' own wall times, as if run --jobs at a time
         wall = sum(r["wall_s"] for r in results) / args.jobs
     if args.keep_others:
-        results += _kept_runs(Path(args.results) / "summary.json", designs, results)
+        results += _kept_runs(Path(args.results) / "summary.json", designs, results, out)
     res_dir = Path(args.results)
     res_dir.mkdir(parents=True, exist_ok=True)
     summary: dict[str, Any] = {"total_wall_s": wall, "jobs": args.jobs, "designs": {}}
@@ -250,9 +293,14 @@ def main(argv: list[str] | None = None) -> int:
              + (f" for the {sum(not r.get('kept') for r in results)} runs trained now; the "
                 "runs marked 'earlier run' are kept from the previous summary (--keep-others)"
                 if any(r.get("kept") for r in results) else "") + ".", "",
+             "Selected policy: the run's policy chosen by `select_best`, on the curve "
+             "episodes and on the same episodes on the `rough` guideway; score: the largest "
+             "of its four RMS ratios to the LQR (below 1: it beats the LQR on both guideways "
+             "and axes); the lowest score ships.", "",
              "| design | algorithm | observation | steps to 50 % | final RMS vert / lat "
-             "(mm/s^2) | selected policy RMS vert / lat | wall (min) |",
-             "|---|---|---|---|---|---|---|"]
+             "(mm/s^2) | selected policy RMS vert / lat | selected policy on rough | score "
+             "| wall (min) |",
+             "|---|---|---|---|---|---|---|---|---|"]
     for d in designs:
         lev = levels(d)
         rs = [r for r in results if r["design"] == d]
@@ -262,15 +310,21 @@ def main(argv: list[str] | None = None) -> int:
             key = r["algo"] + ("_preview" if r["observation"] != "full" else "")
             half = steps_to_half(r["curve"], lev["passive"])
             last = r["curve"][-1]
+            rough = r.get("best_rms_rough")
+            sc = score(r, lev)
             entry["runs"][key] = {"steps_to_50pct": half, "wall_s": r["wall_s"],
                                   "final_rms": [last["rms_vertical"], last["rms_lateral"]],
                                   "selected_rms": list(r["best_rms"]),
-                                  "selected": r["selected"], "curve": r["curve"]}
+                                  "selected_rms_rough": None if rough is None else list(rough),
+                                  "score": sc, "selected": r["selected"], "curve": r["curve"]}
+            rough_txt = ("not evaluated" if rough is None else
+                         f"{1e3 * rough[0]:.3f} / {1e3 * rough[1]:.3f} ({rough[2]} ended)")
             lines.append(f"| {d} | {r['algo']} | {r['observation']} | "
                          f"{half if half is not None else 'not reached'} | "
                          f"{1e3 * last['rms_vertical']:.3f} / {1e3 * last['rms_lateral']:.3f} |"
                          f" {1e3 * r['best_rms'][0]:.3f} / {1e3 * r['best_rms'][1]:.3f}"
-                         f" ({r['best_rms'][2]} ended) | {r['wall_s'] / 60:.1f}"
+                         f" ({r['best_rms'][2]} ended) | {rough_txt} | "
+                         f"{'-' if sc is None else f'{sc:.2f}'} | {r['wall_s'] / 60:.1f}"
                          f"{' (earlier run)' if r.get('kept') else ''} |")
         entry["design_wall_s"] = sum(r["wall_s"] for r in rs) / args.jobs
         lines.append(f"| {d} | levels | | passive {1e3 * lev['passive'][0]:.3f} / "
@@ -278,10 +332,12 @@ def main(argv: list[str] | None = None) -> int:
                      f"{1e3 * lev['skyhook'][1]:.3f}, LQR {1e3 * lev['lqr'][0]:.3f} / "
                      f"{1e3 * lev['lqr'][1]:.3f}, preview LQR "
                      f"{1e3 * lev['preview_lqr'][0]:.3f} / {1e3 * lev['preview_lqr'][1]:.3f}"
-                     " | | | |")
+                     f" | | rough: passive {1e3 * lev['passive_rough'][0]:.3f} / "
+                     f"{1e3 * lev['passive_rough'][1]:.3f}, LQR {1e3 * lev['lqr_rough'][0]:.3f}"
+                     f" / {1e3 * lev['lqr_rough'][1]:.3f} | | | |")
         for obs, folder, key in (("full", d, "shipped"),
                                  ("full_preview", f"{d}_preview", "shipped_preview")):
-            win = _winner(rs, obs)
+            win = _winner(rs, obs, lev)
             if win is not None:
                 entry[key] = win["algo"]
                 if args.ship:
@@ -312,9 +368,13 @@ def _overrides(items: list[str]) -> dict[str, Any]:
     return out
 
 
-def _kept_runs(summary: Path, designs: list[str], trained: list[dict[str, Any]]
-               ) -> list[dict[str, Any]]:
-    """The runs of an earlier summary that this call did not train (``--keep-others``)."""
+def _kept_runs(summary: Path, designs: list[str], trained: list[dict[str, Any]],
+               runs: Path) -> list[dict[str, Any]]:
+    """The runs of an earlier summary that this call did not train (``--keep-others``).
+
+    A kept run that the summary does not give on `rough` is evaluated there now if its
+    selected policy is still in ``runs``; otherwise it has no :func:`score` and is not
+    shipped."""
     if not summary.is_file():
         raise SystemExit(f"--keep-others: {summary} not found")
     old = json.loads(summary.read_text())["designs"]
@@ -322,21 +382,40 @@ def _kept_runs(summary: Path, designs: list[str], trained: list[dict[str, Any]]
     out = []
     for d in designs:
         for key, e in old.get(d, {}).get("runs", {}).items():
-            algo, _, prev = key.partition("_")
-            obs = "full_preview" if prev else "full"
+            preview = key.endswith("_preview")
+            algo = key.removesuffix("_preview")
+            obs = "full_preview" if preview else "full"
             if (d, algo, obs) in done:
                 continue
+            rough = e.get("selected_rms_rough")
+            best = runs / f"{d}_{algo}_{obs}" / "best"
+            if rough is None and (best / "meta.json").is_file():
+                rough = _evaluate_selected(best, obs)[ROUGH]
             out.append({"algo": algo, "design": d, "observation": obs, "run": None, "kept": True,
                         "wall_s": e["wall_s"], "curve": e["curve"],
-                        "best_rms": tuple(e["selected_rms"]), "selected": e["selected"]})
+                        "best_rms": tuple(e["selected_rms"]),
+                        "best_rms_rough": None if rough is None else tuple(rough),
+                        "selected": e["selected"]})
     return out
 
 
-def _winner(runs: list[dict[str, Any]], observation: str) -> dict[str, Any] | None:
-    """The run on ``observation`` whose selected policy ended no curve episode and has the
-    lowest mean of its vertical and lateral RMS (None if there is none)."""
-    ok = [r for r in runs if r["observation"] == observation and r["best_rms"][2] == 0]
-    return min(ok, key=lambda r: r["best_rms"][0] + r["best_rms"][1]) if ok else None
+def score(run: dict[str, Any], lev: dict[str, Any]) -> float | None:
+    """The largest of the selected policy's four RMS ratios to the LQR (vertical and
+    lateral, `paper` and `rough` curve episodes): below 1, it beats the LQR on both
+    guideways and both axes, which is what the benchmark's targets ask. None if the policy
+    ended a curve episode or was not evaluated on `rough`."""
+    rough = run.get("best_rms_rough")
+    if rough is None or run["best_rms"][2] or rough[2]:
+        return None
+    return max(run["best_rms"][0] / lev["lqr"][0], run["best_rms"][1] / lev["lqr"][1],
+               rough[0] / lev["lqr_rough"][0], rough[1] / lev["lqr_rough"][1])
+
+
+def _winner(runs: list[dict[str, Any]], observation: str, lev: dict[str, Any]
+            ) -> dict[str, Any] | None:
+    """The run on ``observation`` with the lowest :func:`score` (None if none has one)."""
+    ok = [r for r in runs if r["observation"] == observation and score(r, lev) is not None]
+    return min(ok, key=lambda r: score(r, lev)) if ok else None  # type: ignore[arg-type,return-value]
 
 
 def _ship_or_keep(win: dict[str, Any], dst: Path) -> None:
@@ -346,7 +425,8 @@ def _ship_or_keep(win: dict[str, Any], dst: Path) -> None:
         _ship(Path(win["run"]) / "best", dst)
         return
     meta = json.loads((dst / "meta.json").read_text())
-    if meta.get("algo") != win["algo"]:
+    if (meta.get("algo"), "residual" in meta) != (ALGO_OF[win["algo"]],
+                                                 win["algo"] in ONLY_ON):
         raise SystemExit(f"--ship: the kept winner {win['algo']} is not the policy in {dst} "
                          f"({meta.get('algo')}); retrain it")
 

@@ -2,7 +2,7 @@
 
 Each mutant below is one small change a developer could plausibly make (a sign, a factor,
 a wrong weighting, an off-by-one). For each, the repository is copied to a temporary
-folder (without .venv, .git and caches), the change is applied to the COPY by replacing an
+folder (without .venv, .git, runs and caches), the change is applied to the COPY by replacing an
 exact source snippet, and the suite runs on the copy with the repository's own Python:
 
 1. the test files most likely to catch the mutant first (``pytest -x -q``), so a killed
@@ -45,8 +45,8 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
 NUMBA_MODULES = ("capsule_gym/physics/core.py", "capsule_gym/physics/eds.py")
-IGNORE = shutil.ignore_patterns(".venv", ".git", "__pycache__", "*.egg-info", ".mypy_cache",
-                                ".ruff_cache", ".pytest_cache", "*.nbi", "*.nbc")
+IGNORE = shutil.ignore_patterns(".venv", ".git", "runs", "__pycache__", "*.egg-info",
+                                ".mypy_cache", ".ruff_cache", ".pytest_cache", "*.nbi", "*.nbc")
 
 
 @dataclass(frozen=True)
@@ -70,6 +70,9 @@ EVAL = "capsule_gym/control/evaluate.py"
 BENCH = "capsule_gym/studies/benchmark.py"
 SB3 = "capsule_gym/envs/sb3.py"
 TD3 = "capsule_gym/control/td3.py"
+RESID = "capsule_gym/control/residual.py"
+RESID_SB3 = "capsule_gym/control/residual_sb3.py"
+POLICY = "capsule_gym/control/policy.py"
 
 T_INV = "tests/test_invariants.py"
 T_ENVX = "tests/test_env_exact.py"
@@ -297,6 +300,23 @@ MUTANTS: tuple[Mutant, ...] = (
            "spec = specs[0] if len(specs) == 1 else specs[int(rng.integers(len(specs)))]",
            "spec = specs[0]", "a list of guideways always runs the first",
            ("tests/test_irregularity_choice.py",)),
+    Mutant("residual-unscaled", RESID,
+           "np.asarray(base, np.float64) + scale * np.asarray(agent, np.float64)",
+           "np.asarray(base, np.float64) + np.asarray(agent, np.float64)",
+           "a residual policy's network acts at full scale", ("tests/test_residual.py",)),
+    Mutant("residual-policy-drops-its-base", POLICY,
+           "        if self.base is not None:\n            a = self.base.act(raw, a)",
+           "        if self.base is not None:\n            a = a",
+           "a loaded residual policy runs without its LQR", ("tests/test_residual.py",)),
+    Mutant("residual-base-on-normalised-obs", POLICY, "a = self.base.act(raw, a)",
+           "a = self.base.act(o, a)", "the LQR of a residual policy reads the normalised "
+           "observation", ("tests/test_residual.py",)),
+    Mutant("residual-training-stale-obs", RESID_SB3,
+           "            self.base.reset(self.num_envs, np.asarray(dones, dtype=bool))\n"
+           "        self._obs = np.asarray(obs)",
+           "            self.base.reset(self.num_envs, np.asarray(dones, dtype=bool))",
+           "the training env's LQR acts on the first observation forever",
+           ("tests/test_residual.py",)),
 )
 
 

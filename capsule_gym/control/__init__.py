@@ -2,8 +2,10 @@
 
 Owns the classical controllers and their gains (:mod:`.controllers`: passive, skyhook,
 LQR), trained policies (:mod:`.policy`: loading, checks against the env, the controller
-wrapper), Stable-Baselines3 training (:mod:`.training`, with the regularised TD3 of
-:mod:`.td3`) and the episode metrics that evaluate any controller (:mod:`.evaluate`).
+wrapper), residual policies on the LQR (:mod:`.residual`, and their SB3 wrapper
+:mod:`.residual_sb3`), Stable-Baselines3 training (:mod:`.training`, with the regularised
+TD3 of :mod:`.td3`) and the episode metrics that evaluate any controller
+(:mod:`.evaluate`).
 
 May import: :mod:`capsule_gym.envs`, :mod:`capsule_gym.physics` and the shared leaves.
 Never studies.

@@ -11,7 +11,9 @@ A policy folder holds, in a format that loads without running any code:
 * ``meta.json``: algorithm, design, the env arguments it was trained with, the resolved
   env settings it depends on (``env_settings``: design, observation and control mode,
   control rate, actuator, reward and observation-scaling parameters) and all resolved env
-  parameters (``env_params``), the command that made it; ``config.yml``: hyperparameters.
+  parameters (``env_params``), the command that made it, and for a residual policy
+  (:mod:`capsule_gym.control.residual`) ``residual``: its base controller, scale and the LQR
+  weights it was trained on; ``config.yml``: hyperparameters.
 
 Stable-Baselines3's own files (``model.zip``, ``vecnormalize.pkl``) are pickles: loading one
 runs whatever code it carries. They load only with ``allow_pickle=True`` (CLI
@@ -36,6 +38,7 @@ from ..config import ConfigError, merge, resource_dir, to_dict
 from ..envs.observation import observation_size
 from ..envs.settings import EnvSettings, make_settings
 from ..io import write_atomic, write_bytes
+from .residual import base_from_meta
 
 ALGOS: tuple[str, ...] = ("sac", "ppo", "td3")
 POLICY_FILE = "policy.json"
@@ -354,6 +357,8 @@ class PolicyController:
     missing or corrupt file and for an env (``settings``) whose design, observation or
     control mode, control rate, actuator or observation-scaling parameters (and, with
     ``check_reward``, reward parameters) differ from those the policy was trained with.
+    A residual policy (``meta.json`` key ``residual``, :mod:`capsule_gym.control.residual`)
+    adds its network's action, scaled, to the recorded LQR's, on the raw observation.
     """
 
     name = "policy"
@@ -369,6 +374,9 @@ class PolicyController:
         self.meta = read_meta(run)
         if settings is not None:
             check_env_settings(run, self.meta, settings, check_reward)
+        # a residual policy's base controller (the LQR it was trained on), rebuilt from the
+        # weights it recorded
+        self.base = base_from_meta(self.meta, settings or settings_of(run))
         self.model: Any = None
         self.net: _Network | None = None
         if has_safe:
@@ -417,13 +425,15 @@ class PolicyController:
         return spec
 
     def reset(self, n: int, mask: np.ndarray | None = None) -> None:
-        return None
+        if self.base is not None:
+            self.base.reset(n, mask)
 
     def act(self, obs: np.ndarray) -> np.ndarray:
         o = np.asarray(obs, dtype=np.float32)
         single = o.ndim == 1
         if single:
             o = o[None, :]
+        raw = o
         if self.norm is not None:
             mean, var, eps, clip = self.norm
             o = np.clip((o - mean) / np.sqrt(var + eps), -clip, clip).astype(np.float32)
@@ -437,6 +447,8 @@ class PolicyController:
         else:
             a, _ = self.model.predict(o, deterministic=True)
         a = np.asarray(a, dtype=np.float32)
+        if self.base is not None:
+            a = self.base.act(raw, a)
         return a[0] if single else a
 
 

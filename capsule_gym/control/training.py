@@ -53,6 +53,7 @@ from .policy import (
     policy_meta,
     read_meta,
 )
+from .residual import ResidualBase, parse_residual
 
 #: seeds of the checkpoint selection after training (disjoint from all others)
 VALID_SEED0 = 60_000
@@ -131,7 +132,8 @@ def _literal_call(text: str, name: str = "policy_kwargs") -> dict[str, Any]:
 
 
 def split_hyperparams(hp: Mapping[str, Any]) -> dict[str, Any]:
-    """rl_zoo3 entry -> n_timesteps, n_envs, normalize kwargs, env kwargs, algo kwargs."""
+    """rl_zoo3 entry -> n_timesteps, n_envs, normalize kwargs, env kwargs, residual base
+    (:class:`~capsule_gym.control.residual.ResidualSpec` or None), noise, algo kwargs."""
     hp = dict(hp)
     out: dict[str, Any] = {
         "n_timesteps": int(float(hp.pop("n_timesteps", 1e5))),
@@ -149,11 +151,37 @@ def split_hyperparams(hp: Mapping[str, Any]) -> dict[str, Any]:
     for key in ("learning_rate", "clip_range"):
         if key in hp:
             hp[key] = _schedule(hp[key])
+    residual = hp.pop("residual", None)  # not an rl_zoo3 key: see control/residual.py
+    if isinstance(residual, str):
+        residual = _literal_call(residual, "residual")
+    out["residual"] = parse_residual(residual)
     noise_type = hp.pop("noise_type", None)
     noise_std = float(hp.pop("noise_std", 0.1))
     out["noise"] = (noise_type, noise_std)
     out["algo_kwargs"] = hp
     return out
+
+
+def zero_output_layer(model: Any) -> None:
+    """Zero the weights and bias of the layer that outputs the actor's action mean (and of
+    its target copy, TD3): the residual of a fresh model is then 0 on every observation
+    (Silver et al. 2018 start residual policies the same way)."""
+    import torch
+    import torch.nn as nn
+
+    pol = model.policy
+    nets = [getattr(pol, n) for n in ("actor", "actor_target") if hasattr(pol, n)]
+    if hasattr(pol, "action_net"):  # PPO / A2C
+        nets = [pol.action_net]
+    for net in nets:
+        mod = net.mu if hasattr(net, "mu") else net
+        layers = [m for m in (mod.modules() if isinstance(mod, nn.Module) else [])
+                  if isinstance(m, nn.Linear)]
+        if not layers:
+            raise ConfigError(f"residual: no output layer found in {type(net).__name__}")
+        with torch.no_grad():
+            layers[-1].weight.zero_()
+            layers[-1].bias.zero_()
 
 
 def _make_venv(n_envs: int, seed: int, env_kwargs: Mapping[str, Any]) -> Any:
@@ -408,8 +436,14 @@ def train(algo: str, design: str, out: str | Path, *, seed: int = 0,
     n_envs = parts["n_envs"]
     norm = parts["normalize"]
     latest = find_resume_checkpoint(ckpt_dir, norm is not None) if resume else None
+    base = ResidualBase(parts["residual"], settings) if parts["residual"] else None
     venv = _make_venv(n_envs, seed, env_kwargs)
     eval_env = _make_venv(1, EVAL_SEED0, env_kwargs)
+    if base is not None:  # under VecNormalize: the base reads raw observations
+        from .residual_sb3 import ResidualVecEnv
+
+        venv = ResidualVecEnv(venv, base)
+        eval_env = ResidualVecEnv(eval_env, ResidualBase(base.spec, settings, base.weights))
     if norm is not None:
         if latest is not None:
             vn_path = ckpt_dir / f"model_vecnormalize_{latest[0]}_steps.pkl"
@@ -446,10 +480,13 @@ def train(algo: str, design: str, out: str | Path, *, seed: int = 0,
     else:
         model = cls(env=venv, seed=seed, device="cpu", tensorboard_log=str(run / "tb"),
                     verbose=0, **kwargs)
+        if base is not None:
+            zero_output_layer(model)  # a residual policy starts as its base, exactly
     remaining = total - model.num_timesteps
     meta = {
         "algo": algo, "design": design, "env_id": ENV_ID, "seed": seed,
         **policy_meta(settings, env_kwargs), "total_timesteps": total,
+        **({"residual": base.record()} if base is not None else {}),
         "obs_dim": int(venv.observation_space.shape[0]),
         "hyperparams_file": (portable_command([str(conf_file)], run) if conf_file
                              else f"configs/agents/{algo}.yml"),

@@ -64,8 +64,9 @@ class Scenario:
 #: ``rough``: German low interference over its full band. German high interference (and
 #: FRA 4 / 5) end passive runs within 4-9 s here (the bogies' weakly damped primary mode
 #: takes the magnet gaps past their 30 mm limit), so low interference is the roughest
-#: standard spectrum a passive capsule survives: 29 / 14 mm/s^2 passive RMS (design A,
-#: 600 km/h), ~10x `paper`, with the skyhook and LQR forces past the 0.3 kN limit.
+#: standard spectrum a passive capsule survives: 19.4 / 10.0 mm/s^2 passive RMS (design A,
+#: 600 km/h, the benchmark's held-out seeds), 5.5x / 3.6x `paper`, with the skyhook and LQR
+#: forces past the 0.3 kN limit.
 SCENARIOS: dict[str, Scenario] = {
     "paper": Scenario("paper", "paper", None, "the guideway calibrated to the paper"),
     "rough": Scenario("rough", "german-low", (600.0,),

@@ -34,6 +34,8 @@
 #   best/ copied to DIR/A);
 # - sac.yml on german-low alone: 11.0 / 3.3, peak 0.23 kN; ppo.yml: 17.2 / 7.0 (--algos sac
 #   or ppo with the same --override, each file's own schedule).
+# What beats the LQR on rough is this file's TD3 as a residual on the LQR, trained on `paper`
+# alone: td3_residual.yml.
 #
 # Without the penalty, none of these variants learned (design A, 40-60k steps each, none
 # better than passive on both axes): gamma 0.95 / 0.8 / 0.5, 4 gradient steps per env step,

@@ -1,0 +1,142 @@
+"""Residual policies: a learned correction on top of the LQR.
+
+The action sent to the env is ::
+
+    a = clip(a_lqr(obs) + scale * a_agent(obs), -1, 1)
+
+where ``a_lqr`` is the full-state LQR of :mod:`capsule_gym.control.controllers` (or, with
+the guideway preview in the observation, the preview LQR) and ``a_agent`` the network's
+action in [-1, 1]. This is residual policy learning (Silver et
+al., "Residual Policy Learning", 2018; Johannink et al., "Residual Reinforcement Learning
+for Robot Control", ICRA 2019): the base controller carries what a short discount cannot
+see, and the agent learns what the base's linear law does not know.
+
+Why it is needed here: the discount that makes the comfort task learnable (gamma 0.8, a
+horizon of ~5 control steps, ``configs/agents/``) sees the acceleration of the next steps,
+not the drift of a secondary stroke over a guideway wavelength of seconds. On the `paper`
+guideway the strokes stay small and a policy that lets the carbody "float" beats the LQR;
+on the `rough` benchmark guideway (German low interference, wavelengths up to 305 m, ~0.5 Hz
+at 600 km/h) the carbody must follow the guideway's long waves and the LQR's infinite
+horizon wins. The agent's share is ``scale`` of the actuator range, so exploration around
+the LQR never takes the vehicle far from it.
+
+A residual policy records its base (``meta.json`` key ``residual``: the controller, the
+scale and the LQR weights it was trained with), so that it runs the same base wherever it
+is loaded, whatever ``configs/controllers.yaml`` says later.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from ..config import ConfigError, check_range, from_dict, to_dict
+from ..envs.settings import EnvSettings
+from .controllers import LQRController, LQRWeights, PreviewLQRController, load_gains
+
+#: controllers a residual policy may build on, and the observation each needs
+RESIDUAL_BASES: dict[str, str] = {"lqr": "full", "preview_lqr": "full_preview"}
+
+
+@dataclass(frozen=True)
+class ResidualSpec:
+    """The base of a residual policy: ``controller`` and the agent's share ``scale``.
+
+    Attributes
+    ----------
+    controller : str
+        The base controller: ``lqr`` (for ``observation="full"``) or ``preview_lqr`` (for
+        ``"full_preview"``), :data:`RESIDUAL_BASES`.
+    scale : float
+        The agent's action is multiplied by it before it is added to the base's, in
+        (0, 1]: the agent commands at most ``scale`` of the actuator range.
+    """
+
+    controller: str = "lqr"
+    scale: float = 0.3
+
+    def __post_init__(self) -> None:
+        if self.controller not in RESIDUAL_BASES:
+            raise ConfigError(f"controller: {self.controller!r} is not allowed; "
+                              "allowed values: " + ", ".join(RESIDUAL_BASES))
+        check_range(self, "scale", 0.0, 1.0, lo_open=True)
+
+
+def parse_residual(value: Any, where: str = "residual") -> ResidualSpec | None:
+    """``None`` or a mapping to a validated :class:`ResidualSpec` (``None`` stays
+    ``None``)."""
+    if value is None:
+        return None
+    if not isinstance(value, Mapping):
+        raise ConfigError(f"{where}: expected a mapping such as dict(controller='lqr', "
+                          f"scale=0.3), got {value!r}")
+    return from_dict(ResidualSpec, value, where)
+
+
+def compose(base: np.ndarray, agent: np.ndarray, scale: float) -> np.ndarray:
+    """The env action of a residual policy: ``clip(base + scale * agent, -1, 1)``."""
+    out = np.clip(np.asarray(base, np.float64) + scale * np.asarray(agent, np.float64),
+                  -1.0, 1.0)
+    return out.astype(np.float32)
+
+
+class ResidualBase:
+    """The base controller of a residual policy, and the composition with the agent.
+
+    Parameters
+    ----------
+    spec : ResidualSpec
+        Base controller and scale.
+    settings : EnvSettings
+        The env the policy runs in (its observation must be the base's).
+    weights : LQRWeights or mapping, optional
+        The LQR weights; default: the design's tuned ones (``configs/controllers.yaml``).
+    """
+
+    def __init__(self, spec: ResidualSpec, settings: EnvSettings,
+                 weights: LQRWeights | Mapping[str, Any] | None = None) -> None:
+        need = RESIDUAL_BASES[spec.controller]
+        if settings.observation != need:
+            raise ConfigError(f"residual: a residual on the {spec.controller} needs "
+                              f"observation={need!r}, got {settings.observation!r}")
+        if weights is None:
+            gains = load_gains(settings.design)
+            w = gains.lqr if spec.controller == "lqr" else (gains.preview_lqr or gains.lqr)
+        elif isinstance(weights, LQRWeights):
+            w = weights
+        else:
+            w = from_dict(LQRWeights, weights, "residual.weights")
+        self.spec = spec
+        self.weights = w
+        self.controller: LQRController | PreviewLQRController = (
+            LQRController(settings, w) if spec.controller == "lqr"
+            else PreviewLQRController(settings, w))
+
+    def record(self) -> dict[str, Any]:
+        """What ``meta.json`` stores under ``residual``."""
+        return {"controller": self.spec.controller, "scale": self.spec.scale,
+                "weights": to_dict(self.weights)}
+
+    def reset(self, n: int, mask: np.ndarray | None = None) -> None:
+        self.controller.reset(n, mask)
+
+    def act(self, obs: np.ndarray, agent: np.ndarray) -> np.ndarray:
+        """The env action for raw (unnormalised) ``obs`` and the agent's action on it."""
+        return compose(self.controller.act(obs), agent, self.spec.scale)
+
+
+def base_from_meta(meta: Mapping[str, Any], settings: EnvSettings) -> ResidualBase | None:
+    """The recorded base of a policy's ``meta.json`` (None for a plain policy)."""
+    rec = meta.get("residual")
+    if rec is None:
+        return None
+    if not isinstance(rec, Mapping) or "weights" not in rec:
+        raise ConfigError("policy: meta.json key residual must hold controller, scale and "
+                          "weights")
+    spec = parse_residual({k: v for k, v in rec.items() if k != "weights"},
+                          "policy residual")
+    assert spec is not None
+    return ResidualBase(spec, settings, rec["weights"])
