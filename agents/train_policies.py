@@ -1,7 +1,7 @@
 """Train the shipped policies: SB3 SAC, TD3 and PPO per design, learning curves, selection.
 
 ``python agents/train_policies.py [--designs A,B,C] [--algos sac,td3,ppo,td3_residual]
-[--jobs 2] [--preview-algo td3|td3_residual_preview] [--out runs/policies] [--ship]``
+[--jobs 2] [--preview-algo td3_residual_preview|td3|...] [--out runs/policies] [--ship]``
 
 Procedure (reproducible; the numbers it prints are what the README quotes):
 
@@ -9,9 +9,9 @@ Procedure (reproducible; the numbers it prints are what the README quotes):
   (rl_zoo3 format) on the default env arguments, apart from the documented
   randomisation: the speed drawn per episode from 300-900 km/h and the training seeds.
   ``td3_residual`` is TD3 as a residual on the LQR (``configs/agents/td3_residual.yml``,
-  :mod:`capsule_gym.control.residual`). ``--preview-algo`` (TD3 by default) also trains
-  that algorithm on ``observation="full_preview"``; ``td3_residual_preview``, TD3 as a
-  residual on the preview LQR, runs only there;
+  :mod:`capsule_gym.control.residual`). ``--preview-algo`` also trains that algorithm on
+  ``observation="full_preview"``: by default ``td3_residual_preview``, TD3 as a residual on
+  the preview LQR, which runs only there;
 * during training, every ``--curve-every`` steps the deterministic policy drives two
   30 s episodes at 600 km/h (seeds 70000 and 70001, used nowhere else, coil ripple on):
   its RMS carbody acceleration (vertical, lateral) is the learning curve, drawn with
@@ -227,7 +227,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--designs", default="A,B,C")
     ap.add_argument("--algos", default=",".join(a for a in ALGOS
                                                 if ONLY_ON.get(a, "full") == "full"))
-    ap.add_argument("--preview-algo", default="td3", help="'' for none")
+    ap.add_argument("--preview-algo", default="td3_residual_preview", help="'' for none")
     ap.add_argument("--jobs", type=int, default=2)
     ap.add_argument("--curve-every", type=int, default=0,
                     help="steps between learning-curve points (0: per algorithm, EVERY)")

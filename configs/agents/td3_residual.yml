@@ -18,16 +18,31 @@
 # not know (the 0.3 kN limit, which the LQR meets on rough).
 #
 # scale 0.3: the actor commands at most 0.3 of the actuator range around the LQR, so that
-# exploration stays near it. Diagnostic runs, design A, trained on `paper` (this file, seeds
-# as in train_policies), evaluated at 600 km/h with the deterministic policy, RMS vertical /
-# lateral in mm/s^2; rough: benchmark held-out seeds 900000-900002 (LQR 3.56 / 1.29),
-# paper: seeds 70000-70001 (LQR 0.60 / 0.28):
-# - scale 0.3: at 75k steps rough 2.78 / 1.06, paper 0.44 / 0.16;
-# - scale 0.3, trained on irregularity [paper, german-low]: at 225k rough 2.91 / 1.03,
-#   paper 0.30 / 0.10 (training on rough is not needed);
-# - scale 1.0, the actor's output layer initialised to 0 or not: episodes end on `paper`
-#   (the actor learns to cancel the LQR and float, as plain TD3 does) and rough stays at
-#   the LQR's level (3.0-4.4 / 1.2-1.7 at 150k).
+# exploration stays near it. Runs (python agents/train_policies.py --designs D --algos
+# td3_residual --preview-algo '' [--override KEY=VALUE] --out DIR --results DIR; runs are
+# deterministic), each selected policy at 600 km/h on the learning-curve seeds 70000-70001,
+# RMS vertical / lateral in mm/s^2, on `paper` and on `rough` (german-low); the LQR on the
+# same episodes: A paper 0.60 / 0.28, rough 3.89 / 1.24; C paper 0.86 / 0.16, rough
+# 5.04 / 1.43:
+# - this file: A paper 0.185 / 0.069, rough 3.47 / 0.88; B 0.207 / 0.052, rough 3.74 /
+#   0.95 (LQR 4.89 / 1.06); C 0.301 / 0.075, rough 4.01 / 1.44;
+# - design C, other settings, none better than 0.96 of the LQR's lateral RMS on rough:
+#   --seed 1: paper 0.260 / 0.054, rough 3.97 / 1.37; trained on irregularity [paper,
+#   german-low] (--override 'env_kwargs={speed_kmh: [300.0, 900.0], irregularity: [paper,
+#   german-low]}'): 0.802 / 0.101, rough 4.46 / 1.37 (300k steps: 4.45-4.52 / 1.38-1.43 at
+#   70-130k); on german-low alone: rough 4.44-4.50 / 1.43-1.48 at 60-130k; gamma 0.95:
+#   0.346 / 0.143, rough 3.84 / 1.52; scale 0.5 (--override "residual=dict(controller='lqr',
+#   scale=0.5)"): 0.249 / 0.081, rough 3.68 / 1.51;
+# - design A, early diagnostic runs (a separate script, 25k-step chunks): scale 1.0, with
+#   the actor's output layer initialised to 0 or not: episodes end on `paper` (the actor
+#   learns to cancel the LQR and float, as plain TD3 does) and rough stays at the LQR's
+#   level (3.0-4.4 / 1.2-1.7 at 150k on the benchmark's seeds).
+# Why C's lateral stays at the LQR's on rough: there the 0.3 kN limit binds (the LQR with
+# 3 kN reaches 0.57 mm/s^2 laterally against 1.46 with 0.3 kN), and the reward, a sum of
+# the logarithms of the two axes' mean squares, pays more for 17 % less vertical RMS
+# (2 ln 0.83 = -0.37) than it charges for 10 % more lateral (2 ln 1.10 = +0.19): on rough
+# the policy beats the LQR in the reward (0.806 against 0.788 per step, benchmark seeds
+# 900000-900002: 4.19 / 2.09 against 5.04 / 1.90 mm/s^2) by trading one axis for the other.
 CapsuleEDS-v0:
   n_timesteps: !!float 2e5
   policy: 'MlpPolicy'

@@ -1,5 +1,5 @@
 CapsuleEDS-v0:
-  n_timesteps: 300000.0
+  n_timesteps: 200000.0
   policy: MlpPolicy
   n_envs: 4
   normalize: '{''norm_obs'': True, ''norm_reward'': False}'
@@ -14,8 +14,10 @@ CapsuleEDS-v0:
   noise_type: normal
   noise_std: 0.1
   action_l2: 1.0
+  residual: dict(controller='preview_lqr', scale=0.3)
   policy_kwargs: dict(net_arch=[64, 64])
   env_kwargs:
     speed_kmh:
     - 300.0
     - 900.0
+    observation: full_preview
