@@ -414,8 +414,9 @@ def score(run: dict[str, Any], lev: dict[str, Any]) -> float | None:
 def _winner(runs: list[dict[str, Any]], observation: str, lev: dict[str, Any]
             ) -> dict[str, Any] | None:
     """The run on ``observation`` with the lowest :func:`score` (None if none has one)."""
-    ok = [r for r in runs if r["observation"] == observation and score(r, lev) is not None]
-    return min(ok, key=lambda r: score(r, lev)) if ok else None  # type: ignore[arg-type,return-value]
+    scored = [(sc, r) for r in runs if r["observation"] == observation
+              and (sc := score(r, lev)) is not None]
+    return min(scored, key=lambda x: x[0])[1] if scored else None
 
 
 def _ship_or_keep(win: dict[str, Any], dst: Path) -> None:
