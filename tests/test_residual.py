@@ -187,7 +187,7 @@ def test_bad_residual_settings_are_one_line_errors(value: Any, match: str) -> No
         parse_residual(value)
 
 
-def test_a_residual_file_entry_is_parsed_and_checked_before_any_work() -> None:
+def test_a_residual_file_entry_is_parsed_and_checked_before_any_work(tmp_path: Path) -> None:
     from capsule_gym.control.training import split_hyperparams, train
 
     parts = split_hyperparams({"residual": "dict(controller='lqr', scale=0.5)"})
@@ -196,8 +196,9 @@ def test_a_residual_file_entry_is_parsed_and_checked_before_any_work() -> None:
     with pytest.raises(ConfigError, match=r"^residual\.scale: must be in"):
         split_hyperparams({"residual": "dict(scale=2)"})
     with pytest.raises(ConfigError, match="needs observation='full', got 'sensors'"):
-        train("td3", "A", "/nonexistent/never-made", conf_file=CONF,
+        train("td3", "A", tmp_path / "run", conf_file=CONF,
               env_overrides={"observation": "sensors"})
+    assert not (tmp_path / "run").exists()  # refused before the run folder is made
 
 
 def test_a_corrupt_residual_record_is_refused(fresh: Path, tmp_path: Path) -> None:

@@ -425,6 +425,8 @@ def train(algo: str, design: str, out: str | Path, *, seed: int = 0,
     parts = split_hyperparams(hp)
     env_kwargs = {**parts["env_kwargs"], **dict(env_overrides or {}), "design": design}
     settings = make_settings(**env_kwargs)
+    # the residual's base controller, checked against the observation before any work
+    base = ResidualBase(parts["residual"], settings) if parts["residual"] else None
     total = int(timesteps) if timesteps is not None else parts["n_timesteps"]
     if total <= 0:
         raise ConfigError(f"timesteps: must be a positive integer, got {timesteps!r}")
@@ -436,7 +438,6 @@ def train(algo: str, design: str, out: str | Path, *, seed: int = 0,
     n_envs = parts["n_envs"]
     norm = parts["normalize"]
     latest = find_resume_checkpoint(ckpt_dir, norm is not None) if resume else None
-    base = ResidualBase(parts["residual"], settings) if parts["residual"] else None
     venv = _make_venv(n_envs, seed, env_kwargs)
     eval_env = _make_venv(1, EVAL_SEED0, env_kwargs)
     if base is not None:  # under VecNormalize: the base reads raw observations
