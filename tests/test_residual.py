@@ -209,3 +209,20 @@ def test_a_corrupt_residual_record_is_refused(fresh: Path, tmp_path: Path) -> No
     (dst / "meta.json").write_text(json.dumps(meta))
     with pytest.raises(ConfigError, match="residual must hold controller, scale and weights"):
         PolicyController(dst, make_settings(**EPISODE))
+
+
+@pytest.mark.parametrize("algo", ["td3", "sac", "ppo"])
+def test_a_fresh_residual_network_outputs_zero_for_every_algorithm(algo: str) -> None:
+    from capsule_gym.control.policy import algo_class
+    from capsule_gym.control.training import zero_output_layer
+    from capsule_gym.envs.sb3 import make_sb3_vec_env
+
+    venv = make_sb3_vec_env(num_envs=1, **EPISODE)
+    kw = {"policy_kwargs": {"net_arch": [16, 16]}}
+    model = algo_class(algo)("MlpPolicy", venv, seed=0, device="cpu", **kw)
+    obs = np.random.default_rng(0).normal(size=(8, venv.observation_space.shape[0]))
+    before, _ = model.predict(obs.astype(np.float32), deterministic=True)
+    assert np.abs(before).max() > 1e-4  # SB3's own initialisation is not zero
+    zero_output_layer(model)
+    after, _ = model.predict(obs.astype(np.float32), deterministic=True)
+    np.testing.assert_array_equal(after, np.zeros_like(after))
