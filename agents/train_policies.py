@@ -49,14 +49,32 @@ ALGOS = ("sac", "td3", "ppo", "td3_residual", "td3_residual_preview")
 #: the SB3 algorithm of each (td3_residual[_preview]: TD3 as a residual on the [preview] LQR)
 ALGO_OF = {"sac": "sac", "td3": "td3", "ppo": "ppo", "td3_residual": "td3",
            "td3_residual_preview": "td3"}
-#: the only observation a residual run can have (its base controller's)
-ONLY_ON = {"td3_residual": "full", "td3_residual_preview": "full_preview"}
 #: learning-curve, EvalCallback and checkpoint interval per algorithm (PPO runs 10x the steps)
 EVERY = {"sac": 10_000, "td3": 10_000, "ppo": 100_000, "td3_residual": 10_000,
          "td3_residual_preview": 10_000}
 #: the benchmark scenario the selected policies are also evaluated on
 ROUGH = "rough"
 ROOT = Path(__file__).resolve().parents[1]
+
+
+def _conf(algo: str) -> Path:
+    """The hyperparameter file of ``algo``."""
+    return ROOT / "configs" / "agents" / f"{algo}.yml"
+
+
+def only_on(algo: str) -> str | None:
+    """The one observation a residual run can have (its base controller's, read from its
+    file's ``residual`` entry), or None for a plain run (any observation)."""
+    from capsule_gym.control.residual import RESIDUAL_BASES
+    from capsule_gym.control.training import load_hyperparams, split_hyperparams
+
+    spec = split_hyperparams(load_hyperparams(ALGO_OF[algo], _conf(algo)))["residual"]
+    return None if spec is None else RESIDUAL_BASES[spec.controller]
+
+
+def _allowed(observation: str) -> list[str]:
+    """The algorithms that can run on ``observation``."""
+    return [a for a in ALGOS if only_on(a) in (None, observation)]
 
 
 def _curve_kwargs(observation: str, scenario: str = "paper") -> dict[str, Any]:
@@ -100,7 +118,6 @@ def _job(algo: str, design: str, observation: str, out: str, curve_every: int,
     from stable_baselines3.common.callbacks import BaseCallback
 
     from capsule_gym.control.evaluate import run_episodes
-    from capsule_gym.control.residual import ResidualBase
     from capsule_gym.control.training import train
     from capsule_gym.envs.settings import make_settings
 
@@ -116,8 +133,7 @@ def _job(algo: str, design: str, observation: str, out: str, curve_every: int,
             env = self.model.get_env()
             norm = env if hasattr(env, "normalize_obs") else None
             train_base = find_base(env)  # a residual policy acts on top of its LQR
-            base = None if train_base is None else ResidualBase(
-                train_base.spec, make_settings(**kw), train_base.weights)
+            base = None if train_base is None else train_base.for_settings(make_settings(**kw))
 
             def act(obs: np.ndarray) -> np.ndarray:
                 o = norm.normalize_obs(obs) if norm is not None else obs
@@ -141,9 +157,8 @@ def _job(algo: str, design: str, observation: str, out: str, curve_every: int,
 
     env_over = {} if observation == "full" else {"observation": observation}
     t0 = time.perf_counter()
-    conf = ROOT / "configs" / "agents" / f"{algo}.yml"
     train(ALGO_OF[algo], design, run, seed=seed, progress_bar=False, env_overrides=env_over,
-          timesteps=timesteps, overrides=overrides, conf_file=conf,
+          timesteps=timesteps, overrides=overrides, conf_file=_conf(algo),
           extra_callbacks=[Curve()], resume=False, eval_freq=curve_every,
           checkpoint_freq=curve_every, n_eval_episodes=2,
           command=["python", "agents/train_policies.py", "--designs", design, "--algos",
@@ -225,8 +240,7 @@ def plot(design: str, results: list[dict[str, Any]], lev: dict[str, Any], path: 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--designs", default="A,B,C")
-    ap.add_argument("--algos", default=",".join(a for a in ALGOS
-                                                if ONLY_ON.get(a, "full") == "full"))
+    ap.add_argument("--algos", default=",".join(_allowed("full")))
     ap.add_argument("--preview-algo", default="td3_residual_preview", help="'' for none")
     ap.add_argument("--jobs", type=int, default=2)
     ap.add_argument("--curve-every", type=int, default=0,
@@ -256,7 +270,7 @@ def main(argv: list[str] | None = None) -> int:
     for flag, names, obs in (("--algos", algos, "full"),
                              ("--preview-algo", [args.preview_algo] if args.preview_algo
                               else [], "full_preview")):
-        allowed = [a for a in ALGOS if ONLY_ON.get(a, obs) == obs]
+        allowed = _allowed(obs)
         for a in names:
             if a not in allowed:
                 ap.error(f"{flag}: {a!r} is not known for observation {obs!r}; allowed: "
@@ -427,7 +441,7 @@ def _ship_or_keep(win: dict[str, Any], dst: Path) -> None:
         return
     meta = json.loads((dst / "meta.json").read_text())
     if (meta.get("algo"), "residual" in meta) != (ALGO_OF[win["algo"]],
-                                                 win["algo"] in ONLY_ON):
+                                                 only_on(win["algo"]) is not None):
         raise SystemExit(f"--ship: the kept winner {win['algo']} is not the policy in {dst} "
                          f"({meta.get('algo')}); retrain it")
 

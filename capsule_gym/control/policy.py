@@ -376,7 +376,8 @@ class PolicyController:
             check_env_settings(run, self.meta, settings, check_reward)
         # a residual policy's base controller (the LQR it was trained on), rebuilt from the
         # weights it recorded
-        self.base = base_from_meta(self.meta, settings or settings_of(run))
+        self.base = (base_from_meta(self.meta, settings or settings_of(run))
+                     if "residual" in self.meta else None)
         self.model: Any = None
         self.net: _Network | None = None
         if has_safe:

@@ -115,6 +115,10 @@ class ResidualBase:
             LQRController(settings, w) if spec.controller == "lqr"
             else PreviewLQRController(settings, w))
 
+    def for_settings(self, settings: EnvSettings) -> ResidualBase:
+        """The same base (controller, scale, weights) for another env, with its own state."""
+        return ResidualBase(self.spec, settings, self.weights)
+
     def record(self) -> dict[str, Any]:
         """What ``meta.json`` stores under ``residual``."""
         return {"controller": self.spec.controller, "scale": self.spec.scale,

@@ -444,7 +444,7 @@ def train(algo: str, design: str, out: str | Path, *, seed: int = 0,
         from .residual_sb3 import ResidualVecEnv
 
         venv = ResidualVecEnv(venv, base)
-        eval_env = ResidualVecEnv(eval_env, ResidualBase(base.spec, settings, base.weights))
+        eval_env = ResidualVecEnv(eval_env, base.for_settings(settings))
     if norm is not None:
         if latest is not None:
             vn_path = ckpt_dir / f"model_vecnormalize_{latest[0]}_steps.pkl"

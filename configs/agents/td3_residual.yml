@@ -37,12 +37,23 @@
 #   the actor's output layer initialised to 0 or not: episodes end on `paper` (the actor
 #   learns to cancel the LQR and float, as plain TD3 does) and rough stays at the LQR's
 #   level (3.0-4.4 / 1.2-1.7 at 150k on the benchmark's seeds).
-# Why C's lateral stays at the LQR's on rough: there the 0.3 kN limit binds (the LQR with
-# 3 kN reaches 0.57 mm/s^2 laterally against 1.46 with 0.3 kN), and the reward, a sum of
-# the logarithms of the two axes' mean squares, pays more for 17 % less vertical RMS
-# (2 ln 0.83 = -0.37) than it charges for 10 % more lateral (2 ln 1.10 = +0.19): on rough
-# the policy beats the LQR in the reward (0.806 against 0.788 per step, benchmark seeds
-# 900000-900002: 4.19 / 2.09 against 5.04 / 1.90 mm/s^2) by trading one axis for the other.
+# Why C's lateral stays at the LQR's on rough: there the 0.3 kN limit binds, and the
+# reward, a sum of the logarithms of the two axes' mean squares, pays more for 17 % less
+# vertical RMS (2 ln 0.83 = -0.37) than it charges for 8 % more lateral (2 ln 1.08 =
+# +0.15): on rough the policy beats the LQR in the reward (0.809 against 0.790 per step,
+# episode_reward / steps in results/benchmark/benchmark.csv: 4.22 / 1.63 against 5.08 / 1.51
+# mm/s^2) by trading one axis for the other. The LQR with a 3 kN limit reaches 0.56 mm/s^2
+# laterally, against 1.51 with 0.3 kN (benchmark seeds), measured with:
+#   python -c "
+#   from capsule_gym.control.controllers import make_controller
+#   from capsule_gym.control.evaluate import run_episodes
+#   from capsule_gym.envs.settings import make_settings
+#   for kn in (0.3, 3.0):
+#       kw = dict(design='C', irregularity='german-low', speed_kmh=600.0, config={'env':
+#                 {'actuator': {'vertical_force_max_kN': kn, 'lateral_force_max_kN': kn}}})
+#       lqr = make_controller('lqr', make_settings(**kw))
+#       ms = run_episodes(lqr.act, [900000 + k for k in range(5)], kw, reset=lqr.reset)
+#       print(kn, sum(m.rms_acc_lateral for m in ms) / len(ms))"
 CapsuleEDS-v0:
   n_timesteps: !!float 2e5
   policy: 'MlpPolicy'
