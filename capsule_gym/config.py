@@ -224,6 +224,16 @@ def from_dict(cls: type[T], data: Mapping[str, Any], path: str = "") -> T:
                           else str(exc)) from None
 
 
+def optional_from_dict(cls: type[T], value: Any, path: str, example: str) -> T | None:
+    """:func:`from_dict` of an optional setting: ``None`` stays ``None``; anything but a
+    mapping is a one-line error that shows ``example``."""
+    if value is None:
+        return None
+    if not isinstance(value, Mapping):
+        raise ConfigError(f"{path}: expected a mapping such as {example}, got {value!r}")
+    return from_dict(cls, value, path)
+
+
 def check_sections(data: Mapping[str, Any], allowed: tuple[str, ...], path: str = "config"
                    ) -> dict[str, Any]:
     """``data`` as a dict whose keys are among ``allowed`` and whose values are mappings

@@ -33,7 +33,7 @@ from typing import Any
 
 import numpy as np
 
-from ..config import ConfigError, check_range, from_dict, to_dict
+from ..config import ConfigError, check_range, from_dict, optional_from_dict, to_dict
 from ..envs.settings import EnvSettings
 from .controllers import LQRController, LQRWeights, PreviewLQRController, load_gains
 
@@ -68,12 +68,7 @@ class ResidualSpec:
 def parse_residual(value: Any, where: str = "residual") -> ResidualSpec | None:
     """``None`` or a mapping to a validated :class:`ResidualSpec` (``None`` stays
     ``None``)."""
-    if value is None:
-        return None
-    if not isinstance(value, Mapping):
-        raise ConfigError(f"{where}: expected a mapping such as dict(controller='lqr', "
-                          f"scale=0.3), got {value!r}")
-    return from_dict(ResidualSpec, value, where)
+    return optional_from_dict(ResidualSpec, value, where, "dict(controller='lqr', scale=0.3)")
 
 
 def compose(base: np.ndarray, agent: np.ndarray, scale: float) -> np.ndarray:

@@ -54,6 +54,7 @@ from .policy import (
     read_meta,
 )
 from .residual import ResidualBase, parse_residual
+from .shaping import parse_shaping
 
 #: seeds of the checkpoint selection after training (disjoint from all others)
 VALID_SEED0 = 60_000
@@ -133,7 +134,8 @@ def _literal_call(text: str, name: str = "policy_kwargs") -> dict[str, Any]:
 
 def split_hyperparams(hp: Mapping[str, Any]) -> dict[str, Any]:
     """rl_zoo3 entry -> n_timesteps, n_envs, normalize kwargs, env kwargs, residual base
-    (:class:`~capsule_gym.control.residual.ResidualSpec` or None), noise, algo kwargs."""
+    (:class:`~capsule_gym.control.residual.ResidualSpec` or None), training reward shaping
+    (:class:`~capsule_gym.control.shaping.RMSShaping` or None), noise, algo kwargs."""
     hp = dict(hp)
     out: dict[str, Any] = {
         "n_timesteps": int(float(hp.pop("n_timesteps", 1e5))),
@@ -151,10 +153,10 @@ def split_hyperparams(hp: Mapping[str, Any]) -> dict[str, Any]:
     for key in ("learning_rate", "clip_range"):
         if key in hp:
             hp[key] = _schedule(hp[key])
-    residual = hp.pop("residual", None)  # not an rl_zoo3 key: see control/residual.py
-    if isinstance(residual, str):
-        residual = _literal_call(residual, "residual")
-    out["residual"] = parse_residual(residual)
+    # capsule-gym's keys, not rl_zoo3's: see control/residual.py and control/shaping.py
+    for key, parse in (("residual", parse_residual), ("rms_shaping", parse_shaping)):
+        value = hp.pop(key, None)
+        out[key] = parse(_literal_call(value, key) if isinstance(value, str) else value)
     noise_type = hp.pop("noise_type", None)
     noise_std = float(hp.pop("noise_std", 0.1))
     out["noise"] = (noise_type, noise_std)
@@ -427,6 +429,11 @@ def train(algo: str, design: str, out: str | Path, *, seed: int = 0,
     settings = make_settings(**env_kwargs)
     # the residual's base controller, checked against the observation before any work
     base = ResidualBase(parts["residual"], settings) if parts["residual"] else None
+    shaping = parts["rms_shaping"]
+    if shaping is not None and settings.env.reward.formulation != "offset":
+        # its proof that ending early never pays needs per-step rewards >= 0
+        raise ConfigError("rms_shaping: needs the reward formulation 'offset', got "
+                          f"{settings.env.reward.formulation!r}")
     total = int(timesteps) if timesteps is not None else parts["n_timesteps"]
     if total <= 0:
         raise ConfigError(f"timesteps: must be a positive integer, got {timesteps!r}")
@@ -445,6 +452,12 @@ def train(algo: str, design: str, out: str | Path, *, seed: int = 0,
 
         venv = ResidualVecEnv(venv, base)
         eval_env = ResidualVecEnv(eval_env, base.for_settings(settings))
+    if shaping is not None:  # the training reward (and EvalCallback's ranking)
+        from .shaping_sb3 import RMSShapingVecEnv
+
+        venv = RMSShapingVecEnv(venv, shaping)
+        # the same wrappers on both: SB3 syncs VecNormalize down matching wrapper chains
+        eval_env = RMSShapingVecEnv(eval_env, shaping)
     if norm is not None:
         if latest is not None:
             vn_path = ckpt_dir / f"model_vecnormalize_{latest[0]}_steps.pkl"

@@ -37,12 +37,35 @@
 #   the actor's output layer initialised to 0 or not: episodes end on `paper` (the actor
 #   learns to cancel the LQR and float, as plain TD3 does) and rough stays at the LQR's
 #   level (3.0-4.4 / 1.2-1.7 at 150k on the benchmark's seeds).
-# Why C's lateral stays at the LQR's on rough: there the 0.3 kN limit binds, and the
-# reward, a sum of the logarithms of the two axes' mean squares, pays more for 17 % less
-# vertical RMS (2 ln 0.83 = -0.37) than it charges for 8 % more lateral (2 ln 1.08 =
-# +0.15): on rough the policy beats the LQR in the reward (0.809 against 0.790 per step,
-# episode_reward / steps in results/benchmark/benchmark.csv: 4.22 / 1.63 against 5.08 / 1.51
-# mm/s^2) by trading one axis for the other. The LQR with a 3 kN limit reaches 0.56 mm/s^2
+# Why C's lateral stays at the LQR's on rough (python agents/diagnose_saturation.py:
+# design C, 600 km/h, german-low, seeds 80000-80009, used by no training, selection or
+# benchmark): the LQR's lateral actuators are at the 0.3 kN limit in 8 % of the control
+# intervals, and these carry 87 % of its lateral mean square. The policy lowers the mean
+# square of the other intervals by 38 % and raises that of the saturated ones by 12 %:
+# 1.03x the LQR's lateral RMS, with a higher reward per step (0.814 against 0.791). The
+# reward sums one logarithm per interval, a geometric mean over time, which pays for the
+# quiet intervals; RMS is the arithmetic mean, which the loud ones set. Not a trade between
+# the axes: with its LQR's lateral channels the policy keeps its vertical RMS (0.82x) and
+# has the LQR's lateral RMS (1.001x). 100x the LQR's stroke weight (--lqr-weights 0.001:10)
+# gives 0.92x its lateral RMS, at 2.8x its vertical. rms_shaping
+# (capsule_gym.control.shaping) adds a term linear in each interval's mean square to the
+# training reward; it needs training on rough, where the limit binds. Runs on C with
+# --override 'env_kwargs={speed_kmh: [300.0, 900.0], irregularity: [paper, german-low]}'
+# --override "rms_shaping=dict(weight=W, knee_m_s2=0.01)", each selected policy by
+# diagnose_saturation.py --policy RUN/C_td3_residual_full/best [--irregularity paper],
+# ratios to the LQR's RMS vertical / lateral on rough, then on paper; this file's policy:
+# rough 0.82 / 1.03, paper 0.35 / 0.47:
+# - W 1: 0.79 / 0.98, 0.43 / 0.77; W 4: 0.76 / 0.95, 0.52 / 0.94; W 30: 0.75 / 0.98,
+#   0.60 / 1.00; W 4 with gamma 0.9: 0.80 / 0.99, 1.42 / 1.26;
+# - W 10, seeds 0, 1, 2: 0.78 / 0.96, 0.75 / 1.00, 0.75 / 0.98; paper 0.62 / 0.88,
+#   0.48 / 1.05, 0.66 / 1.03; 400k steps (seed 0): 0.76 / 0.97, 0.57 / 0.91;
+# - W 10 with net_arch [256, 256] (13 min): 0.76 / 0.94, 0.56 / 0.87;
+# - W 10 on A: 0.79 / 0.90, 0.47 / 0.87 (this file: 0.83 / 0.74, 0.31 / 0.26); on B:
+#   0.75 / 0.93, 0.52 / 0.96 (0.78 / 0.88, 0.25 / 0.26).
+# The shaping lowers the saturated intervals' lateral mean square by 6-9 % against the LQR,
+# and rough's lateral RMS to 0.94-1.00 of the LQR's, within the seed spread of 1; it costs
+# paper's lateral (0.87-1.05 of the LQR against 0.47) and A's and B's rough lateral. So no
+# file ships it. The LQR with a 3 kN limit reaches 0.56 mm/s^2
 # laterally, against 1.51 with 0.3 kN (benchmark seeds), measured with:
 #   python -c "
 #   from capsule_gym.control.controllers import make_controller

@@ -1,0 +1,139 @@
+"""Where a policy's lateral RMS comes from when the actuators saturate (the `rough` guideway).
+
+``python agents/diagnose_saturation.py [--design C] [--policy policies/C]
+[--irregularity german-low] [--speed 600] [--episodes 10] [--lqr-weights 0.001:10,...]``
+
+Runs the LQR, the residual policy, and the policy with either axis's channels taken from its
+LQR (vertical 0-3 or lateral 4-5), on the same episodes (seeds 80000 + k: used by no
+training, selection or benchmark). Prints for each the RMS carbody acceleration at the
+centre, the mean reward per step and the largest stroke against its limit. Then, for the
+LQR and the policy: the share of control intervals in which the LQR's lateral command is at
+its limit, the share of the lateral mean square those intervals carry, and the mean square
+on and off them. ``--lqr-weights FORCE:STROKE,...`` adds the LQR with other weights
+(:class:`~capsule_gym.control.controllers.LQRWeights`) to the table.
+
+What it showed (design C, 600 km/h, german-low, 10 episodes): the LQR's lateral actuators
+are at the limit in 8 % of the intervals, which carry 87 % of its lateral mean square. The
+policy lowers the other intervals' mean square by 38 % and raises the saturated ones' by
+12 %: its lateral RMS is 1.03x the LQR's, its reward per step higher (a sum of logarithms
+pays for the quiet intervals). The axes barely interact: the policy with the LQR's lateral
+channels keeps its vertical RMS (0.82x) and has the LQR's lateral RMS within 0.1 %.
+A stiffer linear law (``--lqr-weights 0.001:10``, stroke weight 10 against the tuned 0.1)
+reaches 0.92x the LQR's lateral RMS, at 2.8x its vertical RMS.
+"""
+
+from __future__ import annotations
+
+import argparse
+from collections.abc import Callable
+from pathlib import Path
+
+import numpy as np
+
+from capsule_gym.control.controllers import LQRController, LQRWeights, make_controller
+from capsule_gym.control.policy import PolicyController, policy_env_kwargs, settings_of
+from capsule_gym.envs.vector_env import CapsuleEDSVectorEnv
+
+SEED0 = 80_000
+VERTICAL, LATERAL = [0, 1, 2, 3], [4, 5]
+
+
+def run(act: Callable[[np.ndarray], np.ndarray], reset: Callable[[int], None],
+        seeds: list[int], kw: dict[str, object]) -> dict[str, np.ndarray]:
+    """One episode per seed; per step: centre accelerations (vertical, lateral), actions,
+    rewards and the largest stroke against its limit."""
+    venv = CapsuleEDSVectorEnv(num_envs=len(seeds), **kw)  # type: ignore[arg-type]
+    obs, _ = venv.reset(seed=seeds)
+    reset(len(seeds))
+    lim = venv.settings.env.limits
+    limits = np.array([lim.stroke_vertical_m] * 4 + [lim.stroke_lateral_m] * 2)
+    acc, act_log, rew, stroke = [], [], [], []
+    for _ in range(venv.batch.steps_per_episode):
+        a = act(obs)
+        obs, r, term, trunc, info = venv.step(a)
+        if np.any(term):
+            raise SystemExit("diagnose_saturation: an episode ended early; the shares below "
+                             "assume full episodes")
+        acc.append(info["carbody_acc_m_s2"])
+        act_log.append(a)
+        rew.append(r)
+        stroke.append((np.abs(info["secondary_stroke_m"]) / limits).max(1))
+    venv.close()
+    return {"acc": np.array(acc), "action": np.array(act_log), "reward": np.array(rew),
+            "stroke": np.array(stroke)}
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--design", default="C", choices=["A", "B", "C"],
+                    help="the shipped policy policies/<design> (without --policy)")
+    ap.add_argument("--policy", help="a residual policy folder (default: policies/<design>)")
+    ap.add_argument("--irregularity", default="german-low")
+    ap.add_argument("--speed", type=float, default=600.0)
+    ap.add_argument("--episodes", type=int, default=10)
+    ap.add_argument("--lqr-weights", default="",
+                    help="LQRs with other weights to add, FORCE:STROKE,... (e.g. 0.001:10)")
+    args = ap.parse_args()
+    if args.episodes < 1:
+        ap.error(f"--episodes: must be a positive integer, got {args.episodes}")
+    variants: list[tuple[float, float]] = []
+    for item in filter(None, args.lqr_weights.split(",")):
+        try:
+            fw, sw = (float(x) for x in item.split(":"))
+        except ValueError:
+            ap.error(f"--lqr-weights: expected FORCE:STROKE pairs such as 0.001:10, got {item!r}")
+        if not (fw > 0 and sw >= 0):
+            ap.error("--lqr-weights: the force weight must be > 0 and the stroke weight >= 0, "
+                     f"got {item!r}")
+        variants.append((fw, sw))
+    folder = Path(args.policy or Path(__file__).resolve().parents[1] / "policies" / args.design)
+    scenario = {"irregularity": args.irregularity, "speed_kmh": args.speed}
+    kw = policy_env_kwargs(folder, **scenario)
+    settings = settings_of(folder, **scenario)
+    pol = PolicyController(folder, settings)
+    if pol.base is None:
+        ap.error(f"--policy: {folder} is not a residual policy (meta.json has no residual)")
+    lqr = make_controller("lqr", settings)
+    base = pol.base.controller
+
+    def with_lqr(channels: list[int]) -> Callable[[np.ndarray], np.ndarray]:
+        def act(obs: np.ndarray) -> np.ndarray:
+            out = pol.act(obs).copy()
+            out[:, channels] = base.act(obs)[:, channels]
+            return out
+        return act
+
+    seeds = [SEED0 + k for k in range(args.episodes)]
+    runs = {
+        "lqr": run(lqr.act, lqr.reset, seeds, kw),
+        "policy": run(pol.act, pol.reset, seeds, kw),
+        "policy, LQR's lateral": run(with_lqr(LATERAL), pol.reset, seeds, kw),
+        "policy, LQR's vertical": run(with_lqr(VERTICAL), pol.reset, seeds, kw),
+    }
+    for fw, sw in variants:
+        other = LQRController(settings, LQRWeights(force_weight=fw, stroke_weight=sw))
+        runs[f"lqr, force {fw:g}, stroke {sw:g}"] = run(other.act, other.reset, seeds, kw)
+    print(f"design {settings.design}, {args.speed:g} km/h, {args.irregularity}, seeds "
+          f"{seeds[0]}-{seeds[-1]}, policy {folder}")
+    rms = {k: np.sqrt((r["acc"] ** 2).mean(axis=0)).mean(axis=0) for k, r in runs.items()}
+    print("| controller | RMS vert / lat (mm/s^2) | ratio to the LQR | reward / step | "
+          "largest stroke / limit |")
+    print("|---|---|---|---|---|")
+    for k, r in runs.items():
+        v, lat = rms[k]
+        print(f"| {k} | {1e3 * v:.3f} / {1e3 * lat:.3f} | {v / rms['lqr'][0]:.3f} / "
+              f"{lat / rms['lqr'][1]:.3f} | {r['reward'].mean():.4f} | "
+              f"{r['stroke'].max(axis=0).mean():.3f} |")
+    sat = (np.abs(runs["lqr"]["action"][..., LATERAL]) >= 0.999).any(axis=-1)
+    print(f"\nthe LQR's lateral command at its limit in {sat.mean():.1%} of the intervals")
+    if not sat.any():
+        return
+    for k in ("lqr", "policy"):
+        ms = runs[k]["acc"][..., 1] ** 2
+        print(f"{k}: lateral mean square {ms.mean():.3e} m^2/s^4, {ms[sat].sum() / ms.sum():.1%} "
+              f"of it in those intervals; {ms[sat].mean():.3e} in them, "
+              f"{ms[~sat].mean():.3e} in the others")
+
+
+if __name__ == "__main__":
+    main()
