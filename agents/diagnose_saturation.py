@@ -9,7 +9,8 @@ training, selection or benchmark). Prints for each the RMS carbody acceleration 
 centre, the mean reward per step and the largest stroke against its limit. Then, for the
 LQR and the policy: the share of control intervals in which the LQR's lateral command is at
 its limit, the share of the lateral mean square those intervals carry, and the mean square
-on and off them. ``--lqr-weights FORCE:STROKE,...`` adds the LQR with other weights
+on and off them (the same intervals in both runs: each seed's guideway passes at the same
+times). ``--lqr-weights FORCE:STROKE,...`` adds the LQR with other weights
 (:class:`~capsule_gym.control.controllers.LQRWeights`) to the table.
 
 What it showed (design C, 600 km/h, german-low, 10 episodes): the LQR's lateral actuators
@@ -30,6 +31,7 @@ from pathlib import Path
 
 import numpy as np
 
+from capsule_gym.config import ConfigError
 from capsule_gym.control.controllers import LQRController, LQRWeights, make_controller
 from capsule_gym.control.policy import PolicyController, policy_env_kwargs, settings_of
 from capsule_gym.envs.vector_env import CapsuleEDSVectorEnv
@@ -88,9 +90,12 @@ def main() -> None:
         variants.append((fw, sw))
     folder = Path(args.policy or Path(__file__).resolve().parents[1] / "policies" / args.design)
     scenario = {"irregularity": args.irregularity, "speed_kmh": args.speed}
-    kw = policy_env_kwargs(folder, **scenario)
-    settings = settings_of(folder, **scenario)
-    pol = PolicyController(folder, settings)
+    try:  # a missing policy, a bad guideway or speed: one line, before any episode
+        kw = policy_env_kwargs(folder, **scenario)
+        settings = settings_of(folder, **scenario)
+        pol = PolicyController(folder, settings)
+    except ConfigError as exc:
+        ap.error(str(exc))
     if pol.base is None:
         ap.error(f"--policy: {folder} is not a residual policy (meta.json has no residual)")
     lqr = make_controller("lqr", settings)
