@@ -20,8 +20,8 @@ reward, so ending early still never pays (the env docstring's proof holds for an
 reward >= 0). It is a training hyperparameter, like ``action_l2`` (``rms_shaping`` in a file
 of ``configs/agents/``): the agent learns from it and ``EvalCallback`` ranks checkpoints by
 it, while :func:`~capsule_gym.control.training.select_best`, the benchmark and the policy
-itself use the env's own reward and metrics. No shipped policy uses it:
-``configs/agents/td3_residual.yml`` lists the runs with it and why.
+itself use the env's own reward and metrics. The shipped residual policies on ``full`` are
+trained with it (``configs/agents/td3_residual.yml``, which lists the runs and why).
 """
 
 from __future__ import annotations

@@ -17,6 +17,13 @@
 # keeps the LQR's infinite horizon for the long waves and learns what its linear law does
 # not know (the 0.3 kN limit, which the LQR meets on rough).
 #
+# rms_shaping (capsule-gym's key too; capsule_gym.control.shaping): training adds to the
+# env's reward a term linear in each interval's mean square carbody acceleration, the
+# quantity whose mean the benchmark's RMS is the root of; the env's per-interval logarithm
+# alone pays for quiet intervals and misses the loud ones where the actuators saturate
+# ("Why rms_shaping" below). The policy runs on, and is selected and judged by, the env's
+# own reward and metrics. With rl_zoo3, delete this line too.
+#
 # scale 0.3: the actor commands at most 0.3 of the actuator range around the LQR, so that
 # exploration stays near it. Runs (python agents/train_policies.py --designs D --algos
 # td3_residual --preview-algo '' [--override KEY=VALUE] --out DIR --results DIR; runs are
@@ -24,9 +31,13 @@
 # RMS vertical / lateral in mm/s^2, on `paper` and on `rough` (german-low); the LQR on the
 # same episodes: A paper 0.60 / 0.28, rough 3.89 / 1.24; C paper 0.86 / 0.16, rough
 # 5.04 / 1.43:
-# - this file: A paper 0.185 / 0.069, rough 3.47 / 0.88; B 0.207 / 0.052, rough 3.74 /
-#   0.95 (LQR 4.89 / 1.06); C 0.301 / 0.075, rough 4.01 / 1.44;
-# - design C, other settings, none better than 0.96 of the LQR's lateral RMS on rough:
+# - this file: A paper 0.305 / 0.154, rough 3.39 / 1.05; B 0.436 / 0.124, rough 3.88 /
+#   0.97; C 0.481 / 0.099, rough 3.92 / 1.36;
+# - without rms_shaping (--override rms_shaping=null; the policies shipped before it,
+#   policies/<design> at commit e159188): A paper 0.185 / 0.069, rough 3.47 / 0.88; B
+#   0.207 / 0.052, rough 3.74 / 0.95 (LQR 4.89 / 1.06); C 0.301 / 0.075, rough 4.01 / 1.44;
+# - design C without rms_shaping, other settings, none better than 0.96 of the LQR's
+#   lateral RMS on rough:
 #   --seed 1: paper 0.260 / 0.054, rough 3.97 / 1.37; trained on irregularity [paper,
 #   german-low] (--override 'env_kwargs={speed_kmh: [300.0, 900.0], irregularity: [paper,
 #   german-low]}'): 0.802 / 0.101, rough 4.46 / 1.37 (300k steps: 4.45-4.52 / 1.38-1.43 at
@@ -37,35 +48,43 @@
 #   the actor's output layer initialised to 0 or not: episodes end on `paper` (the actor
 #   learns to cancel the LQR and float, as plain TD3 does) and rough stays at the LQR's
 #   level (3.0-4.4 / 1.2-1.7 at 150k on the benchmark's seeds).
-# Why C's lateral stays at the LQR's on rough (python agents/diagnose_saturation.py:
-# design C, 600 km/h, german-low, seeds 80000-80009, used by no training, selection or
-# benchmark): the LQR's lateral actuators are at the 0.3 kN limit in 8 % of the control
-# intervals, and these carry 87 % of its lateral mean square. The policy lowers the mean
-# square of the other intervals by 38 % and raises that of the saturated ones by 12 %:
-# 1.03x the LQR's lateral RMS, with a higher reward per step (0.814 against 0.791). The
-# reward sums one logarithm per interval, a geometric mean over time, which pays for the
-# quiet intervals; RMS is the arithmetic mean, which the loud ones set. Not a trade between
-# the axes: with its LQR's lateral channels the policy keeps its vertical RMS (0.82x) and
-# has the LQR's lateral RMS (1.001x). 100x the LQR's stroke weight (--lqr-weights 0.001:10)
-# gives 0.92x its lateral RMS, at 2.8x its vertical. rms_shaping
-# (capsule_gym.control.shaping) adds a term linear in each interval's mean square to the
-# training reward; it needs training on rough, where the limit binds. Runs on C with
-# --override 'env_kwargs={speed_kmh: [300.0, 900.0], irregularity: [paper, german-low]}'
-# --override "rms_shaping=dict(weight=W, knee_m_s2=0.01)", each selected policy by
-# diagnose_saturation.py --policy RUN/C_td3_residual_full/best [--irregularity paper],
-# ratios to the LQR's RMS vertical / lateral on rough, then on paper; this file's policy:
-# rough 0.82 / 1.03, paper 0.35 / 0.47:
-# - W 1: 0.79 / 0.98, 0.43 / 0.77; W 4: 0.76 / 0.95, 0.52 / 0.94; W 30: 0.75 / 0.98,
-#   0.60 / 1.00; W 4 with gamma 0.9: 0.80 / 0.99, 1.42 / 1.26;
-# - W 10, seeds 0, 1, 2: 0.78 / 0.96, 0.75 / 1.00, 0.75 / 0.98; paper 0.62 / 0.88,
-#   0.48 / 1.05, 0.66 / 1.03; 400k steps (seed 0): 0.76 / 0.97, 0.57 / 0.91;
-# - W 10 with net_arch [256, 256] (13 min): 0.76 / 0.94, 0.56 / 0.87;
-# - W 10 on A: 0.79 / 0.90, 0.47 / 0.87 (this file: 0.83 / 0.74, 0.31 / 0.26); on B:
-#   0.75 / 0.93, 0.52 / 0.96 (0.78 / 0.88, 0.25 / 0.26).
-# The shaping lowers the saturated intervals' lateral mean square by 6-9 % against the LQR,
-# and rough's lateral RMS to 0.94-1.00 of the LQR's, within the seed spread of 1; it costs
-# paper's lateral (0.87-1.05 of the LQR against 0.47) and A's and B's rough lateral. So no
-# file ships it. The LQR with a 3 kN limit reaches 0.56 mm/s^2
+# Why rms_shaping: C's lateral RMS on rough stayed at the LQR's without it (python
+# agents/diagnose_saturation.py --policy <the policy without rms_shaping>: design C,
+# 600 km/h, german-low, seeds 80000-80009, used by no training, selection or benchmark;
+# every ratio below is on these seeds). The LQR's lateral actuators are at the 0.3 kN limit
+# in 8 % of the control intervals, and these carry 87 % of its lateral mean square. The
+# policy without the shaping lowers the mean square of the other intervals by 38 % and
+# raises that of the saturated ones by 12 %: 1.03x the LQR's lateral RMS, with a higher
+# reward per step (0.814 against 0.791). The reward sums one logarithm per interval, a
+# geometric mean over time, which pays for the quiet intervals; RMS is the arithmetic mean,
+# which the loud ones set. Not a trade between the axes: with its LQR's lateral channels
+# that policy keeps its vertical RMS (0.82x) and has the LQR's lateral RMS (1.001x). 100x
+# the LQR's stroke weight (--lqr-weights 0.001:10) gives 0.92x its lateral RMS, at 2.8x its
+# vertical. Runs with --override "rms_shaping=dict(weight=W, knee_m_s2=0.01)", each
+# selected policy by diagnose_saturation.py --policy RUN/<D>_td3_residual_full/best
+# [--irregularity paper], ratio to the LQR's RMS vertical / lateral on rough, then on
+# paper; without the shaping: C 0.82 / 1.03, 0.35 / 0.47; A 0.83 / 0.74, 0.31 / 0.26; B
+# 0.78 / 0.88, 0.25 / 0.26:
+# - W 10 (this file): C seeds 0 and 1: 0.78 / 0.95, 0.56 / 0.59 and 0.80 / 0.96,
+#   0.55 / 0.56; A: 0.84 / 0.85, 0.50 / 0.55; B: 0.80 / 0.91, 0.52 / 0.62;
+# - trained on [paper, german-low] (--override 'env_kwargs={speed_kmh: [300.0, 900.0],
+#   irregularity: [paper, german-low]}'), C: W 1: 0.79 / 0.98, 0.43 / 0.77; W 4: 0.76 /
+#   0.95, 0.52 / 0.94; W 10 seeds 0, 1, 2: 0.78 / 0.96, 0.75 / 1.00, 0.75 / 0.98, paper
+#   0.62 / 0.88, 0.48 / 1.05, 0.66 / 1.03; W 10, 400k steps: 0.76 / 0.97, 0.57 / 0.91;
+#   W 10, net_arch [256, 256] (13 min): 0.76 / 0.94, 0.56 / 0.87; W 30: 0.75 / 0.98,
+#   0.60 / 1.00; W 4, gamma 0.9: 0.80 / 0.99, 1.42 / 1.26; A, W 10: 0.79 / 0.90,
+#   0.47 / 0.87; B, W 10: 0.75 / 0.93, 0.52 / 0.96; [paper, paper, paper, german-low],
+#   W 10: C 0.81 / 0.96, 0.61 / 0.97, A 0.80 / 0.88, 0.50 / 0.80; german-low alone, W 10:
+#   C 0.73 / 0.96, 0.73 / 1.11.
+# On paper alone the shaping is not small: with W 10 the env's reward enters with weight
+# 1/11, and from passive (design A, 3.4 / 2.7 mm/s^2) to the LQR the shaping term gains
+# ~0.085 per step where the env's reward gains ~0.016. The policy gives up some of paper
+# (0.56 of the LQR's RMS instead of 0.35 on C) and keeps rough's loud intervals down: on
+# C their lateral mean square is 0.96x the LQR's (1.12x without the shaping), the quiet
+# ones' 0.59x (0.62x). Rule set after the first
+# two paper-and-rough W 10 seeds, before the rest: ship a setting only if two seeds of
+# design C both reach below 0.97 of the LQR's lateral RMS on rough with paper's targets
+# met; W 10 on paper alone is the one that passed. The LQR with a 3 kN limit reaches 0.56 mm/s^2
 # laterally, against 1.51 with 0.3 kN (benchmark seeds), measured with:
 #   python -c "
 #   from capsule_gym.control.controllers import make_controller
@@ -94,6 +113,7 @@ CapsuleEDS-v0:
   noise_std: 0.1
   action_l2: 1.0
   residual: "dict(controller='lqr', scale=0.3)"
+  rms_shaping: "dict(weight=10.0, knee_m_s2=0.01)"
   policy_kwargs: "dict(net_arch=[64, 64])"
   env_kwargs:
     speed_kmh: [300.0, 900.0]

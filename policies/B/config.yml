@@ -15,6 +15,7 @@ CapsuleEDS-v0:
   noise_std: 0.1
   action_l2: 1.0
   residual: dict(controller='lqr', scale=0.3)
+  rms_shaping: dict(weight=10.0, knee_m_s2=0.01)
   policy_kwargs: dict(net_arch=[64, 64])
   env_kwargs:
     speed_kmh:
