@@ -32,27 +32,27 @@ from __future__ import annotations
 import argparse
 from collections.abc import Callable
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
 from capsule_gym.config import ConfigError
 from capsule_gym.control.controllers import LQRController, LQRWeights, make_controller
 from capsule_gym.control.policy import PolicyController, policy_env_kwargs, settings_of
+from capsule_gym.envs.settings import LATERAL_CHANNELS, VERTICAL_CHANNELS, stroke_limits_m
 from capsule_gym.envs.vector_env import CapsuleEDSVectorEnv
 
 SEED0 = 80_000
-VERTICAL, LATERAL = [0, 1, 2, 3], [4, 5]
 
 
 def run(act: Callable[[np.ndarray], np.ndarray], reset: Callable[[int], None],
-        seeds: list[int], kw: dict[str, object]) -> dict[str, np.ndarray]:
+        seeds: list[int], kw: dict[str, Any]) -> dict[str, np.ndarray]:
     """One episode per seed; per step: centre accelerations (vertical, lateral), actions,
     rewards and the largest stroke against its limit."""
-    venv = CapsuleEDSVectorEnv(num_envs=len(seeds), **kw)  # type: ignore[arg-type]
+    venv = CapsuleEDSVectorEnv(num_envs=len(seeds), **kw)
     obs, _ = venv.reset(seed=seeds)
     reset(len(seeds))
-    lim = venv.settings.env.limits
-    limits = np.array([lim.stroke_vertical_m] * 4 + [lim.stroke_lateral_m] * 2)
+    limits = stroke_limits_m(venv.settings.env)
     acc, act_log, rew, stroke = [], [], [], []
     for _ in range(venv.batch.steps_per_episode):
         a = act(obs)
@@ -105,7 +105,7 @@ def main() -> None:
     lqr = make_controller("lqr", settings)
     base = pol.base.controller
 
-    def with_lqr(channels: list[int]) -> Callable[[np.ndarray], np.ndarray]:
+    def with_lqr(channels: slice) -> Callable[[np.ndarray], np.ndarray]:
         def act(obs: np.ndarray) -> np.ndarray:
             out = pol.act(obs).copy()
             out[:, channels] = base.act(obs)[:, channels]
@@ -116,8 +116,8 @@ def main() -> None:
     runs = {
         "lqr": run(lqr.act, lqr.reset, seeds, kw),
         "policy": run(pol.act, pol.reset, seeds, kw),
-        "policy, LQR's lateral": run(with_lqr(LATERAL), pol.reset, seeds, kw),
-        "policy, LQR's vertical": run(with_lqr(VERTICAL), pol.reset, seeds, kw),
+        "policy, LQR's lateral": run(with_lqr(LATERAL_CHANNELS), pol.reset, seeds, kw),
+        "policy, LQR's vertical": run(with_lqr(VERTICAL_CHANNELS), pol.reset, seeds, kw),
     }
     for fw, sw in variants:
         other = LQRController(settings, LQRWeights(force_weight=fw, stroke_weight=sw))
@@ -133,7 +133,7 @@ def main() -> None:
         print(f"| {k} | {1e3 * v:.3f} / {1e3 * lat:.3f} | {v / rms['lqr'][0]:.3f} / "
               f"{lat / rms['lqr'][1]:.3f} | {r['reward'].mean():.4f} | "
               f"{r['stroke'].max(axis=0).mean():.3f} |")
-    sat = (np.abs(runs["lqr"]["action"][..., LATERAL]) >= 0.999).any(axis=-1)
+    sat = (np.abs(runs["lqr"]["action"][..., LATERAL_CHANNELS]) >= 0.999).any(axis=-1)
     print(f"\nthe LQR's lateral command at its limit in {sat.mean():.1%} of the intervals")
     if not sat.any():
         return

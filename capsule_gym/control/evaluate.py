@@ -13,6 +13,7 @@ from typing import Any
 import numpy as np
 
 from .. import comfort
+from ..envs.settings import stroke_limits_m
 from ..envs.vector_env import CapsuleEDSVectorEnv
 
 ActFn = Callable[[np.ndarray], np.ndarray]
@@ -59,8 +60,7 @@ def run_episodes(act: ActFn, seeds: Sequence[int], env_kwargs: dict[str, Any],
     term = np.zeros(n, dtype=bool)
     reason = [""] * n
     speed = venv.batch.speed_kmh.copy()
-    lim = venv.settings.env.limits
-    limits = np.array([lim.stroke_vertical_m] * 4 + [lim.stroke_lateral_m] * 2)
+    limits = stroke_limits_m(venv.settings.env)
     for k in range(steps):
         # next-step autoreset: the step that ends an episode reports its own last info
         obs, r, te, tr, src = venv.step(act(obs))

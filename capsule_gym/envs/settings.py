@@ -238,10 +238,28 @@ class EnvSettings:
         return max(1, round(self.duration_s * self.control_hz))
 
 
+#: the actuator channels (and the six secondary strokes) by axis: 4 vertical (front bogie
+#: left/right, rear bogie left/right), then 2 lateral (front, rear)
+VERTICAL_CHANNELS = slice(0, 4)
+LATERAL_CHANNELS = slice(4, 6)
+
+
+def _by_axis(vertical: float, lateral: float) -> np.ndarray:
+    out = np.empty(LATERAL_CHANNELS.stop)
+    out[VERTICAL_CHANNELS] = vertical
+    out[LATERAL_CHANNELS] = lateral
+    return out
+
+
 def force_limits_N(env: EnvParams) -> np.ndarray:
     """Maximum force of the 6 actuators (N): 4 vertical, then 2 lateral."""
     act = env.actuator
-    return np.array([act.vertical_force_max_kN] * 4 + [act.lateral_force_max_kN] * 2) * 1e3
+    return _by_axis(act.vertical_force_max_kN, act.lateral_force_max_kN) * 1e3
+
+
+def stroke_limits_m(env: EnvParams) -> np.ndarray:
+    """Limit of the 6 secondary strokes (m), in the actuators' order."""
+    return _by_axis(env.limits.stroke_vertical_m, env.limits.stroke_lateral_m)
 
 
 def full_obs_scale(env: EnvParams) -> np.ndarray:

@@ -77,8 +77,10 @@
 #   W 10: C 0.81 / 0.96, 0.61 / 0.97, A 0.80 / 0.88, 0.50 / 0.80; german-low alone, W 10:
 #   C 0.73 / 0.96, 0.73 / 1.11.
 # On paper alone the shaping is not small: with W 10 the env's reward enters with weight
-# 1/11, and from passive (design A, 3.4 / 2.7 mm/s^2) to the LQR the shaping term gains
-# ~0.085 per step where the env's reward gains ~0.016. The policy gives up some of paper
+# 1/11, and from passive to the LQR (design A, agents/measure_rewards.py: 3.44 / 2.72
+# against 0.60 / 0.28 mm/s^2, reward 0.752 against 0.933) the shaping term gains
+# 10/11 x ((3.44^2 + 2.72^2) - (0.60^2 + 0.28^2)) / 2 / 10^2 = 0.085 per step, the env's
+# reward (0.933 - 0.752) / 11 = 0.016. The policy gives up some of paper
 # (0.56 of the LQR's RMS instead of 0.35 on C) and keeps rough's loud intervals down: on
 # C their lateral mean square is 0.96x the LQR's (1.12x without the shaping), the quiet
 # ones' 0.59x (0.62x). Rule set after the first
