@@ -84,8 +84,9 @@ def _alternate(fn_for: Callable[[], Callable[[], float]], repeats: int,
 def core_rates(n: int, mode: str, repeats: int, all_threads: int, quick: bool
                ) -> dict[str, Any]:
     nsub = _slots(1, mode, 1.0)[0].plan.substeps
-    # about 0.3 s of one-thread work per timing (~1e6 substeps/s per thread)
-    nout = max(2, round((1e5 if quick else 3e5) / (n * nsub)))
+    # about 0.7 s of one-thread work per timing (~1.4e6 substeps/s per thread): a thread
+    # held up by the host for a few ms weighs less than in the 0.2 s timings used before
+    nout = max(2, round((2e5 if quick else 1e6) / (n * nsub)))
     slots = _slots(n, mode, nout * INTERVAL + 1.0)
     fleet = Fleet.from_slots(slots)
     fleet.run(1, record=False)  # compile / load the cache

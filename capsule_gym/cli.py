@@ -231,7 +231,7 @@ def cmd_benchmark(args: argparse.Namespace) -> int:
     info = run_benchmark(args.out, designs=designs, speeds=speeds, scenarios=scenarios,
                          n_seeds=args.seeds, controllers=controllers,
                          duration_s=args.duration_s, policy_dir=args.policy_dir, progress=print,
-                         allow_pickle=args.allow_pickle)
+                         allow_pickle=args.allow_pickle, jobs=args.jobs)
     print(f"wrote {info['md']}")
     return 0
 
@@ -399,6 +399,9 @@ def build_parser() -> argparse.ArgumentParser:
                     help="also load SB3 model.zip / vecnormalize.pkl policy folders. These are "
                          "pickles: loading one runs any code it carries, so use this only "
                          "for folders from a source you trust")
+    sp.add_argument("--jobs", type=_positive_int, default=None,
+                    help="processes the cells run in (default: CAPSULE_GYM_THREADS, else "
+                         "all cores; 1: this process); the results do not depend on it")
     sp.set_defaults(func=cmd_benchmark)
 
     sp = sub.add_parser("sweep", help="grid of training runs on Ray Tune (resumes)")

@@ -79,3 +79,22 @@ def test_bad_benchmark_input(tmp_path: Path) -> None:
     with pytest.raises(ConfigError, match="no shipped policy for design A"):
         run_benchmark(tmp_path, designs=["A"], speeds=[600.0], n_seeds=2,
                       controllers=["policy"], duration_s=1.0, policy_dir=tmp_path)
+
+
+def test_rows_do_not_depend_on_the_number_of_processes(tmp_path: Path) -> None:
+    """The cells spread over spawned worker processes give the very rows (bytes of the CSV)
+    they give in this process, in the same order."""
+    kw = dict(designs=["A"], speeds=[600.0], n_seeds=2, controllers=["passive", "lqr"],
+              duration_s=0.5, scenarios=["paper", "rough"])
+    run_benchmark(tmp_path / "one", jobs=1, **kw)
+    run_benchmark(tmp_path / "two", jobs=2, **kw)
+    one = (tmp_path / "one" / "benchmark.csv").read_bytes()
+    assert one == (tmp_path / "two" / "benchmark.csv").read_bytes()
+    assert one.count(b"\n") == 1 + 2 * 2 * 2
+
+
+def test_jobs_must_be_a_positive_integer(tmp_path: Path) -> None:
+    for bad in (0, -1, 1.5, True):
+        with pytest.raises(ConfigError, match="jobs: must be a positive integer"):
+            run_benchmark(tmp_path, designs=["A"], speeds=[600.0], n_seeds=2,
+                          controllers=["passive"], duration_s=0.5, jobs=bad)

@@ -196,3 +196,29 @@ def test_thread_count_from_the_environment() -> None:
                          capture_output=True, text=True, env=env)
     assert res.returncode != 0
     assert f"{core.THREADS_ENV}='9': must be an integer from 1 to 2" in res.stderr
+
+
+@numba.njit(parallel=True)
+def _claim_all(counter: np.ndarray, owner: np.ndarray, chunks: int) -> None:
+    # every thread claims indices until none is left and marks each one it got
+    for c in numba.prange(chunks):
+        while True:
+            i = core._claim(counter)
+            if i >= owner.shape[0]:
+                break
+            owner[i] += 1 + c
+
+
+def test_the_shared_counter_hands_out_each_vehicle_once(two_threads) -> None:
+    """core._claim is the atomic fetch-add the threads take vehicles with: under contention
+    (two threads claiming 200k indices as fast as they can), each index goes to exactly one
+    thread once; a plain load and store would hand some out twice and the sums would
+    show it. Both threads must get work, or the test did not contend."""
+    numba.set_num_threads(2)
+    n = 200_000
+    owner = np.zeros(n, np.int64)
+    counter = np.zeros(1, np.int64)
+    _claim_all(counter, owner, 2)
+    assert set(np.unique(owner)) <= {1, 2}  # 1 + the chunk that claimed it, never a sum
+    assert np.count_nonzero(owner == 1) > 0 and np.count_nonzero(owner == 2) > 0
+    assert counter[0] == n + 2  # n claims, plus one past the end per thread

@@ -28,10 +28,14 @@ from __future__ import annotations
 import math
 import os
 import threading
+from collections.abc import Callable
+from typing import Any, cast
 
 import numba
 import numpy as np
-from numba import njit, prange
+from numba import njit, prange, types
+from numba.core import cgutils
+from numba.extending import intrinsic
 
 from .layout import (  # noqa: F401  (re-exported: core.ZC etc. are the names in use)
     DOF_NAMES,
@@ -375,7 +379,9 @@ def advance(
 
     **Threads.** The vehicles are spread over numba's threads (:func:`threads`; the
     environment variable ``CAPSULE_GYM_THREADS`` or ``NUMBA_NUM_THREADS`` sets the count,
-    1 for reproducible timing). Each vehicle is stepped by the same compiled code on
+    1 for reproducible timing). The threads take the vehicles one at a time from a shared
+    counter (:func:`_advance_parallel`), so a thread held up by other work on the machine
+    does not hold up the call. Each vehicle is stepped by the same compiled code on
     whichever thread takes it, so results are bit-identical for any thread count and any
     batch (a vehicle alone or among others). A call with fewer than
     :data:`PARALLEL_MIN_SUBSTEPS` substeps in all runs on the calling thread.
@@ -411,8 +417,8 @@ def advance(
         finally:
             _PARALLEL_LOCK.release()
     else:
-        _advance_range(0, 1, states, times, params, profiles, u, dt, nsub, averaged, nout,
-                       rec_s, rec_a, msq, exc, status)
+        _advance_claimed(np.zeros(1, np.int64), states, times, params, profiles, u, dt, nsub,
+                         averaged, nout, rec_s, rec_a, msq, exc, status)
 
 
 @njit(cache=True, error_model="numpy")
@@ -559,11 +565,44 @@ def _advance_parallel(chunks: int, states: np.ndarray, times: np.ndarray, params
                       profiles: np.ndarray, u: np.ndarray, dt: np.ndarray, nsub: np.ndarray,
                       averaged: np.ndarray, nout: int, rec_s: np.ndarray, rec_a: np.ndarray,
                       msq: np.ndarray, exc: np.ndarray, status: np.ndarray) -> None:
-    """:func:`advance` over ``chunks`` threads: chunk c steps vehicles c, c + chunks, ...
-    (interleaved, so that a batch sorted by speed, hence by substeps, stays balanced)."""
-    for c in prange(chunks):
-        _advance_range(c, chunks, states, times, params, profiles, u, dt, nsub, averaged,
-                       nout, rec_s, rec_a, msq, exc, status)
+    """:func:`advance` over ``chunks`` threads, which take the vehicles one at a time from a
+    shared counter (:func:`_claim`) until none is left.
+
+    A static split (numba's prange over the vehicles, or vehicles c, c + chunks, ... per
+    thread) makes the call wait for the slowest thread. On a shared or virtual machine a
+    thread is often held up for a while by other work; one vehicle at a time lets the other
+    threads take up its share, and balances batches whose vehicles differ in substeps
+    (speeds) without sorting them. Which thread steps a vehicle does not change its bits.
+    """
+    claim = np.zeros(1, np.int64)
+    for c in prange(chunks):  # noqa: B007  (one task per thread; the counter hands out work)
+        _advance_claimed(claim, states, times, params, profiles, u, dt, nsub, averaged,
+                         nout, rec_s, rec_a, msq, exc, status)
+
+
+@intrinsic
+def _claim_intrinsic(typingctx: Any, counter: Any) -> Any:
+    """Atomically increment ``counter[0]`` (int64) and return its value before: the index of
+    the next vehicle for the calling thread. numba has no atomics on the CPU, so this is
+    LLVM's ``atomicrmw add``; monotonic order suffices, since only the counter is shared
+    while the threads run and numba's join orders everything else."""
+    if not (isinstance(counter, types.Array) and counter.dtype == types.int64):
+        return None
+    sig = types.int64(counter)
+
+    def codegen(context: Any, builder: Any, signature: Any, args: Any) -> Any:
+        aryty = signature.args[0]
+        ary = context.make_array(aryty)(context, builder, args[0])
+        zero = context.get_constant(types.intp, 0)
+        ptr = cgutils.get_item_pointer(context, builder, aryty, ary, [zero])
+        one = context.get_constant(types.int64, 1)
+        return builder.atomic_rmw("add", ptr, one, "monotonic")
+
+    return sig, codegen
+
+
+#: :func:`_claim_intrinsic` as compiled code calls it: ``_claim(counter) -> int``
+_claim = cast("Callable[[np.ndarray], int]", _claim_intrinsic)
 
 
 @njit(cache=True, error_model="numpy")
@@ -607,12 +646,13 @@ def ripple_particular(t: float, s: np.ndarray, p: np.ndarray, e: np.ndarray, u: 
 
 
 @njit(cache=True, error_model="numpy")
-def _advance_range(first: int, stride: int, states: np.ndarray, times: np.ndarray,
-                   params: np.ndarray, profiles: np.ndarray, u: np.ndarray, dt: np.ndarray,
-                   nsub: np.ndarray, averaged: np.ndarray, nout: int, rec_s: np.ndarray,
-                   rec_a: np.ndarray, msq: np.ndarray, exc: np.ndarray, status: np.ndarray
-                   ) -> None:
-    """:func:`advance` for vehicles ``first``, ``first + stride``, ... on one thread.
+def _advance_claimed(claim: np.ndarray, states: np.ndarray, times: np.ndarray,
+                     params: np.ndarray, profiles: np.ndarray, u: np.ndarray, dt: np.ndarray,
+                     nsub: np.ndarray, averaged: np.ndarray, nout: int, rec_s: np.ndarray,
+                     rec_a: np.ndarray, msq: np.ndarray, exc: np.ndarray, status: np.ndarray
+                     ) -> None:
+    """:func:`advance` on one thread for the vehicles it claims from ``claim`` (int64,
+    shape (1,), the next unclaimed vehicle; :func:`_claim`), until none is left.
 
     Each vehicle is stepped in this thread's own buffers (``s``, ``acc_msq``) and written
     back once per call: rows of neighbouring vehicles share cache lines, which threads
@@ -636,7 +676,10 @@ def _advance_range(first: int, stride: int, states: np.ndarray, times: np.ndarra
     eh = np.empty((NPOS, 5))
     eq = np.empty((NPOS, 5))
     ps = np.empty(NP)  # the row RK4 sees: the ripple off when it is averaged
-    for i in range(first, n, stride):
+    while True:
+        i = _claim(claim)
+        if i >= n:
+            break
         if status[i] != 0:
             continue
         for q in range(NS):

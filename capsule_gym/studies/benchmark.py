@@ -22,8 +22,10 @@ from __future__ import annotations
 import csv
 import io
 import math
+import multiprocessing
 import time
 from collections.abc import Callable, Mapping, Sequence
+from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, cast
@@ -37,6 +39,7 @@ from ..control.evaluate import EpisodeMetrics, run_episodes
 from ..control.policy import PolicyController, policy_env_kwargs, shipped_policy_dir
 from ..envs.settings import env_default, make_settings
 from ..io import save_figure, write_atomic
+from ..physics import core
 from ..physics.params import check_design
 
 HELD_OUT_SEED0 = 900_000
@@ -47,6 +50,12 @@ CONTROLLERS: tuple[str, ...] = ("passive", "skyhook", "lqr", "preview_lqr", "pol
 #: policies from whatever they were trained on (meta.json)
 OBS_MODE = {"passive": "full", "skyhook": "sensors", "lqr": "full",
             "preview_lqr": "full_preview"}
+#: below this many control steps of all cells together (one step advances a cell's whole
+#: batch), the default ``jobs`` runs the cells in this process: starting a spawned worker
+#: (Python, numpy, numba's cache) took ~3 s here, and a step ~0.35 ms (the default
+#: benchmark in one process: 216k steps in 76 s), so 50k steps, ~17 s of one process's
+#: work, are where two workers first save more than they cost
+PROCESS_MIN_STEPS = 50_000
 #: folder of each learned controller's policy, below the policy folder
 POLICY_FOLDER = {"policy": "{design}", "policy_preview": "{design}_preview"}
 
@@ -123,7 +132,8 @@ def run_benchmark(out: str | Path, designs: Sequence[str] = ("A", "B", "C"),
                   coil_ripple: bool = True, policy_dir: str | Path | None = None,
                   progress: Callable[[str], None] | None = None,
                   allow_pickle: bool = False,
-                  scenarios: Sequence[str] = tuple(SCENARIOS)) -> dict[str, Any]:
+                  scenarios: Sequence[str] = tuple(SCENARIOS),
+                  jobs: int | None = None) -> dict[str, Any]:
     """Run the benchmark and write its files; returns paths and the summary tables.
 
     ``speeds`` are the `paper` scenario's (a scenario with its own speeds keeps them).
@@ -132,7 +142,18 @@ def run_benchmark(out: str | Path, designs: Sequence[str] = ("A", "B", "C"),
     loading runs the code they carry (trusted folders only).
 
     ``duration_s`` defaults to the env's episode length (``configs/env.yaml``).
+
+    ``jobs``: processes the cells (scenario, controller, design, speed) are spread over,
+    1 for this process. A cell is a batch of a few vehicles stepped one control interval
+    at a time, too little work per call for threads to pay
+    (:data:`capsule_gym.physics.core.PARALLEL_MIN_SUBSTEPS`), so the cells run side by
+    side instead, each on one thread. ``None`` takes the core's thread count
+    (``CAPSULE_GYM_THREADS``, else all cores) when the cells hold at least
+    :data:`PROCESS_MIN_STEPS` control steps in all, else 1. Every cell builds its
+    controller and env from its own arguments, so the rows do not depend on ``jobs``.
     """
+    if jobs is not None and (isinstance(jobs, bool) or not isinstance(jobs, int) or jobs < 1):
+        raise ConfigError(f"jobs: must be a positive integer, got {jobs!r}")
     if duration_s is None:
         duration_s = float(env_default("duration_s"))
     for d in designs:
@@ -150,7 +171,7 @@ def run_benchmark(out: str | Path, designs: Sequence[str] = ("A", "B", "C"),
                           f"got {n_seeds}")
     pdir = Path(policy_dir) if policy_dir else shipped_policy_dir()
     seeds = [HELD_OUT_SEED0 + k for k in range(n_seeds)]
-    jobs = [(sc, c, d, float(v)) for sc in scenarios
+    keys = [(sc, c, d, float(v)) for sc in scenarios
             for v in (SCENARIOS[sc].speeds_kmh or speeds) for d in designs for c in controllers]
 
     def env_kwargs(sc: str, d: str, v: float) -> dict[str, Any]:
@@ -159,32 +180,82 @@ def run_benchmark(out: str | Path, designs: Sequence[str] = ("A", "B", "C"),
 
     # every controller (each policy folder: present, safe format, matching settings) loads
     # before any episode runs
-    for sc, c, d, v in dict.fromkeys((jobs[0][0], c, d, jobs[0][3]) for _, c, d, _ in jobs):
+    for sc, c, d, v in dict.fromkeys((keys[0][0], c, d, keys[0][3]) for _, c, d, _ in keys):
         _controller(c, d, env_kwargs(sc, d, v), pdir, allow_pickle)
-    bar = _progress(len(jobs))
-    rows: list[Row] = []
+    cells = [_Cell(c, d, env_kwargs(sc, d, v), pdir, allow_pickle, seeds,
+                   f"{sc} {c} {d} {v:g} km/h") for sc, c, d, v in keys]
+    if jobs is None:
+        steps = len(cells) * duration_s * float(env_default("control_hz"))
+        jobs = core.threads() if steps >= PROCESS_MIN_STEPS else 1
     t0 = time.perf_counter()
-    for sc, c, d, v in jobs:
-        ctl, kw = _controller(c, d, env_kwargs(sc, d, v), pdir, allow_pickle)
-        for m in run_episodes(ctl.act, seeds, kw, reset=ctl.reset):
-            rows.append(Row(c, d, v, m, sc))
-        bar(f"{sc} {c} {d} {v:g} km/h")
+    results = _run_cells(cells, jobs, _progress(len(cells)))
     wall = time.perf_counter() - t0
+    rows = [Row(c, d, v, m, sc) for (sc, c, d, v), ms in zip(keys, results, strict=True)
+            for m in ms]
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     write_csv(rows, out / "benchmark.csv")
     tables = {sc: summarize([r for r in rows if r.scenario == sc]) for sc in scenarios}
-    md = report(tables, rows, seeds, duration_s, coil_ripple, wall)
+    md = report(tables, rows, seeds, duration_s, coil_ripple, wall, min(jobs, len(cells)))
     write_atomic(out / "benchmark.md", md)
     figs: dict[str, Path] = {}
     for sc in scenarios:
         figs.update(plot(tables[sc], out, designs, SCENARIOS[sc].speeds_kmh or speeds,
                          controllers, suffix=f"_{sc}", title=sc))
     if progress:
-        progress(f"benchmark: {len(rows)} episodes in {wall:.0f} s; wrote {out}")
+        progress(f"benchmark: {len(rows)} episodes in {wall:.0f} s "
+                 f"({min(jobs, len(cells))} processes); wrote {out}")
     return {"csv": out / "benchmark.csv", "md": out / "benchmark.md", "figures": figs,
             "tables": tables, "table": tables[scenarios[0]], "wall_s": wall,
             "targets": targets(tables)}
+
+
+@dataclass(frozen=True)
+class _Cell:
+    """One benchmark cell: a controller on a design at one speed, over all seeds."""
+
+    controller: str
+    design: str
+    env_kwargs: dict[str, Any]
+    policy_dir: Path
+    allow_pickle: bool
+    seeds: list[int]
+    label: str
+
+
+def _run_cell(cell: _Cell) -> list[EpisodeMetrics]:
+    ctl, kw = _controller(cell.controller, cell.design, cell.env_kwargs, cell.policy_dir,
+                          cell.allow_pickle)
+    return run_episodes(ctl.act, cell.seeds, kw, reset=ctl.reset)
+
+
+def _one_thread() -> None:
+    # a worker steps small batches; the processes, not numba's threads, share the cores
+    core.set_threads(1)
+
+
+def _run_cells(cells: Sequence[_Cell], jobs: int, bar: Callable[[str], None]
+               ) -> list[list[EpisodeMetrics]]:
+    """Each cell's episodes, in the order of ``cells``, over ``jobs`` processes.
+
+    Workers are spawned, not forked: a fork would copy numba's thread pool and any BLAS
+    threads in an unknown state. The results come back in order whatever finishes first.
+    """
+    if jobs == 1 or len(cells) == 1:
+        out = []
+        for cell in cells:
+            out.append(_run_cell(cell))
+            bar(cell.label)
+        return out
+    ctx = multiprocessing.get_context("spawn")
+    with ProcessPoolExecutor(max_workers=min(jobs, len(cells)), mp_context=ctx,
+                             initializer=_one_thread) as pool:
+        futures = [pool.submit(_run_cell, cell) for cell in cells]
+        out = []
+        for cell, fut in zip(cells, futures, strict=True):
+            out.append(fut.result())
+            bar(cell.label)
+        return out
 
 
 def write_csv(rows: Sequence[Row], path: Path) -> None:
@@ -331,7 +402,7 @@ def _table_lines(table: Table) -> list[str]:
 
 
 def report(tables: Mapping[str, Table] | Table, rows: Sequence[Row], seeds: Sequence[int],
-           duration_s: float, coil_ripple: bool, wall: float) -> str:
+           duration_s: float, coil_ripple: bool, wall: float, processes: int = 1) -> str:
     """The benchmark's markdown: one table per scenario (``tables``: scenario -> table, or
     one table, taken as `paper`'s), then the targets."""
     if tables and isinstance(next(iter(tables)), tuple):
@@ -348,7 +419,8 @@ def report(tables: Mapping[str, Table] | Table, rows: Sequence[Row], seeds: Sequ
         "- observations: passive and LQR `full`, skyhook `sensors` (accelerometers and "
         "strokes), preview LQR `full_preview`, policies as trained (see "
         "policies/<design>/meta.json and policies/<design>_preview/meta.json)",
-        f"- {len(rows)} episodes in {wall:.0f} s wall time",
+        f"- {len(rows)} episodes in {wall:.0f} s wall time, in {processes} "
+        f"process{'es' if processes > 1 else ''}",
     ]
     for sc, table in by_scenario.items():
         scen = SCENARIOS[sc]
