@@ -1,12 +1,13 @@
 """Load balance of the core's threads on a busy machine (issue 13). Measures; asserts nothing.
 
 :func:`capsule_gym.physics.core.advance` hands the vehicles of a batch to its threads one at
-a time from a shared counter. This script compares that with a static split (each thread
-steps a fixed contiguous half, as numba's prange schedules a loop over the vehicles), both
-against one thread, on a quiet machine and with a background process that keeps one core
-busy part of the time (``--duty``: busy 20 ms out of every 20 ms / duty, as a neighbour on a
-shared or virtual machine would). Both versions run the same compiled per-vehicle code
-(``core._advance_claimed``), so they differ only in who steps which vehicle.
+a time from a shared counter. This script compares that with a static split (each of two
+Python threads steps a fixed contiguous half, as numba's prange would schedule a loop over
+the vehicles), both against one thread, on a quiet machine and with a background process
+that keeps one core busy part of the time (``--duty``: busy 20 ms out of every
+20 ms / duty, as a neighbour on a shared or virtual machine would). Both run the same
+compiled per-vehicle loop (``core._advance_claimed``, which releases the GIL), so they
+differ only in who steps which vehicle.
 
 Prints one JSON object: per condition, the median wall time of each variant over
 ``--repeats`` timings taken in turn (one thread, counter, static split), and the ratios
@@ -24,12 +25,11 @@ import os
 import statistics
 import subprocess
 import sys
+import threading
 import time
 from typing import Any
 
-import numba
 import numpy as np
-from numba import njit, prange
 
 from capsule_gym.physics import core
 from capsule_gym.physics.fleet import Fleet, make_slot
@@ -50,20 +50,18 @@ while True:
 """
 
 
-@njit(parallel=True, cache=True)
-def _static_split(states: np.ndarray, times: np.ndarray, params: np.ndarray,
-                  profiles: np.ndarray, u: np.ndarray, dt: np.ndarray, nsub: np.ndarray,
-                  averaged: np.ndarray, nout: int, rec_s: np.ndarray, rec_a: np.ndarray,
-                  msq: np.ndarray, exc: np.ndarray,
-                  status: np.ndarray) -> None:  # pragma: no cover - compiled
-    # thread c steps vehicles [c n / 2, (c + 1) n / 2), whatever the other one does
-    n = states.shape[0]
-    for c in prange(2):
-        lo, hi = c * n // 2, (c + 1) * n // 2
-        core._advance_claimed(np.zeros(1, np.int64), states[lo:hi], times[lo:hi],
-                              params[lo:hi], profiles[lo:hi], u[lo:hi], dt[lo:hi],
-                              nsub[lo:hi], averaged[lo:hi], nout, rec_s[lo:hi], rec_a[lo:hi],
-                              msq[lo:hi], exc[lo:hi], status[lo:hi])
+def _static_split(args: tuple[Any, ...]) -> None:
+    """Thread c steps vehicles [c n / 2, (c + 1) n / 2), whatever the other one does: two
+    Python threads in the same compiled, GIL-free loop as the core's own threads."""
+    def half(lo: int, hi: int) -> None:
+        core._advance_claimed(np.zeros(1, np.int64),
+                              *(x[lo:hi] if isinstance(x, np.ndarray) else x for x in args))
+
+    ts = [threading.Thread(target=half, args=(c * N // 2, (c + 1) * N // 2)) for c in (0, 1)]
+    for t in ts:
+        t.start()
+    for t in ts:
+        t.join()
 
 
 def _fleet() -> tuple[Fleet, list[Any], int]:
@@ -96,8 +94,7 @@ def _timings(repeats: int) -> dict[str, float]:
         core.advance(*a)
 
     def static() -> None:
-        numba.set_num_threads(2)
-        _static_split(*a)
+        _static_split(a)
 
     runs: dict[str, list[float]] = {"one_thread": [], "counter": [], "static_split": []}
     a = args()
@@ -122,7 +119,7 @@ def main() -> int:
     args = ap.parse_args()
     if not 0.0 < args.duty < 1.0:
         ap.error(f"--duty: must be in (0, 1), got {args.duty}")
-    if numba.config.NUMBA_NUM_THREADS < 2:
+    if core.max_threads() < 2:
         ap.error("needs NUMBA_NUM_THREADS >= 2")
     on = 0.02
     load = [round(x, 2) for x in os.getloadavg()]

@@ -1,11 +1,12 @@
-"""What one parallel launch costs, and the core call inside a vector-env step (issue 13).
-Measures; asserts nothing.
+"""What handing a call to the core's helper threads costs, and the core call inside a
+vector-env step (issue 13). Measures; asserts nothing.
 
 Prints one JSON object:
 
-* ``empty_launch_us``: percentiles (min, 10, 50, 90 %) of the wall time of a numba
-  ``prange`` call that does nothing, on one thread and on all, in the threading layer
-  :mod:`capsule_gym.physics.core` chose: the price of waking the pool;
+* ``handout_us``: percentiles (min, 10, 50, 90 %) of the wall time of ``core.advance`` on
+  a batch of one vehicle per thread with no interval to step (nothing but the call and
+  the hand-out), on one thread and on all with ``PARALLEL_MIN_SUBSTEPS`` set to 0: the
+  price of waking the helpers and passing the GIL;
 * ``env_core_call_us``: percentiles of the wall time of ``core.advance`` as the vector env
   calls it (one control interval, N = ``--num-envs``, default env arguments), on one thread
   and on all with ``PARALLEL_MIN_SUBSTEPS`` set to 0 so that the call does go parallel,
@@ -24,18 +25,14 @@ from typing import Any
 
 import gymnasium as gym
 import numpy as np
-from numba import njit, prange
 
 import capsule_gym  # noqa: F401  (registers CapsuleEDS-v0)
 from capsule_gym.physics import core
+from capsule_gym.physics.fleet import Fleet, make_slot
+from capsule_gym.physics.guideway import resolve_irregularity
+from capsule_gym.physics.params import load_model_config
 
 PCTS = (0, 10, 50, 90)
-
-
-@njit(parallel=True, cache=True)
-def _empty(x: np.ndarray) -> None:  # pragma: no cover - compiled
-    for c in prange(x.shape[0]):
-        x[c] += 1.0
 
 
 def _pcts(ts: list[float]) -> dict[str, float]:
@@ -43,19 +40,27 @@ def _pcts(ts: list[float]) -> dict[str, float]:
     return {f"p{p}": round(float(v), 1) for p, v in zip(PCTS, q, strict=True)}
 
 
-def empty_launch(all_threads: int, reps: int) -> dict[str, Any]:
-    x = np.zeros(all_threads)
-    _empty(x)
+def handout(all_threads: int, reps: int) -> dict[str, Any]:
+    cfg = load_model_config("A")
+    spec = resolve_irregularity("paper")
+    fleet = Fleet.from_slots([make_slot(cfg, 600.0, 0.01, 1.0, spec, np.random.default_rng(i))
+                              for i in range(all_threads)])
+    threshold = core.PARALLEL_MIN_SUBSTEPS
+    core.PARALLEL_MIN_SUBSTEPS = 0
     out = {}
-    for k in (1, all_threads):
-        core.set_threads(k)
-        ts = []
-        for _ in range(reps):
-            t0 = time.perf_counter()
-            _empty(x)
-            ts.append(time.perf_counter() - t0)
-        out[f"threads_{k}"] = _pcts(ts)
-    core.set_threads(all_threads)
+    try:
+        for k in (1, all_threads):
+            core.set_threads(k)
+            fleet.run(0, record=False)  # compile / load the cache, start the helpers
+            ts = []
+            for _ in range(reps):
+                t0 = time.perf_counter()
+                fleet.run(0, record=False)
+                ts.append(time.perf_counter() - t0)
+            out[f"threads_{k}"] = _pcts(ts)
+    finally:
+        core.PARALLEL_MIN_SUBSTEPS = threshold
+        core.set_threads(all_threads)
     return out
 
 
@@ -98,11 +103,8 @@ def main() -> int:
     ap.add_argument("--steps", type=int, default=400, help="env steps (half per thread count)")
     args = ap.parse_args()
     all_threads = core.threads()
-    import numba
-
     out = {"threads_all": all_threads,
-           "empty_launch_us": empty_launch(all_threads, 2000),
-           "threading_layer": numba.threading_layer(),
+           "handout_us": handout(all_threads, 2000),
            "env_core_call_us": env_core_call(args.num_envs, args.steps, all_threads)}
     print(json.dumps(out, indent=2))
     return 0

@@ -41,6 +41,7 @@ from pathlib import Path
 from typing import Any
 
 import gymnasium as gym
+import numba
 import numpy as np
 from numba import njit, prange
 
@@ -51,6 +52,9 @@ from capsule_gym.physics.fleet import Fleet, VehicleSlot, make_slot
 from capsule_gym.physics.guideway import resolve_irregularity
 from capsule_gym.physics.params import load_model_config
 
+# the reference kernels below use numba's own pool; its workqueue layer sleeps between
+# launches, where GNU OpenMP's would spin on and slow the measurements that follow
+vars(numba.config)["THREADING_LAYER"] = "workqueue"
 NS_ = (1, 16, 64, 256)
 #: ripple settings: name -> (coil_ripple, ripple_integration)
 MODES: dict[str, tuple[bool, str]] = {"off": (False, "smooth"), "smooth": (True, "smooth"),
@@ -190,6 +194,7 @@ def machine_ceiling(repeats: int, all_threads: int, quick: bool) -> dict[str, An
         def make(kern: Any = kern, reps: int = reps) -> Callable[[], float]:
             def timed() -> float:
                 k = core.threads()
+                numba.set_num_threads(k)  # the kernels run in numba's pool, not core's
                 t0 = time.perf_counter()
                 kern(x[:k], reps)  # one row per thread: work grows with the threads
                 return k * reps / (time.perf_counter() - t0)
@@ -217,8 +222,7 @@ def cli_wall(args: list[str], threads: int, repeats: int) -> float | str:
 def markdown(out: dict[str, Any]) -> str:
     """The speed table of one run (README "Speed"): rates and ratios from ``out``."""
     m = out["machine"]
-    lines = [f"{m['cores']} cores, {m['threads_all']} threads (numba "
-             f"{m['numba_threading_layer']}), load average at start "
+    lines = [f"{m['cores']} cores, {m['threads_all']} threads, load average at start "
              f"{m['load_average_1_5_15_at_start'][0]:.2f}; medians of {out['settings']['repeats']}"
              " repeats, one-thread and all-thread timings alternating in one run.", "",
              "| N | ripple | core substeps/s, 1 thread | all threads | speed-up | "
@@ -260,7 +264,8 @@ def main() -> int:
     t0 = time.perf_counter()
     out: dict[str, Any] = {
         "machine": {"cores": os.cpu_count(), "threads_all": all_threads,
-                    "python": platform.python_version(), "numba_threading_layer": None,
+                    "python": platform.python_version(),
+                    "threads": "the calling thread and core's helper threads",
                     "load_average_1_5_15_at_start": [round(x, 2) for x in load0]},
         "settings": {"design": DESIGN, "speed_kmh": SPEED, "control_hz": 1 / INTERVAL,
                      "repeats": args.repeats, "statistic": "median; ratio = all / one"},
@@ -268,9 +273,7 @@ def main() -> int:
                  for m in MODES for n in NS_],
     }
     out["machine_ceiling"] = machine_ceiling(args.repeats, all_threads, args.quick)
-    import numba
-
-    out["machine"]["numba_threading_layer"] = numba.threading_layer()
+    out["machine"]["ceiling_threading_layer"] = numba.threading_layer()
     out["vector_env"] = [env_rates(n, m, args.repeats, all_threads, args.quick)
                          for m in MODES for n in NS_]
     if not args.no_cli:

@@ -1,6 +1,7 @@
 """core.advance over several threads: bit-identical to one thread and to single vehicles.
 
-Each vehicle is stepped by the same compiled code on whichever thread takes it, so any
+The calling thread and core's helper threads take the vehicles from a shared counter. Each
+vehicle is stepped by the same compiled code on whichever thread takes it, so any
 thread count, any batch and any place in a batch must give the very same bits. The batch
 mixes designs, speeds, the ripple resolved / averaged / off, actuator commands and a
 vehicle that fails, so that every branch of the loop runs on both sides.
@@ -69,43 +70,43 @@ def fleet() -> Fleet:
 
 @pytest.fixture
 def two_threads(monkeypatch: pytest.MonkeyPatch):
-    if numba.config.NUMBA_NUM_THREADS < 2:
+    if core.max_threads() < 2:
         pytest.skip("needs NUMBA_NUM_THREADS >= 2 (test_thread_count_from_the_environment "
                     "covers more threads in a subprocess)")
     # these batches are small: make sure they do take the parallel path
     monkeypatch.setattr(core, "PARALLEL_MIN_SUBSTEPS", 0)
-    before = numba.get_num_threads()
+    before = core.threads()
     yield
-    numba.set_num_threads(before)
+    core.set_threads(before)
 
 
 def test_small_calls_stay_on_the_calling_thread(fleet: Fleet, two_threads,
                                                 monkeypatch: pytest.MonkeyPatch) -> None:
-    """Below PARALLEL_MIN_SUBSTEPS substeps a call never enters numba's pool; at or above
-    it does; the bits are the same either way."""
+    """Below PARALLEL_MIN_SUBSTEPS substeps a call is never handed to the helpers; at or
+    above it is; the bits are the same either way."""
     launches = []
-    real = core._parallel_acquire
+    real = core._HELPERS.run
 
-    def counting() -> bool:
-        launches.append(1)
-        return real()
+    def counting(k: int, args: tuple[object, ...]) -> None:
+        launches.append(k)
+        real(k, args)
 
-    monkeypatch.setattr(core, "_parallel_acquire", counting)
-    numba.set_num_threads(2)
+    monkeypatch.setattr(core._HELPERS, "run", counting)
+    core.set_threads(2)
     work = int(fleet.nsub.sum()) * NOUT
     monkeypatch.setattr(core, "PARALLEL_MIN_SUBSTEPS", work + 1)
     serial = _run(fleet)
     assert launches == []
     monkeypatch.setattr(core, "PARALLEL_MIN_SUBSTEPS", work)
     parallel = _run(fleet)
-    assert launches == [1]
+    assert launches == [2]
     _same(serial, parallel)
 
 
 def test_one_thread_and_two_threads_give_the_same_bits(fleet: Fleet, two_threads) -> None:
-    numba.set_num_threads(1)
+    core.set_threads(1)
     one = _run(fleet)
-    numba.set_num_threads(2)
+    core.set_threads(2)
     two = _run(fleet)
     _same(one, two)
     assert one[4][4] != 0 and np.count_nonzero(one[4]) == 1  # only the broken one failed
@@ -113,46 +114,50 @@ def test_one_thread_and_two_threads_give_the_same_bits(fleet: Fleet, two_threads
 
 
 def test_a_vehicle_alone_equals_the_vehicle_in_a_batch(fleet: Fleet, two_threads) -> None:
-    numba.set_num_threads(2)
+    core.set_threads(2)
     batch = _run(fleet)
     for i in range(len(CASES)):
         alone = _run(fleet, slice(i, i + 1))  # n = 1: the one-thread path
         _same(alone, [x[i:i + 1] for x in batch])
 
 
-def test_concurrent_python_threads_fall_back_and_agree(fleet: Fleet, two_threads) -> None:
-    """Python threads stepping batches at the same time (core._parallel_acquire lets one
-    into numba's pool at a time: the workqueue layer must never be entered twice) give
-    the serial bits."""
-    numba.set_num_threads(1)
+def test_concurrent_python_threads_agree(fleet: Fleet, two_threads) -> None:
+    """Python threads stepping batches at the same time, each handing its call to the
+    helpers (which serve the latest; every caller completes its own), give the serial
+    bits, many times over."""
+    core.set_threads(1)
     ref = _run(fleet)
-    out: list[list[np.ndarray]] = [[], [], [], []]
+    core.set_threads(2)
+    out: list[list[list[np.ndarray]]] = [[], [], [], []]
 
     def work(k: int) -> None:
-        out[k] = _run(fleet)
+        out[k] = [_run(fleet) for _ in range(25)]
 
     ts = [threading.Thread(target=work, args=(k,)) for k in range(4)]
     for t in ts:
         t.start()
     for t in ts:
         t.join()
-    for r in out:
-        _same(ref, r)
+    for runs in out:
+        assert len(runs) == 25
+        for r in runs:
+            _same(ref, r)
 
 
-def test_a_forked_child_steps_serially(fleet: Fleet, two_threads) -> None:
-    """After the pool has run, a forked child (multiprocessing's default on Linux) must
-    not launch it (GNU OpenMP's pool would kill the child) and gets the same bits."""
+def test_a_forked_child_steps_with_its_own_helpers(fleet: Fleet, two_threads) -> None:
+    """After the helpers have run, a forked child (multiprocessing's default on Linux),
+    which inherits no thread, starts its own and gets the same bits."""
     if not hasattr(os, "fork"):
         pytest.skip("no fork on this platform")
-    numba.set_num_threads(2)
-    ref = _run(fleet)  # the parent's pool is up
+    core.set_threads(2)
+    ref = _run(fleet)  # the parent's helpers are up
     r, w = os.pipe()
     pid = os.fork()
     if pid == 0:  # pragma: no cover - child
         try:
             data = b"".join(x.tobytes() for x in _run(fleet))
-            os.write(w, data)
+            helpers = [t for t in threading.enumerate() if t.name.startswith("capsule-gym-core")]
+            os.write(w, data if len(helpers) == 1 else b"helpers: %d" % len(helpers))
         finally:
             os._exit(0)
     os.close(w)
@@ -198,27 +203,36 @@ def test_thread_count_from_the_environment() -> None:
     assert f"{core.THREADS_ENV}='9': must be an integer from 1 to 2" in res.stderr
 
 
-@numba.njit(parallel=True)
-def _claim_all(counter: np.ndarray, owner: np.ndarray, chunks: int) -> None:
-    # every thread claims indices until none is left and marks each one it got
-    for c in numba.prange(chunks):
-        while True:
-            i = core._claim(counter)
-            if i >= owner.shape[0]:
-                break
-            owner[i] += 1 + c
+@numba.njit(nogil=True)
+def _claim_all(counter: np.ndarray, owner: np.ndarray, mark: int) -> None:
+    # claim indices until none is left and mark each one got (the GIL released)
+    while True:
+        i = core._claim(counter)
+        if i >= owner.shape[0]:
+            break
+        owner[i] += mark
 
 
-def test_the_shared_counter_hands_out_each_vehicle_once(two_threads) -> None:
+def test_the_shared_counter_hands_out_each_vehicle_once() -> None:
     """core._claim is the atomic fetch-add the threads take vehicles with: under contention
-    (two threads claiming 200k indices as fast as they can), each index goes to exactly one
+    (two threads claiming 4M indices as fast as they can), each index goes to exactly one
     thread once; a plain load and store would hand some out twice and the sums would
     show it. Both threads must get work, or the test did not contend."""
-    numba.set_num_threads(2)
-    n = 200_000
+    n = 4_000_000
     owner = np.zeros(n, np.int64)
     counter = np.zeros(1, np.int64)
-    _claim_all(counter, owner, 2)
-    assert set(np.unique(owner)) <= {1, 2}  # 1 + the chunk that claimed it, never a sum
+    _claim_all(np.zeros(1, np.int64), np.zeros(1, np.int64), 1)  # compile first
+    start = threading.Barrier(2)  # both threads start together, or they need not contend
+
+    def claim(mark: int) -> None:
+        start.wait()
+        _claim_all(counter, owner, mark)
+
+    ts = [threading.Thread(target=claim, args=(m,)) for m in (1, 2)]
+    for t in ts:
+        t.start()
+    for t in ts:
+        t.join()
+    assert set(np.unique(owner)) <= {1, 2}  # the mark of the thread that claimed it
     assert np.count_nonzero(owner == 1) > 0 and np.count_nonzero(owner == 2) > 0
     assert counter[0] == n + 2  # n claims, plus one past the end per thread

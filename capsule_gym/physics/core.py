@@ -33,7 +33,7 @@ from typing import Any, cast
 
 import numba
 import numpy as np
-from numba import njit, prange, types
+from numba import njit, types
 from numba.core import cgutils
 from numba.extending import intrinsic
 
@@ -377,14 +377,14 @@ def advance(
     the start of that interval and frozen with ``status`` set; the caller raises or
     terminates it. Checking once per interval keeps the check out of the inner loop.
 
-    **Threads.** The vehicles are spread over numba's threads (:func:`threads`; the
-    environment variable ``CAPSULE_GYM_THREADS`` or ``NUMBA_NUM_THREADS`` sets the count,
-    1 for reproducible timing). The threads take the vehicles one at a time from a shared
-    counter (:func:`_advance_parallel`), so a thread held up by other work on the machine
-    does not hold up the call. Each vehicle is stepped by the same compiled code on
-    whichever thread takes it, so results are bit-identical for any thread count and any
-    batch (a vehicle alone or among others). A call with fewer than
-    :data:`PARALLEL_MIN_SUBSTEPS` substeps in all runs on the calling thread.
+    **Threads.** The vehicles are spread over :func:`threads` threads (the environment
+    variable ``CAPSULE_GYM_THREADS`` or ``NUMBA_NUM_THREADS`` sets the count, 1 for
+    reproducible timing): the calling thread and helper threads (:class:`_Helpers`) take
+    the vehicles one at a time from a shared counter, so a thread held up by other work on
+    the machine, or slow to wake, does not hold up the call. Each vehicle is stepped by the
+    same compiled code on whichever thread takes it, so results are bit-identical for any
+    thread count and any batch (a vehicle alone or among others). A call with fewer than
+    :data:`PARALLEL_MIN_SUBSTEPS` substeps in all runs on the calling thread alone.
 
     **Coil ripple averaged** (``averaged[i] = 1`` with the ripple on; ``ripple_integration:
     smooth`` in ``configs/simulation.yaml``). The ripple (Eqs. 18, 33; 150-930 Hz at
@@ -406,19 +406,13 @@ def advance(
     ~2e-3 of the total on the paper runs (design A at 300 km/h: 0.1 % of the RMS;
     benchmarks/verify_ripple_integrator.py).
     """
-    n = states.shape[0]
-    chunks = min(n, numba.get_num_threads())
-    if chunks > 1 and int(nsub.sum()) * nout < PARALLEL_MIN_SUBSTEPS:
-        chunks = 1  # too little work to pay for waking the other threads
-    if chunks > 1 and _parallel_acquire():
-        try:
-            _advance_parallel(chunks, states, times, params, profiles, u, dt, nsub, averaged,
-                              nout, rec_s, rec_a, msq, exc, status)
-        finally:
-            _PARALLEL_LOCK.release()
-    else:
-        _advance_claimed(np.zeros(1, np.int64), states, times, params, profiles, u, dt, nsub,
-                         averaged, nout, rec_s, rec_a, msq, exc, status)
+    args = (states, times, params, profiles, u, dt, nsub, averaged, nout, rec_s, rec_a, msq,
+            exc, status)
+    k = min(states.shape[0], threads())
+    if k > 1 and int(nsub.sum()) * nout >= PARALLEL_MIN_SUBSTEPS:
+        _HELPERS.run(k, args)
+    else:  # one thread, or too little work to pay for handing it out
+        _advance_claimed(np.zeros(1, np.int64), *args)
 
 
 @njit(cache=True, error_model="numpy")
@@ -494,38 +488,38 @@ def sense(states: np.ndarray, params: np.ndarray, exc: np.ndarray, gap_z: np.nda
 # ---------------------------------------------------------------- threads and the batch loop
 
 #: environment variable with the number of threads :func:`advance` uses (1 for
-#: reproducible timing); unset, numba's count rules (``NUMBA_NUM_THREADS``, all cores)
+#: reproducible timing); unset, ``NUMBA_NUM_THREADS`` (numba's count: all cores by default)
 THREADS_ENV = "CAPSULE_GYM_THREADS"
-if not os.environ.get("NUMBA_THREADING_LAYER") and vars(numba.config)["THREADING_LAYER"] in (
-        "default", ""):
-    # numba's own pool: its workers sleep between launches, where GNU OpenMP's spin
-    # (measured 0.07x one thread's rate in the vector env on a loaded 2-core machine);
-    # it is fork-safe, and _parallel_acquire keeps it from being entered twice at once.
-    # NUMBA_THREADING_LAYER chooses another (with omp, also set OMP_WAIT_POLICY=PASSIVE).
-    vars(numba.config)["THREADING_LAYER"] = "workqueue"
 #: below this many RK4 substeps per call (all vehicles), :func:`advance` stays on the
-#: calling thread. Waking numba's pool costs ~0.1 ms in the median and more in its jitter
-#: (benchmarks/bench_launch.py on a 2-core VM), and a call must carry several milliseconds
-#: of work before a second thread pays: with this at 1024, benchmarks/bench_speed.py
-#: measured the vector env's one-interval steps at 0.74-0.86x on two threads with
-#: 1.6k-6.3k substeps per call (N = 16-256), and a gain (1.41x) at 25k.
-#: 8192 substeps is about 7 ms of one thread's work; long runs (passive simulations, the
-#: reproduction, sweeps) step many intervals per call and stay far above it.
-PARALLEL_MIN_SUBSTEPS = 8192
-_PARALLEL_LOCK = threading.Lock()
-_POOL_PID: list[int] = []  # process that first launched numba's thread pool
+#: calling thread. Handing out a call costs ~5 us in the median (benchmarks/bench_launch.py)
+#: and a waking helper takes the GIL from the env's serial work; the vector env's steps
+#: (10 substeps per vehicle) measured 0.89x on two threads at N = 16, 1.03x at 32, 1.11x
+#: at 48, 1.47x at 128 and 1.50x at 256 (2-core VM). 512 substeps is about 0.3 ms of one
+#: thread's work; long runs (passive simulations, the reproduction, sweeps) step many
+#: intervals per call and stay far above it.
+PARALLEL_MIN_SUBSTEPS = 512
+
+
+def max_threads() -> int:
+    """The largest thread count :func:`set_threads` accepts: ``NUMBA_NUM_THREADS`` (the
+    environment variable, else the machine's cores), read by numba at import."""
+    return int(vars(numba.config)["NUMBA_NUM_THREADS"])
+
+
+_THREADS = [max_threads()]  # the count in effect, for every Python thread of the process
 
 
 def threads() -> int:
-    """Number of threads :func:`advance` spreads a batch over (in this Python thread)."""
-    return int(numba.get_num_threads())
+    """Number of threads :func:`advance` spreads a batch over (the calling thread and
+    ``threads() - 1`` helpers)."""
+    return _THREADS[0]
 
 
 def set_threads(n: int | None = None) -> int:
     """Set the threads of :func:`advance`; ``None`` reads ``CAPSULE_GYM_THREADS`` (and does
     nothing if it is unset). Returns the count in effect. Results do not depend on it.
 
-    Like numba's ``set_num_threads`` the setting holds for the calling Python thread.
+    The setting holds for the whole process (all Python threads).
     """
     if n is None:
         raw = os.environ.get(THREADS_ENV, "").strip()
@@ -538,46 +532,101 @@ def set_threads(n: int | None = None) -> int:
         name = f"{THREADS_ENV}={raw!r}"
     else:
         name = f"threads={n!r}"
-    top = int(vars(numba.config)["NUMBA_NUM_THREADS"])  # set at import (env var or cores)
+    top = max_threads()
     if isinstance(n, bool) or not isinstance(n, int) or not 1 <= n <= top:
         raise ValueError(f"{name}: must be an integer from 1 to {top} (NUMBA_NUM_THREADS)")
-    numba.set_num_threads(n)
+    _THREADS[0] = n
     return threads()
 
 
-def _parallel_acquire() -> bool:
-    """True (holding the lock) if this call may launch numba's thread pool: not while
-    another Python thread runs one (the workqueue layer is not thread-safe; that caller
-    steps its batch on its own thread), and not in a process forked after the pool started
-    (GNU OpenMP's pool does not survive a fork)."""
-    pid = os.getpid()
-    if _POOL_PID and _POOL_PID[0] != pid:
-        return False
-    if not _PARALLEL_LOCK.acquire(blocking=False):
-        return False
-    if not _POOL_PID:
-        _POOL_PID.append(pid)
-    return True
+class _Job:
+    """One :func:`advance` call shared out: its arguments, the vehicle counter, and how
+    many helpers may still join (``seats``) and are stepping it (``active``)."""
+
+    __slots__ = ("args", "claim", "seats", "active", "closed")
+
+    def __init__(self, args: tuple[Any, ...], seats: int) -> None:
+        self.args = args
+        self.claim = np.zeros(1, np.int64)
+        self.seats = seats
+        self.active = 0
+        self.closed = False
 
 
-@njit(cache=True, error_model="numpy", parallel=True)
-def _advance_parallel(chunks: int, states: np.ndarray, times: np.ndarray, params: np.ndarray,
-                      profiles: np.ndarray, u: np.ndarray, dt: np.ndarray, nsub: np.ndarray,
-                      averaged: np.ndarray, nout: int, rec_s: np.ndarray, rec_a: np.ndarray,
-                      msq: np.ndarray, exc: np.ndarray, status: np.ndarray) -> None:
-    """:func:`advance` over ``chunks`` threads, which take the vehicles one at a time from a
-    shared counter (:func:`_claim`) until none is left.
+class _Helpers:
+    """Python threads that help the calling thread step a batch (:func:`advance`).
 
-    A static split (numba's prange over the vehicles, or vehicles c, c + chunks, ... per
-    thread) makes the call wait for the slowest thread. On a shared or virtual machine a
-    thread is often held up for a while by other work; one vehicle at a time lets the other
-    threads take up its share, and balances batches whose vehicles differ in substeps
-    (speeds) without sorting them. Which thread steps a vehicle does not change its bits.
+    The caller posts the call and steps vehicles itself at once; a helper that wakes joins
+    and takes vehicles from the same counter (:func:`_claim`) in the compiled loop, which
+    releases the GIL. One vehicle at a time, not a fixed share per thread, so the call does
+    not wait for the slowest thread (benchmarks/bench_balance.py), and the caller never
+    waits for a helper to wake: if the helpers come
+    late, it has stepped more vehicles (or all) itself, and it waits only for helpers
+    still on a vehicle. numba's own thread pool (``parallel=True``) was used before: the
+    calling thread sits idle there while the workers wake (~0.1 ms on the dev VM, with
+    jitter), which cost the vector env's short steps more than the second thread gave.
+
+    Several Python threads may call at once (each completes its own call; the helpers
+    serve the latest); in a forked child the helpers are started afresh
+    (:func:`os.register_at_fork`), so a fork copies no thread in an unknown state.
     """
-    claim = np.zeros(1, np.int64)
-    for c in prange(chunks):  # noqa: B007  (one task per thread; the counter hands out work)
-        _advance_claimed(claim, states, times, params, profiles, u, dt, nsub, averaged,
-                         nout, rec_s, rec_a, msq, exc, status)
+
+    def __init__(self) -> None:
+        self._reset()
+        if hasattr(os, "register_at_fork"):
+            os.register_at_fork(after_in_child=self._reset)
+
+    def _reset(self) -> None:
+        lock = threading.Lock()
+        self._posted = threading.Condition(lock)  # a new job (or generation) is up
+        self._finished = threading.Condition(lock)  # a helper left a job
+        self._job: _Job | None = None
+        self._gen = 0
+        self._threads: list[threading.Thread] = []
+
+    def run(self, k: int, args: tuple[Any, ...]) -> None:
+        """Step the call ``args`` of :func:`advance` on this thread and up to ``k - 1``
+        helpers."""
+        job = _Job(args, k - 1)
+        with self._posted:
+            while len(self._threads) < k - 1:
+                t = threading.Thread(target=self._serve, args=(self._gen,), daemon=True,
+                                     name=f"capsule-gym-core-{len(self._threads) + 1}")
+                t.start()
+                self._threads.append(t)
+            self._job = job
+            self._gen += 1
+            self._posted.notify_all()
+        try:
+            _advance_claimed(job.claim, *args)
+        finally:
+            with self._finished:
+                job.closed = True  # no helper joins from now on
+                while job.active:
+                    self._finished.wait()
+                if self._job is job:
+                    self._job = None  # do not keep the batch's arrays alive
+
+    def _serve(self, seen: int) -> None:
+        while True:
+            with self._posted:
+                while self._gen == seen:
+                    self._posted.wait()
+                seen = self._gen
+                job = self._job
+                if job is None or job.closed or job.seats == 0:
+                    continue
+                job.seats -= 1
+                job.active += 1
+            try:
+                _advance_claimed(job.claim, *job.args)
+            finally:
+                with self._finished:
+                    job.active -= 1
+                    self._finished.notify_all()
+
+
+_HELPERS = _Helpers()
 
 
 @intrinsic
@@ -585,7 +634,8 @@ def _claim_intrinsic(typingctx: Any, counter: Any) -> Any:
     """Atomically increment ``counter[0]`` (int64) and return its value before: the index of
     the next vehicle for the calling thread. numba has no atomics on the CPU, so this is
     LLVM's ``atomicrmw add``; monotonic order suffices, since only the counter is shared
-    while the threads run and numba's join orders everything else."""
+    while the threads run, and :class:`_Helpers`' lock orders everything else (a helper
+    leaves a job under it; the caller returns only after that)."""
     if not (isinstance(counter, types.Array) and counter.dtype == types.int64):
         return None
     sig = types.int64(counter)
@@ -645,7 +695,7 @@ def ripple_particular(t: float, s: np.ndarray, p: np.ndarray, e: np.ndarray, u: 
         x[NQ + q] -= (a_r[NQ + q] - a_off[NQ + q]) / w
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", nogil=True)
 def _advance_claimed(claim: np.ndarray, states: np.ndarray, times: np.ndarray,
                      params: np.ndarray, profiles: np.ndarray, u: np.ndarray, dt: np.ndarray,
                      nsub: np.ndarray, averaged: np.ndarray, nout: int, rec_s: np.ndarray,
