@@ -236,3 +236,23 @@ def test_the_shared_counter_hands_out_each_vehicle_once() -> None:
     assert set(np.unique(owner)) <= {1, 2}  # the mark of the thread that claimed it
     assert np.count_nonzero(owner == 1) > 0 and np.count_nonzero(owner == 2) > 0
     assert counter[0] == n + 2  # n claims, plus one past the end per thread
+
+
+def test_an_error_reaches_the_caller_and_the_helpers_stay(fleet: Fleet, two_threads) -> None:
+    """Arguments numba refuses raise in the caller (the helper's same error is not lost in
+    its thread, and does not kill it); the next call still uses the helper and gives the
+    serial bits."""
+    core.set_threads(1)
+    ref = _run(fleet)
+    core.set_threads(2)
+    _run(fleet)  # the helper is up
+    helpers = [t for t in threading.enumerate() if t.name.startswith("capsule-gym-core")]
+    assert helpers
+    with pytest.raises(numba.core.errors.TypingError):  # no status array: cannot compile
+        core.advance(fleet.states.copy(), fleet.times.copy(), fleet.params, fleet.prof,
+                     fleet.u, fleet.dt, fleet.nsub, fleet.averaged, NOUT,
+                     np.zeros((len(CASES), NOUT, core.NS)),
+                     np.zeros((len(CASES), NOUT, core.NQ)), fleet.msq.copy(),
+                     fleet.exc.copy(), None)  # type: ignore[arg-type]
+    assert all(t.is_alive() for t in helpers)
+    _same(ref, _run(fleet))

@@ -543,7 +543,7 @@ class _Job:
     """One :func:`advance` call shared out: its arguments, the vehicle counter, and how
     many helpers may still join (``seats``) and are stepping it (``active``)."""
 
-    __slots__ = ("args", "claim", "seats", "active", "closed")
+    __slots__ = ("args", "claim", "seats", "active", "closed", "error")
 
     def __init__(self, args: tuple[Any, ...], seats: int) -> None:
         self.args = args
@@ -551,6 +551,7 @@ class _Job:
         self.seats = seats
         self.active = 0
         self.closed = False
+        self.error: BaseException | None = None  # the first a helper raised
 
 
 class _Helpers:
@@ -560,15 +561,17 @@ class _Helpers:
     and takes vehicles from the same counter (:func:`_claim`) in the compiled loop, which
     releases the GIL. One vehicle at a time, not a fixed share per thread, so the call does
     not wait for the slowest thread (benchmarks/bench_balance.py), and the caller never
-    waits for a helper to wake: if the helpers come
-    late, it has stepped more vehicles (or all) itself, and it waits only for helpers
-    still on a vehicle. numba's own thread pool (``parallel=True``) was used before: the
-    calling thread sits idle there while the workers wake (~0.1 ms on the dev VM, with
-    jitter), which cost the vector env's short steps more than the second thread gave.
+    waits for a helper to wake: if the helpers come late, it has stepped more vehicles (or
+    all) itself, and it waits only for helpers still on a vehicle. numba's own thread pool
+    (``parallel=True``) was used before: the calling thread sits idle there while the
+    workers wake (~0.1 ms on the dev VM, with jitter), which cost the vector env's short
+    steps more than the second thread gave.
 
     Several Python threads may call at once (each completes its own call; the helpers
     serve the latest); in a forked child the helpers are started afresh
-    (:func:`os.register_at_fork`), so a fork copies no thread in an unknown state.
+    (:func:`os.register_at_fork`), so a fork copies no thread in an unknown state. An error
+    in a helper (numba's dispatch refusing the arguments) is raised by the caller, and the
+    helper stays up.
     """
 
     def __init__(self) -> None:
@@ -606,6 +609,8 @@ class _Helpers:
                     self._finished.wait()
                 if self._job is job:
                     self._job = None  # do not keep the batch's arrays alive
+        if job.error is not None:
+            raise job.error
 
     def _serve(self, seen: int) -> None:
         while True:
@@ -618,12 +623,16 @@ class _Helpers:
                     continue
                 job.seats -= 1
                 job.active += 1
+            error = None
             try:
                 _advance_claimed(job.claim, *job.args)
-            finally:
-                with self._finished:
-                    job.active -= 1
-                    self._finished.notify_all()
+            except BaseException as exc:  # noqa: BLE001  (handed to the caller, who raises it)
+                error = exc
+            with self._finished:
+                if error is not None and job.error is None:
+                    job.error = error
+                job.active -= 1
+                self._finished.notify_all()
 
 
 _HELPERS = _Helpers()
