@@ -60,8 +60,24 @@ def _rollout_single(seed: int, actions: np.ndarray, kwargs: dict) -> list[tuple]
     return out
 
 
-@pytest.mark.parametrize("observation", ["full", "sensors"])
-def test_vector_env_equals_single_envs_with_autoreset(observation: str) -> None:
+@pytest.mark.parametrize(("observation", "threads"), [("full", 1), ("sensors", 1), ("full", 2)])
+def test_vector_env_equals_single_envs_with_autoreset(observation: str, threads: int,
+                                                      monkeypatch: pytest.MonkeyPatch) -> None:
+    """threads 2: every step of the vector env is handed to the core's helper threads (the
+    threshold set to 0), the single envs step alone; the bits must agree."""
+    if threads > core.max_threads():
+        pytest.skip("needs NUMBA_NUM_THREADS >= 2")
+    before = core.threads()
+    monkeypatch.setattr(core, "PARALLEL_MIN_SUBSTEPS", 0 if threads > 1 else
+                        core.PARALLEL_MIN_SUBSTEPS)
+    core.set_threads(threads)
+    try:
+        _vector_equals_single(observation)
+    finally:
+        core.set_threads(before)
+
+
+def _vector_equals_single(observation: str) -> None:
     n, steps = 3, 130  # duration 0.5 s at 100 Hz: two autoresets per sub-env
     kwargs = {"duration_s": 0.5, "coil_ripple": True, "speed_kmh": [350.0, 800.0],
               "observation": observation}
