@@ -133,7 +133,7 @@ def run_benchmark(out: str | Path, designs: Sequence[str] = ("A", "B", "C"),
                   progress: Callable[[str], None] | None = None,
                   allow_pickle: bool = False,
                   scenarios: Sequence[str] = tuple(SCENARIOS),
-                  jobs: int | None = None) -> dict[str, Any]:
+                  jobs: int | None = 1) -> dict[str, Any]:
     """Run the benchmark and write its files; returns paths and the summary tables.
 
     ``speeds`` are the `paper` scenario's (a scenario with its own speeds keeps them).
@@ -143,14 +143,17 @@ def run_benchmark(out: str | Path, designs: Sequence[str] = ("A", "B", "C"),
 
     ``duration_s`` defaults to the env's episode length (``configs/env.yaml``).
 
-    ``jobs``: processes the cells (scenario, controller, design, speed) are spread over,
-    1 for this process. A cell is a batch of a few vehicles stepped one control interval
-    at a time, too little work per call for threads to pay
+    ``jobs``: processes the cells (scenario, controller, design, speed) are spread over;
+    1 (the default) runs them in this process. A cell is a batch of a few vehicles stepped
+    one control interval at a time, too little work per call for threads to pay
     (:data:`capsule_gym.physics.core.PARALLEL_MIN_SUBSTEPS`), so the cells run side by
-    side instead, each on one thread. ``None`` takes the core's thread count
-    (``CAPSULE_GYM_THREADS``, else all cores) when the cells hold at least
+    side instead, each on one thread. ``None`` (the CLI's default) takes the core's thread
+    count (``CAPSULE_GYM_THREADS``, else all cores) when the cells hold at least
     :data:`PROCESS_MIN_STEPS` control steps in all, else 1. Every cell builds its
     controller and env from its own arguments, so the rows do not depend on ``jobs``.
+    The workers are spawned, so they import the calling script's main module: a script
+    that asks for more than one process needs the usual ``if __name__ == "__main__":``
+    guard of multiprocessing code (the ``capsule-gym`` command has it).
     """
     if jobs is not None and (isinstance(jobs, bool) or not isinstance(jobs, int) or jobs < 1):
         raise ConfigError(f"jobs: must be a positive integer, got {jobs!r}")
