@@ -117,6 +117,8 @@ def main() -> int:
     ap.add_argument("--duty", type=float, default=0.5,
                     help="share of the time the background process is busy, in (0, 1)")
     args = ap.parse_args()
+    if args.repeats < 1:
+        ap.error(f"--repeats: must be at least 1, got {args.repeats}")
     if not 0.0 < args.duty < 1.0:
         ap.error(f"--duty: must be in (0, 1), got {args.duty}")
     if core.max_threads() < 2:

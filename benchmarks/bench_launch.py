@@ -102,6 +102,10 @@ def main() -> int:
     ap.add_argument("--num-envs", type=int, default=256)
     ap.add_argument("--steps", type=int, default=400, help="env steps (half per thread count)")
     args = ap.parse_args()
+    if args.num_envs < 1:
+        ap.error(f"--num-envs: must be at least 1, got {args.num_envs}")
+    if args.steps < 4:
+        ap.error(f"--steps: must be at least 4, got {args.steps}")
     all_threads = core.threads()
     out = {"threads_all": all_threads,
            "handout_us": handout(all_threads, 2000),

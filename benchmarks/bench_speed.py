@@ -259,6 +259,8 @@ def main() -> int:
     ap.add_argument("--no-cli", action="store_true", help="skip reproduce / benchmark")
     ap.add_argument("--markdown", action="store_true", help="also print the speed table")
     args = ap.parse_args()
+    if args.repeats < 1:
+        ap.error(f"--repeats: must be at least 1, got {args.repeats}")
     all_threads = core.threads()
     load0 = os.getloadavg()
     t0 = time.perf_counter()
