@@ -66,9 +66,11 @@ def tune(design: str) -> dict:
     cl = min(ok, key=lambda r: r[2])
     best = _sweep(design, "full", LQRController)
     best_p = _sweep(design, "full_preview", PreviewLQRController)
+    sky = SkyhookGains(float(cv[0]), float(cl[0]))  # the fixed settings at their defaults
     return {
-        "skyhook": {"c_vertical_N_s_m": float(cv[0]), "c_lateral_N_s_m": float(cl[0]),
-                    "highpass_hz": 0.2, "cancel_passive": True,
+        "skyhook": {"c_vertical_N_s_m": sky.c_vertical_N_s_m,
+                    "c_lateral_N_s_m": sky.c_lateral_N_s_m,
+                    "highpass_hz": sky.highpass_hz, "cancel_passive": sky.cancel_passive,
                     "tuned_rms_mm_s2": [round(float(cv[1]) * 1e3, 4),
                                         round(float(cl[2]) * 1e3, 4)]},
         "lqr": _weights(best),

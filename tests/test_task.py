@@ -184,6 +184,7 @@ def test_a_policy_trained_with_other_settings_is_refused(tmp_path: Any) -> None:
         PolicyController(tmp_path, make_settings(**{**old, "control_hz": 50.0}))
 
 
+@pytest.mark.long  # ~2.5 min of SAC updates
 def test_a_short_sb3_run_on_the_defaults_improves_on_passive(tmp_path: Any) -> None:
     """SB3 SAC with ``configs/agents/sac.yml`` on the default env arguments (speed drawn in
     300-900 km/h), stopped after the first 50k of its 150k steps (its learning-rate

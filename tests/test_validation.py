@@ -167,3 +167,38 @@ def test_int_fields_reject_fractions_and_bools() -> None:
         with pytest.raises(ConfigError, match="simulation.points_per_ripple_period: expected "
                                               "an integer"):
             load_model_config("A", {"simulation": {"points_per_ripple_period": bad}})
+
+
+def test_no_dataclass_default_contradicts_the_shipped_yaml() -> None:
+    """A parameter the shipped YAML states must not have a different dataclass default (the
+    YAML is loaded under every override, so such a default is a second statement that only a
+    hand-written file missing the key would meet; ``ripple_integration`` had ``resolved``
+    there against ``smooth`` in simulation.yaml)."""
+    import dataclasses
+
+    from capsule_gym.config import config_dir
+    from capsule_gym.control.controllers import LQRWeights, SkyhookGains
+    from capsule_gym.physics.params import DesignParams, SimulationParams, VehicleParams
+
+    root = config_dir()
+    gains = load_yaml(root / "controllers.yaml")
+    designs = load_yaml(root / "designs.yaml")
+    cases: list[tuple[type, dict[str, Any], str]] = [
+        (SimulationParams, load_yaml(root / "simulation.yaml"), "simulation.yaml"),
+        (VehicleParams, load_yaml(root / "vehicle.yaml"), "vehicle.yaml")]
+    for d in ("A", "B", "C"):
+        cases += [(DesignParams, designs[d], f"designs.yaml {d}"),
+                  (SkyhookGains, gains[d]["skyhook"], f"controllers.yaml {d}.skyhook"),
+                  (LQRWeights, gains[d]["lqr"], f"controllers.yaml {d}.lqr")]
+    checked = 0
+    for cls, data, where in cases:
+        for f in dataclasses.fields(cls):
+            if f.default in (dataclasses.MISSING, None) or f.name not in data:
+                continue  # required, optional (None: absent) or not stated in the file
+            want = data[f.name]
+            got = list(f.default) if isinstance(f.default, tuple) else f.default
+            if isinstance(want, list) and want and isinstance(want[0], list):
+                want = [list(w) for w in want]
+            assert got == want, (where, f.name, f.default, data[f.name])
+            checked += 1
+    assert checked >= 6  # the skyhook's highpass_hz and cancel_passive in each design

@@ -116,7 +116,7 @@ class VehicleParams:
     secondary_height_bogie_m: float
     primary_damping_ratio_vertical: float
     primary_damping_ratio_lateral: float
-    anti_roll_stiffness_N_m_rad: float = 0.0
+    anti_roll_stiffness_N_m_rad: float
 
     def __post_init__(self) -> None:
         check_positive(
@@ -171,8 +171,8 @@ class SimulationParams:
     max_substeps_per_run: int
     max_track_samples: int
     max_record_samples: int
-    roll_gravity: bool = False
-    ripple_integration: Literal["resolved", "smooth"] = "resolved"
+    roll_gravity: bool
+    ripple_integration: Literal["resolved", "smooth"]
 
     def __post_init__(self) -> None:
         check_positive(self, "max_step_s", "output_hz", "profile_dx_m", "speed_kmh_max",
