@@ -3,9 +3,9 @@
 * Configs are cheap to load; the compiled core is cached on disk.
 * ``@pytest.mark.slow`` tests are excluded from the default run, as the marker's
   description in pyproject.toml says; ``-m slow`` (or any ``-m`` expression) selects them.
-* ``@pytest.mark.long`` tests (minutes each, in the default run) are collected first: with
-  pytest-xdist (``-n 2``, the README's command) one worker starts on them at once while
-  the others run the rest, instead of one of them being left alone at the end.
+* ``@pytest.mark.long`` tests (minutes each, in the default run) are collected first under
+  pytest-xdist (``-n 2``, the README's command): one worker starts on them at once while
+  the other runs the rest, instead of one of them being left alone at the end.
 * No silent skips in CI: with ``CI=true`` (GitHub Actions sets it) every skip, including a
   missing optional extra behind ``pytest.importorskip``, is reported as a failure, so a
   broken install cannot pass by running fewer tests. Locally a skip stays a skip.
@@ -39,7 +39,9 @@ def require(module: str) -> Any:
 
 
 def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
-    items.sort(key=lambda it: it.get_closest_marker("long") is None)  # stable: long first
+    if hasattr(config, "workerinput"):  # a pytest-xdist worker: long first (stable sort);
+        # a serial run keeps file order, so that -x (scripts/mutation_check.py) stops early
+        items.sort(key=lambda it: it.get_closest_marker("long") is None)
     if config.getoption("markexpr"):
         return  # an explicit -m decides
     slow = [it for it in items if it.get_closest_marker("slow") is not None]
