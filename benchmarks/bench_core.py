@@ -2,8 +2,10 @@
 
 Prints one JSON object:
 
-* ``substeps_per_s_per_core``: RK4 substeps per second on one core with coil ripple on
-  (all 16 magnets), for one vehicle and for a batch of 256; median of repeats.
+* ``substeps_per_s``: RK4 substeps per second with coil ripple on and resolved (all 16
+  magnets), for one vehicle and for a batch of 256, on ``threads`` threads (a batch is
+  spread over them; CAPSULE_GYM_THREADS=1 for one core); median of repeats.
+  bench_speed.py gives one-thread and all-thread rates side by side.
 * ``speedup_vs_solve_ivp``: wall time of scipy ``solve_ivp`` (RK45, same right-hand side)
   over the core's, on a 30 s passive run, with the accuracy of both against a DOP853
   reference at rtol 1e-11 (relative error of the RMS bogie displacement and carbody
@@ -117,7 +119,8 @@ def main() -> int:
     substep_rate(1, 0.05, 1)  # compile / load the cache outside the timings
     rep = 3 if args.quick else 5
     out = {
-        "substeps_per_s_per_core": {
+        "threads": core.threads(),
+        "substeps_per_s": {
             "n1": substep_rate(1, 2.0 if args.quick else 10.0, rep),
             "n256": substep_rate(256, 0.1 if args.quick else 0.5, rep),
         },
