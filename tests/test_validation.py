@@ -195,10 +195,7 @@ def test_no_dataclass_default_contradicts_the_shipped_yaml() -> None:
         for f in dataclasses.fields(cls):
             if f.default in (dataclasses.MISSING, None) or f.name not in data:
                 continue  # required, optional (None: absent) or not stated in the file
-            want = data[f.name]
-            got = list(f.default) if isinstance(f.default, tuple) else f.default
-            if isinstance(want, list) and want and isinstance(want[0], list):
-                want = [list(w) for w in want]
-            assert got == want, (where, f.name, f.default, data[f.name])
+            got = list(f.default) if isinstance(f.default, tuple) else f.default  # YAML: list
+            assert got == data[f.name], (where, f.name, f.default, data[f.name])
             checked += 1
     assert checked >= 6  # the skyhook's highpass_hz and cancel_passive in each design
