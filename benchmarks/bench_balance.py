@@ -30,11 +30,10 @@ import time
 from typing import Any
 
 import numpy as np
+from _common import paper_slots
 
 from capsule_gym.physics import core
-from capsule_gym.physics.fleet import Fleet, make_slot
-from capsule_gym.physics.guideway import resolve_irregularity
-from capsule_gym.physics.params import load_model_config
+from capsule_gym.physics.fleet import Fleet
 
 N, DESIGN, SPEED, INTERVAL = 256, "A", 600.0, 0.01
 
@@ -65,12 +64,10 @@ def _static_split(args: tuple[Any, ...]) -> None:
 
 
 def _fleet() -> tuple[Fleet, list[Any], int]:
-    cfg = load_model_config(DESIGN)
-    spec = resolve_irregularity("paper")
-    nsub = make_slot(cfg, SPEED, INTERVAL, 1.0, spec, np.random.default_rng(0)).plan.substeps
+    kw = {"design": DESIGN, "speed_kmh": SPEED, "interval_s": INTERVAL}
+    nsub = paper_slots(1, 1.0, **kw)[0].plan.substeps
     nout = max(2, round(1e6 / (N * nsub)))
-    slots = [make_slot(cfg, SPEED, INTERVAL, nout * INTERVAL + 1.0, spec,
-                       np.random.default_rng(i)) for i in range(N)]
+    slots = paper_slots(N, nout * INTERVAL + 1.0, **kw)
     return Fleet.from_slots(slots), slots, nout
 
 

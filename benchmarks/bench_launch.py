@@ -10,27 +10,31 @@ Prints one JSON object:
 * ``env_core_call_us``: percentiles of the wall time of ``core.advance`` as the vector env
   calls it (one control interval, N = ``--num-envs``, default env arguments), on one thread
   and on all with ``PARALLEL_MIN_SUBSTEPS`` set to 0 so that the call does go parallel,
-  with the substeps per call: what a second thread gives a one-interval step.
+  with the substeps per call: what a second thread gives a one-interval step;
+* ``forced_env_steps``: the vector env's control steps/s (default env arguments) at each N
+  of ``--forced-ns``, on one thread and on all with ``PARALLEL_MIN_SUBSTEPS`` set to 0
+  (median of ``--repeats`` timings of 100 steps, alternating): where a whole step, with its
+  serial work, first gains from the helpers (the README's case for the threshold).
 
-Usage: python benchmarks/bench_launch.py [--num-envs N] [--steps K]
+Usage: python benchmarks/bench_launch.py [--num-envs N] [--steps K] [--forced-ns 16,32,48,128]
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import statistics
 import sys
 import time
 from typing import Any
 
 import gymnasium as gym
 import numpy as np
+from _common import paper_slots, threads_forced
 
 import capsule_gym  # noqa: F401  (registers CapsuleEDS-v0)
 from capsule_gym.physics import core
-from capsule_gym.physics.fleet import Fleet, make_slot
-from capsule_gym.physics.guideway import resolve_irregularity
-from capsule_gym.physics.params import load_model_config
+from capsule_gym.physics.fleet import Fleet
 
 PCTS = (0, 10, 50, 90)
 
@@ -41,26 +45,17 @@ def _pcts(ts: list[float]) -> dict[str, float]:
 
 
 def handout(all_threads: int, reps: int) -> dict[str, Any]:
-    cfg = load_model_config("A")
-    spec = resolve_irregularity("paper")
-    fleet = Fleet.from_slots([make_slot(cfg, 600.0, 0.01, 1.0, spec, np.random.default_rng(i))
-                              for i in range(all_threads)])
-    threshold = core.PARALLEL_MIN_SUBSTEPS
-    core.PARALLEL_MIN_SUBSTEPS = 0
+    fleet = Fleet.from_slots(paper_slots(all_threads, 1.0))
     out = {}
-    try:
-        for k in (1, all_threads):
-            core.set_threads(k)
+    for k in (1, all_threads):
+        with threads_forced(k):
             fleet.run(0, record=False)  # compile / load the cache, start the helpers
             ts = []
             for _ in range(reps):
                 t0 = time.perf_counter()
                 fleet.run(0, record=False)
                 ts.append(time.perf_counter() - t0)
-            out[f"threads_{k}"] = _pcts(ts)
-    finally:
-        core.PARALLEL_MIN_SUBSTEPS = threshold
-        core.set_threads(all_threads)
+        out[f"threads_{k}"] = _pcts(ts)
     return out
 
 
@@ -78,22 +73,43 @@ def env_core_call(n: int, steps: int, all_threads: int) -> dict[str, Any]:
         ts.append(time.perf_counter() - t0)
 
     nsub = int(venv.unwrapped.batch.fleet.nsub.sum())  # type: ignore[attr-defined]
-    threshold = core.PARALLEL_MIN_SUBSTEPS
     out: dict[str, Any] = {"num_envs": n, "substeps_per_call": nsub}
     core.advance = timed  # type: ignore[assignment]
-    core.PARALLEL_MIN_SUBSTEPS = 0
     try:
         for k in (1, all_threads):
-            core.set_threads(k)
             ts.clear()
-            for a in acts[: steps // 2] if k == 1 else acts[steps // 2:]:
-                venv.step(a)
+            with threads_forced(k):
+                for a in acts[: steps // 2] if k == 1 else acts[steps // 2:]:
+                    venv.step(a)
             out[f"threads_{k}"] = _pcts(ts)
     finally:
         core.advance = real  # type: ignore[assignment]
-        core.PARALLEL_MIN_SUBSTEPS = threshold
-        core.set_threads(all_threads)
     venv.close()
+    return out
+
+
+def forced_env_steps(ns: list[int], repeats: int, all_threads: int) -> list[dict[str, Any]]:
+    steps = 100
+    out = []
+    for n in ns:
+        venv = gym.make_vec("CapsuleEDS-v0", num_envs=n,
+                            duration_s=(2 * repeats * steps + 10) / 100.0)
+        venv.reset(seed=0)
+        act = np.zeros((n, 6), np.float32)
+        venv.step(act)  # compile / load the cache
+        rates: dict[int, list[float]] = {1: [], all_threads: []}
+        for _ in range(repeats):
+            for k in rates:
+                with threads_forced(k):
+                    t0 = time.perf_counter()
+                    for _ in range(steps):
+                        venv.step(act)
+                    rates[k].append(n * steps / (time.perf_counter() - t0))
+        venv.close()
+        one, many = statistics.median(rates[1]), statistics.median(rates[all_threads])
+        out.append({"num_envs": n, "control_steps_per_s": {
+            "one_thread": round(one), "all_threads": round(many),
+            "ratio": round(many / one, 3)}})
     return out
 
 
@@ -101,7 +117,18 @@ def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--num-envs", type=int, default=256)
     ap.add_argument("--steps", type=int, default=400, help="env steps (half per thread count)")
+    ap.add_argument("--forced-ns", default="16,32,48,128",
+                    help="batch sizes of forced_env_steps, comma-separated")
+    ap.add_argument("--repeats", type=int, default=5, help="timings per N of forced_env_steps")
     args = ap.parse_args()
+    try:
+        forced_ns = [int(x) for x in args.forced_ns.split(",")]
+    except ValueError:
+        ap.error(f"--forced-ns: expected integers separated by commas, got {args.forced_ns!r}")
+    if min(forced_ns) < 1:
+        ap.error(f"--forced-ns: each N must be at least 1, got {args.forced_ns!r}")
+    if args.repeats < 1:
+        ap.error(f"--repeats: must be at least 1, got {args.repeats}")
     if args.num_envs < 1:
         ap.error(f"--num-envs: must be at least 1, got {args.num_envs}")
     if args.steps < 4:
@@ -109,7 +136,8 @@ def main() -> int:
     all_threads = core.threads()
     out = {"threads_all": all_threads,
            "handout_us": handout(all_threads, 2000),
-           "env_core_call_us": env_core_call(args.num_envs, args.steps, all_threads)}
+           "env_core_call_us": env_core_call(args.num_envs, args.steps, all_threads),
+           "forced_env_steps": forced_env_steps(forced_ns, args.repeats, all_threads)}
     print(json.dumps(out, indent=2))
     return 0
 

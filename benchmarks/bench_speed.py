@@ -43,14 +43,13 @@ from typing import Any
 import gymnasium as gym
 import numba
 import numpy as np
+from _common import paper_slots
 from numba import njit, prange
 
 import capsule_gym  # noqa: F401  (registers CapsuleEDS-v0)
 from capsule_gym.io import write_atomic
 from capsule_gym.physics import core
-from capsule_gym.physics.fleet import Fleet, VehicleSlot, make_slot
-from capsule_gym.physics.guideway import resolve_irregularity
-from capsule_gym.physics.params import load_model_config
+from capsule_gym.physics.fleet import Fleet, VehicleSlot
 
 # the reference kernels below use numba's own pool; its workqueue layer sleeps between
 # launches, where GNU OpenMP's would spin on and slow the measurements that follow
@@ -65,10 +64,8 @@ INTERVAL = 0.01
 
 def _slots(n: int, mode: str, duration: float) -> list[VehicleSlot]:
     ripple, integ = MODES[mode]
-    cfg = load_model_config(DESIGN, {"simulation": {"ripple_integration": integ}})
-    spec = resolve_irregularity("paper")
-    return [make_slot(cfg, SPEED, INTERVAL, duration, spec, np.random.default_rng(i),
-                      coil_ripple=ripple) for i in range(n)]
+    return paper_slots(n, duration, design=DESIGN, speed_kmh=SPEED, interval_s=INTERVAL,
+                       coil_ripple=ripple, ripple_integration=integ)
 
 
 def _alternate(fn_for: Callable[[], Callable[[], float]], repeats: int,

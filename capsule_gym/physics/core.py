@@ -493,10 +493,11 @@ THREADS_ENV = "CAPSULE_GYM_THREADS"
 #: below this many RK4 substeps per call (all vehicles), :func:`advance` stays on the
 #: calling thread. Handing out a call costs ~5 us in the median (benchmarks/bench_launch.py)
 #: and a waking helper takes the GIL from the env's serial work; the vector env's steps
-#: (10 substeps per vehicle) measured 0.89x on two threads at N = 16, 1.03x at 32, 1.11x
-#: at 48, 1.47x at 128 and 1.50x at 256 (2-core VM). 512 substeps is about 0.3 ms of one
-#: thread's work; long runs (passive simulations, the reproduction, sweeps) step many
-#: intervals per call and stay far above it.
+#: (10 substeps per vehicle), every one handed out, measured 0.94x on two threads at
+#: N = 16, 1.01x at 32, 1.10x at 48, 1.37x at 128 (2-core VM; forced_env_steps of
+#: benchmarks/bench_launch.py). 512 substeps is about 0.3 ms of one thread's work; long
+#: runs (passive simulations, the reproduction, sweeps) step many intervals per call and
+#: stay far above it.
 PARALLEL_MIN_SUBSTEPS = 512
 
 

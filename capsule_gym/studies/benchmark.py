@@ -24,7 +24,7 @@ import io
 import math
 import multiprocessing
 import time
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Callable, Iterable, Mapping, Sequence
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
@@ -191,7 +191,8 @@ def run_benchmark(out: str | Path, designs: Sequence[str] = ("A", "B", "C"),
         steps = len(cells) * duration_s * float(env_default("control_hz"))
         jobs = core.threads() if steps >= PROCESS_MIN_STEPS else 1
     t0 = time.perf_counter()
-    results = _run_cells(cells, jobs, _progress(len(cells)))
+    processes = min(jobs, len(cells))
+    results = _run_cells(cells, processes, _progress(len(cells)))
     wall = time.perf_counter() - t0
     rows = [Row(c, d, v, m, sc) for (sc, c, d, v), ms in zip(keys, results, strict=True)
             for m in ms]
@@ -199,7 +200,7 @@ def run_benchmark(out: str | Path, designs: Sequence[str] = ("A", "B", "C"),
     out.mkdir(parents=True, exist_ok=True)
     write_csv(rows, out / "benchmark.csv")
     tables = {sc: summarize([r for r in rows if r.scenario == sc]) for sc in scenarios}
-    md = report(tables, rows, seeds, duration_s, coil_ripple, wall, min(jobs, len(cells)))
+    md = report(tables, rows, seeds, duration_s, coil_ripple, wall, processes)
     write_atomic(out / "benchmark.md", md)
     figs: dict[str, Path] = {}
     for sc in scenarios:
@@ -207,7 +208,7 @@ def run_benchmark(out: str | Path, designs: Sequence[str] = ("A", "B", "C"),
                          controllers, suffix=f"_{sc}", title=sc))
     if progress:
         progress(f"benchmark: {len(rows)} episodes in {wall:.0f} s "
-                 f"({min(jobs, len(cells))} processes); wrote {out}")
+                 f"({processes} processes); wrote {out}")
     return {"csv": out / "benchmark.csv", "md": out / "benchmark.md", "figures": figs,
             "tables": tables, "table": tables[scenarios[0]], "wall_s": wall,
             "targets": targets(tables)}
@@ -233,7 +234,7 @@ def _run_cell(cell: _Cell) -> list[EpisodeMetrics]:
 
 
 def _one_thread() -> None:
-    # a worker steps small batches; the processes, not numba's threads, share the cores
+    # a worker steps small batches; the processes, not the core's threads, share the cores
     core.set_threads(1)
 
 
@@ -241,24 +242,22 @@ def _run_cells(cells: Sequence[_Cell], jobs: int, bar: Callable[[str], None]
                ) -> list[list[EpisodeMetrics]]:
     """Each cell's episodes, in the order of ``cells``, over ``jobs`` processes.
 
-    Workers are spawned, not forked: a fork would copy numba's thread pool and any BLAS
-    threads in an unknown state. The results come back in order whatever finishes first.
+    Workers are spawned, not forked: a fork would copy torch's and BLAS's threads in an
+    unknown state. The results come back in order whatever finishes first.
     """
-    if jobs == 1 or len(cells) == 1:
+    def collect(results: Iterable[list[EpisodeMetrics]]) -> list[list[EpisodeMetrics]]:
         out = []
-        for cell in cells:
-            out.append(_run_cell(cell))
+        for cell, ms in zip(cells, results, strict=True):
+            out.append(ms)
             bar(cell.label)
         return out
+
+    if jobs == 1:
+        return collect(map(_run_cell, cells))
     ctx = multiprocessing.get_context("spawn")
-    with ProcessPoolExecutor(max_workers=min(jobs, len(cells)), mp_context=ctx,
+    with ProcessPoolExecutor(max_workers=jobs, mp_context=ctx,
                              initializer=_one_thread) as pool:
-        futures = [pool.submit(_run_cell, cell) for cell in cells]
-        out = []
-        for cell, fut in zip(cells, futures, strict=True):
-            out.append(fut.result())
-            bar(cell.label)
-        return out
+        return collect(pool.map(_run_cell, cells))
 
 
 def write_csv(rows: Sequence[Row], path: Path) -> None:
