@@ -9,6 +9,7 @@ arguments:                     # the defaults of gym.make("CapsuleEDS-v0", ...):
   control_hz: 100.0            # control rate: 10x the actuator bandwidth and 13x the highest vehicle mode (7.5 Hz)
   coil_ripple: true            # the coil-passing ripple of Eqs. 18 and 33
   observation: full            # full state, or sensors
+  variation: none              # the nominal vehicle; a preset of variation.yaml (realistic) or a spec draws one per episode
 actuator:
   vertical_force_max_kN: 0.3   # per vertical secondary actuator. Sized to the task (measured, design A-C, 300-900 km/h, `paper` guideway): skyhook and the LQR peak at 0.07-0.17 kN (benchmark, held-out seeds), so 0.3 kN is >= 1.8x their need; uniform random actions then cost ~12-13x passive in mean square acceleration (~1.5x in the reward's cost; ~80x at the former 2 kN) and run 30 s episodes to the end. Below the 10-20 kN the literature quotes for full-size vehicles: the `rough` benchmark scenario is where this limit binds
   lateral_force_max_kN: 0.3    # per bogie lateral actuator; same reasoning (skyhook and LQR peak at 0.07-0.17 kN on `paper`)

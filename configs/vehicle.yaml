@@ -26,3 +26,5 @@ secondary_height_bogie_m: 0.3         # not given: secondary attachment 0.3 m ab
 primary_damping_ratio_vertical: 0.05  # not given by the paper: weak EDS magnetic damping (paper ref. 20); damping ratio of the bogie's uncoupled bounce on the magnets at the running height
 primary_damping_ratio_lateral: 0.05   # not given: same reasoning, for the bogie's uncoupled lateral mode
 anti_roll_stiffness_N_m_rad: 83680.0  # not given (Table 10 has no anti-roll bar); acts only with simulation.roll_gravity: true. Per bogie, between carbody and bogie roll: half the carbody's overturning stiffness m_c g h = 17060 x 9.81 x 1.0 = 167.4 kN m/rad, so with gravity on the carbody keeps the secondary's own roll stiffness (the paper's reading). Stability needs >= 67.4 kN m/rad (linearised, all designs, 300-900 km/h)
+secondary_scale_front: [1.0, 1.0, 1.0, 1.0]  # front bogie's factors on k_sv, k_sl, c_sv, c_sl: Table 10 gives one value for both bogies (vehicle variation draws them apart)
+secondary_scale_rear: [1.0, 1.0, 1.0, 1.0]   # rear bogie's factors, the same

@@ -230,6 +230,7 @@ def test_magnet_generalised_forces_by_virtual_work(cfg: ModelConfig) -> None:
     p = param_row(cfg, SPEED, coil_ripple=True)
     p[core.P_HM] = hm = 0.2  # a non-zero magnet height exercises its moment arms
     p[core.P_KSV] = p[core.P_KSL] = p[core.P_CSV] = p[core.P_CSL] = 0.0
+    p[core.P_KSV_R] = p[core.P_KSL_R] = p[core.P_CSV_R] = p[core.P_CSL_R] = 0.0
     tb = TravelingBody(cfg.design)
     scale = veh.force_factor_per_side / veh.magnets_per_side
     bm = veh.magnet_half_track_m
@@ -427,6 +428,7 @@ def test_primary_damping_ratio_is_the_documented_one(design: str) -> None:
     veh = cfg.vehicle
     p = param_row(cfg, SPEED, coil_ripple=False)
     p[core.P_KSV] = p[core.P_KSL] = p[core.P_CSV] = p[core.P_CSL] = 0.0
+    p[core.P_KSV_R] = p[core.P_KSL_R] = p[core.P_CSV_R] = p[core.P_CSL_R] = 0.0
     k, c = _kc(p, mass_vector(cfg))
     for idx, zeta in ((core.ZF, veh.primary_damping_ratio_vertical),
                       (core.YF, veh.primary_damping_ratio_lateral)):

@@ -3,8 +3,8 @@
 Owns the env's arguments and parameters (:mod:`.settings`), the batched engine that turns
 the physics core into observations, rewards and episode ends (:mod:`.engine`), the
 published observation structure (:mod:`.observation`), the single env (:mod:`.env`), the
-vector env (:mod:`.vector_env`), the Stable-Baselines3 adapter (:mod:`.sb3`) and the
-renderer (:mod:`.render`).
+vector env (:mod:`.vector_env`), the Stable-Baselines3 adapter (:mod:`.sb3`), the
+renderer (:mod:`.render`) and the vehicle variation drawn per episode (:mod:`.variation`).
 
 May import: :mod:`capsule_gym.physics`, gymnasium and the shared leaves (config, comfort,
 io). Never controllers, training or studies.

@@ -25,6 +25,7 @@ from .observation import (
     preview_offsets_m,
 )
 from .settings import EnvSettings, force_limits_N, full_obs_scale
+from .variation import VehicleDraw, apply_to_model
 
 CARBODY = (core.ZC, core.YC, core.RC, core.PC, core.WC)
 CARBODY_IDX = np.array(CARBODY)
@@ -93,6 +94,17 @@ class CapsuleBatch:
             self.wk = StreamingWeighting("Wk", settings.control_hz, n * len(pts))
             self.wd = StreamingWeighting("Wd", settings.control_hz, n * len(pts))
         self.rngs: list[np.random.Generator] = [seeding.np_random(None)[0] for _ in range(n)]
+        # vehicle variation: each vehicle's draw (the nominal one until its first reset)
+        self.variation = settings.variation
+        self.varied = not self.variation.is_nominal
+        sen = settings.env.sensors
+        self.nominal = VehicleDraw.nominal(
+            cfg, actuator_bandwidth_hz=settings.env.actuator.bandwidth_hz,
+            accelerometer_noise_m_s2=sen.accelerometer_noise_m_s2, gap_noise_m=sen.gap_noise_m,
+            stroke_noise_m=sen.stroke_noise_m)
+        self.draws: list[VehicleDraw] = [self.nominal] * n
+        self._draw_arrays = {k: np.array([np.asarray(v, dtype=np.float64)] * n)
+                             for k, v in self.nominal.as_dict().items()}
         # a placeholder vehicle fills every slot until its first reset; the guideway arrays
         # are sized for the longest episode track (the top speed)
         slot, capacity = placeholder_slot(cfg, settings.speed_kmh, self.interval,
@@ -141,8 +153,24 @@ class CapsuleBatch:
         # one spectrum: no draw, so that a single-preset env's stream is what it always was
         spec = specs[0] if len(specs) == 1 else specs[int(rng.integers(len(specs)))]
         duration = self.steps_per_episode * self.interval
-        slot = make_slot(self.cfg, speed, self.interval, duration, spec, rng,
-                         coil_ripple=self.settings.coil_ripple, actuator_tau_s=self.tau)
+        if self.varied:
+            drawn: list[VehicleDraw] = []
+
+            def vehicle(r: np.random.Generator) -> tuple[Any, float, float]:
+                d = self.variation.draw(r, self.nominal)
+                drawn.append(d)
+                if not self.active:  # no actuators: their lag and delay do not apply
+                    return apply_to_model(self.cfg, d), 0.0, 0.0
+                return apply_to_model(self.cfg, d), d.actuator_tau_s, d.actuator_delay_s
+
+            slot = make_slot(self.cfg, speed, self.interval, duration, spec, rng,
+                             coil_ripple=self.settings.coil_ripple, vehicle=vehicle)
+            self.draws[i] = drawn[0]
+            for key, val in drawn[0].as_dict().items():
+                self._draw_arrays[key][i] = val
+        else:
+            slot = make_slot(self.cfg, speed, self.interval, duration, spec, rng,
+                             coil_ripple=self.settings.coil_ripple, actuator_tau_s=self.tau)
         self.fleet.load_slot(i, slot)
         # guideway input and accelerations at t = 0 (the first observation)
         f = self.fleet
@@ -161,6 +189,11 @@ class CapsuleBatch:
             idx = np.arange(i * k, (i + 1) * k)
             self.wk.reset(idx)
             self.wd.reset(idx)
+
+    def variation_info(self) -> dict[str, np.ndarray]:
+        """Every vehicle's draw (:meth:`~.variation.VehicleDraw.as_dict`), batched: each key
+        an array of shape (n,) or (n, k) (per-bogie pairs, per-channel biases)."""
+        return {k: v.copy() for k, v in self._draw_arrays.items()}
 
     # ------------------------------------------------------------------ stepping
     def forces_from_action(self, action: np.ndarray) -> np.ndarray:
@@ -279,6 +312,9 @@ class CapsuleBatch:
         """Forces the actuators apply now (N): the lagged state, or the command if ideal."""
         if not self.active:
             return np.zeros((self.n, core.NU))
+        if self.varied:  # each vehicle its own actuator lag (0: ideal)
+            lagged = self.fleet.params[:, core.P_TAU] > 0
+            return np.where(lagged[:, None], self.fleet.states[:, 2 * core.NQ:], self.fleet.u)
         if self.tau > 0:
             return self.fleet.states[:, 2 * core.NQ:].copy()
         return self.fleet.u.copy()
@@ -344,7 +380,18 @@ class CapsuleBatch:
             z_gap, y_gap, sv, sl = self._gaps_and_strokes()
             gaps = np.concatenate([z_gap, y_gap], axis=1)
             strokes = np.concatenate([sv, sl], axis=1)
-            if sen.accelerometer_noise_m_s2 or sen.gap_noise_m or sen.stroke_noise_m:
+            if self.varied:  # each vehicle its own noise level and biases
+                dv = self._draw_arrays
+                for i in range(self.n):
+                    r = self.rngs[i]
+                    accel[i] += (dv["accelerometer_noise_m_s2"][i]
+                                 * r.standard_normal(accel.shape[1])
+                                 + dv["accelerometer_bias_m_s2"][i])
+                    gaps[i] += dv["gap_noise_m"][i] * r.standard_normal(gaps.shape[1]) \
+                        + dv["gap_bias_m"][i]
+                    strokes[i] += (dv["stroke_noise_m"][i] * r.standard_normal(strokes.shape[1])
+                                   + dv["stroke_bias_m"][i])
+            elif sen.accelerometer_noise_m_s2 or sen.gap_noise_m or sen.stroke_noise_m:
                 for i in range(self.n):
                     r = self.rngs[i]
                     accel[i] += sen.accelerometer_noise_m_s2 * r.standard_normal(accel.shape[1])
@@ -358,7 +405,13 @@ class CapsuleBatch:
         if self.preview:
             zp, yp = self.guideway_preview()
             sen = self.settings.env.sensors
-            if sen.gap_noise_m:
+            if self.varied:  # the gap sensors' noise level of each vehicle
+                for i in range(self.n):
+                    r = self.rngs[i]
+                    gn = self._draw_arrays["gap_noise_m"][i]
+                    zp[i] += gn * r.standard_normal(zp.shape[1])
+                    yp[i] += gn * r.standard_normal(yp.shape[1])
+            elif sen.gap_noise_m:
                 for i in range(self.n):
                     r = self.rngs[i]
                     zp[i] += sen.gap_noise_m * r.standard_normal(zp.shape[1])

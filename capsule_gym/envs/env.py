@@ -248,6 +248,14 @@ class CapsuleEDSEnv(gym.Env[np.ndarray, np.ndarray]):
     * ``coil_ripple``: the coil-passing ripple, on (True) by default.
     * ``observation``: ``"full"`` (default), ``"sensors"``, ``"full_preview"`` or
       ``"sensors_preview"`` (with the guideway preview of the front bogie's gap sensors).
+    * ``variation``: the vehicle variation, ``"none"`` by default (the nominal vehicle); a
+      preset of ``configs/variation.yaml`` (``"realistic"``: payload, secondary stiffness and
+      damping per bogie, EDS primary damping, actuator bandwidth and delay, sensor noise
+      and bias) or a spec dict (parameter -> ``[lo, hi]`` or a fixed number,
+      :mod:`capsule_gym.envs.variation`). Each episode draws one vehicle from
+      ``np_random``, after the guideway (a seed's guideway does not depend on it), and
+      ``info["variation"]`` reports it (SI units; per-bogie values front, rear). The
+      controllers are never told the draw.
     * ``config``: a YAML path or a dict of overrides with sections ``design``, ``vehicle``,
       ``simulation`` and ``env``, validated like the physics configs.
     * ``render_mode``: ``None``, ``"rgb_array"`` or ``"human"``.
@@ -283,6 +291,7 @@ class CapsuleEDSEnv(gym.Env[np.ndarray, np.ndarray]):
         self.metadata = {**self.metadata, "render_fps": float(self.settings.control_hz)}
         self._renderer: Any = None
         self._last: dict[str, Any] | None = None
+        self._variation: dict[str, Any] = {}
 
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None
               ) -> tuple[np.ndarray, dict[str, Any]]:
@@ -296,7 +305,8 @@ class CapsuleEDSEnv(gym.Env[np.ndarray, np.ndarray]):
         if self._renderer is not None:
             self._renderer.reset()
         self._push_frame()
-        return obs, scalar_info(info, 0)
+        self._variation = self.batch.draws[0].as_dict()
+        return obs, {**scalar_info(info, 0), "variation": dict(self._variation)}
 
     def step(self, action: np.ndarray) -> tuple[np.ndarray, SupportsFloat, bool, bool,
                                                 dict[str, Any]]:
@@ -312,7 +322,8 @@ class CapsuleEDSEnv(gym.Env[np.ndarray, np.ndarray]):
         if terminated or truncated:
             self.batch.needs_reset[0] = True
         self._push_frame()
-        return obs, float(info["reward"][0]), terminated, truncated, scalar_info(info, 0)
+        return obs, float(info["reward"][0]), terminated, truncated, {
+            **scalar_info(info, 0), "variation": dict(self._variation)}
 
     # ------------------------------------------------------------------ rendering
     def _push_frame(self) -> None:

@@ -35,6 +35,7 @@ from ..physics.guideway import IrregularitySpec, resolve_irregularity
 from ..physics.model import check_speed, step_plan
 from ..physics.params import MODEL_SECTIONS, ModelConfig, check_design, load_model_config
 from .observation import OBSERVATION_MODES
+from .variation import VariationSpec, apply_to_model, resolve_variation
 
 #: the actuator lag's RK4 step must stay below this many time constants (RK4 is stable on
 #: a first-order lag up to dt / tau = 2.79; at 1 its step response is accurate to ~1 %)
@@ -174,7 +175,7 @@ def load_env_params(overrides: Mapping[str, Any] | None = None) -> EnvParams:
 #: the env's arguments, in the order of its signature (``render_mode`` aside)
 ENV_ARGUMENTS: tuple[str, ...] = ("design", "speed_kmh", "control", "irregularity",
                                   "duration_s", "control_hz", "coil_ripple", "observation",
-                                  "config")
+                                  "variation", "config")
 
 
 class EnvKwargs(TypedDict, total=False):
@@ -189,6 +190,7 @@ class EnvKwargs(TypedDict, total=False):
     control_hz: float
     coil_ripple: bool
     observation: str
+    variation: str | Mapping[str, Any] | VariationSpec | None
     config: str | Path | Mapping[str, Any] | None
 
 
@@ -232,6 +234,8 @@ class EnvSettings:
     observation: ObservationMode
     model: ModelConfig
     env: EnvParams
+    #: the vehicle variation drawn per episode (``none``: the nominal vehicle)
+    variation: VariationSpec = VariationSpec(name="none")
 
     @property
     def episode_steps(self) -> int:
@@ -403,5 +407,35 @@ def make_settings(**kwargs: Unpack[EnvKwargs]) -> EnvSettings:
             f"env.actuator.bandwidth_hz: {envp.actuator.bandwidth_hz:g} Hz (lag {tau:.3g} s) "
             f"is not resolved by the RK4 step {dt:.3g} s at {lo:g} km/h; allowed: at most "
             f"{ACTUATOR_LAG_MAX_STEP / (2 * math.pi * dt):.4g} Hz here, or 0 (ideal actuator)")
+    variation = _variation(a["variation"], model, lo, interval, dt, control == "active")
     return EnvSettings(str(design), (lo, hi), cast(Control, control), specs, duration, hz,
-                       ripple, cast(ObservationMode, observation), model, envp)
+                       ripple, cast(ObservationMode, observation), model, envp, variation)
+
+
+def _variation(value: object, model: ModelConfig, speed_lo_kmh: float, interval_s: float,
+               dt_s: float, active: bool) -> VariationSpec:
+    """The ``variation`` argument resolved and checked against the env: the delay within a
+    control interval, the fastest actuator resolved by the RK4 step, the heaviest payload
+    still levitated at the lowest speed (one-line errors)."""
+    spec = resolve_variation(value)  # type: ignore[arg-type]
+    delay = spec.get("actuator_delay_s")
+    if delay is not None and delay[1] > interval_s * (1 + 1e-12):
+        raise ConfigError(f"variation.actuator_delay_s: up to {delay[1]:g} s exceeds the "
+                          f"control interval 1/control_hz = {interval_s:g} s; allowed: "
+                          f"0 <= delay <= {interval_s:g} s")
+    band = spec.get("actuator_bandwidth_hz")
+    top = ACTUATOR_LAG_MAX_STEP / (2 * math.pi * dt_s)
+    if active and band is not None and band[1] > top:
+        raise ConfigError(f"variation.actuator_bandwidth_hz: up to {band[1]:g} Hz is not "
+                          f"resolved by the RK4 step {dt_s:.3g} s at {speed_lo_kmh:g} km/h; "
+                          f"allowed: at most {top:.4g} Hz here")
+    payload = spec.get("payload")
+    if payload is not None:
+        heavy = resolve_variation({"payload": payload[1]}).corners(model)
+        try:
+            check_speed(apply_to_model(model, heavy[0]) if heavy else model, speed_lo_kmh)
+        except ConfigError as exc:
+            raise ConfigError(f"variation.payload: up to {payload[1]:g} (fraction of the "
+                              f"carbody mass) does not levitate at {speed_lo_kmh:g} km/h: "
+                              f"{exc}") from None
+    return spec

@@ -132,6 +132,7 @@ class CapsuleEDSVectorEnv(VectorEnv):
         info["reward_terms"] = {k: np.zeros(self.num_envs) for k in info["reward_terms"]}
         for k in ("reward", "terminated", "truncated"):
             info.pop(k)
+        info["variation"] = self.batch.variation_info()
         return self.batch.observe(), _with_masks(info, np.ones(self.num_envs, dtype=bool))
 
     def step(self, actions: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray,
@@ -143,6 +144,7 @@ class CapsuleEDSVectorEnv(VectorEnv):
         if self.autoreset_mode == AutoresetMode.NEXT_STEP:
             return self._step_next(forces)
         info = self.batch.step(forces)
+        info["variation"] = self.batch.variation_info()
         obs = self.batch.observe()
         reward = info.pop("reward")
         terminated = info.pop("terminated")
@@ -157,6 +159,9 @@ class CapsuleEDSVectorEnv(VectorEnv):
             # what a single env's reset() does after reset_one: the info at t = 0 (it feeds
             # the ISO filters their first sample) and one observation
             self._evaluate_rows(done)
+            # the new episodes' vehicles (the ended ones' are in final_info)
+            out["variation"] = _with_masks(self.batch.variation_info(),
+                                           np.ones(self.num_envs, dtype=bool))
             out["final_obs"] = final_obs
             out["_final_obs"] = done.copy()
             out["final_info"] = _with_masks(info, done)
@@ -179,6 +184,7 @@ class CapsuleEDSVectorEnv(VectorEnv):
             for i in map(int, np.nonzero(reset)[0]):
                 self.batch.reset_one(i)
             _merge_rows(info, self._evaluate_rows(reset), reset)
+        info["variation"] = self.batch.variation_info()
         obs = self.batch.observe()
         reward = info.pop("reward").astype(np.float64)
         terminated = info.pop("terminated").copy()

@@ -102,7 +102,13 @@ P_GRAV = P_XPOS + NPOS  # 1.0 gravity's overturning (pendulum) moments in roll, 
 P_KGC = P_GRAV + 1       # carbody pendulum stiffness m_c g h (N m/rad, destabilising)
 P_KGB = P_GRAV + 2       # bogie pendulum stiffness of its preloads (N m/rad, destabilising)
 P_KAR = P_GRAV + 3       # anti-roll stiffness between carbody and each bogie (N m/rad)
-NP = P_KAR + 1
+P_KSV_R = P_KAR + 1      # rear bogie's secondary: P_KSV, P_KSL, P_CSV, P_CSL are the front's
+P_KSL_R = P_KAR + 2
+P_CSV_R = P_KAR + 3
+P_CSL_R = P_KAR + 4
+P_DELAY = P_KAR + 5      # pure actuator / computation delay (s), 0 <= delay <= the interval
+P_UPREV = P_KAR + 6      # 6 commands in force until the delay has passed (the previous ones)
+NP = P_UPREV + NU
 
 
 @njit(cache=True, error_model="numpy")
@@ -273,6 +279,11 @@ def rhs(s: np.ndarray, p: np.ndarray, e: np.ndarray, u: np.ndarray, ds: np.ndarr
     m_wc = 0.0
     for b in range(2):
         xb = p[P_LH] * (1.0 - 2.0 * b)  # front bogie ahead of the carbody centre
+        if b == 1:  # each bogie its own secondary (vehicle variation draws them apart)
+            ksv = p[P_KSV_R]
+            ksl = p[P_KSL_R]
+            csv = p[P_CSV_R]
+            csl = p[P_CSL_R]
         rb = s[RF + b]
         rbd = s[NQ + RF + b]
         dy = (yc + xb * wc - hc * rc) - (s[YF + b] - hb * rb)
@@ -352,7 +363,7 @@ def _culprit(prev: np.ndarray) -> int:
 def advance(
     states: np.ndarray,   # (n, NS), updated in place
     times: np.ndarray,    # (n,), updated in place
-    params: np.ndarray,   # (n, NP)
+    params: np.ndarray,   # (n, NP); the previous commands (P_UPREV) updated in place
     profiles: np.ndarray,  # (n, 4, G)
     u: np.ndarray,        # (n, NU) actuator commands, held over the call
     dt: np.ndarray,       # (n,) RK4 step
@@ -372,6 +383,13 @@ def advance(
     carbody accelerations a = (bounce, lateral, roll, pitch, yaw), k <= l, in
     :data:`MSQ_PAIRS` order: the mean square acceleration of any carbody floor point over
     the interval is a quadratic form in them, so rewards need no extra pass.
+
+    **Actuator delay.** The commands ``u`` of a call take effect ``params[i, P_DELAY]``
+    seconds after the call's start (0 to one output interval; 0: at once, the same
+    arithmetic as without the delay); until then the commands in force at the end of the
+    previous call hold (``params[i, P_UPREV:P_UPREV + NU]``, which the call then sets to
+    ``u``; 0 for a vehicle just loaded). The RK4 step that the switch falls inside is split
+    in two at the switch, so the delay is exact, not rounded to the step.
 
     A vehicle whose state stops being finite within an output interval is put back to
     the start of that interval and frozen with ``status`` set; the caller raises or
@@ -706,6 +724,38 @@ def ripple_particular(t: float, s: np.ndarray, p: np.ndarray, e: np.ndarray, u: 
 
 
 @njit(cache=True, error_model="numpy", nogil=True)
+def _rk4_step(s: np.ndarray, ps: np.ndarray, ea: np.ndarray, eh: np.ndarray, eb: np.ndarray,
+              ui: np.ndarray, h: float, k1: np.ndarray, k2: np.ndarray, k3: np.ndarray,
+              k4: np.ndarray, tmp: np.ndarray, ac: np.ndarray, acc_msq: np.ndarray) -> None:
+    """One classical RK4 step of ``h`` of the state ``s`` in place, under the commands ``ui``
+    held over the step and the guideway input ``ea``, ``eh``, ``eb`` at its start, middle
+    and end; the carbody acceleration products at the start, times ``h``, added to
+    ``acc_msq`` (the left-point rule of :func:`advance`'s ``msq``)."""
+    rhs(s, ps, ea, ui, k1)
+    ac[0] = k1[NQ + ZC]
+    ac[1] = k1[NQ + YC]
+    ac[2] = k1[NQ + RC]
+    ac[3] = k1[NQ + PC]
+    ac[4] = k1[NQ + WC]
+    m = 0
+    for a1 in range(5):
+        for a2 in range(a1, 5):
+            acc_msq[m] += ac[a1] * ac[a2] * h
+            m += 1
+    for q in range(NS):
+        tmp[q] = s[q] + 0.5 * h * k1[q]
+    rhs(tmp, ps, eh, ui, k2)
+    for q in range(NS):
+        tmp[q] = s[q] + 0.5 * h * k2[q]
+    rhs(tmp, ps, eh, ui, k3)
+    for q in range(NS):
+        tmp[q] = s[q] + h * k3[q]
+    rhs(tmp, ps, eb, ui, k4)
+    for q in range(NS):
+        s[q] += h / 6.0 * (k1[q] + 2.0 * k2[q] + 2.0 * k3[q] + k4[q])
+
+
+@njit(cache=True, error_model="numpy", nogil=True)
 def _advance_claimed(claim: np.ndarray, states: np.ndarray, times: np.ndarray,
                      params: np.ndarray, profiles: np.ndarray, u: np.ndarray, dt: np.ndarray,
                      nsub: np.ndarray, averaged: np.ndarray, nout: int, rec_s: np.ndarray,
@@ -735,6 +785,8 @@ def _advance_claimed(claim: np.ndarray, states: np.ndarray, times: np.ndarray,
     ebuf = np.empty((2, NPOS, 5))  # input at the step start and end, swapped each step
     eh = np.empty((NPOS, 5))
     eq = np.empty((NPOS, 5))
+    em = np.empty((NPOS, 5))  # input at a delayed command's switch
+    uprev = np.empty(NU)
     ps = np.empty(NP)  # the row RK4 sees: the ripple off when it is averaged
     while True:
         i = _claim(claim)
@@ -757,6 +809,13 @@ def _advance_claimed(claim: np.ndarray, states: np.ndarray, times: np.ndarray,
         h = dt[i]
         t = times[i]
         cur = 0
+        for k in range(NU):
+            uprev[k] = p[P_UPREV + k]
+        # the switch from uprev to ui, in RK4 steps from the call's start (<= 0: none); a
+        # switch within 1e-9 of a step boundary falls on it
+        switch = p[P_DELAY] / h
+        if abs(switch - round(switch)) < 1e-9:
+            switch = float(round(switch))
         excitation(t, ps, prof, ebuf[cur])
         for o in range(nout):
             t_start = t
@@ -764,33 +823,28 @@ def _advance_claimed(claim: np.ndarray, states: np.ndarray, times: np.ndarray,
                 prev[q] = s[q]
             for q in range(NMSQ):
                 prev_msq[q] = acc_msq[q]
-            for _ in range(nsub[i]):
+            for j in range(nsub[i]):
                 ea = ebuf[cur]
                 eb = ebuf[1 - cur]
-                excitation(t + 0.5 * h, ps, prof, eh)
-                excitation(t + h, ps, prof, eb)
-                rhs(s, ps, ea, ui, k1)
-                ac[0] = k1[NQ + ZC]
-                ac[1] = k1[NQ + YC]
-                ac[2] = k1[NQ + RC]
-                ac[3] = k1[NQ + PC]
-                ac[4] = k1[NQ + WC]
-                m = 0
-                for a1 in range(5):
-                    for a2 in range(a1, 5):
-                        acc_msq[m] += ac[a1] * ac[a2] * h
-                        m += 1
-                for q in range(NS):
-                    tmp[q] = s[q] + 0.5 * h * k1[q]
-                rhs(tmp, ps, eh, ui, k2)
-                for q in range(NS):
-                    tmp[q] = s[q] + 0.5 * h * k2[q]
-                rhs(tmp, ps, eh, ui, k3)
-                for q in range(NS):
-                    tmp[q] = s[q] + h * k3[q]
-                rhs(tmp, ps, eb, ui, k4)
-                for q in range(NS):
-                    s[q] += h / 6.0 * (k1[q] + 2.0 * k2[q] + 2.0 * k3[q] + k4[q])
+                # the delayed command: u_prev until delay s into the call's first interval
+                sw = -1.0 if o > 0 else switch - j  # switch time in steps from this one
+                if sw <= 0.0:  # the new command over the whole step (no delay: always)
+                    excitation(t + 0.5 * h, ps, prof, eh)
+                    excitation(t + h, ps, prof, eb)
+                    _rk4_step(s, ps, ea, eh, eb, ui, h, k1, k2, k3, k4, tmp, ac, acc_msq)
+                elif sw >= 1.0:  # the previous command over the whole step
+                    excitation(t + 0.5 * h, ps, prof, eh)
+                    excitation(t + h, ps, prof, eb)
+                    _rk4_step(s, ps, ea, eh, eb, uprev, h, k1, k2, k3, k4, tmp, ac, acc_msq)
+                else:  # the switch inside the step: two RK4 steps, before and after it
+                    h1 = sw * h
+                    h2 = h - h1
+                    excitation(t + 0.5 * h1, ps, prof, eh)
+                    excitation(t + h1, ps, prof, em)
+                    _rk4_step(s, ps, ea, eh, em, uprev, h1, k1, k2, k3, k4, tmp, ac, acc_msq)
+                    excitation(t + h1 + 0.5 * h2, ps, prof, eh)
+                    excitation(t + h, ps, prof, eb)
+                    _rk4_step(s, ps, em, eh, eb, ui, h2, k1, k2, k3, k4, tmp, ac, acc_msq)
                 t += h
                 cur = 1 - cur
             if not _finite(s):
@@ -821,6 +875,8 @@ def _advance_claimed(claim: np.ndarray, states: np.ndarray, times: np.ndarray,
         for q in range(NMSQ):
             msq[i, q] = acc_msq[q]
         times[i] = t
+        for k in range(NU):
+            p[P_UPREV + k] = ui[k]  # in force now: what the next call's delay holds
         if avg:
             excitation(t, p, prof, ebuf[cur])  # the input with the ripple, as when resolved
         for j in range(NPOS):

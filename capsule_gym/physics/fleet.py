@@ -10,7 +10,7 @@ owns the arrays of a batch of slots and calls :func:`~.core.advance`.
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -244,19 +244,33 @@ class VehicleSlot:
     plan: StepPlan
 
 
+#: a drawn vehicle: its model config, actuator lag time constant (s) and pure delay (s)
+VehicleVariant = tuple[ModelConfig, float, float]
+
+
 def make_slot(cfg: ModelConfig, speed_kmh: float, interval_s: float, duration_s: float,
               spec: IrregularitySpec, rng: np.random.Generator, *,
-              coil_ripple: bool | None = None, actuator_tau_s: float = 0.0) -> VehicleSlot:
+              coil_ripple: bool | None = None, actuator_tau_s: float = 0.0,
+              vehicle: Callable[[np.random.Generator], VehicleVariant] | None = None
+              ) -> VehicleSlot:
     """The vehicle of ``cfg`` at ``speed_kmh`` over a new guideway drawn from ``rng``.
 
     ``interval_s`` is the output (or control) interval the RK4 step divides, ``duration_s``
     the length of the run the guideway must cover. The work bounds are checked first
-    (:func:`check_work`).
+    (:func:`check_work`). ``vehicle``, if given, draws the vehicle from ``rng`` after the
+    guideway (so a seed's guideway does not depend on it): the model config that replaces
+    ``cfg`` in the parameter row (same design and numerics), and the actuator lag and
+    delay (:func:`~.model.param_row`); ``actuator_tau_s`` is then ignored.
     """
     check_work(cfg, speed_kmh, interval_s, duration_s, spec, coil_ripple=coil_ripple,
                interval_name="interval_s")
     ep = draw_episode(cfg, speed_kmh, duration_s, spec, rng)
-    row = param_row(cfg, speed_kmh, coil_ripple=coil_ripple, actuator_tau_s=actuator_tau_s)
+    if vehicle is None:
+        row = param_row(cfg, speed_kmh, coil_ripple=coil_ripple, actuator_tau_s=actuator_tau_s)
+    else:
+        vcfg, tau, delay = vehicle(rng)
+        row = param_row(vcfg, speed_kmh, coil_ripple=coil_ripple, actuator_tau_s=tau,
+                        actuator_delay_s=delay)
     return VehicleSlot(row, ep.profile, step_plan(cfg, speed_kmh, interval_s, coil_ripple))
 
 

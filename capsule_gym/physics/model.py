@@ -178,10 +178,11 @@ def track_extent(cfg: ModelConfig, speed_kmh: float, duration_s: float,
 
 def param_row(cfg: ModelConfig, speed_kmh: float, *, coil_ripple: bool | None = None,
               actuator_tau_s: float = 0.0, profile_x0_m: float = 0.0,
-              ripple_phase_m: float = 0.0) -> np.ndarray:
+              ripple_phase_m: float = 0.0, actuator_delay_s: float = 0.0) -> np.ndarray:
     """The compiled core's parameter row for one vehicle (layout in :mod:`.core`).
 
-    ``ripple_phase_m`` shifts the coil positions along the track (a new coil phase).
+    ``ripple_phase_m`` shifts the coil positions along the track (a new coil phase);
+    ``actuator_delay_s`` is the pure delay of the commands (:func:`.core.advance`).
     """
     eq = equilibrium(cfg, speed_kmh)
     veh, des, sim = cfg.vehicle, cfg.design, cfg.simulation
@@ -212,6 +213,10 @@ def param_row(cfg: ModelConfig, speed_kmh: float, *, coil_ripple: bool | None = 
     p[core.P_KSL] = veh.secondary_lateral_stiffness_N_m
     p[core.P_CSV] = 0.5 * veh.secondary_vertical_damping_N_s_m
     p[core.P_CSL] = veh.secondary_lateral_damping_N_s_m
+    sec = [core.P_KSV, core.P_KSL, core.P_CSV, core.P_CSL]
+    p[[core.P_KSV_R, core.P_KSL_R, core.P_CSV_R, core.P_CSL_R]] = (
+        p[sec] * np.asarray(veh.secondary_scale_rear))
+    p[sec] *= np.asarray(veh.secondary_scale_front)  # each bogie its own secondary
     p[core.P_LH] = 0.5 * veh.bogie_spacing_m
     p[core.P_BS] = veh.secondary_half_track_m
     p[core.P_HC] = veh.secondary_height_carbody_m
@@ -219,6 +224,7 @@ def param_row(cfg: ModelConfig, speed_kmh: float, *, coil_ripple: bool | None = 
     p[core.P_BM] = veh.magnet_half_track_m
     p[core.P_HM] = veh.magnet_height_m
     p[core.P_TAU] = actuator_tau_s
+    p[core.P_DELAY] = actuator_delay_s
     p[core.P_X0] = profile_x0_m
     p[core.P_DX] = sim.profile_dx_m
     p[core.P_MINV:core.P_MINV + 15] = 1.0 / mass_vector(cfg)

@@ -117,6 +117,10 @@ class VehicleParams:
     primary_damping_ratio_vertical: float
     primary_damping_ratio_lateral: float
     anti_roll_stiffness_N_m_rad: float
+    #: per-bogie factors on the secondary's (k_sv, k_sl, c_sv, c_sl) above, front and rear
+    #: bogie (Table 10 gives one value for both: 1); the vehicle variation draws them apart
+    secondary_scale_front: tuple[float, float, float, float]
+    secondary_scale_rear: tuple[float, float, float, float]
 
     def __post_init__(self) -> None:
         check_positive(
@@ -139,6 +143,12 @@ class VehicleParams:
             )
         check_finite(self, "magnet_x_m", "magnet_height_m", "secondary_height_carbody_m",
                      "secondary_height_bogie_m")
+        for f in ("secondary_scale_front", "secondary_scale_rear"):
+            sc = getattr(self, f)
+            if len(sc) != 4 or not all(math.isfinite(x) for x in sc) or min(sc[:2]) <= 0 \
+                    or min(sc[2:]) < 0:
+                raise ConfigError(f"{f}: expected 4 factors on k_sv, k_sl (> 0) and c_sv, "
+                                  f"c_sl (>= 0), got {sc!r}")
         half = 0.5 * self.bogie_spacing_m
         if max(abs(x) for x in self.magnet_x_m) >= half:
             raise ConfigError(f"magnet_x_m: each |x| must be < bogie_spacing_m / 2 = {half:g} m "

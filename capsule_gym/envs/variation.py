@@ -1,0 +1,396 @@
+"""Vehicle variation: the ways a real vehicle differs from the nominal model.
+
+A controller is designed on the nominal model (Table 10 and ``configs/``) and must run on
+vehicles that differ from it: payload, secondary suspension per bogie, the EDS primary
+damping (which the paper does not give), actuator bandwidth and delay, sensor noise and
+bias. A :class:`VariationSpec` states the range of each; the env draws one
+:class:`VehicleDraw` per episode from its ``np_random`` (after the guideway, so a seed's
+guideway is the same with or without variation) and reports it in ``info["variation"]``.
+The controllers are never told the draw.
+
+Named specs (presets) are in ``configs/variation.yaml``, each range with its source or
+reasoning; ``none`` (``{}``) is the nominal vehicle. A spec maps parameter names
+(:data:`PARAMETERS`) to a range ``[lo, hi]`` (drawn uniformly) or one number (fixed, drawn
+from nothing). Relative parameters are fractions of the nominal value (``payload: [0, 0.3]``:
+the carbody mass and its inertias 0-30 % above Table 10's); absolute ones are in the unit
+their name ends with. Per-bogie parameters are drawn for the front and the rear bogie
+independently; bias parameters once per sensor channel.
+
+:func:`apply_to_model` gives the :class:`~capsule_gym.physics.params.ModelConfig` of a drawn
+vehicle, so that ``linearize(apply_to_model(cfg, draw), speed_kmh)`` is its linear model; the
+actuator and sensor values stay in the draw (they are not in the model config).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import itertools
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from ..config import ConfigError, config_dir, is_number, load_yaml
+from ..physics.params import ModelConfig
+
+#: sensor channels: 6 accelerometers (the actuator points), 16 vertical + 8 lateral magnet
+#: gaps, 6 secondary strokes (the ``sensors`` observation's order)
+N_ACCELEROMETERS = 6
+N_GAPS = 24
+N_STROKES = 6
+
+
+@dataclass(frozen=True)
+class Parameter:
+    """One varied parameter: ``kind`` ``relative`` (fraction of nominal) or ``absolute``
+    (SI, the unit of its name); ``bounds`` the physically allowed [lo, hi] of a range;
+    ``per``: ``vehicle``, ``bogie`` (front and rear drawn apart) or ``channel`` (every
+    sensor channel drawn apart)."""
+
+    kind: str
+    bounds: tuple[float, float]
+    per: str
+    about: str
+
+
+#: the varied parameters, in their draw order (a spec's draw consumes the generator in
+#: this order, only for the ranged ones)
+PARAMETERS: dict[str, Parameter] = {
+    "payload": Parameter("relative", (-0.5, 1.0), "vehicle",
+                         "carbody mass and its roll, pitch and yaw inertias"),
+    "secondary_vertical_stiffness": Parameter("relative", (-0.9, 2.0), "bogie",
+                                              "secondary vertical stiffness k_sv"),
+    "secondary_lateral_stiffness": Parameter("relative", (-0.9, 2.0), "bogie",
+                                             "secondary lateral stiffness k_sl"),
+    "secondary_vertical_damping": Parameter("relative", (-1.0, 2.0), "bogie",
+                                            "secondary vertical damping c_sv"),
+    "secondary_lateral_damping": Parameter("relative", (-1.0, 2.0), "bogie",
+                                           "secondary lateral damping c_sl"),
+    "primary_damping_vertical": Parameter("relative", (-1.0, 10.0), "vehicle",
+                                          "EDS primary (magnetic) vertical damping ratio"),
+    "primary_damping_lateral": Parameter("relative", (-1.0, 10.0), "vehicle",
+                                         "EDS primary (magnetic) lateral damping ratio"),
+    "actuator_bandwidth_hz": Parameter("absolute", (0.1, 1000.0), "vehicle",
+                                       "actuator first-order lag bandwidth (Hz)"),
+    "actuator_delay_s": Parameter("absolute", (0.0, 1.0), "vehicle",
+                                  "pure actuator / computation delay (s), at most one "
+                                  "control interval"),
+    "accelerometer_noise": Parameter("relative", (-1.0, 100.0), "vehicle",
+                                     "accelerometer noise 1-sigma (env.sensors)"),
+    "accelerometer_bias_m_s2": Parameter("absolute", (-1.0, 1.0), "channel",
+                                         "accelerometer bias per channel (m/s^2)"),
+    "gap_noise": Parameter("relative", (-1.0, 100.0), "vehicle",
+                           "magnet gap sensor noise 1-sigma (env.sensors), also the preview"),
+    "gap_bias_m": Parameter("absolute", (-0.01, 0.01), "channel",
+                            "magnet gap sensor bias per channel (m)"),
+    "stroke_noise": Parameter("relative", (-1.0, 100.0), "vehicle",
+                              "secondary stroke sensor noise 1-sigma (env.sensors)"),
+    "stroke_bias_m": Parameter("absolute", (-0.01, 0.01), "channel",
+                               "secondary stroke sensor bias per channel (m)"),
+}
+_CHANNELS = {"accelerometer_bias_m_s2": N_ACCELEROMETERS, "gap_bias_m": N_GAPS,
+             "stroke_bias_m": N_STROKES}
+#: the model parameters (in the model config, varied at :meth:`VariationSpec.corners`)
+MODEL_PARAMETERS: tuple[str, ...] = (
+    "payload", "secondary_vertical_stiffness", "secondary_lateral_stiffness",
+    "secondary_vertical_damping", "secondary_lateral_damping", "primary_damping_vertical",
+    "primary_damping_lateral")
+
+Pair = tuple[float, float]
+
+
+@dataclass(frozen=True)
+class VehicleDraw:
+    """One vehicle's values, in SI units (per-bogie pairs: front, rear).
+
+    :meth:`nominal` is the model's vehicle; :meth:`VariationSpec.draw` draws one.
+    ``as_dict()`` is what ``info["variation"]`` reports.
+    """
+
+    carbody_mass_kg: float
+    carbody_roll_inertia_kg_m2: float
+    carbody_pitch_inertia_kg_m2: float
+    carbody_yaw_inertia_kg_m2: float
+    secondary_vertical_stiffness_N_m: Pair
+    secondary_lateral_stiffness_N_m: Pair
+    secondary_vertical_damping_N_s_m: Pair
+    secondary_lateral_damping_N_s_m: Pair
+    primary_damping_ratio_vertical: float
+    primary_damping_ratio_lateral: float
+    actuator_bandwidth_hz: float
+    actuator_delay_s: float
+    accelerometer_noise_m_s2: float
+    accelerometer_bias_m_s2: tuple[float, ...]
+    gap_noise_m: float
+    gap_bias_m: tuple[float, ...]
+    stroke_noise_m: float
+    stroke_bias_m: tuple[float, ...]
+
+    @property
+    def actuator_tau_s(self) -> float:
+        """First-order lag time constant 1 / (2 pi f) (s); 0 for an ideal actuator (f = 0)."""
+        f = self.actuator_bandwidth_hz
+        return 0.0 if f == 0 else 1.0 / (2.0 * math.pi * f)
+
+    @classmethod
+    def nominal(cls, cfg: ModelConfig, *, actuator_bandwidth_hz: float | None = None,
+                accelerometer_noise_m_s2: float | None = None, gap_noise_m: float | None = None,
+                stroke_noise_m: float | None = None) -> VehicleDraw:
+        """The nominal vehicle of ``cfg``: its masses and suspension, no delay, no bias.
+
+        The actuator bandwidth and sensor noise not given are ``configs/env.yaml``'s
+        (``actuator.bandwidth_hz``, ``sensors``); the env passes its own.
+        """
+        if None in (actuator_bandwidth_hz, accelerometer_noise_m_s2, gap_noise_m,
+                    stroke_noise_m):
+            env = load_yaml(config_dir() / "env.yaml")
+            act, sen = env["actuator"], env["sensors"]
+            if actuator_bandwidth_hz is None:
+                actuator_bandwidth_hz = float(act["bandwidth_hz"])
+            if accelerometer_noise_m_s2 is None:
+                accelerometer_noise_m_s2 = float(sen["accelerometer_noise_m_s2"])
+            if gap_noise_m is None:
+                gap_noise_m = float(sen["gap_noise_m"])
+            if stroke_noise_m is None:
+                stroke_noise_m = float(sen["stroke_noise_m"])
+        v = cfg.vehicle
+        front, rear = v.secondary_scale_front, v.secondary_scale_rear
+        base = (v.secondary_vertical_stiffness_N_m, v.secondary_lateral_stiffness_N_m,
+                v.secondary_vertical_damping_N_s_m, v.secondary_lateral_damping_N_s_m)
+        sec = [(b * f, b * r) for b, f, r in zip(base, front, rear, strict=True)]
+        return cls(
+            carbody_mass_kg=v.carbody_mass_kg,
+            carbody_roll_inertia_kg_m2=v.carbody_roll_inertia_kg_m2,
+            carbody_pitch_inertia_kg_m2=v.carbody_pitch_inertia_kg_m2,
+            carbody_yaw_inertia_kg_m2=v.carbody_yaw_inertia_kg_m2,
+            secondary_vertical_stiffness_N_m=sec[0],
+            secondary_lateral_stiffness_N_m=sec[1],
+            secondary_vertical_damping_N_s_m=sec[2],
+            secondary_lateral_damping_N_s_m=sec[3],
+            primary_damping_ratio_vertical=v.primary_damping_ratio_vertical,
+            primary_damping_ratio_lateral=v.primary_damping_ratio_lateral,
+            actuator_bandwidth_hz=float(actuator_bandwidth_hz),  # type: ignore[arg-type]
+            actuator_delay_s=0.0,
+            accelerometer_noise_m_s2=float(accelerometer_noise_m_s2),  # type: ignore[arg-type]
+            accelerometer_bias_m_s2=(0.0,) * N_ACCELEROMETERS,
+            gap_noise_m=float(gap_noise_m),  # type: ignore[arg-type]
+            gap_bias_m=(0.0,) * N_GAPS,
+            stroke_noise_m=float(stroke_noise_m),  # type: ignore[arg-type]
+            stroke_bias_m=(0.0,) * N_STROKES,
+        )
+
+    def as_dict(self) -> dict[str, Any]:
+        """The draw as a JSON-able mapping (floats and tuples of floats), what
+        ``info["variation"]`` reports."""
+        return {f.name: getattr(self, f.name) for f in dataclasses.fields(self)}
+
+
+def _nominal_of(cfg_or_draw: ModelConfig | VehicleDraw) -> VehicleDraw:
+    if isinstance(cfg_or_draw, VehicleDraw):
+        return cfg_or_draw
+    return VehicleDraw.nominal(cfg_or_draw)
+
+
+def _range(value: object, key: str, par: Parameter) -> tuple[float, float]:
+    lo_b, hi_b = par.bounds
+    allowed = (f"allowed: a number or a range [lo, hi] with {lo_b:g} <= lo <= hi <= {hi_b:g}"
+               f" ({par.kind}{', a fraction of nominal' if par.kind == 'relative' else ''})")
+    if is_number(value):
+        lo = hi = float(value)  # type: ignore[arg-type]
+    elif isinstance(value, list | tuple) and len(value) == 2 and all(map(is_number, value)):
+        lo, hi = float(value[0]), float(value[1])
+    else:
+        raise ConfigError(f"{key}: got {value!r}; {allowed}")
+    if not (math.isfinite(lo) and math.isfinite(hi)):
+        raise ConfigError(f"{key}: {value!r} is not finite; {allowed}")
+    if lo > hi:
+        raise ConfigError(f"{key}: lo > hi in {value!r}; {allowed}")
+    if lo < lo_b or hi > hi_b:
+        raise ConfigError(f"{key}: {value!r} outside the physical bounds; {allowed}")
+    return lo, hi
+
+
+@dataclass(frozen=True)
+class VariationSpec:
+    """A validated variation: parameter name -> (lo, hi), in :data:`PARAMETERS` order.
+
+    Build it with :func:`resolve_variation` (a preset name, a mapping or ``None``).
+    """
+
+    ranges: tuple[tuple[str, float, float], ...] = ()
+    name: str = ""
+
+    @property
+    def is_nominal(self) -> bool:
+        """True for the nominal vehicle (no parameter varied: ``none``)."""
+        return not self.ranges
+
+    def get(self, key: str) -> tuple[float, float] | None:
+        """The (lo, hi) of parameter ``key``, or None if it is not varied."""
+        for k, lo, hi in self.ranges:
+            if k == key:
+                return lo, hi
+        return None
+
+    def as_dict(self) -> dict[str, list[float]]:
+        """The spec as a mapping that :func:`resolve_variation` accepts (JSON-able)."""
+        return {k: [lo, hi] for k, lo, hi in self.ranges}
+
+    def draw(self, rng: np.random.Generator, nominal: ModelConfig | VehicleDraw
+             ) -> VehicleDraw:
+        """One vehicle drawn from ``rng``: each ranged parameter uniformly in [lo, hi] (in
+        :data:`PARAMETERS` order; per bogie front then rear; per channel in observation
+        order); fixed ones take their value and draw nothing. ``nominal``: the nominal
+        vehicle (a model config: :meth:`VehicleDraw.nominal` with ``configs/env.yaml``'s
+        actuator and sensors)."""
+        values: dict[str, np.ndarray] = {}
+        for key, lo, hi in self.ranges:
+            par = PARAMETERS[key]
+            size = 2 if par.per == "bogie" else _CHANNELS.get(key, 1)
+            values[key] = (rng.uniform(lo, hi, size) if hi > lo else np.full(size, lo))
+        return _vehicle(_nominal_of(nominal), values)
+
+    def corners(self, nominal: ModelConfig | VehicleDraw) -> list[VehicleDraw]:
+        """The extremes of the ranged model parameters (:data:`MODEL_PARAMETERS`): every
+        combination of their lo / hi, 2^k vehicles for k ranged ones (per-bogie parameters
+        at the same extreme on both bogies), the actuator and sensors nominal. For the
+        closed-loop stability checks of linear designs (``linearize(apply_to_model(cfg,
+        corner), speed_kmh)``)."""
+        base = _nominal_of(nominal)
+        ranged = [(k, lo, hi) for k, lo, hi in self.ranges
+                  if k in MODEL_PARAMETERS and hi > lo]
+        fixed = {k: np.full(2 if PARAMETERS[k].per == "bogie" else 1, lo)
+                 for k, lo, hi in self.ranges if k in MODEL_PARAMETERS and hi == lo}
+        out = []
+        for pick in itertools.product(*[(lo, hi) for _, lo, hi in ranged]):
+            values = dict(fixed)
+            for (k, _, _), x in zip(ranged, pick, strict=True):
+                values[k] = np.full(2 if PARAMETERS[k].per == "bogie" else 1, x)
+            out.append(_vehicle(base, values, model_only=True))
+        return out
+
+
+def _vehicle(nom: VehicleDraw, values: Mapping[str, np.ndarray], model_only: bool = False
+             ) -> VehicleDraw:
+    """``nom`` with the drawn ``values`` (relative: fractions; absolute: SI) applied."""
+
+    def rel(key: str, x: float, i: int = 0) -> float:
+        return x * (1.0 + float(values[key][i])) if key in values else x
+
+    def pair(key: str, xs: Pair) -> Pair:
+        return (rel(key, xs[0], 0), rel(key, xs[1], 1)) if key in values else xs
+
+    def absolute(key: str, x: float) -> float:
+        return float(values[key][0]) if key in values and not model_only else x
+
+    def bias(key: str, xs: tuple[float, ...]) -> tuple[float, ...]:
+        if key not in values or model_only:
+            return xs
+        return tuple(float(b) for b in np.broadcast_to(values[key], (len(xs),)))
+
+    def noise(key: str, x: float) -> float:
+        return x if model_only else rel(key, x)
+
+    return VehicleDraw(
+        carbody_mass_kg=rel("payload", nom.carbody_mass_kg),
+        carbody_roll_inertia_kg_m2=rel("payload", nom.carbody_roll_inertia_kg_m2),
+        carbody_pitch_inertia_kg_m2=rel("payload", nom.carbody_pitch_inertia_kg_m2),
+        carbody_yaw_inertia_kg_m2=rel("payload", nom.carbody_yaw_inertia_kg_m2),
+        secondary_vertical_stiffness_N_m=pair("secondary_vertical_stiffness",
+                                              nom.secondary_vertical_stiffness_N_m),
+        secondary_lateral_stiffness_N_m=pair("secondary_lateral_stiffness",
+                                             nom.secondary_lateral_stiffness_N_m),
+        secondary_vertical_damping_N_s_m=pair("secondary_vertical_damping",
+                                              nom.secondary_vertical_damping_N_s_m),
+        secondary_lateral_damping_N_s_m=pair("secondary_lateral_damping",
+                                             nom.secondary_lateral_damping_N_s_m),
+        primary_damping_ratio_vertical=rel("primary_damping_vertical",
+                                           nom.primary_damping_ratio_vertical),
+        primary_damping_ratio_lateral=rel("primary_damping_lateral",
+                                          nom.primary_damping_ratio_lateral),
+        actuator_bandwidth_hz=absolute("actuator_bandwidth_hz", nom.actuator_bandwidth_hz),
+        actuator_delay_s=absolute("actuator_delay_s", nom.actuator_delay_s),
+        accelerometer_noise_m_s2=noise("accelerometer_noise", nom.accelerometer_noise_m_s2),
+        accelerometer_bias_m_s2=bias("accelerometer_bias_m_s2", nom.accelerometer_bias_m_s2),
+        gap_noise_m=noise("gap_noise", nom.gap_noise_m),
+        gap_bias_m=bias("gap_bias_m", nom.gap_bias_m),
+        stroke_noise_m=noise("stroke_noise", nom.stroke_noise_m),
+        stroke_bias_m=bias("stroke_bias_m", nom.stroke_bias_m),
+    )
+
+
+def apply_to_model(cfg: ModelConfig, draw: VehicleDraw) -> ModelConfig:
+    """The model config of the drawn vehicle: ``cfg`` with the draw's carbody mass and
+    inertias, per-bogie secondary (as ``secondary_scale_front`` / ``_rear`` on Table 10's
+    values) and primary damping ratios. The actuator and sensor values are not in it."""
+    v = cfg.vehicle
+    base = (v.secondary_vertical_stiffness_N_m, v.secondary_lateral_stiffness_N_m,
+            v.secondary_vertical_damping_N_s_m, v.secondary_lateral_damping_N_s_m)
+    sec = (draw.secondary_vertical_stiffness_N_m, draw.secondary_lateral_stiffness_N_m,
+           draw.secondary_vertical_damping_N_s_m, draw.secondary_lateral_damping_N_s_m)
+
+    def scale(i: int) -> tuple[float, float, float, float]:
+        return tuple(s[i] / b if b != 0 else 1.0  # type: ignore[return-value]
+                     for s, b in zip(sec, base, strict=True))
+
+    veh = dataclasses.replace(
+        v, carbody_mass_kg=draw.carbody_mass_kg,
+        carbody_roll_inertia_kg_m2=draw.carbody_roll_inertia_kg_m2,
+        carbody_pitch_inertia_kg_m2=draw.carbody_pitch_inertia_kg_m2,
+        carbody_yaw_inertia_kg_m2=draw.carbody_yaw_inertia_kg_m2,
+        secondary_scale_front=scale(0), secondary_scale_rear=scale(1),
+        primary_damping_ratio_vertical=draw.primary_damping_ratio_vertical,
+        primary_damping_ratio_lateral=draw.primary_damping_ratio_lateral)
+    return dataclasses.replace(cfg, vehicle=veh)
+
+
+def variation_presets() -> dict[str, Any]:
+    """The named specs of ``configs/variation.yaml`` (section ``presets``)."""
+    data = load_yaml(config_dir() / "variation.yaml")
+    presets = data.get("presets") if isinstance(data, Mapping) else None
+    if not isinstance(presets, Mapping):
+        raise ConfigError("variation.yaml: section presets: expected a mapping of name -> spec")
+    return dict(presets)
+
+
+def variation_seeds(name: str) -> list[int]:
+    """The seeds of ``configs/variation.yaml``'s ``seeds`` section ``name`` (``[first,
+    count]``): ``robust_benchmark`` (held out) or ``tuning`` (for robust gain tuning)."""
+    data = load_yaml(config_dir() / "variation.yaml").get("seeds", {})
+    first, count = data[name]
+    return [int(first) + k for k in range(int(count))]
+
+
+def resolve_variation(value: str | Mapping[str, Any] | VariationSpec | None,
+                      where: str = "variation") -> VariationSpec:
+    """A variation setting as a validated :class:`VariationSpec`.
+
+    ``value``: a preset name of ``configs/variation.yaml``, a spec mapping (parameter ->
+    number or [lo, hi]), a spec, or ``None`` (the nominal vehicle, as ``"none"``). Unknown
+    names, parameters and bad ranges raise a one-line :class:`ConfigError` naming
+    ``where``'s key and the allowed values.
+    """
+    if isinstance(value, VariationSpec):
+        return value
+    name = ""
+    if value is None:
+        value = "none"
+    if isinstance(value, str):
+        presets = variation_presets()
+        if value not in presets:
+            raise ConfigError(f"{where}: {value!r} is not a variation preset; allowed values: "
+                              + ", ".join(presets) + ", or a spec mapping")
+        name, value = value, presets[value] or {}
+    if not isinstance(value, Mapping):
+        raise ConfigError(f"{where}: expected a preset name ("
+                          + ", ".join(variation_presets()) + ") or a mapping of parameter -> "
+                          f"range; got {type(value).__name__}")
+    unknown = sorted(str(k) for k in value if k not in PARAMETERS)
+    if unknown:
+        raise ConfigError(f"{where}.{unknown[0]}: unknown parameter; allowed: "
+                          + ", ".join(PARAMETERS))
+    ranges = tuple((k, *_range(value[k], f"{where}.{k}", par))
+                   for k, par in PARAMETERS.items() if k in value)
+    return VariationSpec(ranges, name)
