@@ -385,11 +385,11 @@ def advance(
     the interval is a quadratic form in them, so rewards need no extra pass.
 
     **Actuator delay.** The commands ``u`` of a call take effect ``params[i, P_DELAY]``
-    seconds after the call's start (0 to one output interval; 0: at once, the same
-    arithmetic as without the delay); until then the commands in force at the end of the
-    previous call hold (``params[i, P_UPREV:P_UPREV + NU]``, which the call then sets to
-    ``u``; 0 for a vehicle just loaded). The RK4 step that the switch falls inside is split
-    in two at the switch, so the delay is exact, not rounded to the step.
+    seconds after the call's start (0: at once, the same arithmetic as without the delay;
+    the env keeps it within one control interval); until then the commands in force at
+    the end of the previous call hold (``params[i, P_UPREV:P_UPREV + NU]``, which the call
+    then sets to ``u``; 0 for a vehicle just loaded). The RK4 step that the switch falls
+    inside is split in two at the switch, so the delay is exact, not rounded to the step.
 
     A vehicle whose state stops being finite within an output interval is put back to
     the start of that interval and frozen with ``status`` set; the caller raises or
@@ -826,8 +826,8 @@ def _advance_claimed(claim: np.ndarray, states: np.ndarray, times: np.ndarray,
             for j in range(nsub[i]):
                 ea = ebuf[cur]
                 eb = ebuf[1 - cur]
-                # the delayed command: u_prev until delay s into the call's first interval
-                sw = -1.0 if o > 0 else switch - j  # switch time in steps from this one
+                # the delayed command: uprev until delay s into the call
+                sw = switch - (o * nsub[i] + j)  # the switch, in RK4 steps from this one
                 if sw <= 0.0:  # the new command over the whole step (no delay: always)
                     excitation(t + 0.5 * h, ps, prof, eh)
                     excitation(t + h, ps, prof, eb)

@@ -1,0 +1,88 @@
+"""Issue 22's robustness table: controllers designed on the nominal vehicle, run on vehicles
+that differ from it by one fixed amount each (the env's ``variation`` with fixed values).
+
+``python agents/robustness_table.py [--design A] [--speed 600] [--seeds 3]
+[--controllers passive,skyhook,lqr,policy] [--out results/robustness_A.json]``
+
+Every controller is made from the nominal settings (:func:`capsule_gym.studies.benchmark`'s
+controller factory) and never told the vehicle; the benchmark's first held-out seeds,
+`paper` guideway, 30 s, coil ripple on. Prints a markdown table of the mean RMS carbody
+acceleration (vertical / lateral, mm/s^2) over the seeds (an ended episode's RMS up to its
+end) and the episodes ended, and writes
+every episode's metrics as JSON to ``--out``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from capsule_gym.control.evaluate import run_episodes
+from capsule_gym.control.policy import shipped_policy_dir
+from capsule_gym.io import write_atomic
+from capsule_gym.studies.benchmark import HELD_OUT_SEED0, _controller
+
+#: (label, variation spec): one parameter off its nominal value per row
+VEHICLES: tuple[tuple[str, dict[str, Any] | str], ...] = (
+    ("nominal", "none"),
+    ("secondary stiffness -10 %", {"secondary_vertical_stiffness": -0.10,
+                                   "secondary_lateral_stiffness": -0.10}),
+    ("secondary stiffness -20 %", {"secondary_vertical_stiffness": -0.20,
+                                   "secondary_lateral_stiffness": -0.20}),
+    ("secondary damping -30 %", {"secondary_vertical_damping": -0.30,
+                                 "secondary_lateral_damping": -0.30}),
+    ("actuator bandwidth 4 Hz (10 Hz nominal)", {"actuator_bandwidth_hz": 4.0}),
+    ("actuator delay 10 ms", {"actuator_delay_s": 0.010}),
+    ("carbody mass +30 %", {"payload": 0.30}),
+)
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--design", default="A")
+    ap.add_argument("--speed", type=float, default=600.0)
+    ap.add_argument("--seeds", type=int, default=3)
+    ap.add_argument("--irregularity", default="paper")
+    ap.add_argument("--controllers", default="passive,skyhook,lqr,policy")
+    ap.add_argument("--out", default=None, help="JSON of every episode's metrics")
+    args = ap.parse_args(argv)
+    seeds = [HELD_OUT_SEED0 + k for k in range(args.seeds)]
+    names = args.controllers.split(",")
+    rows: list[dict[str, Any]] = []
+    cells: dict[tuple[str, str], str] = {}
+    for label, variation in VEHICLES:
+        for c in names:
+            base = {"design": args.design, "speed_kmh": args.speed,
+                    "irregularity": args.irregularity}
+            # the controller is made on the nominal settings, the env varies the vehicle
+            ctl, kw = _controller(c, args.design, base, shipped_policy_dir())
+            ms = run_episodes(ctl.act, seeds, {**kw, "variation": variation}, reset=ctl.reset)
+            ended = sum(m.terminated for m in ms)
+            if ended < len(ms):  # the mean over all episodes, an ended one up to its end
+                v = 1e3 * np.mean([m.rms_acc_vertical for m in ms])
+                lat = 1e3 * np.mean([m.rms_acc_lateral for m in ms])
+                cell = f"{v:.2f} / {lat:.2f}"
+                if ended:
+                    cell += f", {ended} of {len(ms)} episodes ended"
+            else:
+                cell = f"all {len(ms)} episodes ended"
+            cells[(label, c)] = cell
+            rows += [{"vehicle": label, "variation": variation, "controller": c,
+                      **m.as_dict()} for m in ms]
+            print(f"{label:42s} {c:12s} {cell}", file=sys.stderr, flush=True)
+    print(f"| vehicle | {' | '.join(names)} |")
+    print("|---|" + "---|" * len(names))
+    for label, _ in VEHICLES:
+        print(f"| {label} | " + " | ".join(cells[(label, c)] for c in names) + " |")
+    if args.out:
+        write_atomic(Path(args.out), json.dumps(rows, indent=1) + "\n")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
