@@ -187,9 +187,13 @@ class VehicleDraw:
         return {f.name: getattr(self, f.name) for f in dataclasses.fields(self)}
 
 
-def _nominal_of(cfg_or_draw: ModelConfig | VehicleDraw) -> VehicleDraw:
+def _nominal_of(cfg_or_draw: ModelConfig | VehicleDraw | None) -> VehicleDraw:
     if isinstance(cfg_or_draw, VehicleDraw):
         return cfg_or_draw
+    if cfg_or_draw is None:  # the shipped vehicle: configs/vehicle.yaml, every design's
+        from ..physics.params import load_model_config
+
+        cfg_or_draw = load_model_config("A")
     return VehicleDraw.nominal(cfg_or_draw)
 
 
@@ -238,13 +242,13 @@ class VariationSpec:
         """The spec as a mapping that :func:`resolve_variation` accepts (JSON-able)."""
         return {k: [lo, hi] for k, lo, hi in self.ranges}
 
-    def draw(self, rng: np.random.Generator, nominal: ModelConfig | VehicleDraw
+    def draw(self, rng: np.random.Generator, nominal: ModelConfig | VehicleDraw | None = None
              ) -> VehicleDraw:
         """One vehicle drawn from ``rng``: each ranged parameter uniformly in [lo, hi] (in
         :data:`PARAMETERS` order; per bogie front then rear; per channel in observation
         order); fixed ones take their value and draw nothing. ``nominal``: the nominal
         vehicle (a model config: :meth:`VehicleDraw.nominal` with ``configs/env.yaml``'s
-        actuator and sensors)."""
+        actuator and sensors; None: the shipped vehicle, the same for every design)."""
         values: dict[str, np.ndarray] = {}
         for key, lo, hi in self.ranges:
             par = PARAMETERS[key]
@@ -252,12 +256,13 @@ class VariationSpec:
             values[key] = (rng.uniform(lo, hi, size) if hi > lo else np.full(size, lo))
         return _vehicle(_nominal_of(nominal), values)
 
-    def corners(self, nominal: ModelConfig | VehicleDraw) -> list[VehicleDraw]:
+    def corners(self, nominal: ModelConfig | VehicleDraw | None = None) -> list[VehicleDraw]:
         """The extremes of the ranged model parameters (:data:`MODEL_PARAMETERS`): every
         combination of their lo / hi, 2^k vehicles for k ranged ones (per-bogie parameters
         at the same extreme on both bogies), the actuator and sensors nominal. For the
         closed-loop stability checks of linear designs (``linearize(apply_to_model(cfg,
-        corner), speed_kmh)``)."""
+        corner), speed_kmh)``). ``nominal`` as in :meth:`draw` (None: the shipped vehicle,
+        which every design shares)."""
         base = _nominal_of(nominal)
         ranged = [(k, lo, hi) for k, lo, hi in self.ranges
                   if k in MODEL_PARAMETERS and hi > lo]

@@ -14,6 +14,14 @@ with the coil ripple on, for the full episode. The benchmark writes into ``--out
   from the data (met or missed, with the numbers);
 * ``benchmark_rms_<scenario>.png``, ``benchmark_iso_<scenario>.png``: bar charts.
 
+``robust`` (opt-in: ``--scenarios robust``): the controllers, designed on the nominal
+vehicle, run on held-out vehicle draws of the ``realistic`` variation
+(``configs/variation.yaml``: its ``robust_benchmark`` seeds, which no tuning uses) on the
+`paper` and the `rough` guideway at 600 km/h (as ``robust_paper`` and ``robust_rough``).
+Its tables give per controller the mean and the worst draw's RMS, the episodes ended
+(counted apart, never averaged in), the peak stroke use and force;
+``benchmark_robust_<guideway>.png`` plots them.
+
 The benchmark measures physical quantities (RMS, ISO 2631, Sperling), not the reward.
 """
 
@@ -38,6 +46,7 @@ from ..control.controllers import Controller, make_controller
 from ..control.evaluate import EpisodeMetrics, run_episodes
 from ..control.policy import PolicyController, policy_env_kwargs, shipped_policy_dir
 from ..envs.settings import env_default, make_settings
+from ..envs.variation import variation_seeds
 from ..io import save_figure, write_atomic
 from ..physics import core
 from ..physics.params import check_design
@@ -68,6 +77,9 @@ class Scenario:
     irregularity: str
     speeds_kmh: tuple[float, ...] | None  # None: the benchmark's ``speeds``
     about: str
+    variation: str = "none"  # the vehicle variation preset (configs/variation.yaml)
+    seeds: str | None = None  # its ``seeds`` section; None: the held-out benchmark seeds
+    parts: tuple[str, ...] = ()  # a group of scenarios (:data:`SCENARIO_PARTS`), run as them
 
 
 #: ``rough``: German low interference over its full band. German high interference (and
@@ -80,7 +92,26 @@ SCENARIOS: dict[str, Scenario] = {
     "paper": Scenario("paper", "paper", None, "the guideway calibrated to the paper"),
     "rough": Scenario("rough", "german-low", (600.0,),
                       "German high-speed spectrum, low interference, full band 1.5-305 m"),
+    "robust": Scenario("robust", "paper", (600.0,), "held-out realistic vehicle draws on "
+                       "`paper` and `rough`", "realistic", "robust_benchmark",
+                       ("robust_paper", "robust_rough")),
 }
+#: the parts of a scenario group (``robust``): each a guideway with the group's vehicles
+SCENARIO_PARTS: dict[str, Scenario] = {
+    "robust_paper": Scenario("robust_paper", "paper", (600.0,), "held-out realistic "
+                             "vehicle draws, the paper's guideway", "realistic",
+                             "robust_benchmark"),
+    "robust_rough": Scenario("robust_rough", "german-low", (600.0,), "held-out realistic "
+                             "vehicle draws, German low interference", "realistic",
+                             "robust_benchmark"),
+}
+#: the scenarios of a default run (``robust`` is opt-in)
+DEFAULT_SCENARIOS: tuple[str, ...] = ("paper", "rough")
+
+
+def scenario(name: str) -> Scenario:
+    """The scenario (or scenario part) ``name``."""
+    return SCENARIOS[name] if name in SCENARIOS else SCENARIO_PARTS[name]
 METRICS: tuple[str, ...] = (
     "rms_acc_vertical", "rms_acc_lateral", "iso_acc_vertical", "iso_acc_lateral",
     "sperling_vertical", "sperling_lateral", "peak_force_kN", "stroke_use",
@@ -132,7 +163,7 @@ def run_benchmark(out: str | Path, designs: Sequence[str] = ("A", "B", "C"),
                   coil_ripple: bool = True, policy_dir: str | Path | None = None,
                   progress: Callable[[str], None] | None = None,
                   allow_pickle: bool = False,
-                  scenarios: Sequence[str] = tuple(SCENARIOS),
+                  scenarios: Sequence[str] = DEFAULT_SCENARIOS,
                   jobs: int | None = 1) -> dict[str, Any]:
     """Run the benchmark and write its files; returns paths and the summary tables.
 
@@ -174,18 +205,24 @@ def run_benchmark(out: str | Path, designs: Sequence[str] = ("A", "B", "C"),
                           f"got {n_seeds}")
     pdir = Path(policy_dir) if policy_dir else shipped_policy_dir()
     seeds = [HELD_OUT_SEED0 + k for k in range(n_seeds)]
+    scenarios = [p for sc in scenarios for p in (SCENARIOS[sc].parts or (sc,))]
     keys = [(sc, c, d, float(v)) for sc in scenarios
-            for v in (SCENARIOS[sc].speeds_kmh or speeds) for d in designs for c in controllers]
+            for v in (scenario(sc).speeds_kmh or speeds) for d in designs for c in controllers]
 
     def env_kwargs(sc: str, d: str, v: float) -> dict[str, Any]:
         return {"design": d, "speed_kmh": v, "duration_s": duration_s,
-                "coil_ripple": coil_ripple, "irregularity": SCENARIOS[sc].irregularity}
+                "coil_ripple": coil_ripple, "irregularity": scenario(sc).irregularity,
+                "variation": scenario(sc).variation}
+
+    def seeds_of(sc: str) -> list[int]:
+        name = scenario(sc).seeds
+        return variation_seeds(name) if name else seeds
 
     # every controller (each policy folder: present, safe format, matching settings) loads
     # before any episode runs
     for sc, c, d, v in dict.fromkeys((keys[0][0], c, d, keys[0][3]) for _, c, d, _ in keys):
         _controller(c, d, env_kwargs(sc, d, v), pdir, allow_pickle)
-    cells = [_Cell(c, d, env_kwargs(sc, d, v), pdir, allow_pickle, seeds,
+    cells = [_Cell(c, d, env_kwargs(sc, d, v), pdir, allow_pickle, seeds_of(sc),
                    f"{sc} {c} {d} {v:g} km/h") for sc, c, d, v in keys]
     if jobs is None:
         steps = len(cells) * duration_s * float(env_default("control_hz"))
@@ -204,14 +241,18 @@ def run_benchmark(out: str | Path, designs: Sequence[str] = ("A", "B", "C"),
     write_atomic(out / "benchmark.md", md)
     figs: dict[str, Path] = {}
     for sc in scenarios:
-        figs.update(plot(tables[sc], out, designs, SCENARIOS[sc].speeds_kmh or speeds,
+        if scenario(sc).seeds:  # vehicle draws: the robust summary's plot
+            figs.update(plot_robust(robust_summary([r for r in rows if r.scenario == sc]),
+                                    out, designs, controllers, sc))
+            continue
+        figs.update(plot(tables[sc], out, designs, scenario(sc).speeds_kmh or speeds,
                          controllers, suffix=f"_{sc}", title=sc))
     if progress:
         progress(f"benchmark: {len(rows)} episodes in {wall:.0f} s "
                  f"({processes} processes); wrote {out}")
     return {"csv": out / "benchmark.csv", "md": out / "benchmark.md", "figures": figs,
             "tables": tables, "table": tables[scenarios[0]], "wall_s": wall,
-            "targets": targets(tables)}
+            "targets": targets(tables) + robust_targets(rows)}
 
 
 @dataclass(frozen=True)
@@ -412,7 +453,8 @@ def report(tables: Mapping[str, Table] | Table, rows: Sequence[Row], seeds: Sequ
     by_scenario = cast(Mapping[str, Table], tables)
     lines = [
         "# capsule-gym benchmark: passive against active secondary suspension", "",
-        f"- held-out irregularity seeds: {list(seeds)}, {duration_s:g} s episodes, coil "
+        f"- held-out irregularity seeds: {list(seeds)} (vehicle-draw scenarios: their own, "
+        f"below), {duration_s:g} s episodes, coil "
         f"ripple {'on' if coil_ripple else 'off'}, control at "
         f"{env_default('control_hz'):g} Hz",
         "- values: mean ± 95 % confidence half-width (Student t over seeds); accelerations "
@@ -425,12 +467,17 @@ def report(tables: Mapping[str, Table] | Table, rows: Sequence[Row], seeds: Sequ
         f"process{'es' if processes > 1 else ''}",
     ]
     for sc, table in by_scenario.items():
-        scen = SCENARIOS[sc]
+        scen = scenario(sc)
         lines += ["", f"## Scenario `{sc}`: {scen.about} (preset `{scen.irregularity}`)", ""]
+        if scen.seeds:  # vehicle draws: mean and worst draw, episodes ended
+            lines += _robust_lines(robust_summary([r for r in rows if r.scenario == sc]),
+                                   scen)
+            lines += ["", f"Figure: [RMS, mean and worst draw](benchmark_{sc}.png)"]
+            continue
         lines += _table_lines(table)
         lines += ["", f"Figures: [RMS](benchmark_rms_{sc}.png), "
                   f"[ISO weighted](benchmark_iso_{sc}.png)"]
-    tg = targets(by_scenario)
+    tg = targets(by_scenario) + robust_targets(rows)
     if tg:
         lines += ["", "## Targets (computed from the tables above)", "",
                   "| target | met | measured |", "|---|---|---|"]
@@ -480,3 +527,138 @@ def plot(table: dict[tuple[str, str, float], dict[str, Any]], out: Path,
         save_figure(fig, path)
         figs[name] = path
     return figs
+
+
+def robust_summary(rows: Sequence[Row]) -> dict[tuple[str, str, float], dict[str, Any]]:
+    """Per (controller, design, speed) over the vehicle draws: ``n``, ``ended`` (episodes
+    terminated), the mean over the draws that ran to the end and the worst (largest) draw
+    of the RMS accelerations (``rms_*_mean``, ``rms_*_worst``; None if every one ended),
+    and the peak stroke use and force over all draws (ended ones included)."""
+    groups: dict[tuple[str, str, float], list[EpisodeMetrics]] = {}
+    for r in rows:
+        groups.setdefault((r.controller, r.design, r.speed_kmh), []).append(r.m)
+    out: dict[tuple[str, str, float], dict[str, Any]] = {}
+    for key, ms in groups.items():
+        ran = [m for m in ms if not m.terminated]
+        e: dict[str, Any] = {"n": len(ms), "ended": len(ms) - len(ran),
+                             "seeds_ended": [m.seed for m in ms if m.terminated],
+                             "stroke_use_max": max(m.stroke_use for m in ms),
+                             "peak_force_kN_max": max(m.peak_force_kN for m in ms)}
+        for ax in ("vertical", "lateral"):
+            vals = [getattr(m, f"rms_acc_{ax}") for m in ran]
+            e[f"rms_{ax}_mean"] = float(np.mean(vals)) if vals else None
+            e[f"rms_{ax}_worst"] = float(np.max(vals)) if vals else None
+        out[key] = e
+    return out
+
+
+def _robust_lines(summary: Mapping[tuple[str, str, float], Mapping[str, Any]],
+                  scen: Scenario) -> list[str]:
+    seeds = variation_seeds(scen.seeds) if scen.seeds else []
+    lines = [f"Vehicles: variation `{scen.variation}`, one draw per seed "
+             f"{seeds[0]}-{seeds[-1]} (configs/variation.yaml); the controllers are "
+             "designed on the nominal vehicle and never told the draw. Mean and worst "
+             "draw over the episodes that ran to the end; the ended ones are counted, not "
+             "averaged in.", "",
+             "| controller | design | km/h | RMS vert mean | RMS vert worst | RMS lat mean | "
+             "RMS lat worst | ended | peak stroke use | peak force kN |",
+             "|---|---|---|---|---|---|---|---|---|---|"]
+
+    def mm(x: float | None) -> str:
+        return "-" if x is None else f"{x * 1e3:.3f}"
+
+    order = {c: i for i, c in enumerate(CONTROLLERS)}
+    for (c, d, v), e in sorted(summary.items(),
+                               key=lambda kv: (kv[0][1], kv[0][2], order.get(kv[0][0], 99))):
+        lines.append(
+            f"| {c} | {d} | {v:g} | {mm(e['rms_vertical_mean'])} | "
+            f"{mm(e['rms_vertical_worst'])} | {mm(e['rms_lateral_mean'])} | "
+            f"{mm(e['rms_lateral_worst'])} | {e['ended']}/{e['n']} | "
+            f"{e['stroke_use_max']:.3f} | {e['peak_force_kN_max']:.3f} |")
+    return lines
+
+
+def plot_robust(summary: Mapping[tuple[str, str, float], Mapping[str, Any]], out: Path,
+                designs: Sequence[str], controllers: Sequence[str], name: str
+                ) -> dict[str, Path]:
+    """Bars of the mean RMS over the vehicle draws, a marker at the worst draw, and the
+    number of episodes ended written above (vertical and lateral, per design)."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=(4 + 2 * len(designs), 6), dpi=100)
+    FigureCanvasAgg(fig)
+    axes = fig.subplots(2, 1, squeeze=False)
+    width = 0.8 / max(1, len(controllers))
+    for row, ax_name in enumerate(("vertical", "lateral")):
+        ax = axes[row][0]
+        for k, c in enumerate(controllers):
+            for i, d in enumerate(designs):
+                e = next((e for (cc, dd, _), e in summary.items() if cc == c and dd == d),
+                         None)
+                if e is None:
+                    continue
+                x = i + (k - (len(controllers) - 1) / 2) * width
+                mean, worst = e[f"rms_{ax_name}_mean"], e[f"rms_{ax_name}_worst"]
+                color = f"C{k}"
+                if mean is not None:
+                    ax.bar(x, mean * 1e3, width, color=color, label=c if i == 0 else None)
+                    ax.plot(x, worst * 1e3, "v", color="black", ms=4)
+                if e["ended"]:
+                    ax.annotate(f"{e['ended']} ended", (x, 0), rotation=90, fontsize=7,
+                                ha="center", va="bottom", color="red")
+        ax.set_xticks(range(len(designs)), [f"design {d}" for d in designs])
+        ax.set_ylabel(f"RMS {ax_name} (mm/s²)")
+        ax.set_yscale("log")
+        ax.grid(axis="y", alpha=0.3)
+    axes[0][0].legend(fontsize=7, ncol=2)
+    fig.suptitle(f"{name}: carbody RMS over vehicle draws: mean (bar), worst draw (▼), "
+                 "episodes ended (red)", fontsize=10)
+    fig.tight_layout()
+    path = out / f"benchmark_{name}.png"
+    save_figure(fig, path)
+    return {path.name: path}
+
+
+#: the robust targets' rivals of each learned controller (issue 22, item 4), where run
+ROBUST_RIVALS: dict[str, tuple[str, ...]] = {
+    "policy": ("skyhook", "robust_lqg"), "policy_preview": ("robust_preview_lqg",)}
+
+
+def robust_targets(rows: Sequence[Row]) -> list[tuple[str, bool, str]]:
+    """The issue's targets on the vehicle-draw scenarios, from the episodes: per part and
+    design, the learned controller ends no episode on any draw, and beats each rival that
+    was run on the mean and on the worst draw, vertical and lateral (a rival's ended
+    episodes count against it: its worst draw is then an ended one)."""
+    out: list[tuple[str, bool, str]] = []
+    for sc in dict.fromkeys(r.scenario for r in rows):
+        if sc not in SCENARIO_PARTS:
+            continue
+        summ = robust_summary([r for r in rows if r.scenario == sc])
+        for (c, d, v), e in sorted(summ.items()):
+            if c not in ROBUST_RIVALS:
+                continue
+            out.append((f"{sc} {d} {v:g} km/h: {c} ends no episode", e["ended"] == 0,
+                        f"{e['ended']} of {e['n']} ended"))
+            for rival in ROBUST_RIVALS[c]:
+                r_e = summ.get((rival, d, v))
+                if r_e is None:
+                    continue
+                ok, parts = e["ended"] == 0, []
+                for stat in ("mean", "worst"):
+                    for ax in ("vertical", "lateral"):
+                        a, b = e[f"rms_{ax}_{stat}"], r_e[f"rms_{ax}_{stat}"]
+                        rival_ended = stat == "worst" and r_e["ended"] > 0
+                        if a is None:
+                            ok = False
+                        elif b is not None and not rival_ended:
+                            ok = ok and a < b
+                        parts.append(f"{stat} {ax} " + ("ended" if a is None else
+                                                        f"{a * 1e3:.3f}") + " vs " +
+                                     ("ended" if b is None or rival_ended else
+                                      f"{b * 1e3:.3f}"))
+                out.append((f"{sc} {d} {v:g} km/h: {c} beats {rival} (mean and worst draw, "
+                            "vertical and lateral)", ok,
+                            "; ".join(parts) + f" mm/s^2; ended {e['ended']} vs "
+                            f"{r_e['ended']}"))
+    return out
