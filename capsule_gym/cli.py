@@ -282,7 +282,8 @@ def cmd_train(args: argparse.Namespace) -> int:
                 conf_file=args.conf_file, progress_bar=not args.no_progress,
                 eval_freq=args.eval_freq, checkpoint_freq=args.eval_freq,
                 n_eval_episodes=args.eval_episodes,
-                command=["capsule-gym", *sys.argv[1:]], select=not args.no_select)
+                command=["capsule-gym", *sys.argv[1:]], select=not args.no_select,
+                env_overrides=({"variation": args.variation} if args.variation else None))
     print(f"wrote {run / 'policy.safetensors'}" + ("" if args.no_select else
                                           f" and the selected policy {run / 'best'}"))
     return 0
@@ -435,6 +436,10 @@ def build_parser() -> argparse.ArgumentParser:
                     help="rl_zoo3-format YAML (default configs/agents/<algo>.yml)")
     sp.add_argument("--out", default=None,
                     help="run folder (default runs/<algo>_<design>_seed<seed>)")
+    sp.add_argument("--variation", default=None,
+                    help="vehicle variation drawn per episode: a preset of "
+                         "configs/variation.yaml (none, realistic, model); default: the "
+                         "agent file's env_kwargs, else none")
     sp.add_argument("--no-progress", dest="no_progress", action="store_true")
     sp.add_argument("--eval-freq", dest="eval_freq", type=_positive_int, default=50_000,
                     help="steps between evaluations and checkpoints")

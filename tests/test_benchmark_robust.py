@@ -1,0 +1,82 @@
+"""The benchmark's `robust` scenario: held-out vehicle draws, mean and worst draw, ended
+episodes counted apart (never averaged in), its targets."""
+
+from __future__ import annotations
+
+import csv
+from pathlib import Path
+
+from capsule_gym.control.evaluate import EpisodeMetrics
+from capsule_gym.envs.variation import variation_seeds
+from capsule_gym.studies.benchmark import (
+    DEFAULT_SCENARIOS,
+    Row,
+    robust_summary,
+    robust_targets,
+    run_benchmark,
+)
+
+
+def test_robust_is_opt_in_and_runs_its_held_out_draws(tmp_path: Path) -> None:
+    assert "robust" not in DEFAULT_SCENARIOS
+    run_benchmark(tmp_path, designs=["A"], controllers=["passive"],
+                  duration_s=0.2, coil_ripple=False, scenarios=["robust"])
+    rows = list(csv.DictReader((tmp_path / "benchmark.csv").open()))
+    seeds = variation_seeds("robust_benchmark")
+    assert {r["scenario"] for r in rows} == {"robust_paper", "robust_rough"}
+    assert sorted({int(r["seed"]) for r in rows}) == seeds
+    assert len(rows) == 2 * len(seeds)  # guideways x draws
+    assert {r["speed_kmh"] for r in rows} == {"600.0"}
+    md = (tmp_path / "benchmark.md").read_text()
+    assert "## Scenario `robust_paper`" in md and "## Scenario `robust_rough`" in md
+    assert "| passive | A | 600 |" in md and "/20 |" in md
+    for part in ("robust_paper", "robust_rough"):
+        assert (tmp_path / f"benchmark_{part}.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    # the rough guideway is rougher than paper's on the same vehicles (the CSV's rows)
+    pv = {sc: [float(r["rms_acc_vertical"]) for r in rows
+               if r["scenario"] == sc and r["controller"] == "passive"]
+          for sc in ("robust_paper", "robust_rough")}
+    assert sum(pv["robust_rough"]) > 2 * sum(pv["robust_paper"])
+
+
+def _m(seed: int, v: float, lat: float, ended: bool = False, stroke: float = 0.1,
+       force: float = 0.1) -> EpisodeMetrics:
+    return EpisodeMetrics(seed, 600.0, 100, ended, "secondary_stroke_vertical" if ended
+                          else "", v, lat, v, lat, 1.0, 1.0, force, stroke, 0.0)
+
+
+def test_ended_episodes_are_counted_not_averaged() -> None:
+    rows = [Row("lqr", "A", 600.0, _m(1, 1e-3, 2e-3), "robust_paper"),
+            Row("lqr", "A", 600.0, _m(2, 3e-3, 1e-3), "robust_paper"),
+            Row("lqr", "A", 600.0, _m(3, 50e-3, 40e-3, ended=True, stroke=1.0, force=0.3),
+                "robust_paper"),
+            Row("skyhook", "A", 600.0, _m(1, 2e-3, 2e-3, ended=True), "robust_paper")]
+    s = robust_summary(rows)
+    e = s[("lqr", "A", 600.0)]
+    assert e["n"] == 3 and e["ended"] == 1 and e["seeds_ended"] == [3]
+    assert e["rms_vertical_mean"] == 2e-3 and e["rms_vertical_worst"] == 3e-3
+    assert e["rms_lateral_mean"] == 1.5e-3 and e["rms_lateral_worst"] == 2e-3
+    assert e["stroke_use_max"] == 1.0 and e["peak_force_kN_max"] == 0.3  # ended included
+    sky = s[("skyhook", "A", 600.0)]
+    assert sky["ended"] == 1 and sky["rms_vertical_mean"] is None
+
+
+def test_robust_targets() -> None:
+    def rows(policy_ended: bool, sky_v: float) -> list[Row]:
+        return [Row("policy", "A", 600.0, _m(1, 1e-3, 1e-3), "robust_rough"),
+                Row("policy", "A", 600.0, _m(2, 2e-3, 1e-3, ended=policy_ended),
+                    "robust_rough"),
+                Row("skyhook", "A", 600.0, _m(1, sky_v, 3e-3), "robust_rough"),
+                Row("skyhook", "A", 600.0, _m(2, sky_v, 3e-3), "robust_rough")]
+
+    got = {n: ok for n, ok, _ in robust_targets(rows(False, 4e-3))}
+    assert got == {"robust_rough A 600 km/h: policy ends no episode": True,
+                   "robust_rough A 600 km/h: policy beats skyhook (mean and worst draw, "
+                   "vertical and lateral)": True}
+    # an ended episode fails both; a rival's worst draw below the policy's (2 mm/s^2, its
+    # mean 1.5 above the policy's) fails the beat
+    assert not any(ok for _, ok, _ in robust_targets(rows(True, 4e-3)))
+    got = dict((n, ok) for n, ok, _ in robust_targets(rows(False, 1.9e-3)))
+    assert got["robust_rough A 600 km/h: policy ends no episode"]
+    assert not got["robust_rough A 600 km/h: policy beats skyhook (mean and worst draw, "
+                   "vertical and lateral)"]
