@@ -348,3 +348,26 @@ def test_delay_in_the_env_holds_the_previous_command() -> None:
         want2 = u2 + (f_sw - u2) * math.exp(-(T - d) / tau)
         assert np.allclose(f1, want1, atol=1e-6 * fmax.max()), d
         assert np.allclose(f2, want2, atol=1e-6 * fmax.max()), d
+
+
+def test_autoreset_draws_a_new_vehicle_and_final_info_keeps_the_old() -> None:
+    """SAME_STEP autoreset: the step that ends an episode reports the new episode's vehicle
+    in info["variation"] and the ended one's in final_info; NEXT_STEP reports the new one
+    with the reset observation."""
+    venv = CapsuleEDSVectorEnv(2, variation="realistic", duration_s=0.03,
+                               autoreset_mode="same_step")
+    _, info = venv.reset(seed=[1, 2])
+    old = info["variation"]["carbody_mass_kg"].copy()
+    for _ in range(3):
+        _, _, _, tr, info = venv.step(np.zeros((2, 6)))
+    assert tr.all()
+    assert np.array_equal(info["final_info"]["variation"]["carbody_mass_kg"], old)
+    new = info["variation"]["carbody_mass_kg"]
+    assert np.all(new != old)
+    assert np.array_equal(new, [d.carbody_mass_kg for d in venv.batch.draws])
+    nxt = CapsuleEDSVectorEnv(2, variation="realistic", duration_s=0.03)
+    nxt.reset(seed=[1, 2])
+    for _ in range(4):
+        _, _, _, _, info2 = nxt.step(np.zeros((2, 6)))
+    # the same streams: the second episode's vehicles are the same in both modes
+    assert np.array_equal(info2["variation"]["carbody_mass_kg"], new)

@@ -582,7 +582,8 @@ def plot_robust(summary: Mapping[tuple[str, str, float], Mapping[str, Any]], out
                 designs: Sequence[str], controllers: Sequence[str], name: str
                 ) -> dict[str, Path]:
     """Bars of the mean RMS over the vehicle draws, a marker at the worst draw, and the
-    number of episodes ended written above (vertical and lateral, per design)."""
+    number of episodes ended written at the foot of the bar (vertical and lateral, per
+    design)."""
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
 
@@ -604,16 +605,17 @@ def plot_robust(summary: Mapping[tuple[str, str, float], Mapping[str, Any]], out
                 if mean is not None:
                     ax.bar(x, mean * 1e3, width, color=color, label=c if i == 0 else None)
                     ax.plot(x, worst * 1e3, "v", color="black", ms=4)
-                if e["ended"]:
-                    ax.annotate(f"{e['ended']} ended", (x, 0), rotation=90, fontsize=7,
-                                ha="center", va="bottom", color="red")
+                if e["ended"]:  # at the foot of the bar, whatever its height
+                    ax.text(x, 0.02, f"{e['ended']}/{e['n']} ended", rotation=90, fontsize=7,
+                            ha="center", va="bottom", color="black",
+                            bbox={"facecolor": "white", "alpha": 0.7, "lw": 0, "pad": 1},
+                            transform=ax.get_xaxis_transform())
         ax.set_xticks(range(len(designs)), [f"design {d}" for d in designs])
         ax.set_ylabel(f"RMS {ax_name} (mm/s²)")
-        ax.set_yscale("log")
         ax.grid(axis="y", alpha=0.3)
-    axes[0][0].legend(fontsize=7, ncol=2)
+    axes[0][0].legend(fontsize=7, ncol=3, loc="upper right")
     fig.suptitle(f"{name}: carbody RMS over vehicle draws: mean (bar), worst draw (▼), "
-                 "episodes ended (red)", fontsize=10)
+                 "episodes ended (n/N ended)", fontsize=10)
     fig.tight_layout()
     path = out / f"benchmark_{name}.png"
     save_figure(fig, path)
