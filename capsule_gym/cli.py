@@ -390,7 +390,8 @@ def build_parser() -> argparse.ArgumentParser:
                     default="passive,skyhook,lqr,preview_lqr,policy,policy_preview")
     sp.add_argument("--scenarios", default="paper,rough",
                     help="paper (the calibrated guideway, at --speeds) and/or rough (German "
-                         "low interference, full band, 600 km/h)")
+                         "low interference, full band, 600 km/h); robust (opt-in: held-out "
+                         "realistic vehicle draws on both at 600 km/h, docs/variation.md)")
     sp.add_argument("--duration-s", dest="duration_s", type=_positive, default=None,
                     help="run length in s (default: the env's, configs/env.yaml)")
     sp.add_argument("--policy-dir", dest="policy_dir", default=None,
