@@ -17,7 +17,7 @@ import sys
 
 import numpy as np
 
-from capsule_gym.control.controllers import make_controller
+from capsule_gym.control.factory import make_controller
 from capsule_gym.envs.settings import make_settings
 from capsule_gym.envs.vector_env import CapsuleEDSVectorEnv
 

@@ -65,7 +65,7 @@ def _conf(algo: str) -> Path:
 def only_on(algo: str) -> str | None:
     """The one observation a residual run can have (its base controller's, read from its
     file's ``residual`` entry), or None for a plain run (any observation)."""
-    from capsule_gym.control.residual import RESIDUAL_BASES
+    from capsule_gym.control.registry import RESIDUAL_BASES
     from capsule_gym.control.training import load_hyperparams, split_hyperparams
 
     spec = split_hyperparams(load_hyperparams(ALGO_OF[algo], _conf(algo)))["residual"]
@@ -177,17 +177,16 @@ def levels(design: str) -> dict[str, tuple[float, float, int]]:
     """RMS (vertical, lateral, terminated) of passive, skyhook, LQR and the preview LQR
     on the learning-curve episodes, and of passive and the LQR (``<name>_rough``) on the
     same episodes on the `rough` guideway."""
-    from capsule_gym.control.controllers import make_controller
     from capsule_gym.control.evaluate import run_episodes
+    from capsule_gym.control.factory import make_controller
+    from capsule_gym.control.registry import BY_NAME
     from capsule_gym.envs.settings import make_settings
-    from capsule_gym.studies.benchmark import OBS_MODE
 
     out = {}
     for name, scenario in (("passive", "paper"), ("skyhook", "paper"), ("lqr", "paper"),
                            ("preview_lqr", "paper"), ("passive", ROUGH), ("lqr", ROUGH)):
-        kw = {"design": design, **_curve_kwargs(OBS_MODE[name], scenario)}
-        if name == "passive":
-            kw["control"] = "passive"
+        kw = BY_NAME[name].env_kwargs({"design": design,
+                                       **_curve_kwargs(BY_NAME[name].observation, scenario)})
         ctl = make_controller(name, make_settings(**kw))
         key = name if scenario == "paper" else f"{name}_{scenario}"
         out[key] = _rms(run_episodes(ctl.act, list(CURVE_SEEDS), kw, reset=ctl.reset))

@@ -20,14 +20,11 @@ from pathlib import Path
 from typing import Any, NoReturn
 
 from .config import ConfigError
+from .control.registry import ALGOS  # the training algorithms
 
 
 def _print_json(obj: Any) -> None:
     print(json.dumps(obj, indent=2))
-
-
-#: training algorithms (``capsule_gym.control.policy.ALGOS``; a test keeps them equal)
-ALGOS: tuple[str, ...] = ("sac", "ppo", "td3")
 
 
 def check_out(path: str | Path, name: str = "--out") -> Path:

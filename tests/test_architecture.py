@@ -115,17 +115,15 @@ def test_each_layer_says_what_it_owns_and_may_import() -> None:
                 assert f":mod:`.{mod.stem}`" in doc, f"{layer} docstring misses {mod.stem}"
 
 
-def _readme_layout() -> str:
-    text = (ROOT / "README.md").read_text()
-    m = re.search(r"^## Layout\n(.*?)^## ", text, flags=re.S | re.M)
-    assert m, "README has no '## Layout' section"
-    return m.group(1)
+def _layout() -> str:
+    """The package's layout as documented (``docs/layout.md``)."""
+    return (ROOT / "docs" / "layout.md").read_text()
 
 
-def test_readme_layout_names_every_module_and_nothing_else() -> None:
+def test_layout_names_every_module_and_nothing_else() -> None:
     named_full: set[str] = set()
     folder = "capsule_gym/"
-    for line in _readme_layout().splitlines():
+    for line in _layout().splitlines():
         m = re.match(r"^`(capsule_gym/(?:\w+/)?)`", line)
         if m:
             folder = m.group(1)
@@ -137,8 +135,8 @@ def test_readme_layout_names_every_module_and_nothing_else() -> None:
               if p.name not in ("__main__.py", "__init__.py")}
     missing = sorted(actual - named_full)
     stale = sorted(named_full - actual)
-    assert not missing, f"README layout misses: {missing}"
-    assert not stale, f"README layout names files that do not exist: {stale}"
+    assert not missing, f"docs/layout.md misses: {missing}"
+    assert not stale, f"docs/layout.md names files that do not exist: {stale}"
 
 
 def test_env_docstring_carries_the_published_observation_tables() -> None:

@@ -9,8 +9,8 @@ import numpy as np
 import pytest
 
 from capsule_gym.config import ConfigError
-from capsule_gym.control.controllers import make_controller
 from capsule_gym.control.evaluate import run_episodes
+from capsule_gym.control.factory import make_controller
 from capsule_gym.envs.settings import make_settings
 
 SHORT = {"design": "B", "speed_kmh": 600.0, "duration_s": 5.0, "coil_ripple": False}

@@ -11,11 +11,11 @@ from capsule_gym.control.controllers import (
     PreviewLQRController,
     _lqr_problem,
     load_gains,
-    make_controller,
     preview_line,
     preview_lqr_gain,
 )
 from capsule_gym.control.evaluate import run_episodes
+from capsule_gym.control.factory import make_controller
 from capsule_gym.envs.env import CapsuleEDSEnv
 from capsule_gym.envs.observation import PREVIEW_POINTS, observation_structure
 from capsule_gym.envs.settings import make_settings

@@ -7,10 +7,11 @@ import numpy as np
 import pytest
 
 from capsule_gym.config import config_dir, load_yaml
-from capsule_gym.control.controllers import make_controller
 from capsule_gym.control.evaluate import run_episodes
+from capsule_gym.control.factory import make_controller
+from capsule_gym.control.registry import BY_NAME
 from capsule_gym.envs.settings import make_settings
-from capsule_gym.studies.benchmark import HELD_OUT_SEED0, OBS_MODE, SCENARIOS
+from capsule_gym.studies.benchmark import HELD_OUT_SEED0, SCENARIOS
 
 ACT = load_yaml(config_dir() / "env.yaml")["actuator"]
 LIMIT_KN = {"vertical": ACT["vertical_force_max_kN"], "lateral": ACT["lateral_force_max_kN"]}
@@ -21,7 +22,7 @@ def _run(name: str, design: str, speed: float, irregularity: str, duration: floa
          ) -> list:
     kw = {"design": design, "speed_kmh": speed, "duration_s": duration,
           "coil_ripple": False, "irregularity": irregularity,
-          "observation": OBS_MODE[name], "control": "passive" if name == "passive"
+          "observation": BY_NAME[name].observation, "control": "passive" if name == "passive"
           else "active"}
     ctl = make_controller(name, make_settings(**kw))
     return run_episodes(ctl.act, SEEDS, kw, reset=ctl.reset)

@@ -1,11 +1,13 @@
 """Controllers and how they are made: classical controllers, trained policies, training.
 
-Owns the classical controllers and their gains (:mod:`.controllers`: passive, skyhook,
-LQR), trained policies (:mod:`.policy`: loading, checks against the env, the controller
-wrapper), residual policies on the LQR (:mod:`.residual`, and their SB3 wrapper
-:mod:`.residual_sb3`), Stable-Baselines3 training (:mod:`.training`, with the regularised
-TD3 of :mod:`.td3` and the training reward's RMS shaping of :mod:`.shaping` and
-:mod:`.shaping_sb3`) and the episode metrics that evaluate any controller
+Owns the table of every controller, classical or learned (:mod:`.registry`: name -> class,
+observation, gains, whether learned), the classical controllers and their gains
+(:mod:`.controllers`: passive, skyhook, LQR, preview LQR), the one place that makes any of
+them by name (:mod:`.factory`), trained policies (:mod:`.policy`: loading, checks against
+the env, the controller wrapper), residual policies on the LQR (:mod:`.residual`, and their
+SB3 wrapper :mod:`.residual_sb3`), Stable-Baselines3 training (:mod:`.training`, with the
+regularised TD3 of :mod:`.td3` and the training reward's RMS shaping of :mod:`.shaping`
+and :mod:`.shaping_sb3`) and the episode metrics that evaluate any controller
 (:mod:`.evaluate`).
 
 May import: :mod:`capsule_gym.envs`, :mod:`capsule_gym.physics` and the shared leaves.

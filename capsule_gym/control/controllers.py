@@ -24,10 +24,9 @@ Gains are not picked by hand: ``agents/tune_classical.py`` tunes them on tuning 
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Protocol
+from typing import Protocol
 
 import numpy as np
 from scipy.linalg import expm, solve_discrete_are
@@ -40,8 +39,9 @@ from ..config import (
     from_dict,
     load_yaml,
 )
-from ..envs.observation import has_preview, observation_structure, preview_offsets_m
-from ..envs.settings import EnvSettings, force_limits_N, full_obs_scale
+from ..envs.decoder import ObservationDecoder
+from ..envs.observation import has_preview, preview_offsets_m
+from ..envs.settings import EnvSettings, force_limits_N
 from ..physics import core
 from ..physics.linear import linearize, stroke_matrix
 from ..physics.model import magnet_track_offsets, param_row
@@ -65,46 +65,6 @@ class Controller(Protocol):
 def _batched(obs: np.ndarray) -> tuple[np.ndarray, bool]:
     o = np.asarray(obs, dtype=np.float64)
     return (o[None, :], True) if o.ndim == 1 else (o, False)
-
-
-class _Geometry:
-    """What the controllers need to know of the env: scales, stroke kinematics, force limits.
-
-    Scales and limits are the engine's own; the stroke matrix is read off the core's
-    kinematics (:func:`capsule_gym.physics.linear.stroke_matrix`), nothing is restated here.
-    """
-
-    def __init__(self, settings: EnvSettings) -> None:
-        self.settings = settings
-        op = settings.env.observation
-        self.obs_mode = settings.observation
-        self.fields = observation_structure(settings.observation)
-        self.inv_scale = 1.0 / full_obs_scale(settings.env)[: 2 * core.NQ]
-        self.acc_scale = op.acc_scale_m_s2
-        self.speed_scale = op.speed_scale_kmh
-        self.force_max = force_limits_N(settings.env)
-        self.dt = 1.0 / settings.control_hz
-        row = param_row(settings.model, settings.speed_kmh[0], coil_ripple=False)
-        self.stroke = stroke_matrix(row)  # stroke = S q: carbody point minus bogie point
-        carbody = [core.ZC, core.YC, core.RC, core.PC, core.WC]
-        self.stroke_carbody = np.zeros_like(self.stroke)
-        self.stroke_carbody[:, carbody] = self.stroke[:, carbody]
-
-    def state(self, obs: np.ndarray) -> np.ndarray:
-        """The 30 mechanical states (SI) from "full" observations."""
-        x = np.concatenate([obs[:, self.fields["q"]], obs[:, self.fields["dq"]]], axis=1)
-        return x / self.inv_scale
-
-    def speed_kmh(self, obs: np.ndarray) -> np.ndarray:
-        return obs[:, self.fields["speed"]][:, 0] * self.speed_scale
-
-    def point_velocity(self, x: np.ndarray) -> np.ndarray:
-        """Absolute carbody velocity at the 6 actuator points, (n, 6)."""
-        return x[:, core.NQ:] @ self.stroke_carbody.T
-
-    def stroke_rate(self, x: np.ndarray) -> np.ndarray:
-        """Rate of the 6 secondary strokes (carbody point minus bogie point), (n, 6)."""
-        return x[:, core.NQ:] @ self.stroke.T
 
 
 class PassiveController:
@@ -153,7 +113,7 @@ class SkyhookController:
     name = "skyhook"
 
     def __init__(self, settings: EnvSettings, gains: SkyhookGains) -> None:
-        self.g = _Geometry(settings)
+        self.g = ObservationDecoder(settings)
         self.gains = gains
         self.c = np.array([gains.c_vertical_N_s_m] * 4 + [gains.c_lateral_N_s_m] * 2)
         veh = settings.model.vehicle
@@ -374,7 +334,7 @@ class LQRController:
     def __init__(self, settings: EnvSettings, weights: LQRWeights) -> None:
         if settings.observation != "full":
             raise ConfigError("controller lqr: needs observation='full' (the full state)")
-        self.g = _Geometry(settings)
+        self.g = ObservationDecoder(settings)
         lo, hi = settings.speed_kmh
         grid = sorted({min(max(v, lo), hi) for v in weights.speeds_kmh} | {lo, hi})
         self.speeds = np.array(grid)
@@ -422,7 +382,7 @@ class PreviewLQRController:
         if not (settings.observation.startswith("full") and has_preview(settings.observation)):
             raise ConfigError("controller preview_lqr: needs observation='full_preview' (the "
                               "full state and the guideway preview)")
-        self.g = _Geometry(settings)
+        self.g = ObservationDecoder(settings)
         lo, hi = settings.speed_kmh
         self.speeds = np.array(sorted({min(max(v, lo), hi) for v in weights.speeds_kmh}
                                       | {lo, hi}))
@@ -464,32 +424,3 @@ def load_gains(design: str, path: str | Path | None = None) -> DesignGains:
         raise ConfigError(f"controllers.yaml: no gains for design {design!r}; run "
                           "agents/tune_classical.py")
     return from_dict(DesignGains, data[design], f"controllers.{design}")
-
-
-def make_controller(name: str, settings: EnvSettings,
-                    gains: DesignGains | Mapping[str, Any] | None = None,
-                    policy: str | Path | None = None) -> Controller:
-    """``passive``, ``skyhook``, ``lqr``, ``preview_lqr`` (tuned or given ``gains``) or
-    ``policy`` (the trained policy in folder ``policy``) for ``settings``."""
-    if name == "passive":
-        return PassiveController(settings)
-    if name == "policy":
-        if policy is None:
-            raise ConfigError("controller policy: needs the policy folder (policy=...)")
-        from .policy import PolicyController
-
-        return PolicyController(policy, settings)
-    if gains is None:
-        g = load_gains(settings.design)
-    elif isinstance(gains, DesignGains):
-        g = gains
-    else:
-        g = from_dict(DesignGains, gains, "gains")
-    if name == "skyhook":
-        return SkyhookController(settings, g.skyhook)
-    if name == "lqr":
-        return LQRController(settings, g.lqr)
-    if name == "preview_lqr":
-        return PreviewLQRController(settings, g.preview_lqr or g.lqr)
-    raise ConfigError(f"controller: {name!r} is not known; allowed values: passive, skyhook, "
-                      "lqr, preview_lqr, policy")

@@ -38,9 +38,9 @@ from ..config import ConfigError, merge, resource_dir, to_dict
 from ..envs.observation import observation_size
 from ..envs.settings import EnvSettings, make_settings
 from ..io import write_atomic, write_bytes
+from .registry import ALGOS
 from .residual import base_from_meta
 
-ALGOS: tuple[str, ...] = ("sac", "ppo", "td3")
 POLICY_FILE = "policy.json"
 WEIGHTS_FILE = "policy.safetensors"
 POLICY_FORMAT = "capsule-gym-policy"

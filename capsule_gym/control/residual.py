@@ -35,10 +35,8 @@ import numpy as np
 
 from ..config import ConfigError, check_range, from_dict, optional_from_dict, to_dict
 from ..envs.settings import EnvSettings
-from .controllers import LQRController, LQRWeights, PreviewLQRController, load_gains
-
-#: controllers a residual policy may build on, and the observation each needs
-RESIDUAL_BASES: dict[str, str] = {"lqr": "full", "preview_lqr": "full_preview"}
+from .controllers import Controller, LQRWeights, load_gains
+from .registry import RESIDUAL_BASES, controller_spec
 
 
 @dataclass(frozen=True)
@@ -97,18 +95,16 @@ class ResidualBase:
         if settings.observation != need:
             raise ConfigError(f"residual: a residual on the {spec.controller} needs "
                               f"observation={need!r}, got {settings.observation!r}")
+        base = controller_spec(spec.controller)
         if weights is None:
-            gains = load_gains(settings.design)
-            w = gains.lqr if spec.controller == "lqr" else (gains.preview_lqr or gains.lqr)
+            w = base.gains_of(load_gains(settings.design))
         elif isinstance(weights, LQRWeights):
             w = weights
         else:
             w = from_dict(LQRWeights, weights, "residual.weights")
         self.spec = spec
         self.weights = w
-        self.controller: LQRController | PreviewLQRController = (
-            LQRController(settings, w) if spec.controller == "lqr"
-            else PreviewLQRController(settings, w))
+        self.controller: Controller = base.build(settings, w)
 
     def for_settings(self, settings: EnvSettings) -> ResidualBase:
         """The same base (controller, scale, weights) for another env, with its own state."""

@@ -2,9 +2,10 @@
 
 Owns the env's arguments and parameters (:mod:`.settings`), the batched engine that turns
 the physics core into observations, rewards and episode ends (:mod:`.engine`), the
-published observation structure (:mod:`.observation`), the single env (:mod:`.env`), the
-vector env (:mod:`.vector_env`), the Stable-Baselines3 adapter (:mod:`.sb3`) and the
-renderer (:mod:`.render`).
+published observation structure (:mod:`.observation`) and its decoder back to physical
+units for controllers (:mod:`.decoder`), the single env (:mod:`.env`), the vector env
+(:mod:`.vector_env`), the Stable-Baselines3 adapter (:mod:`.sb3`) and the renderer
+(:mod:`.render`).
 
 May import: :mod:`capsule_gym.physics`, gymnasium and the shared leaves (config, comfort,
 io). Never controllers, training or studies.

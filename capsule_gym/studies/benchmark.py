@@ -34,30 +34,25 @@ import numpy as np
 from scipy import stats
 
 from ..config import ConfigError
-from ..control.controllers import Controller, make_controller
+from ..control.controllers import Controller
 from ..control.evaluate import EpisodeMetrics, run_episodes
-from ..control.policy import PolicyController, policy_env_kwargs, shipped_policy_dir
-from ..envs.settings import env_default, make_settings
+from ..control.factory import controller_with_env
+from ..control.policy import shipped_policy_dir
+from ..control.registry import NAMES
+from ..envs.settings import env_default
 from ..io import save_figure, write_atomic
 from ..physics import core
 from ..physics.params import check_design
 
 HELD_OUT_SEED0 = 900_000
-CONTROLLERS: tuple[str, ...] = ("passive", "skyhook", "lqr", "preview_lqr", "policy",
-                                "policy_preview")
-#: observation mode each controller uses: skyhook from accelerometers and strokes, LQR from
-#: the full state, the preview LQR from the full state and the guideway preview, the
-#: policies from whatever they were trained on (meta.json)
-OBS_MODE = {"passive": "full", "skyhook": "sensors", "lqr": "full",
-            "preview_lqr": "full_preview"}
+#: the controllers compared (:data:`capsule_gym.control.registry.CONTROLLERS`)
+CONTROLLERS: tuple[str, ...] = NAMES
 #: below this many control steps of all cells together (one step advances a cell's whole
 #: batch), the default ``jobs`` runs the cells in this process: starting a spawned worker
 #: (Python, numpy, numba's cache) took ~3 s here, and a step ~0.35 ms (the default
 #: benchmark in one process: 216k steps in 76 s), so 50k steps, ~17 s of one process's
 #: work, are where two workers first save more than they cost
 PROCESS_MIN_STEPS = 50_000
-#: folder of each learned controller's policy, below the policy folder
-POLICY_FOLDER = {"policy": "{design}", "policy_preview": "{design}_preview"}
 
 
 @dataclass(frozen=True)
@@ -110,20 +105,8 @@ def _controller(name: str, design: str, env_kwargs: dict[str, Any], policy_dir: 
 
     ``allow_pickle`` lets a policy folder holding only SB3 pickles load (runs their code:
     trusted folders only, see :data:`capsule_gym.control.policy.PICKLE_WARNING`)."""
-    if name not in CONTROLLERS:
-        raise ConfigError(f"controllers: {name!r} is not known; allowed values: "
-                          + ", ".join(CONTROLLERS))
-    if name in POLICY_FOLDER:
-        run = policy_dir / POLICY_FOLDER[name].format(design=design)
-        if not (run / "meta.json").is_file():
-            raise ConfigError(f"{name}: no shipped policy for design {design} in {run}")
-        # the policy runs with the actuator and env settings it was trained with
-        kw = policy_env_kwargs(run, **env_kwargs)
-        return PolicyController(run, make_settings(**kw), allow_pickle=allow_pickle), kw
-    kw = {**env_kwargs, "observation": OBS_MODE[name]}
-    if name == "passive":
-        kw["control"] = "passive"
-    return make_controller(name, make_settings(**kw)), kw
+    return controller_with_env(name, {**env_kwargs, "design": design}, policy_dir,
+                               allow_pickle)
 
 
 def run_benchmark(out: str | Path, designs: Sequence[str] = ("A", "B", "C"),

@@ -92,7 +92,11 @@ def episodes() -> None:
 
 
 def controllers() -> None:
-    from capsule_gym.control.controllers import load_gains, make_controller
+    from capsule_gym.control.controllers import load_gains
+    try:
+        from capsule_gym.control.factory import make_controller
+    except ImportError:  # the tree before the controller registry
+        from capsule_gym.control.controllers import make_controller  # type: ignore
     from capsule_gym.control.evaluate import run_episodes
     from capsule_gym.envs.settings import make_settings
 
@@ -106,9 +110,12 @@ def controllers() -> None:
             if name == "passive":
                 kw["control"] = "passive"
             ctl = make_controller(name, make_settings(**kw))
-            arrays = [np.asarray(getattr(ctl, k)) for k in ("c", "c_sec", "decay", "gains",
-                                                              "speeds", "lag")
-                      if hasattr(ctl, k)]
+            arrays: list[Any] = []
+            for k in ("c", "c_sec", "decay", "gains", "speeds", "lag"):
+                v = getattr(ctl, k, None)
+                if v is not None:  # a dataclass of gains by its fields, not its address
+                    arrays.append(np.asarray(v) if isinstance(v, np.ndarray | float | int)
+                                  else repr(v))
             for d in getattr(ctl, "designs", []):
                 arrays += list(d)
             ms = run_episodes(ctl.act, [SEED, SEED + 1], kw, reset=ctl.reset)

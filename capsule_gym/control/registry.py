@@ -1,0 +1,128 @@
+"""The controllers capsule-gym knows, in one table: :data:`CONTROLLERS`.
+
+Each :class:`ControllerSpec` says how one controller is made and run:
+
+* its class (a classical controller, built from the env settings and its gains), or none
+  for a learned one, whose network and settings come from a policy folder (its shipped
+  folder below ``policies/`` is :attr:`ControllerSpec.policy_folder`);
+* the observation mode it reads (a learned one reads what it was trained on: its
+  ``meta.json``);
+* where its gains come from: the fields of :class:`~.controllers.DesignGains`
+  (``configs/controllers.yaml``), the first that is set;
+* whether a residual policy may build on it (:data:`RESIDUAL_BASES`).
+
+:func:`~capsule_gym.control.factory.make_controller`, the benchmark, residual policies and
+the command line read this table. Adding a controller is one entry here (with its class
+and, if it is tuned, its field in ``DesignGains``).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass
+from typing import Any
+
+from ..config import ConfigError
+from ..envs.settings import EnvSettings
+from .controllers import (
+    Controller,
+    DesignGains,
+    LQRController,
+    PassiveController,
+    PreviewLQRController,
+    SkyhookController,
+)
+
+#: the Stable-Baselines3 algorithms a learned controller is trained with
+ALGOS: tuple[str, ...] = ("sac", "ppo", "td3")
+
+
+@dataclass(frozen=True)
+class ControllerSpec:
+    """How one controller is made and run (see the module docstring).
+
+    Attributes
+    ----------
+    name : str
+        The controller's name (``make_controller``, the benchmark's rows, the CLI).
+    make : callable or None
+        Classical controller: its class, called ``make(settings)`` when ``gains`` is empty,
+        else ``make(settings, gains)``. None: a learned controller (a policy folder).
+    observation : str or None
+        Observation mode it reads; None: as the policy was trained (``meta.json``).
+    gains : tuple of str
+        Fields of :class:`~.controllers.DesignGains` holding its gains, in order of
+        preference (the first that is set is used); empty: it has no gains.
+    control : str
+        The env's ``control`` it runs with (``"passive"``: no actuators).
+    policy_folder : str or None
+        A learned controller's shipped policy, below the policy folder; ``{design}`` is
+        replaced by the design.
+    residual_base : bool
+        Whether a residual policy may build on it (it then needs ``observation``).
+    """
+
+    name: str
+    make: Callable[..., Controller] | None
+    observation: str | None
+    gains: tuple[str, ...] = ()
+    control: str = "active"
+    policy_folder: str | None = None
+    residual_base: bool = False
+
+    @property
+    def learned(self) -> bool:
+        """Whether it is a trained policy (loaded from a folder) rather than a class."""
+        return self.make is None
+
+    def gains_of(self, gains: DesignGains) -> Any:
+        """Its part of a design's tuned gains (the first of :attr:`gains` that is set)."""
+        for field in self.gains:
+            value = getattr(gains, field)
+            if value is not None:
+                return value
+        raise ConfigError(f"controller {self.name}: no gains among {', '.join(self.gains)}")
+
+    def env_kwargs(self, env_kwargs: Mapping[str, Any]) -> dict[str, Any]:
+        """``env_kwargs`` with the observation and control this classical controller runs
+        with."""
+        kw = {**env_kwargs, "observation": self.observation}
+        if self.control != "active":
+            kw["control"] = self.control
+        return kw
+
+    def build(self, settings: EnvSettings, gains: Any = None) -> Controller:
+        """The classical controller for ``settings`` with its own ``gains`` (its part of a
+        :class:`~.controllers.DesignGains`, :meth:`gains_of`; ignored if it has none)."""
+        if self.make is None:
+            raise ConfigError(f"controller {self.name}: a learned controller is loaded from "
+                              "its policy folder, not built")
+        if not self.gains:
+            return self.make(settings)
+        return self.make(settings, gains)
+
+
+#: every controller, in the order the benchmark reports them
+CONTROLLERS: tuple[ControllerSpec, ...] = (
+    ControllerSpec("passive", PassiveController, "full", control="passive"),
+    ControllerSpec("skyhook", SkyhookController, "sensors", gains=("skyhook",)),
+    ControllerSpec("lqr", LQRController, "full", gains=("lqr",), residual_base=True),
+    ControllerSpec("preview_lqr", PreviewLQRController, "full_preview",
+                   gains=("preview_lqr", "lqr"), residual_base=True),
+    ControllerSpec("policy", None, None, policy_folder="{design}"),
+    ControllerSpec("policy_preview", None, None, policy_folder="{design}_preview"),
+)
+BY_NAME: dict[str, ControllerSpec] = {c.name: c for c in CONTROLLERS}
+NAMES: tuple[str, ...] = tuple(BY_NAME)
+#: controllers a residual policy may build on, and the observation each needs
+RESIDUAL_BASES: dict[str, str] = {c.name: c.observation for c in CONTROLLERS
+                                  if c.residual_base and c.observation is not None}
+
+
+def controller_spec(name: str, what: str = "controller") -> ControllerSpec:
+    """The entry of ``name``; a one-line error naming ``what`` and the allowed values."""
+    try:
+        return BY_NAME[name]
+    except (KeyError, TypeError):
+        raise ConfigError(f"{what}: {name!r} is not known; allowed values: "
+                          + ", ".join(NAMES)) from None
