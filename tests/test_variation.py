@@ -15,7 +15,7 @@ import pytest
 
 import capsule_gym  # noqa: F401  (registers CapsuleEDS-v0)
 from capsule_gym.config import ConfigError, config_dir, load_yaml
-from capsule_gym.control.controllers import make_controller
+from capsule_gym.control.factory import make_controller
 from capsule_gym.envs.settings import make_settings
 from capsule_gym.envs.variation import (
     MODEL_PARAMETERS,
