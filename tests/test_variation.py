@@ -185,10 +185,26 @@ def test_draw_is_the_same_in_a_fresh_process() -> None:
     assert json.loads(out.stdout) == json.loads(json.dumps(here["variation"]))
 
 
-@pytest.mark.parametrize("observation", ["sensors", "full_preview"])
-def test_single_env_equals_the_vector_env_under_variation(observation: str) -> None:
+@pytest.mark.parametrize(("observation", "threads"),
+                         [("sensors", 1), ("full_preview", 1), ("sensors", 2)])
+def test_single_env_equals_the_vector_env_under_variation(
+        observation: str, threads: int, monkeypatch: pytest.MonkeyPatch) -> None:
     """Each sub-env of the batch its own draw, bit-identical to the single env of its seed
-    (observations with the drawn noise and biases, rewards, the reported draw)."""
+    (observations with the drawn noise and biases, rewards, the reported draw); threads 2:
+    every vector step on the core's helper threads (threshold 0), the single envs alone."""
+    if threads > core.max_threads():
+        pytest.skip("needs NUMBA_NUM_THREADS >= 2")
+    before = core.threads()
+    monkeypatch.setattr(core, "PARALLEL_MIN_SUBSTEPS", 0 if threads > 1 else
+                        core.PARALLEL_MIN_SUBSTEPS)
+    core.set_threads(threads)
+    try:
+        _vector_equals_single(observation)
+    finally:
+        core.set_threads(before)
+
+
+def _vector_equals_single(observation: str) -> None:
     acts = np.random.default_rng(1).uniform(-1, 1, (50, 6))
     kw = {"variation": "realistic", "observation": observation, **SHORT}
     seeds = [21, 22, 23]
