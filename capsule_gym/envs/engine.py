@@ -105,6 +105,7 @@ class CapsuleBatch:
         self.draws: list[VehicleDraw] = [self.nominal] * n
         self._draw_arrays = {k: np.array([np.asarray(v, dtype=np.float64)] * n)
                              for k, v in self.nominal.as_dict().items()}
+        self._draw_snapshot: dict[str, np.ndarray] | None = None
         # a placeholder vehicle fills every slot until its first reset; the guideway arrays
         # are sized for the longest episode track (the top speed)
         slot, capacity = placeholder_slot(cfg, settings.speed_kmh, self.interval,
@@ -168,6 +169,7 @@ class CapsuleBatch:
             self.draws[i] = drawn[0]
             for key, val in drawn[0].as_dict().items():
                 self._draw_arrays[key][i] = val
+            self._draw_snapshot = None
         else:
             slot = make_slot(self.cfg, speed, self.interval, duration, spec, rng,
                              coil_ripple=self.settings.coil_ripple, actuator_tau_s=self.tau)
@@ -192,8 +194,14 @@ class CapsuleBatch:
 
     def variation_info(self) -> dict[str, np.ndarray]:
         """Every vehicle's draw (:meth:`~.variation.VehicleDraw.as_dict`), batched: each key
-        an array of shape (n,) or (n, k) (per-bogie pairs, per-channel biases)."""
-        return {k: v.copy() for k, v in self._draw_arrays.items()}
+        a read-only array of shape (n,) or (n, k) (per-bogie pairs, per-channel biases), a
+        snapshot that later draws do not change."""
+        if self._draw_snapshot is None:
+            snap = {k: v.copy() for k, v in self._draw_arrays.items()}
+            for v in snap.values():
+                v.flags.writeable = False
+            self._draw_snapshot = snap
+        return dict(self._draw_snapshot)
 
     # ------------------------------------------------------------------ stepping
     def forces_from_action(self, action: np.ndarray) -> np.ndarray:
