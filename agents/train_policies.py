@@ -65,8 +65,8 @@ def _conf(algo: str) -> Path:
 def only_on(algo: str) -> str | None:
     """The one observation a residual run can have (its base controller's, read from its
     file's ``residual`` entry), or None for a plain run (any observation)."""
+    from capsule_gym.control.hyperparams import load_hyperparams, split_hyperparams
     from capsule_gym.control.registry import RESIDUAL_BASES
-    from capsule_gym.control.training import load_hyperparams, split_hyperparams
 
     spec = split_hyperparams(load_hyperparams(ALGO_OF[algo], _conf(algo)))["residual"]
     return None if spec is None else RESIDUAL_BASES[spec.controller]

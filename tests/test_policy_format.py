@@ -16,6 +16,7 @@ import pytest
 pytest.importorskip("stable_baselines3")
 
 from capsule_gym.config import ConfigError  # noqa: E402
+from capsule_gym.control.hyperparams import load_hyperparams  # noqa: E402
 from capsule_gym.control.policy import (  # noqa: E402
     POLICY_FILE,
     WEIGHTS_FILE,
@@ -25,7 +26,6 @@ from capsule_gym.control.policy import (  # noqa: E402
     policy_meta,
     shipped_policy_dir,
 )
-from capsule_gym.control.training import load_hyperparams  # noqa: E402
 from capsule_gym.envs.settings import make_settings  # noqa: E402
 
 ROOT = Path(__file__).resolve().parent.parent

@@ -188,7 +188,8 @@ def test_bad_residual_settings_are_one_line_errors(value: Any, match: str) -> No
 
 
 def test_a_residual_file_entry_is_parsed_and_checked_before_any_work(tmp_path: Path) -> None:
-    from capsule_gym.control.training import split_hyperparams, train
+    from capsule_gym.control.hyperparams import split_hyperparams
+    from capsule_gym.control.training import train
 
     parts = split_hyperparams({"residual": "dict(controller='lqr', scale=0.5)"})
     assert parts["residual"] == ResidualSpec("lqr", 0.5)

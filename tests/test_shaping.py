@@ -85,7 +85,8 @@ def test_bad_shaping_settings_are_one_line_errors(value: Any, match: str) -> Non
 
 
 def test_a_shaping_file_entry_is_parsed_and_checked_before_any_work(tmp_path: Path) -> None:
-    from capsule_gym.control.training import split_hyperparams, train
+    from capsule_gym.control.hyperparams import split_hyperparams
+    from capsule_gym.control.training import train
 
     parts = split_hyperparams({"rms_shaping": "dict(weight=3.0, knee_m_s2=0.02)"})
     assert parts["rms_shaping"] == RMSShaping(weight=3.0, knee_m_s2=0.02)

@@ -16,8 +16,9 @@ pytest.importorskip("stable_baselines3")
 
 from capsule_gym.config import ConfigError  # noqa: E402
 from capsule_gym.control.evaluate import run_episodes  # noqa: E402
+from capsule_gym.control.hyperparams import load_hyperparams  # noqa: E402
 from capsule_gym.control.policy import PolicyController  # noqa: E402
-from capsule_gym.control.training import load_hyperparams, train  # noqa: E402
+from capsule_gym.control.training import train  # noqa: E402
 from capsule_gym.envs.settings import make_settings  # noqa: E402
 
 ROOT = Path(__file__).resolve().parent.parent

@@ -19,7 +19,8 @@ import yaml
 pytest.importorskip("stable_baselines3")
 
 from capsule_gym.config import ConfigError  # noqa: E402
-from capsule_gym.control.training import save_checkpoint, train  # noqa: E402
+from capsule_gym.control.checkpoints import save_checkpoint  # noqa: E402
+from capsule_gym.control.training import train  # noqa: E402
 
 ROOT = Path(__file__).resolve().parent.parent
 #: a tiny PPO: 2 envs x 64 steps per rollout, 0.5 s episodes, normalisation on

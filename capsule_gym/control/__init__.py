@@ -5,7 +5,8 @@ observation, gains, whether learned), the classical controllers and their gains
 (:mod:`.controllers`: passive, skyhook, LQR, preview LQR), the one place that makes any of
 them by name (:mod:`.factory`), trained policies (:mod:`.policy`: loading, checks against
 the env, the controller wrapper), residual policies on the LQR (:mod:`.residual`, and their
-SB3 wrapper :mod:`.residual_sb3`), Stable-Baselines3 training (:mod:`.training`, with the
+SB3 wrapper :mod:`.residual_sb3`), Stable-Baselines3 training (:mod:`.training`, the loop;
+its hyperparameter files :mod:`.hyperparams` and checkpoints :mod:`.checkpoints`; the
 regularised TD3 of :mod:`.td3` and the training reward's RMS shaping of :mod:`.shaping`
 and :mod:`.shaping_sb3`) and the episode metrics that evaluate any controller
 (:mod:`.evaluate`).

@@ -1,18 +1,17 @@
-"""Stable-Baselines3 training of ride-comfort controllers, and loading of trained policies.
+"""Stable-Baselines3 training of ride-comfort controllers: the training loop.
 
-Hyperparameters come from ``configs/agents/<algo>.yml`` in rl_zoo3's format (top-level key
-the env id), so ``rl_zoo3 train --algo sac --env CapsuleEDS-v0 --gym-packages capsule_gym
---conf-file configs/agents/sac.yml`` reads the same file. It is read with a safe YAML
-loader (:class:`HyperparamLoader`): no tag that builds Python objects is accepted. A run
-writes into its folder:
+:func:`train` runs one training run in named steps (:func:`_plan` reads and checks
+everything before any work; :func:`_make_envs`, :func:`_make_model`, :func:`_learn`,
+:func:`_write_run`); :func:`select_best` picks the policy to ship. Hyperparameter files are
+read by :mod:`.hyperparams`, checkpoints written and found by :mod:`.checkpoints`, the
+policy exported by :mod:`.policy`. A run writes into its folder:
 
 * ``policy.json`` + ``policy.safetensors`` (the policy in the safe format of
   :mod:`capsule_gym.control.policy`), ``meta.json`` (algorithm, design, env arguments, the
   resolved env settings, the command with portable paths), ``config.yml``;
   ``model.zip`` / ``vecnormalize.pkl`` (SB3's own files, to continue training with SB3);
-* ``checkpoints/`` (model, VecNormalize and replay buffer, each written atomically, the
-  model last so that its presence marks a complete checkpoint), from which an interrupted
-  run resumes: the newest complete checkpoint is taken, corrupt ones are skipped and named;
+* ``checkpoints/`` (:mod:`.checkpoints`), from which an interrupted run resumes: the newest
+  complete checkpoint is taken, corrupt ones are skipped and named;
 * ``eval/evaluations.npz`` (EvalCallback on held-out irregularity seeds; kept across
   restarts), ``tb/`` (TensorBoard); ``best/`` (the selected policy, safe format only).
 
@@ -22,18 +21,16 @@ SIGINT and SIGTERM stop training at the next step, save a checkpoint and raise
 
 from __future__ import annotations
 
-import ast
-import io
 import json
 import os
 import pickle
-import re
 import shlex
 import signal
 import sys
 import threading
 import zipfile
 from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
 from pathlib import Path
 from types import FrameType
 from typing import Any
@@ -42,8 +39,17 @@ import numpy as np
 import yaml
 
 from .. import ENV_ID
-from ..config import ConfigError, config_dir
-from ..io import _write_with, remove_stale_temporaries, write_atomic, write_bytes
+from ..config import ConfigError
+from ..envs.settings import EnvSettings
+from ..io import remove_stale_temporaries, write_atomic, write_bytes
+from .checkpoints import (
+    find_resume_checkpoint,
+    model_bytes,
+    pickle_to,
+    save_checkpoint,
+    zip_ok,
+)
+from .hyperparams import load_hyperparams, plain, split_hyperparams
 from .policy import (
     PolicyController,
     algo_class,
@@ -53,115 +59,13 @@ from .policy import (
     policy_meta,
     read_meta,
 )
-from .residual import ResidualBase, parse_residual
-from .shaping import parse_shaping
+from .residual import ResidualBase
 
 #: seeds of the checkpoint selection after training (disjoint from all others)
 VALID_SEED0 = 60_000
 #: seeds of the evaluation env during training: disjoint from training (seed + i) and from
 #: the benchmark's held-out seeds (capsule_gym.studies.benchmark.HELD_OUT_SEED0)
 EVAL_SEED0 = 50_000
-
-
-# ------------------------------------------------------------------ hyperparameter files
-
-class HyperparamLoader(yaml.SafeLoader):
-    """Safe YAML for rl_zoo3 hyperparameter files.
-
-    PyYAML's SafeLoader: plain YAML and the standard scalar tags rl_zoo3 files use
-    (``!!float 2e5``, ``!!int``, ``!!str``, ``!!bool``, ``!!null``), plus ``!!python/tuple``
-    (a list read as a tuple, which rl_zoo3 uses for ``train_freq``). Any other tag, in
-    particular ``!!python/object...`` and ``!!python/name``, is refused: reading a
-    hyperparameter file never builds an object or runs code.
-    """
-
-
-def _tuple(loader: yaml.SafeLoader, node: yaml.Node) -> tuple[Any, ...]:
-    if not isinstance(node, yaml.SequenceNode):
-        raise yaml.constructor.ConstructorError(None, None, "!!python/tuple needs a list",
-                                                node.start_mark)
-    return tuple(loader.construct_sequence(node, deep=True))
-
-
-HyperparamLoader.add_constructor("tag:yaml.org,2002:python/tuple", _tuple)
-
-
-def load_hyperparams(algo: str, conf_file: str | Path | None = None) -> dict[str, Any]:
-    """The ``CapsuleEDS-v0`` entry of an rl_zoo3 hyperparameter file (safe YAML)."""
-    algo_class(algo)
-    path = Path(conf_file) if conf_file else config_dir() / "agents" / f"{algo}.yml"
-    if not path.is_file():
-        raise ConfigError(f"conf_file: {path} not found")
-    try:
-        data = yaml.load(path.read_text(), Loader=HyperparamLoader)  # noqa: S506 (safe)
-    except yaml.constructor.ConstructorError as exc:
-        tag = str(getattr(exc, "problem", "") or "").split("tag")[-1].strip(" '")
-        line = f" at line {exc.problem_mark.line + 1}" if exc.problem_mark else ""
-        raise ConfigError(f"conf_file: {path}: tag {tag or '?'}{line} is not allowed (only "
-                          "plain YAML and !!float, !!int, !!str, !!bool, !!null, "
-                          "!!python/tuple)") from None
-    except yaml.YAMLError:
-        raise ConfigError(f"conf_file: {path} is malformed YAML") from None
-    if not isinstance(data, dict) or ENV_ID not in data:
-        raise ConfigError(f"conf_file: {path} has no top-level key {ENV_ID!r}")
-    if not isinstance(data[ENV_ID], dict):
-        raise ConfigError(f"conf_file: {path}: {ENV_ID} must be a mapping")
-    return dict(data[ENV_ID])
-
-
-def _schedule(value: Any) -> Any:
-    """rl_zoo3's ``lin_<x>`` linear schedule, or the value itself."""
-    if isinstance(value, str) and value.startswith("lin_"):
-        start = float(value[4:])
-        return lambda progress: progress * start
-    return value
-
-
-def _literal_call(text: str, name: str = "policy_kwargs") -> dict[str, Any]:
-    """Parse ``dict(net_arch=[64, 64], log_std_init=-1.0)`` without eval."""
-    try:
-        tree = ast.parse(text, mode="eval").body
-        if isinstance(tree, ast.Dict):
-            return dict(ast.literal_eval(text))
-        if not (isinstance(tree, ast.Call) and isinstance(tree.func, ast.Name)
-                and tree.func.id == "dict" and not tree.args):
-            raise ValueError
-        return {kw.arg: ast.literal_eval(kw.value) for kw in tree.keywords if kw.arg}
-    except (ValueError, SyntaxError, TypeError):
-        raise ConfigError(f"{name}: {text!r} must be dict(...) or {{...}} of literals"
-                          ) from None
-
-
-def split_hyperparams(hp: Mapping[str, Any]) -> dict[str, Any]:
-    """rl_zoo3 entry -> n_timesteps, n_envs, normalize kwargs, env kwargs, residual base
-    (:class:`~capsule_gym.control.residual.ResidualSpec` or None), training reward shaping
-    (:class:`~capsule_gym.control.shaping.RMSShaping` or None), noise, algo kwargs."""
-    hp = dict(hp)
-    out: dict[str, Any] = {
-        "n_timesteps": int(float(hp.pop("n_timesteps", 1e5))),
-        "n_envs": int(hp.pop("n_envs", 1)),
-        "env_kwargs": dict(hp.pop("env_kwargs", {}) or {}),
-    }
-    norm = hp.pop("normalize", False)
-    if isinstance(norm, str):
-        norm = (_literal_call(norm, "normalize") if norm.strip().startswith(("dict", "{"))
-                else norm)
-    out["normalize"] = ({"norm_obs": True, "norm_reward": True} if norm is True
-                        else dict(norm) if isinstance(norm, dict) else None)
-    if "policy_kwargs" in hp and isinstance(hp["policy_kwargs"], str):
-        hp["policy_kwargs"] = _literal_call(hp["policy_kwargs"])
-    for key in ("learning_rate", "clip_range"):
-        if key in hp:
-            hp[key] = _schedule(hp[key])
-    # capsule-gym's keys, not rl_zoo3's: see control/residual.py and control/shaping.py
-    for key, parse in (("residual", parse_residual), ("rms_shaping", parse_shaping)):
-        value = hp.pop(key, None)
-        out[key] = parse(_literal_call(value, key) if isinstance(value, str) else value)
-    noise_type = hp.pop("noise_type", None)
-    noise_std = float(hp.pop("noise_std", 0.1))
-    out["noise"] = (noise_type, noise_std)
-    out["algo_kwargs"] = hp
-    return out
 
 
 def zero_output_layer(model: Any) -> None:
@@ -230,100 +134,7 @@ def portable_command(argv: Sequence[str], run: Path) -> str:
     return " ".join(shlex.quote(c) if not c.startswith("<") else c for c in out)
 
 
-# ------------------------------------------------------------------ checkpoints
-
-class _KeepOpen(io.BytesIO):
-    """A buffer SB3's ``save`` may "close" (it closes what it opens) without losing it."""
-
-    def close(self) -> None:
-        return None
-
-
-def _model_bytes(model: Any) -> bytes:
-    buf = _KeepOpen()
-    model.save(buf)
-    return buf.getvalue()
-
-
-def _pickle_to(path: Path, obj: Any) -> None:
-    """``obj`` pickled into ``path`` atomically (what SB3's VecNormalize.save and
-    save_replay_buffer write, through a temporary file and a rename)."""
-    _write_with(path, lambda fh: pickle.dump(obj, fh, protocol=pickle.HIGHEST_PROTOCOL))
-
-
-def save_checkpoint(model: Any, folder: Path, vecnorm: Any = None) -> Path:
-    """Save ``model`` (and its VecNormalize, and its replay buffer if it has one) as the
-    checkpoint ``model_<steps>_steps.zip`` of ``folder``; every file atomically, the model
-    last, so that a checkpoint whose model file exists is complete."""
-    steps = int(model.num_timesteps)
-    folder.mkdir(parents=True, exist_ok=True)
-    if getattr(model, "replay_buffer", None) is not None:
-        _pickle_to(folder / f"model_replay_buffer_{steps}_steps.pkl", model.replay_buffer)
-    if vecnorm is not None:
-        _pickle_to(folder / f"model_vecnormalize_{steps}_steps.pkl", vecnorm)
-    path = folder / f"model_{steps}_steps.zip"
-    write_bytes(path, _model_bytes(model))
-    return path
-
-
-def _zip_ok(path: Path) -> str | None:
-    """None for a readable SB3 zip; else what is wrong with it."""
-    if path.stat().st_size == 0:
-        return "empty"
-    try:
-        with zipfile.ZipFile(path) as zf:
-            if zf.testzip() is not None:
-                return "bad CRC"
-            if "data" not in zf.namelist():
-                return "truncated or not an SB3 model"
-    except (zipfile.BadZipFile, OSError, EOFError):
-        return "truncated or not a zip file"
-    return None
-
-
-def _pickle_ok(path: Path) -> str | None:
-    try:
-        with path.open("rb") as fh:
-            pickle.load(fh)  # noqa: S301 (the run's own checkpoint)
-    except (pickle.UnpicklingError, EOFError, AttributeError, ValueError, OSError):
-        return "truncated or corrupt"
-    return None
-
-
-def find_resume_checkpoint(folder: Path, normalize: bool) -> tuple[int, Path] | None:
-    """The newest complete checkpoint of ``folder`` (None if there is none).
-
-    Checkpoints whose model zip (or VecNormalize pickle) is empty, truncated or corrupt are
-    skipped and named in one line on stderr. A checkpoint whose VecNormalize statistics are
-    missing altogether is refused (:class:`ConfigError`): resuming would restart them.
-    """
-    found = []
-    for p in folder.glob("model_*_steps.zip"):
-        m = re.fullmatch(r"model_(\d+)_steps\.zip", p.name)
-        if m:
-            found.append((int(m.group(1)), p))
-    skipped = []
-    chosen = None
-    for steps, p in sorted(found, reverse=True):
-        why = _zip_ok(p)
-        vn = folder / f"model_vecnormalize_{steps}_steps.pkl"
-        if why is None and normalize:
-            if not vn.is_file():
-                raise ConfigError(
-                    f"resume: {p.name} has no normalisation statistics ({vn.name} is "
-                    "missing); resuming would restart them: delete the checkpoint to resume "
-                    "from an older one, or train into a new --out")
-            why = _pickle_ok(vn)
-            if why is not None:
-                why = f"{vn.name} {why}"
-        if why is None:
-            chosen = (steps, p)
-            break
-        skipped.append(f"{p.name} ({why})")
-    if skipped:
-        print("train: skipped corrupt checkpoints: " + ", ".join(skipped), file=sys.stderr)
-    return chosen
-
+# ------------------------------------------------------------------ interruption and callbacks
 
 class TrainingInterrupted(KeyboardInterrupt):
     """Training stopped by SIGINT or SIGTERM after saving a checkpoint.
@@ -396,6 +207,164 @@ def _callbacks(ckpt_dir: Path, save_every: int, vecnorm: Any, eval_env: Any,
 
 # ------------------------------------------------------------------ training
 
+@dataclass(frozen=True)
+class _Plan:
+    """A training run, read and checked before any work: the algorithm's class, the
+    hyperparameters (``hp``, and split: ``parts``), the env and its settings, the residual
+    base and the reward shaping (or None), the total timesteps."""
+
+    algo: str
+    cls: Any
+    hp: dict[str, Any]
+    parts: dict[str, Any]
+    env_kwargs: dict[str, Any]
+    settings: EnvSettings
+    base: ResidualBase | None
+    total: int
+
+    @property
+    def norm(self) -> dict[str, Any] | None:
+        """VecNormalize's arguments, or None for no normalisation."""
+        return self.parts["normalize"]
+
+
+def _plan(algo: str, design: str, conf_file: str | Path | None, timesteps: int | None,
+          overrides: Mapping[str, Any] | None, env_overrides: Mapping[str, Any] | None
+          ) -> _Plan:
+    """Everything :func:`train` needs to know, checked: one-line errors before any work."""
+    from ..envs.settings import make_settings
+    from ..physics.params import check_design
+
+    cls = algo_class(algo)
+    check_design(design)
+    hp = {**load_hyperparams(algo, conf_file), **dict(overrides or {})}
+    parts = split_hyperparams(hp)
+    env_kwargs = {**parts["env_kwargs"], **dict(env_overrides or {}), "design": design}
+    settings = make_settings(**env_kwargs)
+    # the residual's base controller, checked against the observation before any work
+    base = ResidualBase(parts["residual"], settings) if parts["residual"] else None
+    shaping = parts["rms_shaping"]
+    if shaping is not None and settings.env.reward.formulation != "offset":
+        # its proof that ending early never pays needs per-step rewards >= 0
+        raise ConfigError("rms_shaping: needs the reward formulation 'offset', got "
+                          f"{settings.env.reward.formulation!r}")
+    total = int(timesteps) if timesteps is not None else parts["n_timesteps"]
+    if total <= 0:
+        raise ConfigError(f"timesteps: must be a positive integer, got {timesteps!r}")
+    return _Plan(algo, cls, hp, parts, env_kwargs, settings, base, total)
+
+
+def _make_envs(plan: _Plan, seed: int, ckpt_dir: Path, latest: tuple[int, Path] | None
+               ) -> tuple[Any, Any]:
+    """The training and evaluation vector envs, with the residual base, the reward shaping
+    and VecNormalize (its statistics from the resumed checkpoint) wrapped around them."""
+    from stable_baselines3.common.vec_env import VecNormalize
+
+    base, shaping, norm = plan.base, plan.parts["rms_shaping"], plan.norm
+    venv = _make_venv(plan.parts["n_envs"], seed, plan.env_kwargs)
+    eval_env = _make_venv(1, EVAL_SEED0, plan.env_kwargs)
+    if base is not None:  # under VecNormalize: the base reads raw observations
+        from .residual_sb3 import ResidualVecEnv
+
+        venv = ResidualVecEnv(venv, base)
+        eval_env = ResidualVecEnv(eval_env, base.for_settings(plan.settings))
+    if shaping is not None:  # the training reward (and EvalCallback's ranking)
+        from .shaping_sb3 import RMSShapingVecEnv
+
+        venv = RMSShapingVecEnv(venv, shaping)
+        # the same wrappers on both: SB3 syncs VecNormalize down matching wrapper chains
+        eval_env = RMSShapingVecEnv(eval_env, shaping)
+    if norm is not None:
+        if latest is not None:
+            vn_path = ckpt_dir / f"model_vecnormalize_{latest[0]}_steps.pkl"
+            venv = VecNormalize.load(str(vn_path), venv)
+            venv.training = True
+        else:
+            venv = VecNormalize(venv, gamma=plan.hp.get("gamma", 0.99), **norm)
+        eval_env = VecNormalize(eval_env, training=False, norm_obs=norm.get("norm_obs", True),
+                                norm_reward=False)
+    return venv, eval_env
+
+
+def _make_model(plan: _Plan, venv: Any, seed: int, run: Path, ckpt_dir: Path,
+                latest: tuple[int, Path] | None) -> Any:
+    """The SB3 model: loaded from the resumed checkpoint (with its replay buffer), or new
+    (a residual policy's output layer zeroed, so that it starts as its base)."""
+    from stable_baselines3.common.noise import NormalActionNoise
+
+    kwargs = dict(plan.parts["algo_kwargs"])
+    noise_type, noise_std = plan.parts["noise"]
+    if noise_type == "normal":
+        kwargs["action_noise"] = NormalActionNoise(np.zeros(6), noise_std * np.ones(6))
+    if latest is None:
+        model = plan.cls(env=venv, seed=seed, device="cpu", tensorboard_log=str(run / "tb"),
+                         verbose=0, **kwargs)
+        if plan.base is not None:
+            zero_output_layer(model)  # a residual policy starts as its base, exactly
+        return model
+    try:
+        model = plan.cls.load(str(latest[1]), env=venv, device="cpu",
+                              tensorboard_log=str(run / "tb"))
+    except (ValueError, KeyError, RuntimeError, EOFError, pickle.UnpicklingError) as exc:
+        raise ConfigError(f"resume: {latest[1]} does not load as an SB3 {plan.algo} model "
+                          f"({type(exc).__name__}); delete it to resume from an older "
+                          "checkpoint") from None
+    rb = ckpt_dir / f"model_replay_buffer_{latest[0]}_steps.pkl"
+    if rb.is_file() and hasattr(model, "load_replay_buffer"):
+        try:
+            model.load_replay_buffer(str(rb))
+        except (pickle.UnpicklingError, EOFError, AttributeError, ValueError):
+            raise ConfigError(f"resume: {rb} is corrupt; delete it to resume with an "
+                              "empty replay buffer") from None
+    buf = getattr(model, "replay_buffer", None)
+    extra = (f", replay buffer of {buf.size() * buf.n_envs} transitions"
+             if buf is not None else "")
+    print(f"train: resuming from {latest[1].name} ({model.num_timesteps} steps{extra})",
+          file=sys.stderr)
+    return model
+
+
+def _learn(model: Any, remaining: int, callbacks: Any, stop: dict[str, Any],
+           ckpt_dir: Path, vecnorm: Any, progress_bar: bool, fresh: bool, algo: str) -> None:
+    """``model.learn`` for ``remaining`` steps; SIGINT (Ctrl-C) and SIGTERM (a scheduler
+    stopping the job) end it at the next step with a checkpoint and
+    :class:`TrainingInterrupted`. Only the main thread may set handlers (Ray Tune uses
+    threads)."""
+
+    def _on_signal(signum: int, frame: FrameType | None) -> None:
+        if stop["signum"] is not None:  # a second signal: stop now
+            raise KeyboardInterrupt
+        stop["signum"] = signum
+
+    main = threading.current_thread() is threading.main_thread()
+    old = {s: signal.signal(s, _on_signal) for s in (signal.SIGINT, signal.SIGTERM)} \
+        if main else {}
+    try:
+        if remaining > 0:
+            model.learn(remaining, callback=callbacks, progress_bar=progress_bar,
+                        reset_num_timesteps=fresh, tb_log_name=algo)
+        if stop["signum"] is not None:
+            path = save_checkpoint(model, ckpt_dir, vecnorm)
+            name = signal.Signals(stop["signum"]).name
+            raise TrainingInterrupted(
+                f"interrupted by {name} at {model.num_timesteps} steps; saved "
+                f"{path.parent.name}/{path.name}; run the same command again to resume",
+                128 + int(stop["signum"]))
+    finally:
+        for s, h in old.items():
+            signal.signal(s, h)
+
+
+def _write_run(run: Path, model: Any, vecnorm: Any, meta: dict[str, Any]) -> None:
+    """The finished run's files: SB3's own, the safe policy, ``meta.json``."""
+    write_bytes(run / "model.zip", model_bytes(model))
+    if vecnorm is not None:
+        pickle_to(run / "vecnormalize.pkl", vecnorm)
+    export_policy(model, vecnorm, run)
+    meta["trained_timesteps"] = int(model.num_timesteps)
+    write_atomic(run / "meta.json", json.dumps(meta, indent=2) + "\n")
+
+
 def train(algo: str, design: str, out: str | Path, *, seed: int = 0,
           timesteps: int | None = None, conf_file: str | Path | None = None,
           n_eval_episodes: int = 4, eval_freq: int = 10_000, checkpoint_freq: int = 10_000,
@@ -414,138 +383,40 @@ def train(algo: str, design: str, out: str | Path, *, seed: int = 0,
     """
     import torch
     from stable_baselines3.common.callbacks import CallbackList
-    from stable_baselines3.common.noise import NormalActionNoise
-    from stable_baselines3.common.vec_env import VecNormalize
-
-    from ..envs.settings import make_settings
-    from ..physics.params import check_design
 
     torch.set_num_threads(1)  # small MLPs: one thread is fastest and keeps runs reproducible
-    cls = algo_class(algo)
-    check_design(design)
-    hp = {**load_hyperparams(algo, conf_file), **dict(overrides or {})}
-    parts = split_hyperparams(hp)
-    env_kwargs = {**parts["env_kwargs"], **dict(env_overrides or {}), "design": design}
-    settings = make_settings(**env_kwargs)
-    # the residual's base controller, checked against the observation before any work
-    base = ResidualBase(parts["residual"], settings) if parts["residual"] else None
-    shaping = parts["rms_shaping"]
-    if shaping is not None and settings.env.reward.formulation != "offset":
-        # its proof that ending early never pays needs per-step rewards >= 0
-        raise ConfigError("rms_shaping: needs the reward formulation 'offset', got "
-                          f"{settings.env.reward.formulation!r}")
-    total = int(timesteps) if timesteps is not None else parts["n_timesteps"]
-    if total <= 0:
-        raise ConfigError(f"timesteps: must be a positive integer, got {timesteps!r}")
+    plan = _plan(algo, design, conf_file, timesteps, overrides, env_overrides)
     run = Path(out)
     ckpt_dir = run / "checkpoints"
     run.mkdir(parents=True, exist_ok=True)
     for folder in (run, ckpt_dir, run / "eval"):
         remove_stale_temporaries(folder)  # left by a process killed mid-write
-    n_envs = parts["n_envs"]
-    norm = parts["normalize"]
-    latest = find_resume_checkpoint(ckpt_dir, norm is not None) if resume else None
-    venv = _make_venv(n_envs, seed, env_kwargs)
-    eval_env = _make_venv(1, EVAL_SEED0, env_kwargs)
-    if base is not None:  # under VecNormalize: the base reads raw observations
-        from .residual_sb3 import ResidualVecEnv
-
-        venv = ResidualVecEnv(venv, base)
-        eval_env = ResidualVecEnv(eval_env, base.for_settings(settings))
-    if shaping is not None:  # the training reward (and EvalCallback's ranking)
-        from .shaping_sb3 import RMSShapingVecEnv
-
-        venv = RMSShapingVecEnv(venv, shaping)
-        # the same wrappers on both: SB3 syncs VecNormalize down matching wrapper chains
-        eval_env = RMSShapingVecEnv(eval_env, shaping)
-    if norm is not None:
-        if latest is not None:
-            vn_path = ckpt_dir / f"model_vecnormalize_{latest[0]}_steps.pkl"
-            venv = VecNormalize.load(str(vn_path), venv)
-            venv.training = True
-        else:
-            venv = VecNormalize(venv, gamma=hp.get("gamma", 0.99), **norm)
-        eval_env = VecNormalize(eval_env, training=False, norm_obs=norm.get("norm_obs", True),
-                                norm_reward=False)
-    kwargs = dict(parts["algo_kwargs"])
-    noise_type, noise_std = parts["noise"]
-    if noise_type == "normal":
-        kwargs["action_noise"] = NormalActionNoise(np.zeros(6), noise_std * np.ones(6))
-    if latest is not None:
-        try:
-            model = cls.load(str(latest[1]), env=venv, device="cpu",
-                             tensorboard_log=str(run / "tb"))
-        except (ValueError, KeyError, RuntimeError, EOFError, pickle.UnpicklingError) as exc:
-            raise ConfigError(f"resume: {latest[1]} does not load as an SB3 {algo} model "
-                              f"({type(exc).__name__}); delete it to resume from an older "
-                              "checkpoint") from None
-        rb = ckpt_dir / f"model_replay_buffer_{latest[0]}_steps.pkl"
-        if rb.is_file() and hasattr(model, "load_replay_buffer"):
-            try:
-                model.load_replay_buffer(str(rb))
-            except (pickle.UnpicklingError, EOFError, AttributeError, ValueError):
-                raise ConfigError(f"resume: {rb} is corrupt; delete it to resume with an "
-                                  "empty replay buffer") from None
-        buf = getattr(model, "replay_buffer", None)
-        extra = (f", replay buffer of {buf.size() * buf.n_envs} transitions"
-                 if buf is not None else "")
-        print(f"train: resuming from {latest[1].name} ({model.num_timesteps} steps{extra})",
-              file=sys.stderr)
-    else:
-        model = cls(env=venv, seed=seed, device="cpu", tensorboard_log=str(run / "tb"),
-                    verbose=0, **kwargs)
-        if base is not None:
-            zero_output_layer(model)  # a residual policy starts as its base, exactly
-    remaining = total - model.num_timesteps
+    n_envs = plan.parts["n_envs"]
+    latest = find_resume_checkpoint(ckpt_dir, plan.norm is not None) if resume else None
+    venv, eval_env = _make_envs(plan, seed, ckpt_dir, latest)
+    vecnorm = venv if plan.norm is not None else None
+    model = _make_model(plan, venv, seed, run, ckpt_dir, latest)
     meta = {
         "algo": algo, "design": design, "env_id": ENV_ID, "seed": seed,
-        **policy_meta(settings, env_kwargs), "total_timesteps": total,
-        **({"residual": base.record()} if base is not None else {}),
+        **policy_meta(plan.settings, plan.env_kwargs), "total_timesteps": plan.total,
+        **({"residual": plan.base.record()} if plan.base is not None else {}),
         "obs_dim": int(venv.observation_space.shape[0]),
         "hyperparams_file": (portable_command([str(conf_file)], run) if conf_file
                              else f"configs/agents/{algo}.yml"),
         "command": portable_command(command or sys.argv, run),
     }
-    write_atomic(run / "config.yml", yaml.safe_dump({ENV_ID: _plain(hp)}, sort_keys=False))
+    write_atomic(run / "config.yml", yaml.safe_dump({ENV_ID: plain(plan.hp)},
+                                                    sort_keys=False))
     stop: dict[str, Any] = {"signum": None}
     callbacks = CallbackList([
-        *_callbacks(ckpt_dir, max(1, checkpoint_freq // n_envs),
-                    venv if norm is not None else None, eval_env, run / "eval",
-                    int(model.num_timesteps) if latest is not None else -1,
+        *_callbacks(ckpt_dir, max(1, checkpoint_freq // n_envs), vecnorm, eval_env,
+                    run / "eval", int(model.num_timesteps) if latest is not None else -1,
                     n_eval_episodes, max(1, eval_freq // n_envs), stop),
         *extra_callbacks,
     ])
-
-    def _on_signal(signum: int, frame: FrameType | None) -> None:
-        if stop["signum"] is not None:  # a second signal: stop now
-            raise KeyboardInterrupt
-        stop["signum"] = signum
-
-    # SIGINT (Ctrl-C) and SIGTERM (a scheduler stopping the job) end training at the next
-    # step and checkpoint; only the main thread may set handlers (Ray Tune uses threads)
-    main = threading.current_thread() is threading.main_thread()
-    old = {s: signal.signal(s, _on_signal) for s in (signal.SIGINT, signal.SIGTERM)} \
-        if main else {}
-    try:
-        if remaining > 0:
-            model.learn(remaining, callback=callbacks, progress_bar=progress_bar,
-                        reset_num_timesteps=latest is None, tb_log_name=algo)
-        if stop["signum"] is not None:
-            path = save_checkpoint(model, ckpt_dir, venv if norm is not None else None)
-            name = signal.Signals(stop["signum"]).name
-            raise TrainingInterrupted(
-                f"interrupted by {name} at {model.num_timesteps} steps; saved "
-                f"{path.parent.name}/{path.name}; run the same command again to resume",
-                128 + int(stop["signum"]))
-    finally:
-        for s, h in old.items():
-            signal.signal(s, h)
-    write_bytes(run / "model.zip", _model_bytes(model))
-    if norm is not None:
-        _pickle_to(run / "vecnormalize.pkl", venv)
-    export_policy(model, venv if norm is not None else None, run)
-    meta["trained_timesteps"] = int(model.num_timesteps)
-    write_atomic(run / "meta.json", json.dumps(meta, indent=2) + "\n")
+    _learn(model, plan.total - model.num_timesteps, callbacks, stop, ckpt_dir, vecnorm,
+           progress_bar, latest is None, algo)
+    _write_run(run, model, vecnorm, meta)
     if select:
         select_best(run)
     return run
@@ -578,7 +449,7 @@ def select_best(run: str | Path, top: int = 5, episodes: int = 8,
             steps = [int(t) for t in data["timesteps"][order]]
         for t in steps:
             m = f"checkpoints/model_{t}_steps.zip"
-            if (run / m).is_file() and len(cands) <= top and _zip_ok(run / m) is None:
+            if (run / m).is_file() and len(cands) <= top and zip_ok(run / m) is None:
                 cands.append((f"checkpoint {t}", m,
                               f"checkpoints/model_vecnormalize_{t}_steps.pkl"))
     seeds = [VALID_SEED0 + k for k in range(episodes)]
@@ -615,11 +486,3 @@ def select_best(run: str | Path, top: int = 5, episodes: int = 8,
         f.unlink()
     tmp.rmdir()
     return best_dir
-
-
-def _plain(obj: Any) -> Any:
-    if isinstance(obj, dict):
-        return {k: _plain(v) for k, v in obj.items()}
-    if isinstance(obj, list | tuple):
-        return [_plain(v) for v in obj]
-    return obj

@@ -26,16 +26,9 @@ bogie the other way.
 from __future__ import annotations
 
 import math
-import os
-import threading
-from collections.abc import Callable
-from typing import Any, cast
 
-import numba
 import numpy as np
-from numba import njit, types
-from numba.core import cgutils
-from numba.extending import intrinsic
+from numba import njit
 
 from .layout import (  # noqa: F401  (re-exported: core.ZC etc. are the names in use)
     DOF_NAMES,
@@ -58,6 +51,14 @@ from .layout import (  # noqa: F401  (re-exported: core.ZC etc. are the names in
     ZC,
     ZF,
     ZR,
+)
+from .pool import (  # noqa: F401  (THREADS_ENV, max_threads, set_threads re-exported:
+    THREADS_ENV,  # advance's callers set its threads through core)
+    Helpers,
+    claim,
+    max_threads,
+    set_threads,
+    threads,
 )
 
 #: carbody acceleration pairs (k, l), k <= l, over (bounce, lateral, roll, pitch, yaw),
@@ -379,7 +380,7 @@ def advance(
 
     **Threads.** The vehicles are spread over :func:`threads` threads (the environment
     variable ``CAPSULE_GYM_THREADS`` or ``NUMBA_NUM_THREADS`` sets the count, 1 for
-    reproducible timing): the calling thread and helper threads (:class:`_Helpers`) take
+    reproducible timing): the calling thread and helper threads (:class:`~.pool.Helpers`) take
     the vehicles one at a time from a shared counter, so a thread held up by other work on
     the machine, or slow to wake, does not hold up the call. Each vehicle is stepped by the
     same compiled code on whichever thread takes it, so results are bit-identical for any
@@ -402,9 +403,9 @@ def advance(
     quadrature, and the ripple's rectified mean force (second order in x_p). A vehicle
     loaded at rest starts from the slow state of :func:`ripple_onset` (Fleet.load), so the
     full state starts at rest as in a resolved run. ``msq`` accumulates the slow carbody
-    accelerations; the ripple's own carbody mean square, which it leaves out, is at most
-    ~2e-3 of the total on the paper runs (design A at 300 km/h: 0.1 % of the RMS;
-    benchmarks/verify_ripple_integrator.py).
+    accelerations and leaves out the ripple's own carbody mean square, small against the
+    total on the paper runs (tools/check/verify_ripple_integrator.py measures it against the
+    resolved integration).
     """
     args = (states, times, params, profiles, u, dt, nsub, averaged, nout, rec_s, rec_a, msq,
             exc, status)
@@ -485,184 +486,14 @@ def sense(states: np.ndarray, params: np.ndarray, exc: np.ndarray, gap_z: np.nda
                               - (s[YF + b] - p[P_HB] * s[RF + b]))
 
 
-# ---------------------------------------------------------------- threads and the batch loop
+# ---------------------------------------------------------------- the batch loop
 
-#: environment variable with the number of threads :func:`advance` uses (1 for
-#: reproducible timing); unset, ``NUMBA_NUM_THREADS`` (numba's count: all cores by default)
-THREADS_ENV = "CAPSULE_GYM_THREADS"
 #: below this many RK4 substeps per call (all vehicles), :func:`advance` stays on the
-#: calling thread. Handing out a call costs ~5 us in the median (benchmarks/bench_launch.py)
-#: and a waking helper takes the GIL from the env's serial work; the vector env's steps
-#: (10 substeps per vehicle), every one handed out, measured 0.94x on two threads at
-#: N = 16, 1.01x at 32, 1.10x at 48, 1.37x at 128 (2-core VM; forced_env_steps of
-#: benchmarks/bench_launch.py). 512 substeps is about 0.3 ms of one thread's work; long
-#: runs (passive simulations, the reproduction, sweeps) step many intervals per call and
-#: stay far above it.
+#: calling thread: handing a call out costs more than the threads gain on the vector env's
+#: short steps (measured with benchmarks/bench_launch.py: docs/experiments.md, "core
+#: threads"). Long runs (passive simulations, the reproduction, sweeps) step many intervals
+#: per call and stay far above it.
 PARALLEL_MIN_SUBSTEPS = 512
-
-
-def max_threads() -> int:
-    """The largest thread count :func:`set_threads` accepts: ``NUMBA_NUM_THREADS`` (the
-    environment variable, else the machine's cores), read by numba at import."""
-    return int(vars(numba.config)["NUMBA_NUM_THREADS"])
-
-
-_THREADS = [max_threads()]  # the count in effect, for every Python thread of the process
-
-
-def threads() -> int:
-    """Number of threads :func:`advance` spreads a batch over (the calling thread and
-    ``threads() - 1`` helpers)."""
-    return _THREADS[0]
-
-
-def set_threads(n: int | None = None) -> int:
-    """Set the threads of :func:`advance`; ``None`` reads ``CAPSULE_GYM_THREADS`` (and does
-    nothing if it is unset). Returns the count in effect. Results do not depend on it.
-
-    The setting holds for the whole process (all Python threads).
-    """
-    if n is None:
-        raw = os.environ.get(THREADS_ENV, "").strip()
-        if not raw:
-            return threads()
-        try:
-            n = int(raw)
-        except ValueError:
-            n = 0
-        name = f"{THREADS_ENV}={raw!r}"
-    else:
-        name = f"threads={n!r}"
-    top = max_threads()
-    if isinstance(n, bool) or not isinstance(n, int) or not 1 <= n <= top:
-        raise ValueError(f"{name}: must be an integer from 1 to {top} (NUMBA_NUM_THREADS)")
-    _THREADS[0] = n
-    return threads()
-
-
-class _Job:
-    """One :func:`advance` call shared out: its arguments, the vehicle counter, and how
-    many helpers may still join (``seats``) and are stepping it (``active``)."""
-
-    __slots__ = ("args", "claim", "seats", "active", "closed", "error")
-
-    def __init__(self, args: tuple[Any, ...], seats: int) -> None:
-        self.args = args
-        self.claim = np.zeros(1, np.int64)
-        self.seats = seats
-        self.active = 0
-        self.closed = False
-        self.error: BaseException | None = None  # the first a helper raised
-
-
-class _Helpers:
-    """Python threads that help the calling thread step a batch (:func:`advance`).
-
-    The caller posts the call and steps vehicles itself at once; a helper that wakes joins
-    and takes vehicles from the same counter (:func:`_claim`) in the compiled loop, which
-    releases the GIL. One vehicle at a time, not a fixed share per thread, so the call does
-    not wait for the slowest thread (benchmarks/bench_balance.py), and the caller never
-    waits for a helper to wake: if the helpers come late, it has stepped more vehicles (or
-    all) itself, and it waits only for helpers still on a vehicle. numba's own thread pool
-    (``parallel=True``) was used before: the calling thread sits idle there while the
-    workers wake (~0.1 ms on the dev VM, with jitter), which cost the vector env's short
-    steps more than the second thread gave.
-
-    Several Python threads may call at once (each completes its own call; the helpers
-    serve the latest); in a forked child the helpers are started afresh
-    (:func:`os.register_at_fork`), so a fork copies no thread in an unknown state. An error
-    in a helper (numba's dispatch refusing the arguments) is raised by the caller, and the
-    helper stays up.
-    """
-
-    def __init__(self) -> None:
-        self._reset()
-        if hasattr(os, "register_at_fork"):
-            os.register_at_fork(after_in_child=self._reset)
-
-    def _reset(self) -> None:
-        lock = threading.Lock()
-        self._posted = threading.Condition(lock)  # a new job (or generation) is up
-        self._finished = threading.Condition(lock)  # a helper left a job
-        self._job: _Job | None = None
-        self._gen = 0
-        self._threads: list[threading.Thread] = []
-
-    def run(self, k: int, args: tuple[Any, ...]) -> None:
-        """Step the call ``args`` of :func:`advance` on this thread and up to ``k - 1``
-        helpers."""
-        job = _Job(args, k - 1)
-        with self._posted:
-            while len(self._threads) < k - 1:
-                t = threading.Thread(target=self._serve, args=(self._gen,), daemon=True,
-                                     name=f"capsule-gym-core-{len(self._threads) + 1}")
-                t.start()
-                self._threads.append(t)
-            self._job = job
-            self._gen += 1
-            self._posted.notify_all()
-        try:
-            _advance_claimed(job.claim, *args)
-        finally:
-            with self._finished:
-                job.closed = True  # no helper joins from now on
-                while job.active:
-                    self._finished.wait()
-                if self._job is job:
-                    self._job = None  # do not keep the batch's arrays alive
-        if job.error is not None:
-            raise job.error
-
-    def _serve(self, seen: int) -> None:
-        while True:
-            with self._posted:
-                while self._gen == seen:
-                    self._posted.wait()
-                seen = self._gen
-                job = self._job
-                if job is None or job.closed or job.seats == 0:
-                    continue
-                job.seats -= 1
-                job.active += 1
-            error = None
-            try:
-                _advance_claimed(job.claim, *job.args)
-            except BaseException as exc:  # noqa: BLE001  (handed to the caller, who raises it)
-                error = exc
-            with self._finished:
-                if error is not None and job.error is None:
-                    job.error = error
-                job.active -= 1
-                self._finished.notify_all()
-
-
-_HELPERS = _Helpers()
-
-
-@intrinsic
-def _claim_intrinsic(typingctx: Any, counter: Any) -> Any:
-    """Atomically increment ``counter[0]`` (int64) and return its value before: the index of
-    the next vehicle for the calling thread. numba has no atomics on the CPU, so this is
-    LLVM's ``atomicrmw add``; monotonic order suffices, since only the counter is shared
-    while the threads run, and :class:`_Helpers`' lock orders everything else (a helper
-    leaves a job under it; the caller returns only after that)."""
-    if not (isinstance(counter, types.Array) and counter.dtype == types.int64):
-        return None
-    sig = types.int64(counter)
-
-    def codegen(context: Any, builder: Any, signature: Any, args: Any) -> Any:
-        aryty = signature.args[0]
-        ary = context.make_array(aryty)(context, builder, args[0])
-        zero = context.get_constant(types.intp, 0)
-        ptr = cgutils.get_item_pointer(context, builder, aryty, ary, [zero])
-        one = context.get_constant(types.int64, 1)
-        return builder.atomic_rmw("add", ptr, one, "monotonic")
-
-    return sig, codegen
-
-
-#: :func:`_claim_intrinsic` as compiled code calls it: ``_claim(counter) -> int``
-_claim = cast("Callable[[np.ndarray], int]", _claim_intrinsic)
 
 
 @njit(cache=True, error_model="numpy")
@@ -706,19 +537,18 @@ def ripple_particular(t: float, s: np.ndarray, p: np.ndarray, e: np.ndarray, u: 
 
 
 @njit(cache=True, error_model="numpy", nogil=True)
-def _advance_claimed(claim: np.ndarray, states: np.ndarray, times: np.ndarray,
+def _advance_claimed(counter: np.ndarray, states: np.ndarray, times: np.ndarray,
                      params: np.ndarray, profiles: np.ndarray, u: np.ndarray, dt: np.ndarray,
                      nsub: np.ndarray, averaged: np.ndarray, nout: int, rec_s: np.ndarray,
                      rec_a: np.ndarray, msq: np.ndarray, exc: np.ndarray, status: np.ndarray
                      ) -> None:
-    """:func:`advance` on one thread for the vehicles it claims from ``claim`` (int64,
-    shape (1,), the next unclaimed vehicle; :func:`_claim`), until none is left.
+    """:func:`advance` on one thread for the vehicles it claims from ``counter`` (int64,
+    shape (1,), the next unclaimed vehicle; :func:`~.pool.claim`), until none is left.
 
     Each vehicle is stepped in this thread's own buffers (``s``, ``acc_msq``) and written
     back once per call: rows of neighbouring vehicles share cache lines, which threads
-    writing them every substep would pass back and forth (false sharing). On the 2-core
-    dev VM the difference was within the timing noise; it is meant for machines with more
-    cores. The arithmetic is the same, so are the bits.
+    writing them every substep would pass back and forth (false sharing), which matters on
+    machines with many cores. The arithmetic is the same, so are the bits.
     """
     n = states.shape[0]
     record = rec_s.shape[1] > 0
@@ -737,7 +567,7 @@ def _advance_claimed(claim: np.ndarray, states: np.ndarray, times: np.ndarray,
     eq = np.empty((NPOS, 5))
     ps = np.empty(NP)  # the row RK4 sees: the ripple off when it is averaged
     while True:
-        i = _claim(claim)
+        i = claim(counter)
         if i >= n:
             break
         if status[i] != 0:
@@ -828,7 +658,7 @@ def _advance_claimed(claim: np.ndarray, states: np.ndarray, times: np.ndarray,
                 exc[i, j, c] = ebuf[cur, j, c]
 
 
-set_threads()
+_HELPERS = Helpers(_advance_claimed)
 
 
 @njit(cache=True, error_model="numpy")

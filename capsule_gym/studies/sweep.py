@@ -217,7 +217,8 @@ def run_hpo(algo: str, design: str, out: str | Path, *, n_trials: int = 20,
     optuna = _need("optuna")
     from stable_baselines3.common.callbacks import BaseCallback
 
-    from ..control.training import load_hyperparams, train
+    from ..control.hyperparams import load_hyperparams
+    from ..control.training import train
 
     out = Path(out).resolve()
     out.mkdir(parents=True, exist_ok=True)
