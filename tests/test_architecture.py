@@ -166,23 +166,26 @@ def test_env_publishes_its_observation_structure_and_it_tiles_the_vector() -> No
         env.close()
 
 
-def test_env_docstring_states_the_yaml_defaults() -> None:
-    """The defaults live in configs/env.yaml; the docstring's Arguments section must agree."""
+def test_env_signature_states_the_yaml_defaults() -> None:
+    """The defaults live in configs/env.yaml; the env's signature shows the same ones, and its
+    docstring's Arguments section documents every argument."""
+    import inspect
+
     from capsule_gym.envs.env import CapsuleEDSEnv
     from capsule_gym.envs.settings import ENV_ARGUMENTS, env_defaults
 
-    doc = CapsuleEDSEnv.__doc__ or ""
-    args = doc[doc.index("## Arguments"):]
+    params = inspect.signature(CapsuleEDSEnv.__init__).parameters
+    shown = {n: p.default for n, p in params.items() if p.kind is p.KEYWORD_ONLY}
     defaults = env_defaults()
     assert set(defaults) == set(ENV_ARGUMENTS)
+    assert list(shown) == list(ENV_ARGUMENTS), "env signature: not the arguments of env.yaml"
     for name, value in defaults.items():
-        line = next((ln for ln in args.splitlines() if f"``{name}``" in ln), None)
-        assert line is not None, f"env docstring: argument {name} undocumented"
-        if name == "config":
-            continue
-        shown = {True: "True", False: "False"}.get(value, None) if isinstance(value, bool) \
-            else f"{value:g}" if isinstance(value, float) else str(value)
-        assert shown in line, f"env docstring: {name} default {shown} not stated: {line!r}"
+        assert shown[name] == value and type(shown[name]) is type(value), \
+            f"env signature: {name}={shown[name]!r}, configs/env.yaml says {value!r}"
+    doc = CapsuleEDSEnv.__doc__ or ""
+    args = doc[doc.index("## Arguments"):]
+    for name in ENV_ARGUMENTS:
+        assert f"``{name}``" in args, f"env docstring: argument {name} undocumented"
 
 
 def test_cli_docstring_names_every_command() -> None:

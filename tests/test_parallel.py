@@ -18,7 +18,7 @@ import numba
 import numpy as np
 import pytest
 
-from capsule_gym.physics import core, pool
+from capsule_gym.physics import core
 from capsule_gym.physics.fleet import Fleet, make_slot
 from capsule_gym.physics.guideway import resolve_irregularity
 from capsule_gym.physics.params import load_model_config
@@ -177,7 +177,7 @@ _CHILD = """
 import hashlib, sys
 sys.path.insert(0, {tests!r})
 from test_parallel import _fleet, _run
-from capsule_gym.physics import core, pool
+from capsule_gym.physics import core
 core.PARALLEL_MIN_SUBSTEPS = 0  # this small batch must take the parallel path
 f = _fleet()
 print(core.threads(), hashlib.sha256(b"".join(x.tobytes() for x in _run(f))).hexdigest())
@@ -207,14 +207,14 @@ def test_thread_count_from_the_environment() -> None:
 def _claim_all(counter: np.ndarray, owner: np.ndarray, mark: int) -> None:
     # claim indices until none is left and mark each one got (the GIL released)
     while True:
-        i = pool.claim(counter)
+        i = core._claim(counter)
         if i >= owner.shape[0]:
             break
         owner[i] += mark
 
 
 def test_the_shared_counter_hands_out_each_vehicle_once() -> None:
-    """pool.claim is the atomic fetch-add the threads take vehicles with: under contention
+    """core._claim is the atomic fetch-add the threads take vehicles with: under contention
     (two threads claiming 4M indices as fast as they can), each index goes to exactly one
     thread once; a plain load and store would hand some out twice and the sums would
     show it. Both threads must get work, or the test did not contend."""

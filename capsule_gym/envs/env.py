@@ -2,8 +2,9 @@
 
 from __future__ import annotations
 
-from collections.abc import Mapping
-from typing import TYPE_CHECKING, Any, SupportsFloat
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+from typing import Any, SupportsFloat
 
 import gymnasium as gym
 import numpy as np
@@ -11,10 +12,7 @@ from gymnasium import spaces
 
 from ..physics.layout import EXC_Y, EXC_Z, YC, ZC
 from .engine import CapsuleBatch
-from .settings import EnvKwargs, EnvSettings, make_settings
-
-if TYPE_CHECKING:
-    from typing_extensions import Unpack
+from .settings import EnvSettings, make_settings
 
 
 def check_action(action: Any, shape: tuple[int, ...]) -> np.ndarray:
@@ -79,19 +77,13 @@ class CapsuleEDSEnv(gym.Env[np.ndarray, np.ndarray]):
     ## Action Space
 
     ``control="active"``: ``Box(-1, 1, (6,), float32)``, scaled by
-    ``env.actuator.vertical_force_max_kN`` / ``lateral_force_max_kN`` (default 0.3 kN each)
-    into commanded forces: 0/1 front bogie left/right vertical, 2/3 rear bogie left/right
-    vertical, 4/5 front/rear lateral (positive lifts the carbody / pushes it left). Each goes
-    through a first-order lag (``env.actuator.bandwidth_hz``, default 10 Hz). Values
-    outside [-1, 1] are clipped and counted in ``info["action_clipped"]``; NaN or inf
-    raises. ``control="passive"``: an empty ``Box(-1, 1, (0,))``.
-
-    The scale is the task's: on the ``paper`` guideway skyhook and the LQR peak at
-    0.07-0.17 kN (at most 0.55 of the limit, 300-900 km/h, designs A-C), while standard
-    exploration stays benign: uniform random actions, PPO's initial Gaussian (std 1) and
-    SAC's initial tanh-Gaussian run 30 s episodes to the end at ~3.5x passive RMS
-    acceleration. The ``rough`` benchmark scenario (German guideway spectrum) is where
-    the limit binds.
+    ``env.actuator.vertical_force_max_kN`` / ``lateral_force_max_kN`` into commanded
+    forces: 0/1 front bogie left/right vertical, 2/3 rear bogie left/right vertical, 4/5
+    front/rear lateral (positive lifts the carbody / pushes it left). Each goes through a
+    first-order lag (``env.actuator.bandwidth_hz``). Values outside [-1, 1] are clipped and
+    counted in ``info["action_clipped"]``; NaN or inf raises. ``control="passive"``: an
+    empty ``Box(-1, 1, (0,))``. The force limits are sized to the task (``docs/env.md``):
+    the ``rough`` benchmark scenario is where they bind.
 
     ## Observation Space
 
@@ -159,56 +151,28 @@ class CapsuleEDSEnv(gym.Env[np.ndarray, np.ndarray]):
 
     ## Rewards
 
-    Per step, a cost in [0, C_max] (``env.reward`` in ``configs/env.yaml``; each term, divided
-    by C_max, in ``info["reward_terms"]``):
+    Per step, a cost in [0, C_max] (``env.reward`` in ``configs/env.yaml``; each term,
+    divided by C_max, in ``info["reward_terms"]``):
 
     * ``comfort``: ``w_v c(ms_v) + w_l c(ms_l)``, ms the mean square carbody vertical /
-      lateral acceleration over the control interval, averaged over ``floor_points_m``
-      (exact: integrated in the RK4 loop; with ``iso_weighting``, ISO 2631 Wk / Wd weighted
-      samples), and ``c(ms) = log(1 + min(ms, a_max^2) / a_ref^2)`` (``comfort_form: log``;
-      ``rms``: the square root of the ratio; ``quadratic``: the ratio), a_ref =
-      ``acc_scale_m_s2`` (0.2 mm/s^2), a_max = ``acc_max_m_s2`` (0.1 m/s^2). Halving the
-      RMS acceleration gains ~2 ln 2 = 1.39 per axis at the passive level and at the LQR's.
-    * ``force_penalty``: ``w_f mean(min((F / F_max)^2, 1))`` of the applied forces.
+      lateral acceleration over the control interval (m^2/s^4), averaged over
+      ``floor_points_m`` (integrated in the RK4 loop; with ``iso_weighting``, ISO 2631 Wk /
+      Wd weighted), ``c(ms) = log(1 + min(ms, a_max^2) / a_ref^2)`` (``comfort_form: log``;
+      ``rms`` and ``quadratic`` are the alternatives), a_ref = ``acc_scale_m_s2``,
+      a_max = ``acc_max_m_s2``;
+    * ``force_penalty``: ``w_f mean(min((F / F_max)^2, 1))`` of the applied forces;
     * ``stroke_penalty``: ``w_s min(max_i (s_i / l_i)^2, 1)``, the largest of the six
-      secondary strokes against its limit. Cancelling the secondary stiffness (letting the
-      carbody "float") removes most of the acceleration until a stroke reaches its limit;
-      this term (w_s = 20) makes the strokes pay for it as they grow.
+      secondary strokes against its limit.
 
-    Each term lies between 0 and its bound, so 0 <= cost <= C_max = (w_v + w_l)
-    c(a_max^2) + w_f + w_s (45.36 by default; ``RewardParams.cost_bound``). The reward is
-    normalised by C_max. ``formulation: offset`` (default): ``reward = 1 - cost / C_max``
-    (the ``offset`` term is 1), in [0, 1], and nothing extra on termination.
-    ``formulation: penalty``: ``reward = -cost / C_max``, in [-1, 0], and
-    ``termination_penalty = -(steps left)`` on termination.
+    0 <= cost <= C_max = (w_v + w_l) c(a_max^2) + w_f + w_s (``RewardParams.cost_bound``).
+    ``formulation: offset`` (default): ``reward = 1 - cost / C_max``, in [0, 1], nothing
+    extra on termination. ``formulation: penalty``: ``reward = -cost / C_max``, in [-1, 0],
+    and ``-(steps left)`` on termination.
 
-    **Ending early never pays, by construction.** Take any policy and an episode of N
-    steps that terminates after step T < N with rewards r_1..r_T. Let the same episode
-    instead continue from T, with any rewards r'_{T+1}..r'_N the env can give. Offset: every
-    r' >= 0, so the terminated return sum(r_t) <= sum(r_t) + sum(r'_t). Penalty: every
-    r' >= -1, so sum(r_t) - (N - T) <= sum(r_t) + sum(r'_t). The same holds for
-    discounted returns (gamma^t > 0, and sum_{k<N-T} gamma^k <= N - T). So no policy
-    scores more by ending an episode than by carrying on at the worst possible cost: a
-    policy that ends episodes can beat passive only by what it earned while running
-    (``tests/test_task.py`` checks this with ramps, biases and stroke pumping of each
-    actuator channel and mode on A/B/C at 300/600/900 km/h).
-
-    Measured per-step rewards (default env, 600 km/h, ``paper``, coil ripple on, seeds
-    0 and 1, 30 s; ``python agents/measure_rewards.py``):
-
-    | controller | reward / step A, B, C | RMS vert / lat, A (mm/s^2) | peak force / limit, A |
-    |---|---|---|---|
-    | passive (and zero action) | 0.752, 0.746, 0.748 | 3.44 / 2.72 | 0 |
-    | uniform random actions | 0.639, 0.638, 0.638 | 12.4 / 9.3 | 0.90 / 0.92 |
-    | PPO's initial Gaussian (std 1, clipped) | 0.621, 0.620, 0.620 | 15.1 / 10.9 | 0.98 / 0.96 |
-    | SAC's initial tanh-Gaussian (std 1) | 0.634, 0.633, 0.633 | 13.3 / 9.6 | 0.90 / 0.91 |
-    | skyhook (``sensors``) | 0.886, 0.878, 0.877 | 0.79 / 0.64 | 0.33 / 0.46 |
-    | LQR (``full``) | 0.933, 0.927, 0.930 | 0.60 / 0.28 | 0.28 / 0.39 |
-    | preview LQR (``full_preview``) | 0.995, 0.993, 0.993 | 0.077 / 0.026 | 0.30 / 0.41 |
-
-    No episode of these ended early (30 s each); peak force vertical / lateral. Exploration
-    costs ~1.5x passive per step in the reward's cost (C_max (1 - reward)) and ~3.5-4.5x
-    passive's RMS acceleration (13-20x its mean square).
+    **Contract: ending early never pays.** With either formulation, no policy scores more
+    (discounted or not) by ending an episode than by carrying on at the worst possible cost
+    (proof: ``docs/env.md``; ``tests/test_task.py`` checks it). Per-step rewards of the
+    reference controllers are in ``docs/experiments.md``.
 
     ``info["rms_acc_vertical"]`` and ``info["rms_acc_lateral"]`` hold the episode's running
     RMS carbody acceleration at the centre (m/s^2). ``info["actuator_force_N"]`` holds the
@@ -224,33 +188,36 @@ class CapsuleEDSEnv(gym.Env[np.ndarray, np.ndarray]):
     ## Episode End
 
     ``terminated`` when any magnet's vertical gap deviation exceeds
-    ``env.limits.magnet_vertical_m`` (0.03 m, below the force maximum of the fits), a lateral
-    one exceeds ``magnet_lateral_m`` (0.04 m), a secondary stroke exceeds its limit
-    (0.05 m), or the state stops being finite (the interval is rolled back, so no NaN is
+    ``env.limits.magnet_vertical_m`` (m), a lateral one exceeds ``magnet_lateral_m``, a
+    secondary stroke exceeds its limit (``stroke_vertical_m``, ``stroke_lateral_m``), or the
+    state stops being finite (the interval is rolled back, so no NaN is
     returned). ``info["termination_reason"]`` names the cause. ``truncated`` at
     ``duration_s``.
 
     ## Arguments
 
-    All keyword arguments; their defaults are stated once, in ``configs/env.yaml`` (section
-    ``arguments``), and read by the env, the vector env, passive runs and the benchmark.
+    Keyword arguments; their defaults are the signature's, which are those of
+    ``configs/env.yaml`` (section ``arguments``, read by the vector env, passive runs, the
+    benchmark and the CLI; a test keeps the two equal).
 
-    * ``design``: ``"A"`` (default), ``"B"`` or ``"C"``, the levitation-coil design.
-    * ``speed_kmh``: the speed, 600 by default, or ``[lo, hi]`` drawn per episode. It must be
-      above lift-off and at most 1000.
-    * ``control``: ``"active"`` (default) or ``"passive"``.
-    * ``irregularity``: a preset name (``"paper"`` by default, ``"none"``, ``"fra1"``..``"fra6"``,
+    * ``design``: ``"A"``, ``"B"`` or ``"C"``, the levitation-coil design.
+    * ``speed_kmh``: the speed (km/h), or ``[lo, hi]`` drawn per episode. It must be above
+      lift-off and at most 1000.
+    * ``control``: ``"active"`` or ``"passive"``.
+    * ``irregularity``: a preset name (``"paper"``, ``"none"``, ``"fra1"``..``"fra6"``,
       ``"german-low"``, ``"german-high"``) or a spec dict; or a list of them, one drawn per
       episode with equal probability (``["paper", "german-low"]``: domain randomisation over
       the benchmark's two guideways; repeat an entry to weight it).
-    * ``duration_s``: episode length, 30 s by default.
-    * ``control_hz``: control rate, 100 Hz by default.
-    * ``coil_ripple``: the coil-passing ripple, on (True) by default.
-    * ``observation``: ``"full"`` (default), ``"sensors"``, ``"full_preview"`` or
-      ``"sensors_preview"`` (with the guideway preview of the front bogie's gap sensors).
+    * ``duration_s``: episode length (s), a whole number of control intervals.
+    * ``control_hz``: control rate (Hz).
+    * ``coil_ripple``: the coil-passing ripple (Eqs. 18 and 33), on or off.
+    * ``observation``: ``"full"``, ``"sensors"``, ``"full_preview"`` or ``"sensors_preview"``
+      (with the guideway preview of the front bogie's gap sensors).
     * ``config``: a YAML path or a dict of overrides with sections ``design``, ``vehicle``,
       ``simulation`` and ``env``, validated like the physics configs.
     * ``render_mode``: ``None``, ``"rgb_array"`` or ``"human"``.
+
+    Any other keyword is refused with the allowed names (a one-line ``TypeError``).
     """
 
     _metadata: dict[str, Any] = {"render_modes": ["human", "rgb_array"], "render_fps": 30}
@@ -266,13 +233,23 @@ class CapsuleEDSEnv(gym.Env[np.ndarray, np.ndarray]):
     def metadata(self, value: dict[str, Any]) -> None:
         self._metadata = value
 
-    def __init__(self, render_mode: str | None = None, **kwargs: Unpack[EnvKwargs]) -> None:
+    def __init__(self, render_mode: str | None = None, *, design: str = "A",
+                 speed_kmh: float | Sequence[float] = 600.0, control: str = "active",
+                 irregularity: str | Mapping[str, Any] | Sequence[str | Mapping[str, Any]]
+                 | None = "paper",
+                 duration_s: float = 30.0, control_hz: float = 100.0, coil_ripple: bool = True,
+                 observation: str = "full",
+                 config: str | Path | Mapping[str, Any] | None = None,
+                 **unknown: Any) -> None:
         modes = self._metadata["render_modes"]
         if render_mode is not None and (not isinstance(render_mode, str)
                                         or render_mode not in modes):
             raise ValueError(f"render_mode: {render_mode!r} is not allowed; allowed values: "
                              "None, 'human', 'rgb_array'")
-        self.settings = make_settings(**kwargs)
+        self.settings = make_settings(  # ``unknown``: refused there, naming the allowed ones
+            design=design, speed_kmh=speed_kmh, control=control, irregularity=irregularity,
+            duration_s=duration_s, control_hz=control_hz, coil_ripple=coil_ripple,
+            observation=observation, config=config, **unknown)
         self.batch = CapsuleBatch(1, self.settings)
         self.observation_space = observation_space(self.batch)
         #: field name -> slice of the observation vector (see the docstring's tables)

@@ -22,6 +22,9 @@ the moving artists over a cached background (blitting), so it costs a few millis
 For ``render_mode="human"``, :func:`show_frame` (or :meth:`CapsuleRenderer.show`) puts a
 frame into a pyplot window when a display is available, and otherwise warns once and does
 nothing.
+
+Above ~500 lines as one idea, the frame: the three views share one figure, its cached
+background and the vehicle's geometry.
 """
 
 from __future__ import annotations

@@ -21,14 +21,23 @@ the static equilibrium (running height ``z_eq`` below the coil centre for the ma
 Actuator channels: 0/1 front bogie left/right vertical, 2/3 rear bogie left/right
 vertical, 4/5 front/rear lateral. Positive pushes the carbody up / to the left and the
 bogie the other way.
+
+Above ~500 lines on purpose: numba's on-disk cache is keyed to this file, so every compiled
+function of the hot loop and the compile-time constants they read (the parameter-row layout
+``P_*``, the claim intrinsic) change together here; the Python side of the threads is in
+:mod:`.pool`.
 """
 
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
+from typing import Any, cast
 
 import numpy as np
-from numba import njit
+from numba import njit, types
+from numba.core import cgutils
+from numba.extending import intrinsic
 
 from .layout import (  # noqa: F401  (re-exported: core.ZC etc. are the names in use)
     DOF_NAMES,
@@ -55,7 +64,6 @@ from .layout import (  # noqa: F401  (re-exported: core.ZC etc. are the names in
 from .pool import (  # noqa: F401  (THREADS_ENV, max_threads, set_threads re-exported:
     THREADS_ENV,  # advance's callers set its threads through core)
     Helpers,
-    claim,
     max_threads,
     set_threads,
     threads,
@@ -496,6 +504,32 @@ def sense(states: np.ndarray, params: np.ndarray, exc: np.ndarray, gap_z: np.nda
 PARALLEL_MIN_SUBSTEPS = 512
 
 
+@intrinsic
+def _claim_intrinsic(typingctx: Any, counter: Any) -> Any:
+    """Atomically increment ``counter[0]`` (int64) and return its value before: the index of
+    the next vehicle for the calling thread. numba has no atomics on the CPU, so this is
+    LLVM's ``atomicrmw add``; monotonic order suffices, since only the counter is shared
+    while the threads run, and :class:`~.pool.Helpers`' lock orders everything else (a helper
+    leaves a job under it; the caller returns only after that)."""
+    if not (isinstance(counter, types.Array) and counter.dtype == types.int64):
+        return None
+    sig = types.int64(counter)
+
+    def codegen(context: Any, builder: Any, signature: Any, args: Any) -> Any:
+        aryty = signature.args[0]
+        ary = context.make_array(aryty)(context, builder, args[0])
+        zero = context.get_constant(types.intp, 0)
+        ptr = cgutils.get_item_pointer(context, builder, aryty, ary, [zero])
+        one = context.get_constant(types.int64, 1)
+        return builder.atomic_rmw("add", ptr, one, "monotonic")
+
+    return sig, codegen
+
+
+#: :func:`_claim_intrinsic` as compiled code calls it: ``_claim(counter) -> int``
+_claim = cast("Callable[[np.ndarray], int]", _claim_intrinsic)
+
+
 @njit(cache=True, error_model="numpy")
 def ripple_quadrature(t: float, p: np.ndarray, e: np.ndarray) -> None:
     """Column 4 of ``e`` set to cos(w t + phi_j), the ripple's quadrature (its sin a
@@ -543,7 +577,7 @@ def _advance_claimed(counter: np.ndarray, states: np.ndarray, times: np.ndarray,
                      rec_a: np.ndarray, msq: np.ndarray, exc: np.ndarray, status: np.ndarray
                      ) -> None:
     """:func:`advance` on one thread for the vehicles it claims from ``counter`` (int64,
-    shape (1,), the next unclaimed vehicle; :func:`~.pool.claim`), until none is left.
+    shape (1,), the next unclaimed vehicle; :func:`_claim`), until none is left.
 
     Each vehicle is stepped in this thread's own buffers (``s``, ``acc_msq``) and written
     back once per call: rows of neighbouring vehicles share cache lines, which threads
@@ -567,7 +601,7 @@ def _advance_claimed(counter: np.ndarray, states: np.ndarray, times: np.ndarray,
     eq = np.empty((NPOS, 5))
     ps = np.empty(NP)  # the row RK4 sees: the ripple off when it is averaged
     while True:
-        i = claim(counter)
+        i = _claim(counter)
         if i >= n:
             break
         if status[i] != 0:

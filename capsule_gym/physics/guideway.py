@@ -18,6 +18,10 @@ compiled core's interpolation)::
     prof = synthesize(spec, x0_m=0.0, length_m=10_000.0, dx_m=0.1,
                       rng=np.random.default_rng(0))
     z, dz, y, dy = prof.evaluate(1234.5)
+
+Above ~500 lines as one idea, the guideway input from its standard spectra to the sampled
+profile the core reads: the spectra, their presets and the synthesis share the spec's
+validation and its units.
 """
 
 from __future__ import annotations

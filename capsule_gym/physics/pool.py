@@ -1,10 +1,12 @@
-"""The physics core's thread pool: helper threads, the shared counter, the thread count.
+"""The physics core's thread pool: helper threads and the thread count.
 
 :func:`capsule_gym.physics.core.advance` spreads a batch of vehicles over :func:`threads`
 threads: the calling thread and the helpers of :class:`Helpers`, which run the core's
-compiled kernel (passed in; this module knows no physics) and take the vehicles one at a
-time from a shared counter (:func:`claim`, an atomic fetch-add). The count is set by
-:func:`set_threads`, or at import from ``CAPSULE_GYM_THREADS``; results do not depend on it.
+compiled kernel (passed in; this module knows no physics). The threads take the vehicles
+one at a time from a shared counter with the kernel's atomic fetch-add (``core._claim``: it
+is compiled into the kernel, so it lives in the kernel's file, whose changes renew numba's
+cache). The count is set by :func:`set_threads`, or at import from ``CAPSULE_GYM_THREADS``;
+results do not depend on it.
 """
 
 from __future__ import annotations
@@ -12,13 +14,10 @@ from __future__ import annotations
 import os
 import threading
 from collections.abc import Callable
-from typing import Any, cast
+from typing import Any
 
 import numba
 import numpy as np
-from numba import types
-from numba.core import cgutils
-from numba.extending import intrinsic
 
 #: environment variable with the number of threads ``core.advance`` uses (1 for
 #: reproducible timing); unset, ``NUMBA_NUM_THREADS`` (numba's count: all cores by default)
@@ -84,10 +83,10 @@ class Helpers:
     (:func:`capsule_gym.physics.core.advance`'s vehicles).
 
     ``kernel(counter, *args)`` is compiled code that releases the GIL and takes the batch's
-    items one at a time from ``counter`` (:func:`claim`) until none is left.
+    items one at a time from ``counter`` (``core._claim``) until none is left.
 
     The caller posts the call and steps vehicles itself at once; a helper that wakes joins
-    and takes vehicles from the same counter (:func:`claim`) in the compiled loop, which
+    and takes vehicles from the same counter (``core._claim``) in the compiled loop, which
     releases the GIL. One vehicle at a time, not a fixed share per thread, so the call does
     not wait for the slowest thread (benchmarks/bench_balance.py measures it), and the
     caller never waits for a helper to wake: if the helpers come late, it has stepped more
@@ -161,32 +160,6 @@ class Helpers:
                     job.error = error
                 job.active -= 1
                 self._finished.notify_all()
-
-
-@intrinsic
-def _claim_intrinsic(typingctx: Any, counter: Any) -> Any:
-    """Atomically increment ``counter[0]`` (int64) and return its value before: the index of
-    the next vehicle for the calling thread. numba has no atomics on the CPU, so this is
-    LLVM's ``atomicrmw add``; monotonic order suffices, since only the counter is shared
-    while the threads run, and :class:`Helpers`' lock orders everything else (a helper
-    leaves a job under it; the caller returns only after that)."""
-    if not (isinstance(counter, types.Array) and counter.dtype == types.int64):
-        return None
-    sig = types.int64(counter)
-
-    def codegen(context: Any, builder: Any, signature: Any, args: Any) -> Any:
-        aryty = signature.args[0]
-        ary = context.make_array(aryty)(context, builder, args[0])
-        zero = context.get_constant(types.intp, 0)
-        ptr = cgutils.get_item_pointer(context, builder, aryty, ary, [zero])
-        one = context.get_constant(types.int64, 1)
-        return builder.atomic_rmw("add", ptr, one, "monotonic")
-
-    return sig, codegen
-
-
-#: :func:`_claim_intrinsic` as compiled code calls it: ``claim(counter) -> int``
-claim = cast("Callable[[np.ndarray], int]", _claim_intrinsic)
 
 
 set_threads()

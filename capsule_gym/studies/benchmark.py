@@ -4,7 +4,7 @@ speed.
 Two scenarios (:data:`SCENARIOS`): ``paper``, the guideway calibrated to the paper's
 envelopes, at 300/600/900 km/h; ``rough``, a standard spectrum over its full band (German
 high-speed, low interference, 1.5-305 m) at 600 km/h, where the passive carbody RMS is
-~10x `paper`'s and the actuator force limit binds. Every controller runs on the same
+several times `paper`'s and the actuator force limit binds. Every controller runs on the same
 held-out irregularity seeds (never used for training, training evaluation or gain tuning),
 with the coil ripple on, for the full episode. The benchmark writes into ``--out``:
 
@@ -48,10 +48,9 @@ HELD_OUT_SEED0 = 900_000
 #: the controllers compared (:data:`capsule_gym.control.registry.CONTROLLERS`)
 CONTROLLERS: tuple[str, ...] = NAMES
 #: below this many control steps of all cells together (one step advances a cell's whole
-#: batch), the default ``jobs`` runs the cells in this process: starting a spawned worker
-#: (Python, numpy, numba's cache) took ~3 s here, and a step ~0.35 ms (the default
-#: benchmark in one process: 216k steps in 76 s), so 50k steps, ~17 s of one process's
-#: work, are where two workers first save more than they cost
+#: batch), the default ``jobs`` runs the cells in this process: a spawned worker's start-up
+#: (Python, numpy, numba's cache) costs more than it saves (measured: docs/experiments.md,
+#: "core threads and the benchmark's processes")
 PROCESS_MIN_STEPS = 50_000
 
 
@@ -65,12 +64,10 @@ class Scenario:
     about: str
 
 
-#: ``rough``: German low interference over its full band. German high interference (and
-#: FRA 4 / 5) end passive runs within 4-9 s here (the bogies' weakly damped primary mode
-#: takes the magnet gaps past their 30 mm limit), so low interference is the roughest
-#: standard spectrum a passive capsule survives: 19.4 / 10.0 mm/s^2 passive RMS (design A,
-#: 600 km/h, the benchmark's held-out seeds), 5.5x / 3.6x `paper`, with the skyhook and LQR
-#: forces past the 0.3 kN limit.
+#: ``rough``: German low interference over its full band, the roughest standard spectrum a
+#: passive capsule survives (German high interference and FRA 4 / 5 end passive runs: the
+#: magnet gaps pass their limit), where the skyhook's and the LQR's forces pass the
+#: actuators' limit (measured: docs/experiments.md, "the rough benchmark scenario").
 SCENARIOS: dict[str, Scenario] = {
     "paper": Scenario("paper", "paper", None, "the guideway calibrated to the paper"),
     "rough": Scenario("rough", "german-low", (600.0,),
