@@ -1,4 +1,4 @@
-# Written by agents/tune_classical.py (procedure in its docstring): tuning seeds [1000, 1001, 1002], 600 km/h, 30 s, irregularity 'paper'.
+# Written by tools/regenerate/tune_classical.py (procedure in its docstring): tuning seeds [1000, 1001, 1002], 600 km/h, 30 s, irregularity 'paper'.
 # tuned_rms_mm_s2: [vertical, lateral] mean RMS carbody acceleration at the chosen gains.
 # preview_lqr: the preview LQR's weights (optional; absent = the LQR's).
 A:

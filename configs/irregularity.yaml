@@ -2,7 +2,7 @@
 # Spectra and constants: the US FRA track classes 1-6 and the German high-speed track spectra
 # (low / high interference), as one-sided PSDs in m^2/(rad/m). Select one with irregularity: <name> (or {preset: <name>, <field>: <override>}).
 # vertical_scale / lateral_scale are amplitude factors (the PSD scales with their squares).
-# The `paper` entry must stay LAST: scripts/calibrate_paper_irregularity.py rewrites it.
+# The `paper` entry must stay LAST: tools/regenerate/calibrate_paper_irregularity.py rewrites it.
 # Keep comments in this header only (the calibration script does not preserve others).
 
 none:
@@ -88,4 +88,4 @@ paper:
   wavelength_max_m: 304.8
   vertical_scale: 0.021763
   lateral_scale: 0.021763
-  source: 'FRA 2 1.524-304.8 m (standard band, published A_v / A_a), calibrated by scripts/calibrate_paper_irregularity.py: amplitude as large as the paper''s upper bounds allow (binding envelope C6 acc z 900 at 0.95 of its bound, seed 0, 30 s); passive peaks bogie vertical 300 km/h 3.37 mm (C2 <= 10), carbody acc 300: 11.8/10.5, 600: 11.9/9.7, 900: 19.0/13.2 mm/s^2 vert/lat (C6 <= 20); chosen over FRA 1 1.524-304.8 m, FRA 3 1.524-304.8 m, FRA 4 1.524-304.8 m, FRA 5 1.524-304.8 m, FRA 6 1.524-304.8 m, German low 0.5-80 m, German high 0.5-80 m, German low 1.524-304.8 m, German high 1.524-304.8 m by claim checks passed, mean over seeds [0, 1, 2, 3, 4]: 59.0 (seed 0: 60/83, 4 claims hold)'
+  source: 'FRA 2 1.524-304.8 m (standard band, published A_v / A_a), calibrated by tools/regenerate/calibrate_paper_irregularity.py: amplitude as large as the paper''s upper bounds allow (binding envelope C6 acc z 900 at 0.95 of its bound, seed 0, 30 s); passive peaks bogie vertical 300 km/h 3.37 mm (C2 <= 10), carbody acc 300: 11.8/10.5, 600: 11.9/9.7, 900: 19.0/13.2 mm/s^2 vert/lat (C6 <= 20); chosen over FRA 1 1.524-304.8 m, FRA 3 1.524-304.8 m, FRA 4 1.524-304.8 m, FRA 5 1.524-304.8 m, FRA 6 1.524-304.8 m, German low 0.5-80 m, German high 0.5-80 m, German low 1.524-304.8 m, German high 1.524-304.8 m by claim checks passed, mean over seeds [0, 1, 2, 3, 4]: 59.0 (seed 0: 60/83, 4 claims hold)'

@@ -40,7 +40,7 @@ def require(module: str) -> Any:
 
 def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
     if hasattr(config, "workerinput"):  # a pytest-xdist worker: long first (stable sort);
-        # a serial run keeps file order, so that -x (scripts/mutation_check.py) stops early
+        # a serial run keeps file order, so that -x (tools/check/mutation_check.py) stops early
         items.sort(key=lambda it: it.get_closest_marker("long") is None)
     if config.getoption("markexpr"):
         return  # an explicit -m decides

@@ -1,6 +1,6 @@
 """The mutation check's mutants still apply: each snippet occurs exactly once in its file.
 
-``scripts/mutation_check.py`` reports a mutant whose snippet is gone as "not applicable"
+``tools/check/mutation_check.py`` reports a mutant whose snippet is gone as "not applicable"
 and fails, but only when someone runs it (11 minutes). This test catches a refactor that
 leaves a mutant behind at once, so the check stays runnable.
 """
@@ -18,7 +18,7 @@ ROOT = Path(__file__).resolve().parents[1]
 
 def _mutants() -> tuple:
     spec = importlib.util.spec_from_file_location(
-        "mutation_check", ROOT / "scripts" / "mutation_check.py")
+        "mutation_check", ROOT / "tools" / "check" / "mutation_check.py")
     assert spec is not None and spec.loader is not None
     mod = importlib.util.module_from_spec(spec)
     sys.modules.setdefault("mutation_check", mod)
@@ -31,5 +31,5 @@ def test_snippet_occurs_once(mutant) -> None:
     src = (ROOT / mutant.file).read_text()
     assert src.count(mutant.old) == 1, (
         f"{mutant.id}: snippet found {src.count(mutant.old)} times in {mutant.file}; "
-        "update scripts/mutation_check.py")
+        "update tools/check/mutation_check.py")
     assert mutant.old != mutant.new

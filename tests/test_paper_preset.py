@@ -1,7 +1,7 @@
 """The shipped `paper` irregularity meets the paper's words (C2, C6 are upper bounds) and is
 a standard spectrum over its standard band.
 
-The preset is written by scripts/calibrate_paper_irregularity.py; this re-measures it, so a
+The preset is written by tools/regenerate/calibrate_paper_irregularity.py; this re-measures it, so a
 change of the model that moves the baseline out of the envelopes (or far below them) fails
 here until the calibration is re-run.
 """

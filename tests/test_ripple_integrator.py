@@ -1,7 +1,7 @@
 """``ripple_integration: smooth`` (the coil ripple averaged at the ripple-off step) against
 the fully resolved RK4, and its particular solution against the ripple's own definition.
 
-The full check of all nine paper runs is benchmarks/verify_ripple_integrator.py; here a
+The full check of all nine paper runs is tools/check/verify_ripple_integrator.py; here a
 subset of them: design A at 300 and 900 km/h (the strongest ripple; 300 km/h also the
 largest carbody share) and design B at 300 km/h (ripple 206 Hz, the lowest ripple-to-mode
 ratio of a design whose ripple is not negligible).

@@ -101,14 +101,14 @@ def test_a_shaping_file_entry_is_parsed_and_checked_before_any_work(tmp_path: Pa
 
 
 def test_the_saturation_diagnosis_runs_on_a_shipped_policy() -> None:
-    """``agents/diagnose_saturation.py`` (the analysis behind the shaping) on one episode:
+    """``tools/measure/diagnose_saturation.py`` (the analysis behind the shaping) on one episode:
     the LQR's row is its own reference (ratio 1), the LQR rebuilt from its tuned weights by
     ``--lqr-weights`` gives the same row, all controllers are reported, and a bad episode
     count is refused in one line before any work."""
     import subprocess
     import sys
 
-    script = str(ROOT / "agents" / "diagnose_saturation.py")
+    script = str(ROOT / "tools" / "measure" / "diagnose_saturation.py")
     from capsule_gym.control.controllers import load_gains
 
     tuned = load_gains("A").lqr

@@ -1,4 +1,4 @@
-"""agents/train_policies.py's bookkeeping, without training: which runs ``--keep-others``
+"""tools/regenerate/train_policies.py's bookkeeping, without training: which runs ``--keep-others``
 keeps from an earlier summary, the refusal to ship a kept winner that is not the policy in
 place, and the steps-to-50 % rule of the learning curves."""
 
@@ -16,8 +16,8 @@ ROOT = Path(__file__).resolve().parents[1]
 
 
 def _module() -> Any:
-    spec = importlib.util.spec_from_file_location("train_policies",
-                                                  ROOT / "agents" / "train_policies.py")
+    path = ROOT / "tools" / "regenerate" / "train_policies.py"
+    spec = importlib.util.spec_from_file_location("train_policies", path)
     assert spec is not None and spec.loader is not None
     mod = importlib.util.module_from_spec(spec)
     sys.modules.setdefault("train_policies", mod)

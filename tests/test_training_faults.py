@@ -152,7 +152,7 @@ def test_signal_saves_a_checkpoint_and_exits(conf: Path, tmp_path: Path,
     """SIGTERM / SIGINT mid-run: a complete checkpoint, one line, status 128 + signal, no
     traceback; the same command then resumes from that checkpoint."""
     out = tmp_path / "run"
-    cmd = [sys.executable, str(ROOT / "agents" / "train.py"), "--algo", "ppo", "--design",
+    cmd = [sys.executable, "-m", "capsule_gym", "train", "--algo", "ppo", "--design",
            "A", "--conf-file", str(conf), "--timesteps", "1000000", "--out", str(out),
            "--no-progress", "--no-select", "--eval-freq", "100000"]
     proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)

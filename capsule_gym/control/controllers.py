@@ -17,7 +17,7 @@ Each works on the single env (``obs`` of shape (d,)) and the vector env ((n, d))
   ``*_preview`` observations); the rear bogie meets that input one bogie spacing later.
   u = -K_x x - K_w w, both from one discrete Riccati equation.
 
-Gains are not picked by hand: ``agents/tune_classical.py`` tunes them on tuning seeds
+Gains are not picked by hand: ``tools/regenerate/tune_classical.py`` tunes them on tuning seeds
 (disjoint from the benchmark's held-out seeds) and writes ``configs/controllers.yaml``.
 """
 
@@ -422,5 +422,5 @@ def load_gains(design: str, path: str | Path | None = None) -> DesignGains:
     data = load_yaml(path or config_dir() / "controllers.yaml")
     if design not in data:
         raise ConfigError(f"controllers.yaml: no gains for design {design!r}; run "
-                          "agents/tune_classical.py")
+                          "tools/regenerate/tune_classical.py")
     return from_dict(DesignGains, data[design], f"controllers.{design}")

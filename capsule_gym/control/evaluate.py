@@ -1,6 +1,6 @@
 """Run controllers on the batched env and measure ride comfort per episode.
 
-Shared by the gain tuning (``agents/tune_classical.py``), the SB3 evaluation and
+Shared by the gain tuning (``tools/regenerate/tune_classical.py``), the SB3 evaluation and
 ``capsule-gym benchmark``: one seed per sub-environment, all stepped together.
 """
 

@@ -5,7 +5,7 @@ its gradient stays informative from passive down to the LQR's level. Summed over
 episode, a per-interval logarithm measures the geometric mean of the interval mean squares,
 not their mean: it pays for making the quiet intervals quieter and charges little for a
 few loud ones. The benchmark's metric (RMS, ISO 2631) is the mean. Where a few intervals
-dominate the mean square (``agents/diagnose_saturation.py``: on ``rough``, design C, 8 % of
+dominate the mean square (``tools/measure/diagnose_saturation.py``: on ``rough``, design C, 8 % of
 the intervals, those in which the LQR's lateral actuator is at its limit, carry 87 % of its
 lateral mean square), the two disagree, and a policy can win the reward and lose the RMS.
 

@@ -14,7 +14,7 @@ Procedure (reproducible, no hand-picked constants):
   one with the lowest comfort cost (mean of vertical^2 + lateral^2 RMS);
 * preview LQR (``full_preview`` observations): the same sweep for its own weights.
 
-Usage: python agents/tune_classical.py [--designs A,B,C] [--dry-run]
+Usage: python tools/regenerate/tune_classical.py [--designs A,B,C] [--dry-run]
 """
 
 from __future__ import annotations
@@ -106,7 +106,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--dry-run", action="store_true")
     args = ap.parse_args(argv)
     out = {d: tune(d) for d in args.designs.split(",")}
-    header = ("# Written by agents/tune_classical.py (procedure in its docstring): tuning seeds "
+    header = ("# Written by tools/regenerate/tune_classical.py (procedure in its docstring): "
+              "tuning seeds "
               f"{list(SEEDS)}, {SPEED:g} km/h, 30 s, irregularity 'paper'.\n"
               "# tuned_rms_mm_s2: [vertical, lateral] mean RMS carbody acceleration at the "
               "chosen gains.\n"

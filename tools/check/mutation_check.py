@@ -20,9 +20,9 @@ mutant is reported as "mutation not applicable" and the check fails: update the 
 
 Usage::
 
-    .venv/bin/python scripts/mutation_check.py --out results/mutation_check
-    .venv/bin/python scripts/mutation_check.py --only core-csv-sign,wb-gain --out out/mutants
-    .venv/bin/python scripts/mutation_check.py --list
+    .venv/bin/python tools/check/mutation_check.py --out results/mutation_check
+    .venv/bin/python tools/check/mutation_check.py --only core-csv-sign,wb-gain --out out/mutants
+    .venv/bin/python tools/check/mutation_check.py --list
 
 Writes ``<out>/mutation_check.json`` and ``<out>/mutation_check.md`` (atomically) and
 prints the table: mutant -> killed by which test (or survived). Exit status 0 when every
@@ -43,7 +43,7 @@ import time
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
-ROOT = Path(__file__).resolve().parent.parent
+ROOT = Path(__file__).resolve().parents[2]
 NUMBA_MODULES = ("capsule_gym/physics/core.py", "capsule_gym/physics/eds.py")
 IGNORE = shutil.ignore_patterns(".venv", ".git", "runs", "__pycache__", "*.egg-info",
                                 ".mypy_cache", ".ruff_cache", ".pytest_cache", "*.nbi", "*.nbc")

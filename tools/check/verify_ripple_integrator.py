@@ -23,7 +23,7 @@ irregularity preset) both integrators run through
 Prints a Markdown table and, with ``--json``, the numbers as JSON. Measures; asserts nothing
 (tests/test_ripple_integrator.py checks a subset). Runs take ~1-2 min on 2 cores.
 
-Usage: python benchmarks/verify_ripple_integrator.py [--json] [--duration S]
+Usage: python tools/check/verify_ripple_integrator.py [--json] [--duration S]
 """
 
 from __future__ import annotations

@@ -1,6 +1,6 @@
 """Train the shipped policies: SB3 SAC, TD3 and PPO per design, learning curves, selection.
 
-``python agents/train_policies.py [--designs A,B,C] [--algos sac,td3,ppo,td3_residual]
+``python tools/regenerate/train_policies.py [--designs A,B,C] [--algos sac,td3,ppo,td3_residual]
 [--jobs 2] [--preview-algo td3_residual_preview|td3|...] [--out runs/policies] [--ship]``
 
 Procedure (reproducible; the numbers it prints are what the README quotes):
@@ -54,7 +54,7 @@ EVERY = {"sac": 10_000, "td3": 10_000, "ppo": 100_000, "td3_residual": 10_000,
          "td3_residual_preview": 10_000}
 #: the benchmark scenario the selected policies are also evaluated on
 ROUGH = "rough"
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 
 
 def _conf(algo: str) -> Path:
@@ -161,7 +161,7 @@ def _job(algo: str, design: str, observation: str, out: str, curve_every: int,
           timesteps=timesteps, overrides=overrides, conf_file=_conf(algo),
           extra_callbacks=[Curve()], resume=False, eval_freq=curve_every,
           checkpoint_freq=curve_every, n_eval_episodes=2,
-          command=["python", "agents/train_policies.py", "--designs", design, "--algos",
+          command=["python", "tools/regenerate/train_policies.py", "--designs", design, "--algos",
                    algo])
     wall = time.perf_counter() - t0
     meta = json.loads((run / "best" / "meta.json").read_text())

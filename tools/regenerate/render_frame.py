@@ -1,4 +1,4 @@
-"""Render one frame of CapsuleEDS-v0 for the README: ``python scripts/render_frame.py``.
+"""Render one frame of CapsuleEDS-v0 for the README: ``python tools/regenerate/render_frame.py``.
 
 Runs the default env (design A, 600 km/h, ``paper`` guideway) passively for 3 s from seed 0
 and writes the last ``rgb_array`` frame to ``results/env_frame.png`` (atomically).

@@ -1,6 +1,6 @@
 """Where a policy's lateral RMS comes from when the actuators saturate (the `rough` guideway).
 
-``python agents/diagnose_saturation.py [--design C] [--policy policies/C]
+``python tools/measure/diagnose_saturation.py [--design C] [--policy policies/C]
 [--irregularity german-low] [--speed 600] [--episodes 10] [--lqr-weights 0.001:10,...]``
 
 Runs the LQR, the residual policy, and the policy with either axis's channels taken from its
@@ -93,7 +93,7 @@ def main() -> None:
             ap.error("--lqr-weights: the force weight must be > 0 and the stroke weight >= 0, "
                      f"got {item!r}")
         variants.append((fw, sw))
-    folder = Path(args.policy or Path(__file__).resolve().parents[1] / "policies" / args.design)
+    folder = Path(args.policy or Path(__file__).resolve().parents[2] / "policies" / args.design)
     scenario = {"irregularity": args.irregularity, "speed_kmh": args.speed}
     try:  # a missing policy, a bad guideway or speed: one line, before any episode
         kw = policy_env_kwargs(folder, **scenario)

@@ -1,7 +1,7 @@
 """Per-step reward of the reference controllers and of standard exploration on the default
 env: the numbers the env docstring and ``configs/env.yaml`` quote.
 
-``python agents/measure_rewards.py [--designs A,B,C] [--speed 600] [--irregularity paper]``
+``python tools/measure/measure_rewards.py [--designs A,B,C] [--speed 600] [--irregularity paper]``
 
 For each design: passive, zero action, uniform random actions, PPO's initial Gaussian
 (std 1, clipped to the bounds), SAC's initial tanh-Gaussian (std 1), skyhook, LQR and the

@@ -23,7 +23,7 @@ seed 0, the seed the reproduction ships. The winner (most checks passed on avera
 to more predictions) is written as the last entry of configs/irregularity.yaml, with the
 numbers in its ``source``.
 
-Usage: python scripts/calibrate_paper_irregularity.py [--seeds 0 1 2 3 4] [--dry-run]
+Usage: python tools/regenerate/calibrate_paper_irregularity.py [--seeds 0 1 2 3 4] [--dry-run]
        [--config '{"simulation": {"roll_gravity": true}}']
 """
 
@@ -177,7 +177,7 @@ def main(argv: list[str] | None = None) -> int:
     spec = dict(best["spec"])
     spec["source"] = (
         f"{best['label']} (standard band, published A_v / A_a), calibrated by "
-        "scripts/calibrate_paper_irregularity.py: amplitude as large as the paper's upper "
+        "tools/regenerate/calibrate_paper_irregularity.py: amplitude as large as the paper's upper "
         f"bounds allow (binding envelope {binding(pk)} at {TARGET:g} of its bound, seed {seed0}, "
         f"{DURATION_S:g} s); passive peaks bogie vertical 300 km/h "
         f"{pk['bogie_vertical_300']:.2f} mm (C2 <= 10), carbody acc "
