@@ -9,6 +9,7 @@ arguments:                     # the defaults of gym.make("CapsuleEDS-v0"), kept
   control_hz: 100.0            # 10x the actuator bandwidth, 13x the highest vehicle mode (docs/env.md)
   coil_ripple: true            # the coil-passing ripple of Eqs. 18 and 33
   observation: full            # full state, or sensors
+  variation: none              # the nominal vehicle; a preset of variation.yaml draws one per episode
 actuator:
   vertical_force_max_kN: 0.3   # per vertical actuator: ~2x skyhook's and the LQR's need (docs/env.md)
   lateral_force_max_kN: 0.3    # per bogie lateral actuator: as the vertical ones (docs/env.md)

@@ -13,6 +13,7 @@ from gymnasium import spaces
 from ..physics.layout import EXC_Y, EXC_Z, YC, ZC
 from .engine import CapsuleBatch
 from .settings import EnvSettings, make_settings
+from .variation import VariationSpec
 
 
 def check_action(action: Any, shape: tuple[int, ...]) -> np.ndarray:
@@ -213,6 +214,14 @@ class CapsuleEDSEnv(gym.Env[np.ndarray, np.ndarray]):
     * ``coil_ripple``: the coil-passing ripple (Eqs. 18 and 33), on or off.
     * ``observation``: ``"full"``, ``"sensors"``, ``"full_preview"`` or ``"sensors_preview"``
       (with the guideway preview of the front bogie's gap sensors).
+    * ``variation``: the vehicle variation, ``"none"`` (the nominal vehicle); a preset of
+      ``configs/variation.yaml`` (``"realistic"``: payload, secondary stiffness and damping
+      per bogie, EDS primary damping, actuator bandwidth and delay, sensor noise and bias)
+      or a spec dict (parameter -> ``[lo, hi]`` or a fixed number,
+      :mod:`capsule_gym.envs.variation`). Each episode draws one vehicle from
+      ``np_random``, after the guideway (a seed's guideway does not depend on it), and
+      ``info["variation"]`` reports it (SI units; per-bogie values front, rear). The
+      controllers are never told the draw.
     * ``config``: a YAML path or a dict of overrides with sections ``design``, ``vehicle``,
       ``simulation`` and ``env``, validated like the physics configs.
     * ``render_mode``: ``None``, ``"rgb_array"`` or ``"human"``.
@@ -239,6 +248,7 @@ class CapsuleEDSEnv(gym.Env[np.ndarray, np.ndarray]):
                  | None = "paper",
                  duration_s: float = 30.0, control_hz: float = 100.0, coil_ripple: bool = True,
                  observation: str = "full",
+                 variation: str | Mapping[str, Any] | VariationSpec | None = "none",
                  config: str | Path | Mapping[str, Any] | None = None,
                  **unknown: Any) -> None:
         modes = self._metadata["render_modes"]
@@ -249,7 +259,7 @@ class CapsuleEDSEnv(gym.Env[np.ndarray, np.ndarray]):
         self.settings = make_settings(  # ``unknown``: refused there, naming the allowed ones
             design=design, speed_kmh=speed_kmh, control=control, irregularity=irregularity,
             duration_s=duration_s, control_hz=control_hz, coil_ripple=coil_ripple,
-            observation=observation, config=config, **unknown)
+            observation=observation, variation=variation, config=config, **unknown)
         self.batch = CapsuleBatch(1, self.settings)
         self.observation_space = observation_space(self.batch)
         #: field name -> slice of the observation vector (see the docstring's tables)
@@ -260,6 +270,7 @@ class CapsuleEDSEnv(gym.Env[np.ndarray, np.ndarray]):
         self.metadata = {**self.metadata, "render_fps": float(self.settings.control_hz)}
         self._renderer: Any = None
         self._last: dict[str, Any] | None = None
+        self._variation: dict[str, Any] = {}
 
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None
               ) -> tuple[np.ndarray, dict[str, Any]]:
@@ -273,7 +284,8 @@ class CapsuleEDSEnv(gym.Env[np.ndarray, np.ndarray]):
         if self._renderer is not None:
             self._renderer.reset()
         self._push_frame()
-        return obs, scalar_info(info, 0)
+        self._variation = self.batch.draws[0].as_dict()
+        return obs, {**scalar_info(info, 0), "variation": dict(self._variation)}
 
     def step(self, action: np.ndarray) -> tuple[np.ndarray, SupportsFloat, bool, bool,
                                                 dict[str, Any]]:
@@ -289,7 +301,8 @@ class CapsuleEDSEnv(gym.Env[np.ndarray, np.ndarray]):
         if terminated or truncated:
             self.batch.needs_reset[0] = True
         self._push_frame()
-        return obs, float(info["reward"][0]), terminated, truncated, scalar_info(info, 0)
+        return obs, float(info["reward"][0]), terminated, truncated, {
+            **scalar_info(info, 0), "variation": dict(self._variation)}
 
     # ------------------------------------------------------------------ rendering
     def _push_frame(self) -> None:
