@@ -38,6 +38,7 @@ from ..control.controllers import Controller
 from ..control.evaluate import EpisodeMetrics, run_episodes
 from ..control.factory import controller_with_env
 from ..control.policy import shipped_policy_dir
+from ..control.registry import CONTROLLERS as CONTROLLER_SPECS
 from ..control.registry import NAMES
 from ..envs.settings import env_default
 from ..io import save_figure, write_atomic
@@ -398,8 +399,9 @@ def report(tables: Mapping[str, Table] | Table, rows: Sequence[Row], seeds: Sequ
         "- values: mean ± 95 % confidence half-width (Student t over seeds); accelerations "
         "at the carbody centre in mm/s^2; ISO = ISO 2631-1 Wk (vertical) / Wd (lateral) "
         "weighted RMS; Wz = Sperling ride index; stroke use = max |stroke| / limit",
-        "- observations: passive and LQR `full`, skyhook `sensors` (accelerometers and "
-        "strokes), preview LQR `full_preview`, policies as trained (see "
+        "- observations: " + ", ".join(f"{c.name} `{c.observation}`" for c in CONTROLLER_SPECS
+                                       if c.observation is not None)
+        + " (`sensors`: what a vehicle measures), policies as trained (see "
         "policies/<design>/meta.json and policies/<design>_preview/meta.json)",
         f"- {len(rows)} episodes in {wall:.0f} s wall time, in {processes} "
         f"process{'es' if processes > 1 else ''}",
