@@ -521,7 +521,7 @@ class CapsuleRenderer:
             self._fig.draw_artist(a)
         buf: np.ndarray = np.asarray(canvas.buffer_rgba())
         out: np.ndarray = np.empty(buf.shape[:2] + (3,), dtype=np.uint8)
-        for c in range(3):  # channel by channel: 5x faster than one strided copy
+        for c in range(3):  # channel by channel: cheaper than one strided copy
             out[:, :, c] = buf[:, :, c]
         if out.shape[:2] != (self.height, self.width):  # pragma: no cover - size rounding
             fixed = np.full((self.height, self.width, 3), 255, dtype=np.uint8)
