@@ -20,7 +20,7 @@ from pathlib import Path
 from typing import Any, NoReturn
 
 from .config import ConfigError
-from .control.registry import ALGOS  # the training algorithms
+from .control.algorithms import ALGOS  # the training algorithms (no heavy import)
 
 
 def _print_json(obj: Any) -> None:

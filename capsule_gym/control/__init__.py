@@ -6,9 +6,10 @@ observation, gains, whether learned), the classical controllers and their gains
 them by name (:mod:`.factory`), trained policies (:mod:`.policy`: loading, checks against
 the env, the controller wrapper), residual policies on the LQR (:mod:`.residual`, and their
 SB3 wrapper :mod:`.residual_sb3`), Stable-Baselines3 training (:mod:`.training`, the loop;
-its hyperparameter files :mod:`.hyperparams` and checkpoints :mod:`.checkpoints`; the
-regularised TD3 of :mod:`.td3` and the training reward's RMS shaping of :mod:`.shaping`
-and :mod:`.shaping_sb3`) and the episode metrics that evaluate any controller
+the names of its algorithms :mod:`.algorithms`, its hyperparameter files
+:mod:`.hyperparams` and checkpoints :mod:`.checkpoints`; the regularised TD3 of
+:mod:`.td3` and the training reward's RMS shaping of :mod:`.shaping` and
+:mod:`.shaping_sb3`) and the episode metrics that evaluate any controller
 (:mod:`.evaluate`).
 
 May import: :mod:`capsule_gym.envs`, :mod:`capsule_gym.physics` and the shared leaves.

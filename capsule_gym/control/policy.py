@@ -38,7 +38,7 @@ from ..config import ConfigError, merge, resource_dir, to_dict
 from ..envs.observation import observation_size
 from ..envs.settings import EnvSettings, make_settings
 from ..io import write_atomic, write_bytes
-from .registry import ALGOS
+from .algorithms import ALGOS
 from .residual import base_from_meta
 
 POLICY_FILE = "policy.json"

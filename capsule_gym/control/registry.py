@@ -33,9 +33,6 @@ from .controllers import (
     SkyhookController,
 )
 
-#: the Stable-Baselines3 algorithms a learned controller is trained with
-ALGOS: tuple[str, ...] = ("sac", "ppo", "td3")
-
 
 @dataclass(frozen=True)
 class ControllerSpec:

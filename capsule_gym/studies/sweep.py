@@ -59,7 +59,7 @@ class SweepConfig:
     cpus_per_trial: float = 1.0
 
     def __post_init__(self) -> None:
-        from ..control.registry import ALGOS
+        from ..control.algorithms import ALGOS
         from ..physics.params import check_design
 
         for d in self.designs:
