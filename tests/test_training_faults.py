@@ -19,7 +19,8 @@ import yaml
 pytest.importorskip("stable_baselines3")
 
 from capsule_gym.config import ConfigError  # noqa: E402
-from capsule_gym.control.training import save_checkpoint, train  # noqa: E402
+from capsule_gym.control.checkpoints import save_checkpoint  # noqa: E402
+from capsule_gym.control.training import train  # noqa: E402
 
 ROOT = Path(__file__).resolve().parent.parent
 #: a tiny PPO: 2 envs x 64 steps per rollout, 0.5 s episodes, normalisation on
@@ -151,7 +152,7 @@ def test_signal_saves_a_checkpoint_and_exits(conf: Path, tmp_path: Path,
     """SIGTERM / SIGINT mid-run: a complete checkpoint, one line, status 128 + signal, no
     traceback; the same command then resumes from that checkpoint."""
     out = tmp_path / "run"
-    cmd = [sys.executable, str(ROOT / "agents" / "train.py"), "--algo", "ppo", "--design",
+    cmd = [sys.executable, "-m", "capsule_gym", "train", "--algo", "ppo", "--design",
            "A", "--conf-file", str(conf), "--timesteps", "1000000", "--out", str(out),
            "--no-progress", "--no-select", "--eval-freq", "100000"]
     proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
