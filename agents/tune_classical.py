@@ -26,7 +26,7 @@ from pathlib import Path
 import numpy as np
 import yaml
 
-from capsule_gym.config import config_dir
+from capsule_gym.config import config_dir, load_yaml
 from capsule_gym.control.controllers import (
     LQRController,
     LQRWeights,
@@ -105,16 +105,23 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--designs", default="A,B,C")
     ap.add_argument("--dry-run", action="store_true")
     args = ap.parse_args(argv)
-    out = {d: tune(d) for d in args.designs.split(",")}
+    path = Path(config_dir()) / "controllers.yaml"
+    # the entries other scripts tune (agents/tune_lqg.py) and their header lines are kept
+    old = path.read_text() if path.is_file() else ""
+    kept = load_yaml(path) if old else {}
+    out = {d: {**kept.get(d, {}), **tune(d)} for d in args.designs.split(",")}
+    out = {**kept, **out}
+    ours = ("# Written by agents/tune_classical.py", "# tuned_rms_mm_s2:", "# preview_lqr:")
+    others = "".join(ln + "\n" for ln in old.splitlines()
+                     if ln.startswith("#") and not ln.startswith(ours))
     header = ("# Written by agents/tune_classical.py (procedure in its docstring): tuning seeds "
               f"{list(SEEDS)}, {SPEED:g} km/h, 30 s, irregularity 'paper'.\n"
               "# tuned_rms_mm_s2: [vertical, lateral] mean RMS carbody acceleration at the "
               "chosen gains.\n"
               "# preview_lqr: the preview LQR's weights (optional; absent = the LQR's).\n")
-    text = header + yaml.safe_dump(out, sort_keys=False)
+    text = header + others + yaml.safe_dump(out, sort_keys=False)
     print(text)
     if not args.dry_run:
-        path = Path(config_dir()) / "controllers.yaml"
         write_atomic(path, text)
         print(f"wrote {path}", file=sys.stderr)
     return 0

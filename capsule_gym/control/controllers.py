@@ -44,7 +44,8 @@ from ..envs.observation import has_preview, observation_structure, preview_offse
 from ..envs.settings import EnvSettings, force_limits_N, full_obs_scale
 from ..physics import core
 from ..physics.linear import linearize, stroke_matrix
-from ..physics.model import magnet_track_offsets, param_row
+from ..physics.model import param_row
+from .estimation import LQGWeights, delay_line
 
 #: acceleration scale of the (L)QR cost: its ``force_weight`` and ``stroke_weight`` are
 #: relative to (acceleration / 0.01 m/s^2)^2 (the env's reward is logarithmic, the LQR's
@@ -226,6 +227,13 @@ class DesignGains:
     lqr: LQRWeights
     #: weights of the preview LQR (``preview_lqr``); None: the LQR's
     preview_lqr: LQRWeights | None = None
+    #: output feedback (:mod:`capsule_gym.control.lqg`): None: not tuned for this design
+    lqg: LQGWeights | None = None
+    preview_lqg: LQGWeights | None = None
+    #: weights tuned against the vehicle variation (``agents/tune_robust.py``)
+    robust_lqr: LQRWeights | None = None
+    robust_lqg: LQGWeights | None = None
+    robust_preview_lqg: LQGWeights | None = None
 
 
 def _lqr_problem(settings: EnvSettings, speed_kmh: float, weights: LQRWeights
@@ -304,23 +312,8 @@ def preview_line(settings: EnvSettings, speed_kmh: float) -> tuple[np.ndarray, n
     the leading one, and the matrix G (32 x 2L) giving the linear model's guideway input
     (z, dz/dt, y, dy/dt at the 8 magnet positions, :attr:`LinearModel.E`'s columns) from
     the line (L vertical samples, then L lateral ones) by linear interpolation."""
-    v = speed_kmh / 3.6
-    d = v / settings.control_hz
-    offs = magnet_track_offsets(settings.model)
-    lo, hi = float(offs.min()), float(offs.max())
-    n = int(math.ceil((hi - lo) / d)) + 1
-    x = hi - d * np.arange(n)  # x[0] at the leading magnet, then backwards
-    g = np.zeros((4 * core.NPOS, 2 * n))
-    for j, o in enumerate(offs):
-        k = min(int((hi - o) // d), n - 2)
-        r = (x[k] - o) / d  # o = x[k] - r d, between samples k and k + 1
-        for c, base in ((0, 0), (2, n)):
-            g[4 * j + c, base + k] += 1.0 - r
-            g[4 * j + c, base + k + 1] += r
-            # d/dt of the input at a magnet moving forward at v: v dz/dx
-            g[4 * j + c + 1, base + k] += v / d
-            g[4 * j + c + 1, base + k + 1] -= v / d
-    return x, g
+    # one line for the preview LQR and the Kalman filter's guideway model
+    return delay_line(settings.model, speed_kmh, settings.control_hz)
 
 
 def preview_lqr_gain(settings: EnvSettings, speed_kmh: float, weights: LQRWeights
@@ -491,5 +484,26 @@ def make_controller(name: str, settings: EnvSettings,
         return LQRController(settings, g.lqr)
     if name == "preview_lqr":
         return PreviewLQRController(settings, g.preview_lqr or g.lqr)
+    if name == "robust_lqr":
+        if g.robust_lqr is None:
+            raise ConfigError(f"controller robust_lqr: no weights for design {settings.design} "
+                              "in controllers.yaml; run agents/tune_robust.py")
+        ctl = LQRController(settings, g.robust_lqr)
+        ctl.name = name
+        return ctl
+    if name in LQG_CONTROLLERS:
+        from .lqg import LQGController
+
+        w = getattr(g, name)
+        if w is None:
+            raise ConfigError(f"controller {name}: no weights for design {settings.design} in "
+                              "controllers.yaml; run agents/tune_classical.py / tune_robust.py")
+        return LQGController(settings, w, preview="preview" in name, name=name)
     raise ConfigError(f"controller: {name!r} is not known; allowed values: passive, skyhook, "
-                      "lqr, preview_lqr, policy")
+                      "lqr, preview_lqr, robust_lqr, " + ", ".join(LQG_CONTROLLERS)
+                      + ", policy")
+
+
+#: output-feedback controllers (:mod:`capsule_gym.control.lqg`) by name, each with its
+#: weights under the same key of ``configs/controllers.yaml``
+LQG_CONTROLLERS: tuple[str, ...] = ("lqg", "preview_lqg", "robust_lqg", "robust_preview_lqg")

@@ -1,0 +1,205 @@
+"""Tune the output-feedback (LQG) controllers and the robust LQR / LQG weights; write them
+into ``configs/controllers.yaml`` (the other controllers' entries are kept).
+
+A coarse, small search (2 cores shared; the numbers below are all of it):
+
+* ``lqg`` / ``preview_lqg`` (nominal): the LQR's (preview LQR's) tuned weights, the filter's
+  model noise on a log grid (``MODEL_NOISE``), no disturbance states; the lowest comfort
+  cost (mean vertical^2 + lateral^2 RMS) on the nominal vehicle, no episode ended;
+* ``robust_lqr`` / ``robust_lqg``: a grid of force and stroke weights (``ROBUST_FORCE`` x
+  ``ROBUST_STROKE``; the LQG with disturbance-force states, ``ROBUST_DISTURBANCE``, and the
+  nominal LQG's model noise). A candidate must first have a stable linear closed loop at
+  every corner of the tuning box (``TUNING_BOX``: secondary stiffness and damping, carbody
+  mass, actuator bandwidth); of those, the one with the lowest worst-vehicle comfort cost on
+  ``TUNING_VEHICLES`` (nonlinear simulation), no episode ended, wins;
+* ``robust_preview_lqg``: the robust LQG's weights with the preview (its stability is in
+  the stability report, ``python -m capsule_gym.studies.robustness stability``).
+
+Tuning runs: 600 km/h, ``paper``, coil ripple on, ``DURATION_S`` episodes, seeds ``SEEDS``
+(disjoint from the benchmark's held-out seeds 900000+ and the training seeds).
+
+Usage: python agents/tune_lqg.py [--designs A,B,C] [--only nominal|robust] [--dry-run]
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import itertools
+import sys
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import yaml
+
+from capsule_gym.config import config_dir, load_yaml
+from capsule_gym.control.controllers import LQRWeights, load_gains, make_controller
+from capsule_gym.control.estimation import LQGWeights
+from capsule_gym.control.evaluate import run_episodes
+from capsule_gym.envs.settings import make_settings
+from capsule_gym.io import write_atomic
+from capsule_gym.studies.robustness import Vehicle, closed_loop, spectral_growth
+
+SEEDS = (1000, 1001)
+SPEED = 600.0
+DURATION_S = 10.0
+MODEL_NOISE = (1e-5, 1e-4, 1e-3)
+ROBUST_FORCE = (0.001, 0.01, 0.1)
+ROBUST_STROKE = (10.0, 30.0, 100.0, 300.0)
+ROBUST_DISTURBANCE = 1.0
+#: (lo, hi) of the tuning box: relative stiffness, damping, mass; bandwidth Hz
+TUNING_BOX = {"stiffness": (-0.25, 0.25), "damping": (-0.30, 0.30), "mass": (0.0, 0.30),
+              "bandwidth_hz": (4.0, 10.0)}
+TUNING_VEHICLES = (
+    Vehicle("tuning nominal"),
+    Vehicle("tuning soft heavy", stiffness=-0.25, damping=-0.30, mass=0.30, bandwidth_hz=4.0),
+    Vehicle("tuning stiff slow", stiffness=0.25, damping=-0.30, bandwidth_hz=4.0),
+    Vehicle("tuning soft damped", stiffness=-0.25, damping=0.30, mass=0.30),
+)
+KEYS = ("lqg", "preview_lqg", "robust_lqr", "robust_lqg", "robust_preview_lqg")
+HEADER = {
+    "lqg": "# lqg: LQR weights of lqr, filter model noise from MODEL_NOISE by nominal comfort "
+           "(agents/tune_lqg.py).",
+    "preview_lqg": "# preview_lqg: preview_lqr's weights, filter model noise as lqg's search "
+                   "(agents/tune_lqg.py).",
+    "robust_lqr": "# robust_lqr: force x stroke weight grid, stable at every tuning-box corner, "
+                  "best worst tuning vehicle (agents/tune_lqg.py).",
+    "robust_lqg": "# robust_lqg: the same search with disturbance-force states in the filter "
+                  "(agents/tune_lqg.py).",
+    "robust_preview_lqg": "# robust_preview_lqg: robust_lqg's weights with the preview "
+                          "(agents/tune_lqg.py).",
+}
+
+
+def _say(msg: str) -> None:
+    print(msg, file=sys.stderr, flush=True)
+
+
+def _kw(design: str, observation: str) -> dict[str, Any]:
+    return {"design": design, "speed_kmh": SPEED, "duration_s": DURATION_S,
+            "irregularity": "paper", "observation": observation}
+
+
+def _score(name: str, design: str, obs: str, w: Any, vehicles: tuple[Vehicle, ...]
+           ) -> tuple[float, float, float]:
+    """(worst-vehicle comfort cost, its vertical and lateral RMS); inf if an episode ended."""
+    kw = _kw(design, obs)
+    ctl = make_controller(name, make_settings(**kw),
+                          dataclasses.replace(load_gains(design), **{name: w}))
+    worst = (-1.0, 0.0, 0.0)
+    for v in vehicles:
+        ms = run_episodes(ctl.act, SEEDS, {**kw, "config": v.config(design)}, reset=ctl.reset)
+        if any(m.terminated for m in ms):
+            return (float("inf"), float("nan"), float("nan"))
+        vert = float(np.mean([m.rms_acc_vertical for m in ms]))
+        lat = float(np.mean([m.rms_acc_lateral for m in ms]))
+        if vert ** 2 + lat ** 2 > worst[0]:
+            worst = (vert ** 2 + lat ** 2, vert, lat)
+    return worst
+
+
+def _entry(w: LQRWeights | LQGWeights, rms: tuple[float, float]) -> dict[str, Any]:
+    d = {"force_weight": w.force_weight, "stroke_weight": w.stroke_weight}
+    if isinstance(w, LQGWeights):
+        d.update(model_acc_noise_m_s2=w.model_acc_noise_m_s2,
+                 disturbance_force_N=w.disturbance_force_N)
+    d["tuned_rms_mm_s2"] = [round(rms[0] * 1e3, 4), round(rms[1] * 1e3, 4)]
+    return d
+
+
+def tune_nominal(design: str) -> dict[str, Any]:
+    g = load_gains(design)
+    out: dict[str, Any] = {}
+    for name, base, obs in (("lqg", g.lqr, "sensors"),
+                            ("preview_lqg", g.preview_lqr or g.lqr, "sensors_preview")):
+        best: tuple[tuple[float, float, float], LQGWeights] | None = None
+        for mn in MODEL_NOISE:
+            w = LQGWeights(base.force_weight, base.stroke_weight, model_acc_noise_m_s2=mn)
+            s = _score(name, design, obs, w, (Vehicle("nominal"),))
+            _say(f"{design} {name} model noise {mn:g}: {s[1] * 1e3:.3f} / {s[2] * 1e3:.3f}")
+            if best is None or s[0] < best[0][0]:
+                best = (s, w)
+        assert best is not None
+        out[name] = _entry(best[1], best[0][1:])
+    return out
+
+
+def _corners(design: str) -> list[Any]:
+    out = []
+    for st, dm, ms, bw in itertools.product(*TUNING_BOX.values()):
+        v = Vehicle("corner", stiffness=st, damping=dm, mass=ms, bandwidth_hz=bw)
+        out.append(make_settings(design=design, speed_kmh=SPEED, config=v.config(design)))
+    return out
+
+
+def tune_robust(design: str, noise: float) -> dict[str, Any]:
+    nominal = make_settings(design=design, speed_kmh=SPEED)
+    corners = _corners(design)
+    g = load_gains(design)
+    out: dict[str, Any] = {}
+    for name, obs in (("robust_lqr", "full"), ("robust_lqg", "sensors")):
+        best: tuple[tuple[float, float, float], Any] | None = None
+        for fw, sw in itertools.product(ROBUST_FORCE, ROBUST_STROKE):
+            w: LQRWeights | LQGWeights
+            if name == "robust_lqr":
+                w = LQRWeights(fw, sw)
+            else:
+                w = LQGWeights(fw, sw, model_acc_noise_m_s2=noise,
+                               disturbance_force_N=ROBUST_DISTURBANCE)
+            gains = dataclasses.replace(g, **{name: w})
+            growth = max(spectral_growth(closed_loop(name, nominal, gains, p, SPEED),
+                                         nominal.control_hz)[1] for p in corners)
+            if growth >= 0:
+                _say(f"{design} {name} force {fw:g} stroke {sw:g}: unstable at a corner "
+                     f"(growth {growth:+.3f} 1/s)")
+                continue
+            s = _score(name, design, obs, w, TUNING_VEHICLES)
+            _say(f"{design} {name} force {fw:g} stroke {sw:g}: worst tuning vehicle "
+                 f"{s[1] * 1e3:.3f} / {s[2] * 1e3:.3f} (growth {growth:+.3f} 1/s)")
+            if best is None or s[0] < best[0][0]:
+                best = (s, w)
+        if best is None:
+            _say(f"{design} {name}: no candidate is stable at every corner")
+            continue
+        out[name] = _entry(best[1], best[0][1:])
+    if "robust_lqg" in out:
+        out["robust_preview_lqg"] = {k: v for k, v in out["robust_lqg"].items()
+                                     if k != "tuned_rms_mm_s2"}
+    return out
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--designs", default="A,B,C")
+    ap.add_argument("--only", choices=("nominal", "robust"), default=None)
+    ap.add_argument("--dry-run", action="store_true")
+    args = ap.parse_args(argv)
+    path = Path(config_dir()) / "controllers.yaml"
+    text = path.read_text()
+    data = load_yaml(path)
+    for d in args.designs.split(","):
+        if args.only != "robust":
+            data[d].update(tune_nominal(d))
+            if not args.dry_run:
+                _write(path, text, data)
+        if args.only != "nominal":
+            noise = data[d].get("lqg", {}).get("model_acc_noise_m_s2", 1e-4)
+            data[d].update(tune_robust(d, float(noise)))
+        if not args.dry_run:
+            _write(path, text, data)
+    print(yaml.safe_dump(data, sort_keys=False))
+    return 0
+
+
+def _write(path: Path, old_text: str, data: dict[str, Any]) -> None:
+    """Rewrite the YAML keeping its header comments (one line per key of ours)."""
+    header = [ln for ln in old_text.splitlines() if ln.startswith("#")
+              and not any(ln.startswith(f"# {k}:") for k in KEYS)]
+    header += [HEADER[k] for k in KEYS]
+    write_atomic(path, "\n".join(header) + "\n" + yaml.safe_dump(data, sort_keys=False))
+    _say(f"wrote {path}")
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,374 @@
+"""State estimation from the sensors a vehicle has: a steady-state Kalman filter.
+
+The filter's model is the physics core's linearisation (:func:`capsule_gym.physics.linear.
+linearize`) with the first-order actuator lag, discretised at the control rate by a
+zero-order hold (the controller holds its command for one step), augmented with a model of
+the guideway input:
+
+* a **delay line** of the guideway's vertical profile and lateral alignment, one control
+  step of travel apart, from the leading magnet backwards past the rearmost one
+  (:func:`capsule_gym.control.controllers.preview_line`): every magnet meets the same
+  guideway, the rear ones later, so each step the line shifts by one sample and the
+  linear model's guideway input (offset and rate at the 8 magnets) is ``G w``;
+* a **shaping filter** for the sample entering at the leading magnet, fitted to the
+  guideway spectrum: the FRA spectrum S = k A Oc^2 / (O^2 (O^2 + Oc^2)) and the German
+  S = A Oc^2 / ((O^2 + Or^2)(O^2 + Oc^2)) (O the spatial angular frequency) are both a
+  first-order Gauss-Markov process r (corner Or: the German one's, or the band's longest
+  wavelength for the FRA one, whose 1/O^2 part the band limits there) passed through a
+  first-order low-pass of corner Oc; in travel steps of d metres, r+ = phi r + n with
+  phi = exp(-Or d), var r = pi C / (2 Or) (C = S O^2 in the 1/O^2 range, so that the
+  one-sided PSDs agree there), and the leading sample w0+ = a w0 + (1 - a) r,
+  a = exp(-Oc d).
+
+Measurements (the ``sensors`` observation, :mod:`capsule_gym.envs.observation`): the 6
+accelerometers at the actuator points (linear in the state and the applied forces), the 24
+magnet gap deviations (bogie magnet minus guideway) and the 6 secondary strokes, read off
+the core's own kinematics (:func:`capsule_gym.physics.core.sense`), the 6 load cells (the
+applied forces), and with ``sensors_preview`` the 64 guideway preview samples (linear
+interpolation of the delay line). Their noise is the env's ``sensors`` noise.
+
+The steady-state gain comes from scipy's discrete algebraic Riccati solver
+(:func:`scipy.linalg.solve_discrete_are` on the dual problem).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.linalg import solve_discrete_are
+from scipy.signal import cont2discrete
+
+from ..config import ConfigError, check_nonnegative, check_positive
+from ..envs.observation import has_preview, observation_structure, preview_offsets_m
+from ..envs.settings import EnvSettings, force_limits_N
+from ..physics import core
+from ..physics.guideway import (
+    FRA_OMEGA_C,
+    GERMAN_OMEGA_C,
+    GERMAN_OMEGA_R,
+    Direction,
+    IrregularitySpec,
+    psd,
+)
+from ..physics.linear import linearize
+from ..physics.model import magnet_track_offsets, param_row
+from ..physics.params import ModelConfig
+
+#: 1-sigma noise (N) given to the load cells in the filter: the env's load cells are
+#: noise-free, a small positive value keeps the innovation covariance well conditioned
+LOAD_CELL_NOISE_N = 0.1
+DIRECTIONS: tuple[Direction, Direction] = ("vertical", "lateral")
+
+
+@dataclass(frozen=True)
+class LQGWeights:
+    """LQG design of one design (``configs/controllers.yaml``): the LQR's cost weights
+    (as :class:`~capsule_gym.control.controllers.LQRWeights`) and the filter's process noise
+    beyond the guideway.
+
+    ``model_acc_noise_m_s2``: 1-sigma white acceleration (m/s^2, rad/s^2 on rotations) on
+    every velocity state, per control step: what the linear model leaves out (the coil
+    ripple, nonlinearity, a vehicle that differs from the model). ``guideway_scale``:
+    factor on the guideway shaping filter's noise (1: the spectrum's own).
+    ``disturbance_force_N``: 1-sigma per-step increment of a random-walk force at each of the
+    6 actuator points that the filter estimates (0: none). A vehicle whose secondary spring
+    or damper differs from the model feels exactly such a force (the error's share of the
+    suspension force, acting where the actuators act); the filter then explains it instead
+    of misreading it as motion. The controller does not act on it (the LQR's own gain).
+    """
+
+    force_weight: float
+    stroke_weight: float
+    model_acc_noise_m_s2: float = 1e-4
+    guideway_scale: float = 1.0
+    disturbance_force_N: float = 0.0
+    speeds_kmh: tuple[float, ...] = (300.0, 450.0, 600.0, 750.0, 900.0)
+    tuned_rms_mm_s2: tuple[float, float] | None = None
+
+    def __post_init__(self) -> None:
+        check_positive(self, "force_weight", "guideway_scale")
+        check_nonnegative(self, "stroke_weight", "model_acc_noise_m_s2", "disturbance_force_N")
+        if not self.speeds_kmh:
+            raise ConfigError("speeds_kmh: needs at least one speed")
+
+
+def discrete_plant(cfg: ModelConfig, speed_kmh: float, control_hz: float, tau_s: float
+                   ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray,
+                              np.ndarray]:
+    """(Ad, Bd, Ed, Ac, Bc, Fd): the linear model of ``cfg`` with the actuator lag ``tau_s``.
+
+    State z = (x, f), x the 30 mechanical states, f the 6 applied forces (N) with
+    f' = (u - f) / tau (no f when ``tau_s`` is 0), discretised by a zero-order hold at
+    ``control_hz``; ``Ed`` maps the guideway input (the 32 columns of
+    :attr:`~capsule_gym.physics.linear.LinearModel.E`, held over the step) to z+. ``Ac``
+    and ``Bc`` are the continuous (A, B) of z (the accelerometers read ``Ac z``); ``Fd``
+    maps forces at the 6 actuator points that bypass the lag (held over the step) to z+.
+    """
+    lin = linearize(cfg, speed_kmh)
+    a_mat, b_mat, e_mat = lin.A, lin.B, lin.E
+    nx, nu = b_mat.shape
+    if tau_s > 0:
+        ac = np.block([[a_mat, b_mat], [np.zeros((nu, nx)), -np.eye(nu) / tau_s]])
+        bc = np.vstack([np.zeros((nx, nu)), np.eye(nu) / tau_s])
+        ec = np.vstack([e_mat, np.zeros((nu, e_mat.shape[1]))])
+        fc = np.vstack([b_mat, np.zeros((nu, nu))])
+    else:
+        ac, bc, ec, fc = a_mat, b_mat, e_mat, b_mat
+    inputs = np.hstack([bc, ec, fc])
+    sysd = cont2discrete((ac, inputs, np.eye(ac.shape[0]), np.zeros((ac.shape[0],
+                                                                     inputs.shape[1]))),
+                         1.0 / control_hz, method="zoh")
+    ad, bde = np.asarray(sysd[0]), np.asarray(sysd[1])
+    ne = ec.shape[1]
+    return ad, bde[:, :nu], bde[:, nu:nu + ne], ac, bc, bde[:, nu + ne:]
+
+
+def guideway_shaping(spec: IrregularitySpec, direction: Direction, step_m: float
+                     ) -> tuple[float, float, float]:
+    """(phi, a, q): the shaping filter of the guideway input in steps of ``step_m`` metres.
+
+    r+ = phi r + n, var n = q; the leading delay-line sample w0+ = a w0 + (1 - a) r (module
+    docstring). A zero spectrum gives q = 0.
+    """
+    if spec.is_zero(direction):
+        return 1.0, 1.0, 0.0
+    if spec.spectrum == "german":
+        oc, orr = GERMAN_OMEGA_C, GERMAN_OMEGA_R
+    else:
+        oc, orr = FRA_OMEGA_C, 0.0
+    # the spectrum's corner at the band's longest wavelength when it has none of its own
+    o_r = max(orr, 2.0 * math.pi / spec.longest_wavelength_m(direction))
+    om = math.sqrt(o_r * oc)
+    s = float(psd(spec, np.array([om]), direction)[0])
+    coef = s * (om ** 2 + orr ** 2) * (om ** 2 + oc ** 2) / oc ** 2  # C = S O^2 mid-band
+    var_r = math.pi * coef / (2.0 * o_r)
+    phi = math.exp(-o_r * step_m)
+    return phi, math.exp(-oc * step_m), var_r * (1.0 - phi ** 2)
+
+
+def _sense_matrices(cfg: ModelConfig, speed_kmh: float) -> tuple[np.ndarray, np.ndarray]:
+    """(Cq, Ce): gaps (16 vertical, 8 lateral) and strokes (4, 2) = Cq q + Ce e, e the 32
+    guideway inputs (position-major z, dz/dt, y, dy/dt), from :func:`core.sense`."""
+    p = param_row(cfg, speed_kmh, coil_ripple=False)[None, :]
+    gz, gy = np.zeros((1, 2 * core.NPOS)), np.zeros((1, core.NPOS))
+    sv, sl = np.zeros((1, 4)), np.zeros((1, 2))
+    ny = gz.shape[1] + gy.shape[1] + 6
+
+    def out(states: np.ndarray, exc: np.ndarray) -> np.ndarray:
+        core.sense(states, p, exc, gz, gy, sv, sl)
+        return np.concatenate([gz[0], gy[0], sv[0], sl[0]])
+
+    exc0 = np.zeros((1, core.NPOS, 5))
+    cq = np.zeros((ny, core.NQ))
+    for k in range(core.NQ):
+        s = np.zeros((1, core.NS))
+        s[0, k] = 1.0
+        cq[:, k] = out(s, exc0)
+    ce = np.zeros((ny, 4 * core.NPOS))
+    s0 = np.zeros((1, core.NS))
+    for j in range(core.NPOS):
+        for c in range(4):
+            e = exc0.copy()
+            e[0, j, c] = 1.0
+            ce[:, 4 * j + c] = out(s0, e)
+    return cq, ce
+
+
+def delay_line(cfg: ModelConfig, speed_kmh: float, control_hz: float
+               ) -> tuple[np.ndarray, np.ndarray]:
+    """Track offsets x (m, leading magnet first, one step of travel apart) of the guideway
+    delay line and G (32 x 2L): the linear model's guideway input from the line (L vertical
+    samples, then L lateral), by linear interpolation (as the preview LQR's)."""
+    v = speed_kmh / 3.6
+    d = v / control_hz
+    offs = magnet_track_offsets(cfg)
+    lo, hi = float(offs.min()), float(offs.max())
+    n = int(math.ceil((hi - lo) / d)) + 1
+    x = hi - d * np.arange(n)
+    g = np.zeros((4 * core.NPOS, 2 * n))
+    for j, o in enumerate(offs):
+        k = min(int((hi - o) // d), n - 2)
+        r = (x[k] - o) / d
+        for c, base in ((0, 0), (2, n)):
+            g[4 * j + c, base + k] += 1.0 - r
+            g[4 * j + c, base + k + 1] += r
+            g[4 * j + c + 1, base + k] += v / d
+            g[4 * j + c + 1, base + k + 1] -= v / d
+    return x, g
+
+
+def _interp_matrix(line_x: np.ndarray, points: np.ndarray) -> np.ndarray:
+    """H (P x L): values at ``points`` by linear interpolation of samples at ``line_x``
+    (decreasing), the ends held."""
+    h = np.zeros((points.size, line_x.size))
+    eye = np.eye(line_x.size)
+    for i in range(line_x.size):
+        h[:, i] = np.interp(points, line_x[::-1], eye[i][::-1])
+    return h
+
+
+@dataclass(frozen=True)
+class KalmanModel:
+    """The filter's linear model s+ = A s + B u + w, y = C s + v (cov Q, R), all SI.
+
+    State s = (z, w, r, d): z the plant's (mechanical states and, with a lag, applied
+    forces), w the guideway delay line (``line_x``, vertical then lateral), r the two
+    shaping states, d the disturbance forces (when ``disturbance_force_N`` > 0).
+    ``n_plant`` = len(z); ``obs_index`` / ``obs_scale``: y = obs[obs_index] * obs_scale.
+    """
+
+    A: np.ndarray
+    B: np.ndarray
+    C: np.ndarray
+    Q: np.ndarray
+    R: np.ndarray
+    n_plant: int
+    line_x: np.ndarray
+    obs_index: np.ndarray
+    obs_scale: np.ndarray
+
+    @property
+    def line(self) -> slice:
+        """Slice of the delay line in the state."""
+        return slice(self.n_plant, self.n_plant + 2 * self.line_x.size)
+
+
+def kalman_model(settings: EnvSettings, speed_kmh: float, weights: LQGWeights
+                 ) -> KalmanModel:
+    """The filter model of ``settings`` (nominal vehicle) at ``speed_kmh`` (module
+    docstring); its measurements are the ``sensors`` (``sensors_preview``) observation."""
+    mode = settings.observation
+    if not mode.startswith("sensors"):
+        raise ConfigError(f"observation: the Kalman filter reads 'sensors' or "
+                          f"'sensors_preview', got {mode!r}")
+    preview = has_preview(mode)
+    cfg, envp = settings.model, settings.env
+    tau = envp.actuator.tau_s
+    dt = 1.0 / settings.control_hz
+    ad, bd, ed, ac, bc, fd = discrete_plant(cfg, speed_kmh, settings.control_hz, tau)
+    nz, nu = bd.shape
+    line_x, g = delay_line(cfg, speed_kmh, settings.control_hz)
+    nl = line_x.size
+    nd = nu if weights.disturbance_force_N > 0 else 0
+    ns = nz + 2 * nl + 2 + nd
+    dist = slice(nz + 2 * nl + 2, ns)
+    step_m = speed_kmh / 3.6 * dt
+    spec = max(settings.irregularity,
+               key=lambda s: sum(float(psd(s, np.array([0.1]), d)[0])
+                                 for d in DIRECTIONS))
+    # transition
+    a_mat = np.zeros((ns, ns))
+    a_mat[:nz, :nz] = ad
+    a_mat[:nz, nz:nz + 2 * nl] = ed @ g
+    q = np.zeros((ns, ns))
+    for k, direction in enumerate(DIRECTIONS):
+        phi, a, qn = guideway_shaping(spec, direction, step_m)
+        base = nz + k * nl
+        a_mat[base + np.arange(1, nl), base + np.arange(nl - 1)] = 1.0  # shift backwards
+        a_mat[base, base] = a
+        ir = nz + 2 * nl + k
+        a_mat[base, ir] = 1.0 - a
+        a_mat[ir, ir] = phi
+        q[ir, ir] = weights.guideway_scale ** 2 * qn
+    vel = np.arange(core.NQ, 2 * core.NQ)
+    q[vel, vel] = (weights.model_acc_noise_m_s2 * dt) ** 2
+    if nd:
+        a_mat[:nz, dist] = fd
+        a_mat[dist, dist] = np.eye(nd)
+        q[dist, dist] = weights.disturbance_force_N ** 2 * np.eye(nd)
+    b_mat = np.zeros((ns, nu))
+    b_mat[:nz] = bd
+    # measurements
+    st = observation_structure(mode)
+    op = envp.observation
+    sen = envp.sensors
+    force_max = force_limits_N(envp)
+    rows: list[np.ndarray] = []
+    sig: list[np.ndarray] = []
+    index: list[np.ndarray] = []
+    scale: list[np.ndarray] = []
+
+    def add(c: np.ndarray, sigma: float | np.ndarray, field: str, sc: float | np.ndarray
+            ) -> None:
+        sl = st[field]
+        rows.append(c)
+        sig.append(np.broadcast_to(np.asarray(sigma, dtype=float), (c.shape[0],)))
+        index.append(np.arange(sl.start, sl.stop))
+        scale.append(np.broadcast_to(np.asarray(sc, dtype=float), (c.shape[0],)))
+
+    # accelerometers: carbody point accelerations (as the engine forms them)
+    veh = cfg.vehicle
+    xb = (0.5 * veh.bogie_spacing_m, -0.5 * veh.bogie_spacing_m)
+    bs, hc = veh.secondary_half_track_m, veh.secondary_height_carbody_m
+    m5 = []
+    for b in range(2):
+        for sg in (1.0, -1.0):
+            m5.append([1.0, 0.0, sg * bs, -xb[b], 0.0])
+    for b in range(2):
+        m5.append([0.0, 1.0, -hc, 0.0, xb[b]])
+    acc_rows = [core.NQ + i for i in (core.ZC, core.YC, core.RC, core.PC, core.WC)]
+    c_acc = np.zeros((6, ns))
+    c_acc[:, :nz] = np.asarray(m5) @ ac[acc_rows]
+    if nd:
+        # the disturbance force acts on the carbody directly (as an applied force would)
+        c_acc[:, dist] = np.asarray(m5) @ (bc[acc_rows] if nz == 2 * core.NQ
+                                           else ac[acc_rows][:, 2 * core.NQ:])
+    add(c_acc, sen.accelerometer_noise_m_s2, "accelerometer", op.acc_scale_m_s2)
+    cq, ce = _sense_matrices(cfg, speed_kmh)
+    c_sense = np.zeros((cq.shape[0], ns))
+    c_sense[:, :core.NQ] = cq
+    c_sense[:, nz:nz + 2 * nl] = ce @ g
+    n_gz = 2 * core.NPOS
+    add(c_sense[:n_gz], sen.gap_noise_m, "gap_vertical", op.gap_scale_m)
+    add(c_sense[n_gz:n_gz + core.NPOS], sen.gap_noise_m, "gap_lateral", op.gap_scale_m)
+    add(c_sense[n_gz + core.NPOS:], sen.stroke_noise_m, "stroke", op.stroke_scale_m)
+    if nz > 2 * core.NQ:
+        c_f = np.zeros((nu, ns))
+        c_f[:, 2 * core.NQ:nz] = np.eye(nu)
+        add(c_f, LOAD_CELL_NOISE_N, "actuator_force", force_max)
+    if preview:
+        h = _interp_matrix(line_x, preview_offsets_m(veh))
+        for k, field in enumerate(("preview_vertical", "preview_lateral")):
+            c_p = np.zeros((h.shape[0], ns))
+            c_p[:, nz + k * nl:nz + (k + 1) * nl] = h
+            add(c_p, sen.gap_noise_m, field, op.gap_scale_m)
+    c_mat = np.vstack(rows)
+    r_mat = np.diag(np.concatenate(sig) ** 2)
+    return KalmanModel(a_mat, b_mat, c_mat, q, r_mat, nz, line_x,
+                       np.concatenate(index), np.concatenate(scale))
+
+
+@dataclass(frozen=True)
+class SteadyStateKalman:
+    """Steady-state Kalman filter of (A, C, Q, R): the prior covariance ``P`` (the discrete
+    Riccati equation's solution), the gain ``L`` = P C' (C P C' + R)^-1 and the posterior
+    covariance ``P_post`` = (I - L C) P. Update: s_post = s_prior + L (y - C s_prior);
+    predict: s_prior+ = A s_post + B u."""
+
+    A: np.ndarray
+    B: np.ndarray
+    C: np.ndarray
+    P: np.ndarray
+    L: np.ndarray
+    P_post: np.ndarray
+
+    @classmethod
+    def design(cls, a_mat: np.ndarray, b_mat: np.ndarray, c_mat: np.ndarray, q: np.ndarray,
+               r_mat: np.ndarray) -> SteadyStateKalman:
+        """Solve the filter's Riccati equation (the LQR's dual) with scipy."""
+        p = solve_discrete_are(a_mat.T, c_mat.T, q, r_mat)
+        p = 0.5 * (p + p.T)
+        s = c_mat @ p @ c_mat.T + r_mat
+        gain = np.linalg.solve(s, c_mat @ p).T
+        p_post = p - gain @ c_mat @ p
+        return cls(a_mat, b_mat, c_mat, p, gain, 0.5 * (p_post + p_post.T))
+
+    def update(self, s_prior: np.ndarray, y: np.ndarray) -> np.ndarray:
+        """Posterior estimates (n, ns) from priors (n, ns) and measurements (n, ny)."""
+        return s_prior + (y - s_prior @ self.C.T) @ self.L.T
+
+    def predict(self, s_post: np.ndarray, u: np.ndarray) -> np.ndarray:
+        """Next priors (n, ns) under the held commands ``u`` (n, nu)."""
+        return s_post @ self.A.T + u @ self.B.T

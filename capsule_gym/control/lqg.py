@@ -1,0 +1,168 @@
+"""Output-feedback controllers a vehicle could run: LQG and preview LQG.
+
+* :class:`LQGController` (``lqg``): the steady-state Kalman filter of
+  :mod:`capsule_gym.control.estimation` on the ``sensors`` observation (accelerometers,
+  magnet gaps, strokes, load cells), and the LQR gain (:func:`~capsule_gym.control.
+  controllers.lqr_gain`, the same cost as ``lqr``) on its estimate: u = -K z_hat
+  (certainty equivalence, the separation principle).
+* ``preview_lqg``: the same filter with the guideway preview (``sensors_preview``) as
+  further measurements of its guideway delay line, and the preview LQR's two gains
+  (:func:`~capsule_gym.control.controllers.preview_lqr_gain`) on the estimate:
+  u = -K_x z_hat - K_w w_hat.
+
+Both are designed on the nominal model of their ``settings`` and read nothing but the
+observation: the vehicle they run on may differ (the benchmark's variation), they are not
+told how. One design per speed on the weights' grid (as the LQR), chosen per vehicle from
+the observed speed. Each step: the filter's update with the new measurement, the command,
+then the prediction under the command the env will apply (clipped to the force limits).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+
+from ..config import ConfigError
+from ..envs.observation import has_preview, observation_structure
+from ..envs.settings import EnvSettings, force_limits_N
+from .controllers import LQRWeights, lqr_gain, preview_lqr_gain
+from .estimation import (
+    KalmanModel,
+    LQGWeights,
+    SteadyStateKalman,
+    discrete_plant,
+    kalman_model,
+)
+
+
+def lqr_weights(w: LQGWeights) -> LQRWeights:
+    """The LQR part of an LQG design."""
+    return LQRWeights(force_weight=w.force_weight, stroke_weight=w.stroke_weight,
+                      speeds_kmh=w.speeds_kmh)
+
+
+class _Design:
+    """Filter and gains at one speed."""
+
+    def __init__(self, settings: EnvSettings, speed_kmh: float, weights: LQGWeights,
+                 preview: bool) -> None:
+        self.model: KalmanModel = kalman_model(settings, speed_kmh, weights)
+        m = self.model
+        self.kf = SteadyStateKalman.design(m.A, m.B, m.C, m.Q, m.R)
+        ns, nz = m.A.shape[0], m.n_plant
+        # u = -K s over the whole filter state
+        self.K = np.zeros((m.B.shape[1], ns))
+        if preview:
+            kx, kw, line_x = preview_lqr_gain(settings, speed_kmh, lqr_weights(weights))
+            if line_x.size != m.line_x.size or not np.allclose(line_x, m.line_x):
+                raise AssertionError("preview LQR and filter delay lines differ")
+            self.K[:, :nz] = kx
+            self.K[:, m.line] = kw
+        else:
+            self.K[:, :nz] = lqr_gain(settings, speed_kmh, lqr_weights(weights))
+
+
+class LQGController:
+    """LQG (``preview=False``, needs ``observation="sensors"``) or preview LQG
+    (``preview=True``, needs ``"sensors_preview"``); see the module docstring."""
+
+    def __init__(self, settings: EnvSettings, weights: LQGWeights, preview: bool = False,
+                 name: str | None = None) -> None:
+        self.name = name or ("preview_lqg" if preview else "lqg")
+        want = "sensors_preview" if preview else "sensors"
+        if settings.observation != want:
+            raise ConfigError(f"controller {self.name}: needs observation={want!r} (the "
+                              f"vehicle's sensors{' and the guideway preview' if preview else ''})"
+                              f", got {settings.observation!r}")
+        assert has_preview(want) == preview
+        lo, hi = settings.speed_kmh
+        self.speeds = np.array(sorted({min(max(v, lo), hi) for v in weights.speeds_kmh}
+                                      | {lo, hi}))
+        self.designs = [_Design(settings, float(v), weights, preview) for v in self.speeds]
+        st = observation_structure(settings.observation)
+        self.speed_index = st["speed"].start
+        self.speed_scale = settings.env.observation.speed_scale_kmh
+        self.force_max = force_limits_N(settings.env)
+        self.prior: list[np.ndarray | None] = []
+        self.which: np.ndarray = np.zeros(0, dtype=np.int64)
+
+    def reset(self, n: int, mask: np.ndarray | None = None) -> None:
+        """Forget the estimates (all, or the vehicles in ``mask``): the next observation
+        starts a new episode, from the equilibrium."""
+        if mask is None or len(self.prior) != n:
+            self.prior = [None] * n
+            self.which = np.zeros(n, dtype=np.int64)
+        else:
+            for i in np.nonzero(mask)[0]:
+                self.prior[int(i)] = None
+
+    def act(self, obs: np.ndarray) -> np.ndarray:
+        o = np.asarray(obs, dtype=np.float64)
+        single = o.ndim == 1
+        if single:
+            o = o[None, :]
+        n = o.shape[0]
+        if len(self.prior) != n:
+            self.reset(n)
+        u = np.empty((n, self.force_max.size))
+        speed = o[:, self.speed_index] * self.speed_scale
+        for i in range(n):
+            if self.prior[i] is None:
+                self.which[i] = int(np.abs(self.speeds - speed[i]).argmin())
+            d = self.designs[int(self.which[i])]
+            m = d.model
+            prior = self.prior[i]
+            if prior is None:
+                prior = np.zeros(m.A.shape[0])
+            y = o[i, m.obs_index] * m.obs_scale
+            post = d.kf.update(prior[None, :], y[None, :])[0]
+            ui = np.clip(-d.K @ post, -self.force_max, self.force_max)
+            self.prior[i] = d.kf.predict(post[None, :], ui[None, :])[0]
+            u[i] = ui
+        a = (u / self.force_max).astype(np.float32)
+        return a[0] if single else a
+
+
+def closed_loop_lqr(settings: EnvSettings, weights: LQRWeights, plant: EnvSettings,
+                    speed_kmh: float) -> np.ndarray:
+    """Discrete closed-loop matrix (per control step) of the full-state LQR designed on
+    ``settings`` (the nominal vehicle) and run on the linear model of ``plant`` (a vehicle
+    that differs: its model config and actuator bandwidth), without saturation:
+    z+ = (Ad_p - Bd_p K) z. A shape mismatch (an ideal actuator on one side only) raises."""
+    k = lqr_gain(settings, speed_kmh, weights)
+    ad, bd, *_ = discrete_plant(plant.model, speed_kmh, plant.control_hz,
+                                     plant.env.actuator.tau_s)
+    if ad.shape[0] != k.shape[1]:
+        raise ConfigError("plant: the design and the plant differ in actuator lag states")
+    return ad - bd @ k
+
+
+def closed_loop_lqg(settings: EnvSettings, weights: LQGWeights, plant: EnvSettings,
+                    speed_kmh: float, preview: bool = False) -> np.ndarray:
+    """Discrete closed-loop matrix of the LQG (``preview``: preview LQG) designed on
+    ``settings`` and run on the linear model of ``plant``: state (z, s_hat), z the plant's,
+    s_hat the filter's prior, the guideway (an exogenous input) left out:
+    u = -K (I - L C) s_hat - K L C_p z,
+    s_hat+ = (A - B K)(I - L C) s_hat + (A - B K) L C_p z,
+    z+ = Ad_p z + Bd_p u, with C_p the plant's own sensor matrix."""
+    mode = "sensors_preview" if preview else "sensors"
+    nominal = settings if settings.observation == mode else _with_observation(settings, mode)
+    d = _Design(nominal, speed_kmh, weights, preview)
+    m = d.model
+    pm = kalman_model(_with_observation(plant, mode), speed_kmh, weights)
+    ad, bd, *_ = discrete_plant(plant.model, speed_kmh, plant.control_hz,
+                                     plant.env.actuator.tau_s)
+    nz = m.n_plant
+    if ad.shape[0] != nz:
+        raise ConfigError("plant: the design and the plant differ in actuator lag states")
+    cp = pm.C[:, :nz]
+    ilc = np.eye(m.A.shape[0]) - d.kf.L @ m.C
+    abk = m.A - m.B @ d.K
+    top = np.hstack([ad - bd @ d.K @ d.kf.L @ cp, -bd @ d.K @ ilc])
+    bottom = np.hstack([abk @ d.kf.L @ cp, abk @ ilc])
+    return np.vstack([top, bottom])
+
+
+def _with_observation(settings: EnvSettings, mode: str) -> EnvSettings:
+    return dataclasses.replace(settings, observation=mode)  # type: ignore[arg-type]

@@ -1,0 +1,300 @@
+"""Controllers designed on the nominal vehicle, run on vehicles that differ.
+
+Two reports, each written by the command that measures it:
+
+* ``stability``: the eigenvalues of the linear closed loops (discrete, at the control rate)
+  of the nominal-designed LQR-family controllers (:func:`capsule_gym.control.lqg.
+  closed_loop_lqr`, :func:`~capsule_gym.control.lqg.closed_loop_lqg`) on the linear model of
+  each vehicle of :data:`VEHICLES` (the issue-22 cases) and, when the env's vehicle
+  variation (``capsule_gym.envs.variation``) is installed, of each corner of a variation
+  preset; per vehicle the largest |eigenvalue| and its growth rate ln|lambda| * f_control
+  (1/s: > 0 is a mode that grows, a drift to a stroke limit);
+* ``table``: the robustness table of issue 22: RMS carbody acceleration (vertical /
+  lateral, mm/s^2) and ended episodes of each controller on each vehicle (design A,
+  600 km/h, ``paper``, held-out seeds), from the nonlinear simulation.
+
+``python -m capsule_gym.studies.robustness stability|table [--out results/robustness]``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ..config import ConfigError
+from ..control.controllers import LQG_CONTROLLERS, DesignGains, load_gains, make_controller
+from ..control.evaluate import EpisodeMetrics, run_episodes
+from ..control.lqg import closed_loop_lqg, closed_loop_lqr
+from ..envs.settings import EnvSettings, make_settings
+from ..io import write_atomic
+
+#: the vehicle parameters a "stiffness", "damping" or "mass" case scales together
+STIFFNESS = ("secondary_vertical_stiffness_N_m", "secondary_lateral_stiffness_N_m")
+DAMPING = ("secondary_vertical_damping_N_s_m", "secondary_lateral_damping_N_s_m")
+MASS = ("carbody_mass_kg", "carbody_roll_inertia_kg_m2", "carbody_pitch_inertia_kg_m2",
+        "carbody_yaw_inertia_kg_m2")
+
+
+@dataclass(frozen=True)
+class Vehicle:
+    """A vehicle that differs from the model: relative changes of the secondary stiffness,
+    damping and carbody mass (with its inertias), and the actuator bandwidth (Hz, None:
+    nominal)."""
+
+    name: str
+    stiffness: float = 0.0
+    damping: float = 0.0
+    mass: float = 0.0
+    bandwidth_hz: float | None = None
+
+    def config(self, design: str) -> dict[str, Any]:
+        """The env ``config`` override of this vehicle for ``design``."""
+        veh = make_settings(design=design).model.vehicle
+        over: dict[str, float] = {}
+        for names, rel in ((STIFFNESS, self.stiffness), (DAMPING, self.damping),
+                           (MASS, self.mass)):
+            if rel:
+                over.update({n: float(getattr(veh, n)) * (1.0 + rel) for n in names})
+        out: dict[str, Any] = {"vehicle": over} if over else {}
+        if self.bandwidth_hz is not None:
+            out["env"] = {"actuator": {"bandwidth_hz": self.bandwidth_hz}}
+        return out
+
+
+#: the cases of issue 22's robustness table, and the stability check's -5 %
+VEHICLES: tuple[Vehicle, ...] = (
+    Vehicle("nominal"),
+    Vehicle("secondary stiffness -5 %", stiffness=-0.05),
+    Vehicle("secondary stiffness -10 %", stiffness=-0.10),
+    Vehicle("secondary stiffness -20 %", stiffness=-0.20),
+    Vehicle("secondary damping -30 %", damping=-0.30),
+    Vehicle("actuator bandwidth 4 Hz", bandwidth_hz=4.0),
+    Vehicle("carbody mass +30 %", mass=0.30),
+)
+TABLE_VEHICLES = tuple(v for v in VEHICLES if v.name != "secondary stiffness -5 %")
+#: controllers with a linear design whose closed loop the stability report computes
+LINEAR = ("lqr", "robust_lqr", "lqg", "robust_lqg", "preview_lqg", "robust_preview_lqg")
+TABLE_CONTROLLERS = ("passive", "skyhook", "lqr", "robust_lqr", "lqg", "robust_lqg",
+                     "preview_lqr", "preview_lqg", "robust_preview_lqg")
+#: observation each controller of the table reads; "full*" is the simulator's state (oracle)
+OBS_MODE = {"passive": "full", "skyhook": "sensors", "lqr": "full", "robust_lqr": "full",
+            "preview_lqr": "full_preview", "lqg": "sensors", "robust_lqg": "sensors",
+            "preview_lqg": "sensors_preview", "robust_preview_lqg": "sensors_preview"}
+TABLE_SEEDS = (900_000, 900_001, 900_002)  # the benchmark's first held-out seeds
+
+
+def is_oracle(controller: str) -> bool:
+    """Whether ``controller`` reads the simulator's full state (an "oracle" row)."""
+    return OBS_MODE.get(controller, "full").startswith("full") and controller != "passive"
+
+
+def label(controller: str) -> str:
+    """Row label: the name, with " (oracle)" when it reads the full state."""
+    return controller + (" (oracle)" if is_oracle(controller) else "")
+
+
+def variation_corners(preset: str, design: str) -> list[tuple[str, EnvSettings]]:
+    """(label, settings) of each corner of the variation ``preset`` (the env's
+    ``capsule_gym.envs.variation``: ``spec.corners()`` and ``apply_to_model``)."""
+    import dataclasses
+    import importlib
+
+    try:
+        var = importlib.import_module("capsule_gym.envs.variation")
+    except ImportError:
+        raise ConfigError("variation: capsule_gym.envs.variation is not installed; "
+                          "the stability report covers VEHICLES only") from None
+    spec = var.resolve_variation(preset)
+    nominal = make_settings(design=design)
+    out = []
+    for k, draw in enumerate(spec.corners()):
+        cfg = var.apply_to_model(nominal.model, draw)
+        env = nominal.env
+        bw = getattr(draw, "actuator_bandwidth_hz", None)
+        if bw is not None and bw > 0:
+            env = dataclasses.replace(env, actuator=dataclasses.replace(env.actuator,
+                                                                        bandwidth_hz=bw))
+        out.append((f"{preset} corner {k}", dataclasses.replace(nominal, model=cfg, env=env)))
+    return out
+
+
+def spectral_growth(a_cl: np.ndarray, control_hz: float) -> tuple[float, float, float]:
+    """(max |eigenvalue|, its growth rate ln|lambda| f_control (1/s), its frequency (Hz))."""
+    lam = np.linalg.eigvals(a_cl)
+    i = int(np.argmax(np.abs(lam)))
+    r = float(abs(lam[i]))
+    return r, math.log(r) * control_hz, abs(float(np.angle(lam[i]))) * control_hz / (2 * math.pi)
+
+
+def closed_loop(controller: str, nominal: EnvSettings, gains: DesignGains, plant: EnvSettings,
+                speed_kmh: float) -> np.ndarray:
+    """Closed-loop matrix of ``controller`` (one of :data:`LINEAR`) designed on
+    ``nominal`` and run on ``plant``."""
+    w = getattr(gains, controller)
+    if w is None:
+        raise ConfigError(f"controller {controller}: no weights in controllers.yaml")
+    if controller in LQG_CONTROLLERS:
+        return closed_loop_lqg(nominal, w, plant, speed_kmh, preview="preview" in controller)
+    return closed_loop_lqr(nominal, w, plant, speed_kmh)
+
+
+def stability(design: str = "A", speed_kmh: float = 600.0,
+              controllers: Sequence[str] = LINEAR, preset: str | None = None,
+              progress: Callable[[str], None] | None = None) -> list[dict[str, Any]]:
+    """One row per (vehicle, controller): max |eigenvalue|, growth rate (1/s), frequency."""
+    nominal = make_settings(design=design, speed_kmh=speed_kmh)
+    gains = load_gains(design)
+    vehicles = [(v.name, make_settings(design=design, speed_kmh=speed_kmh,
+                                       config=v.config(design))) for v in VEHICLES]
+    if preset is not None:
+        vehicles += variation_corners(preset, design)
+    rows = []
+    for c in controllers:
+        if getattr(gains, c) is None:
+            continue
+        for name, plant in vehicles:
+            r, g, f = spectral_growth(closed_loop(c, nominal, gains, plant, speed_kmh),
+                                      nominal.control_hz)
+            rows.append({"controller": c, "vehicle": name, "max_abs_eig": r,
+                         "growth_1_s": g, "frequency_hz": f, "stable": r < 1.0})
+            if progress:
+                progress(f"{c} on {name}: |eig| {r:.6f}, growth {g:+.3f} 1/s")
+    return rows
+
+
+def stability_markdown(rows: Sequence[Mapping[str, Any]], design: str, speed_kmh: float
+                       ) -> str:
+    """The stability report (markdown) of :func:`stability`'s rows."""
+    ctls = list(dict.fromkeys(r["controller"] for r in rows))
+    vehicles = list(dict.fromkeys(r["vehicle"] for r in rows))
+    by = {(r["controller"], r["vehicle"]): r for r in rows}
+    out = ["# Closed-loop stability of the nominal-designed linear controllers\n",
+           f"Written by `python -m capsule_gym.studies.robustness stability` (design "
+           f"{design}, {speed_kmh:g} km/h). Each controller is designed on the nominal "
+           "vehicle; its discrete closed loop (control rate, actuator lag, no saturation) "
+           "is formed with the linear model of each vehicle. Cell: growth rate "
+           "ln|lambda_max| * f_control in 1/s of the least stable mode (> 0: unstable, "
+           "a drift to a stroke limit), and max |lambda|.\n",
+           "| vehicle | " + " | ".join(label(c) for c in ctls) + " |",
+           "|---|" + "---|" * len(ctls)]
+    for v in vehicles:
+        cells = []
+        for c in ctls:
+            r = by.get((c, v))
+            cells.append("" if r is None else
+                         f"{r['growth_1_s']:+.3f} ({r['max_abs_eig']:.5f})"
+                         + ("" if r["stable"] else " **unstable**"))
+        out.append(f"| {v} | " + " | ".join(cells) + " |")
+    return "\n".join(out) + "\n"
+
+
+def robustness_table(design: str = "A", speed_kmh: float = 600.0,
+                     controllers: Sequence[str] = TABLE_CONTROLLERS,
+                     seeds: Sequence[int] = TABLE_SEEDS, duration_s: float | None = None,
+                     progress: Callable[[str], None] | None = None
+                     ) -> list[dict[str, Any]]:
+    """Each controller (designed on the nominal vehicle) on each of :data:`TABLE_VEHICLES`:
+    one row per (controller, vehicle, seed) with the episode's metrics."""
+    gains = load_gains(design)
+    rows = []
+    for c in controllers:
+        if c in LINEAR and getattr(gains, c) is None:
+            continue
+        base: dict[str, Any] = {"design": design, "speed_kmh": speed_kmh,
+                                "irregularity": "paper", "observation": OBS_MODE[c]}
+        if duration_s is not None:
+            base["duration_s"] = duration_s
+        if c == "passive":
+            base["control"] = "passive"
+        ctl = make_controller(c, make_settings(**base), gains)
+        for v in TABLE_VEHICLES:
+            ms: list[EpisodeMetrics] = run_episodes(ctl.act, list(seeds),
+                                                    {**base, "config": v.config(design)},
+                                                    reset=ctl.reset)
+            for m in ms:
+                rows.append({"controller": c, "vehicle": v.name, **m.as_dict()})
+            if progress:
+                progress(f"{c} on {v.name}: " + ", ".join(
+                    f"{m.rms_acc_vertical * 1e3:.2f}/{m.rms_acc_lateral * 1e3:.2f}"
+                    + (" ended" if m.terminated else "") for m in ms))
+    return rows
+
+
+def table_markdown(rows: Sequence[Mapping[str, Any]], design: str, speed_kmh: float,
+                   seeds: Sequence[int]) -> str:
+    """Issue 22's robustness table: mean RMS vertical / lateral (mm/s^2) over the episodes
+    that ran to the end, and how many ended."""
+    ctls = list(dict.fromkeys(r["controller"] for r in rows))
+    vehicles = list(dict.fromkeys(r["vehicle"] for r in rows))
+    out = ["# Robustness: nominal-designed controllers on vehicles that differ\n",
+           f"Written by `python -m capsule_gym.studies.robustness table` (design {design}, "
+           f"{speed_kmh:g} km/h, `paper`, seeds {list(seeds)}). Cell: RMS carbody "
+           "acceleration vertical / lateral in mm/s^2, mean over the episodes that ran to "
+           "the end; ended episodes are counted. (oracle): reads the simulator's full "
+           "state, which no vehicle has.\n",
+           "| vehicle | " + " | ".join(label(c) for c in ctls) + " |",
+           "|---|" + "---|" * len(ctls)]
+    for v in vehicles:
+        cells = []
+        for c in ctls:
+            sel = [r for r in rows if r["controller"] == c and r["vehicle"] == v]
+            ok = [r for r in sel if not r["terminated"]]
+            ended = len(sel) - len(ok)
+            if not ok:
+                cells.append(f"all {len(sel)} ended")
+                continue
+            cell = (f"{np.mean([r['rms_acc_vertical'] for r in ok]) * 1e3:.2f} / "
+                    f"{np.mean([r['rms_acc_lateral'] for r in ok]) * 1e3:.2f}")
+            if ended:
+                cell += f", {ended} of {len(sel)} ended"
+            cells.append(cell)
+        out.append(f"| {v} | " + " | ".join(cells) + " |")
+    return "\n".join(out) + "\n"
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(prog="python -m capsule_gym.studies.robustness",
+                                 description=__doc__.split("\n")[0])
+    ap.add_argument("report", choices=("stability", "table"))
+    ap.add_argument("--design", default="A")
+    ap.add_argument("--speed-kmh", type=float, default=600.0)
+    ap.add_argument("--out", default="results/robustness")
+    ap.add_argument("--variation", default=None,
+                    help="also the corners of this variation preset (stability)")
+    ap.add_argument("--controllers", default=None, help="comma-separated subset")
+    ap.add_argument("--duration-s", type=float, default=None, help="table: episode length")
+    args = ap.parse_args(argv)
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+
+    def say(msg: str) -> None:
+        print(msg, file=sys.stderr, flush=True)
+
+    if args.report == "stability":
+        ctls = args.controllers.split(",") if args.controllers else LINEAR
+        rows = stability(args.design, args.speed_kmh, ctls, args.variation, say)
+        write_atomic(out / "stability.json", json.dumps(rows, indent=1) + "\n")
+        write_atomic(out / "stability.md", stability_markdown(rows, args.design,
+                                                              args.speed_kmh))
+        say(f"wrote {out / 'stability.md'}")
+    else:
+        ctls = args.controllers.split(",") if args.controllers else TABLE_CONTROLLERS
+        rows = robustness_table(args.design, args.speed_kmh, ctls,
+                                duration_s=args.duration_s, progress=say)
+        write_atomic(out / "table.json", json.dumps(rows, indent=1) + "\n")
+        write_atomic(out / "table.md", table_markdown(rows, args.design, args.speed_kmh,
+                                                      TABLE_SEEDS))
+        say(f"wrote {out / 'table.md'}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
