@@ -228,6 +228,8 @@ class KalmanModel:
     line_x: np.ndarray
     obs_index: np.ndarray
     obs_scale: np.ndarray
+    #: typical magnitude of each state (m, rad, m/s, rad/s, N), for the Riccati solver
+    state_scale: np.ndarray
 
     @property
     def line(self) -> slice:
@@ -336,8 +338,12 @@ def kalman_model(settings: EnvSettings, speed_kmh: float, weights: LQGWeights
             add(c_p, sen.gap_noise_m, field, op.gap_scale_m)
     c_mat = np.vstack(rows)
     r_mat = np.diag(np.concatenate(sig) ** 2)
+    typical = np.full(ns, 1e-3)  # positions and the guideway: mm
+    typical[core.NQ:2 * core.NQ] = 1e-2  # velocities: 10 mm/s
+    typical[2 * core.NQ:nz] = 100.0  # applied forces
+    typical[dist] = 10.0
     return KalmanModel(a_mat, b_mat, c_mat, q, r_mat, nz, line_x,
-                       np.concatenate(index), np.concatenate(scale))
+                       np.concatenate(index), np.concatenate(scale), typical)
 
 
 @dataclass(frozen=True)
@@ -356,9 +362,22 @@ class SteadyStateKalman:
 
     @classmethod
     def design(cls, a_mat: np.ndarray, b_mat: np.ndarray, c_mat: np.ndarray, q: np.ndarray,
-               r_mat: np.ndarray) -> SteadyStateKalman:
-        """Solve the filter's Riccati equation (the LQR's dual) with scipy."""
-        p = solve_discrete_are(a_mat.T, c_mat.T, q, r_mat)
+               r_mat: np.ndarray, scale: np.ndarray | None = None) -> SteadyStateKalman:
+        """Solve the filter's Riccati equation (the LQR's dual) with scipy.
+
+        ``scale``: typical magnitude of each state; the equation is solved for the state
+        divided by it and the measurements divided by their noise (a similarity transform,
+        the same filter), which keeps scipy's QZ step well conditioned when the states mix
+        metres and newtons.
+        """
+        t = np.ones(a_mat.shape[0]) if scale is None else np.asarray(scale, dtype=float)
+        rs = np.sqrt(np.diag(r_mat))
+        a_s = a_mat * t[None, :] / t[:, None]
+        c_s = c_mat * t[None, :] / rs[:, None]
+        q_s = q / np.outer(t, t)
+        r_s = r_mat / np.outer(rs, rs)
+        p_s = solve_discrete_are(a_s.T, c_s.T, q_s, r_s)
+        p = p_s * np.outer(t, t)
         p = 0.5 * (p + p.T)
         s = c_mat @ p @ c_mat.T + r_mat
         gain = np.linalg.solve(s, c_mat @ p).T

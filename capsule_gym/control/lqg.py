@@ -49,7 +49,7 @@ class _Design:
                  preview: bool) -> None:
         self.model: KalmanModel = kalman_model(settings, speed_kmh, weights)
         m = self.model
-        self.kf = SteadyStateKalman.design(m.A, m.B, m.C, m.Q, m.R)
+        self.kf = SteadyStateKalman.design(m.A, m.B, m.C, m.Q, m.R, m.state_scale)
         ns, nz = m.A.shape[0], m.n_plant
         # u = -K s over the whole filter state
         self.K = np.zeros((m.B.shape[1], ns))

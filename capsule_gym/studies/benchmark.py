@@ -44,12 +44,28 @@ from ..physics.params import check_design
 
 HELD_OUT_SEED0 = 900_000
 CONTROLLERS: tuple[str, ...] = ("passive", "skyhook", "lqr", "preview_lqr", "policy",
-                                "policy_preview")
+                                "policy_preview", "lqg", "preview_lqg", "robust_lqr",
+                                "robust_lqg", "robust_preview_lqg")
+#: what ``run_benchmark`` runs by default (the sensor-based LQG rows on request:
+#: ``controllers=CONTROLLERS`` or the CLI's ``--controllers``)
+DEFAULT_CONTROLLERS: tuple[str, ...] = CONTROLLERS[:6]
 #: observation mode each controller uses: skyhook from accelerometers and strokes, LQR from
 #: the full state, the preview LQR from the full state and the guideway preview, the
 #: policies from whatever they were trained on (meta.json)
 OBS_MODE = {"passive": "full", "skyhook": "sensors", "lqr": "full",
-            "preview_lqr": "full_preview"}
+            "preview_lqr": "full_preview", "lqg": "sensors", "preview_lqg": "sensors_preview",
+            "robust_lqr": "full", "robust_lqg": "sensors",
+            "robust_preview_lqg": "sensors_preview"}
+#: controllers that read the simulator's full state, which no vehicle has: "oracle" rows
+#: (the shipped policies were trained on ``full`` / ``full_preview``, policies/*/meta.json)
+ORACLE: frozenset[str] = frozenset({"lqr", "preview_lqr", "robust_lqr", "policy",
+                                    "policy_preview"})
+
+
+def controller_label(name: str) -> str:
+    """The controller's name in the benchmark's tables and plots, `` (oracle)`` appended
+    when it reads the full state (:data:`ORACLE`)."""
+    return f"{name} (oracle)" if name in ORACLE else name
 #: below this many control steps of all cells together (one step advances a cell's whole
 #: batch), the default ``jobs`` runs the cells in this process: starting a spawned worker
 #: (Python, numpy, numba's cache) took ~3 s here, and a step ~0.35 ms (the default
@@ -128,7 +144,8 @@ def _controller(name: str, design: str, env_kwargs: dict[str, Any], policy_dir: 
 
 def run_benchmark(out: str | Path, designs: Sequence[str] = ("A", "B", "C"),
                   speeds: Sequence[float] = (300.0, 600.0, 900.0), n_seeds: int = 5,
-                  controllers: Sequence[str] = CONTROLLERS, duration_s: float | None = None,
+                  controllers: Sequence[str] = DEFAULT_CONTROLLERS,
+                  duration_s: float | None = None,
                   coil_ripple: bool = True, policy_dir: str | Path | None = None,
                   progress: Callable[[str], None] | None = None,
                   allow_pickle: bool = False,
@@ -395,7 +412,7 @@ def _table_lines(table: Table) -> list[str]:
             red = (f"{100 * reduction(table, c, d, v, 'rms_acc_vertical'):+.0f} % / "
                    f"{100 * reduction(table, c, d, v, 'rms_acc_lateral'):+.0f} %")
         lines.append(
-            f"| {c} | {d} | {v:g} | {_fmt(e['rms_acc_vertical'], 1e3)} | "
+            f"| {controller_label(c)} | {d} | {v:g} | {_fmt(e['rms_acc_vertical'], 1e3)} | "
             f"{_fmt(e['rms_acc_lateral'], 1e3)} | {_fmt(e['iso_acc_vertical'], 1e3)} | "
             f"{_fmt(e['iso_acc_lateral'], 1e3)} | {_fmt(e['sperling_vertical'], 1, 2)} | "
             f"{_fmt(e['sperling_lateral'], 1, 2)} | {_fmt(e['peak_force_kN'], 1, 3)} | "
@@ -420,7 +437,10 @@ def report(tables: Mapping[str, Table] | Table, rows: Sequence[Row], seeds: Sequ
         "weighted RMS; Wz = Sperling ride index; stroke use = max |stroke| / limit",
         "- observations: passive and LQR `full`, skyhook `sensors` (accelerometers and "
         "strokes), preview LQR `full_preview`, policies as trained (see "
-        "policies/<design>/meta.json and policies/<design>_preview/meta.json)",
+        "policies/<design>/meta.json and policies/<design>_preview/meta.json); LQG "
+        "(Kalman filter + LQR) `sensors`, preview LQG `sensors_preview`; robust_*: weights "
+        "tuned against vehicle variation (configs/controllers.yaml)",
+        "- (oracle): the controller reads the simulator's full state, which no vehicle has",
         f"- {len(rows)} episodes in {wall:.0f} s wall time, in {processes} "
         f"process{'es' if processes > 1 else ''}",
     ]
@@ -467,7 +487,7 @@ def plot(table: dict[tuple[str, str, float], dict[str, Any]], out: Path,
                         xs.append(i + (k - (len(controllers) - 1) / 2) * width)
                         ms.append(m * 1e3)
                         cs.append(0.0 if math.isnan(ci) else ci * 1e3)
-                    ax.bar(xs, ms, width, yerr=cs, capsize=2, label=c)
+                    ax.bar(xs, ms, width, yerr=cs, capsize=2, label=controller_label(c))
                 ax.set_xticks(range(len(designs)), [f"design {d}" for d in designs])
                 ax.set_title(f"{ax_name}, {v:g} km/h", fontsize=10)
                 ax.set_ylabel(f"{label} (mm/s²)")

@@ -1,0 +1,118 @@
+"""LQG controllers and the closed-loop stability of the nominal designs on vehicles that
+differ (issue 22)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from capsule_gym.config import ConfigError
+from capsule_gym.control.controllers import Controller, LQRController, LQRWeights
+from capsule_gym.control.estimation import LQGWeights
+from capsule_gym.control.evaluate import run_episodes
+from capsule_gym.control.lqg import LQGController, closed_loop_lqr
+from capsule_gym.envs.settings import make_settings
+from capsule_gym.envs.vector_env import CapsuleEDSVectorEnv
+from capsule_gym.studies.robustness import Vehicle, spectral_growth
+
+BASE = {"design": "A", "speed_kmh": 600.0, "irregularity": "paper", "duration_s": 10.0}
+SEEDS = [900_000, 900_001]
+#: the shipped LQR's weights of design A (the nominal-tuned ones)
+LQR_W = (0.001, 0.1)
+
+
+def _rms(ctl: Controller, obs: str) -> tuple[float, float, bool]:
+    kw = {**BASE, "observation": obs}
+    ms = run_episodes(ctl.act, SEEDS, kw, reset=ctl.reset)
+    return (float(np.mean([m.rms_acc_vertical for m in ms])),
+            float(np.mean([m.rms_acc_lateral for m in ms])),
+            any(m.terminated for m in ms))
+
+
+def test_lqg_on_sensors_keeps_comfort_near_the_full_state_lqr() -> None:
+    """The same LQR cost on the Kalman estimate from noisy sensors: measured ratio to the
+    oracle LQR (design A, 600 km/h, paper, 2 held-out seeds, 10 s); no episode ends."""
+    lqr = LQRController(make_settings(**BASE, observation="full"), LQRWeights(*LQR_W))
+    lqg = LQGController(make_settings(**BASE, observation="sensors"),
+                        LQGWeights(*LQR_W, model_acc_noise_m_s2=1e-5))
+    lv, ll, lend = _rms(lqr, "full")
+    gv, gl, gend = _rms(lqg, "sensors")
+    assert not lend and not gend
+    assert gv / lv < 1.25 and gl / ll < 1.25, (gv / lv, gl / ll)
+    # and it is a controller: far below passive (3.5 / 2.8 mm/s^2 here)
+    assert gv < 0.5 * 3.5e-3 and gl < 0.5 * 2.8e-3
+
+
+def test_lqg_refuses_the_full_state() -> None:
+    with pytest.raises(ConfigError, match="observation='sensors'"):
+        LQGController(make_settings(**BASE, observation="full"), LQGWeights(*LQR_W))
+
+
+def test_lqg_reads_nothing_but_the_observation() -> None:
+    """Run on a vehicle that differs (stiffness -10 %, mass +30 %), a fresh controller fed
+    the recorded observations gives the same actions: nothing but the observation (no
+    draw, no env internals) enters; and its design is the nominal one."""
+    nominal = make_settings(**BASE, observation="sensors")
+    w = LQGWeights(*LQR_W)
+    ctl = LQGController(nominal, w)
+    varied = Vehicle("x", stiffness=-0.1, mass=0.3).config("A")
+    venv = CapsuleEDSVectorEnv(num_envs=2, **{**BASE, "duration_s": 1.0},
+                               observation="sensors", config=varied)
+    obs, _ = venv.reset(seed=[1, 2])
+    ctl.reset(2)
+    seen, acts = [], []
+    for _ in range(50):
+        a = ctl.act(obs)
+        seen.append(obs.copy())
+        acts.append(a.copy())
+        obs, *_ = venv.step(a)
+    venv.close()
+    replay = LQGController(nominal, w)
+    replay.reset(2)
+    for o, a in zip(seen, acts, strict=True):
+        np.testing.assert_array_equal(replay.act(o), a)
+    # a controller built for the varied vehicle's settings would differ: the gains above
+    # are the nominal model's
+    other = LQGController(make_settings(**BASE, observation="sensors", config=varied), w)
+    assert not np.allclose(other.designs[0].K, ctl.designs[0].K)
+    np.testing.assert_array_equal(replay.designs[0].K, ctl.designs[0].K)
+
+
+def _stroke_growth(stiffness: float, seconds: float = 20.0) -> float:
+    """Growth rate (1/s) of the mean vertical stroke of the nonlinear env under the nominal
+    LQR on a vehicle with the secondary stiffness changed by ``stiffness`` (relative), on a
+    smooth guideway (the coil ripple excites it), fitted over the last 60 %."""
+    nominal = make_settings(design="A", observation="full")
+    ctl = LQRController(nominal, LQRWeights(*LQR_W))
+    venv = CapsuleEDSVectorEnv(num_envs=1, design="A", observation="full", irregularity="none",
+                               duration_s=seconds,
+                               config=Vehicle("x", stiffness=stiffness).config("A"))
+    obs, _ = venv.reset(seed=[0])
+    ctl.reset(1)
+    mean = []
+    for _ in range(int(seconds * 100)):
+        obs, _r, te, tr, info = venv.step(ctl.act(obs))
+        mean.append(float(info["secondary_stroke_m"][0, :4].mean()))
+        if te[0]:
+            break
+    venv.close()
+    t = np.arange(len(mean)) / 100.0
+    sel = t > 0.4 * seconds
+    return float(np.polyfit(t[sel], np.log(np.abs(np.array(mean)[sel]) + 1e-15), 1)[0])
+
+
+def test_nominal_lqr_loses_stability_with_the_stiffness_5_percent_low() -> None:
+    """Issue 22: the nominal LQR's discrete closed loop is stable at nominal and a real
+    eigenvalue crosses 1 with the secondary stiffness 5 % low; the nonlinear simulation
+    (an independent path: the integrator, not the linear model) drifts at that rate."""
+    nominal = make_settings(design="A")
+    w = LQRWeights(*LQR_W)
+    r0, g0, _ = spectral_growth(closed_loop_lqr(nominal, w, nominal, 600.0), 100.0)
+    soft = make_settings(design="A", config=Vehicle("x", stiffness=-0.05).config("A"))
+    a_cl = closed_loop_lqr(nominal, w, soft, 600.0)
+    r5, g5, f5 = spectral_growth(a_cl, 100.0)
+    assert r0 < 1.0 < r5
+    lam = np.linalg.eigvals(a_cl)
+    assert abs(lam[np.argmax(np.abs(lam))].imag) < 1e-9 and f5 == 0.0  # a real eigenvalue
+    sim = _stroke_growth(-0.05)
+    assert sim == pytest.approx(g5, rel=0.15), (sim, g5)
