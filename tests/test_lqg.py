@@ -116,3 +116,19 @@ def test_nominal_lqr_loses_stability_with_the_stiffness_5_percent_low() -> None:
     assert abs(lam[np.argmax(np.abs(lam))].imag) < 1e-9 and f5 == 0.0  # a real eigenvalue
     sim = _stroke_growth(-0.05)
     assert sim == pytest.approx(g5, rel=0.15), (sim, g5)
+
+
+def test_vehicle_cases_scale_what_they_name() -> None:
+    nominal = make_settings(design="A").model.vehicle
+    case = make_settings(design="A", config=Vehicle(
+        "x", stiffness=-0.1, mass=0.3, bandwidth_hz=4.0).config("A"))
+    v = case.model.vehicle
+    assert v.secondary_vertical_stiffness_N_m == pytest.approx(
+        0.9 * nominal.secondary_vertical_stiffness_N_m)
+    assert v.secondary_lateral_stiffness_N_m == pytest.approx(
+        0.9 * nominal.secondary_lateral_stiffness_N_m)
+    assert v.carbody_pitch_inertia_kg_m2 == pytest.approx(
+        1.3 * nominal.carbody_pitch_inertia_kg_m2)
+    assert v.secondary_vertical_damping_N_s_m == nominal.secondary_vertical_damping_N_s_m
+    assert v.bogie_mass_kg == nominal.bogie_mass_kg
+    assert case.env.actuator.bandwidth_hz == 4.0

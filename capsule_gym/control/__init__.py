@@ -6,7 +6,8 @@ wrapper), residual policies on the LQR (:mod:`.residual`, and their SB3 wrapper
 :mod:`.residual_sb3`), Stable-Baselines3 training (:mod:`.training`, with the regularised
 TD3 of :mod:`.td3` and the training reward's RMS shaping of :mod:`.shaping` and
 :mod:`.shaping_sb3`) and the episode metrics that evaluate any controller
-(:mod:`.evaluate`).
+(:mod:`.evaluate`); output feedback from the vehicle's sensors: the Kalman filter
+(:mod:`.estimation`) and the LQG controllers on it (:mod:`.lqg`).
 
 May import: :mod:`capsule_gym.envs`, :mod:`capsule_gym.physics` and the shared leaves.
 Never studies.

@@ -3,7 +3,8 @@
 Owns passive runs and their summaries (:mod:`.simulate`), the paper's tables
 (:mod:`.reference`), the claim checks and the reproduction report (:mod:`.claims`,
 :mod:`.reproduce`), the passive-versus-active benchmark (:mod:`.benchmark`) and sweeps and
-hyperparameter search (:mod:`.sweep`).
+hyperparameter search (:mod:`.sweep`), and the nominal designs on vehicles that differ:
+closed-loop stability and the robustness table (:mod:`.robustness`).
 
 May import every layer below (control, envs, physics) and the shared leaves; nothing
 imports a study except the command line.
