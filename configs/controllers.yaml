@@ -1,6 +1,11 @@
 # Written by agents/tune_classical.py (procedure in its docstring): tuning seeds [1000, 1001, 1002], 600 km/h, 30 s, irregularity 'paper'.
 # tuned_rms_mm_s2: [vertical, lateral] mean RMS carbody acceleration at the chosen gains.
 # preview_lqr: the preview LQR's weights (optional; absent = the LQR's).
+# lqg: LQR weights of lqr, filter model noise from MODEL_NOISE by nominal comfort (agents/tune_lqg.py).
+# preview_lqg: preview_lqr's weights, filter model noise as lqg's search (agents/tune_lqg.py).
+# robust_lqr: force x stroke weight grid, stable at every tuning-box corner, best worst tuning vehicle (agents/tune_lqg.py).
+# robust_lqg: the same search with disturbance-force states in the filter (agents/tune_lqg.py).
+# robust_preview_lqg: robust_lqg's weights with the preview (agents/tune_lqg.py).
 A:
   skyhook:
     c_vertical_N_s_m: 256000.0
@@ -22,6 +27,41 @@ A:
     tuned_rms_mm_s2:
     - 0.0593
     - 0.0276
+  lqg:
+    force_weight: 0.001
+    stroke_weight: 0.1
+    model_acc_noise_m_s2: 1.0e-05
+    disturbance_force_N: 0.0
+    tuned_rms_mm_s2:
+    - 0.6145
+    - 0.3163
+  preview_lqg:
+    force_weight: 0.001
+    stroke_weight: 0.1
+    model_acc_noise_m_s2: 0.001
+    disturbance_force_N: 0.0
+    tuned_rms_mm_s2:
+    - 0.2053
+    - 0.13
+  robust_lqr:
+    force_weight: 0.1
+    stroke_weight: 30.0
+    tuned_rms_mm_s2:
+    - 0.9851
+    - 0.6933
+  robust_lqg:
+    force_weight: 0.01
+    stroke_weight: 30.0
+    model_acc_noise_m_s2: 1.0e-05
+    disturbance_force_N: 1.0
+    tuned_rms_mm_s2:
+    - 1.004
+    - 0.8976
+  robust_preview_lqg:
+    force_weight: 0.01
+    stroke_weight: 30.0
+    model_acc_noise_m_s2: 1.0e-05
+    disturbance_force_N: 1.0
 B:
   skyhook:
     c_vertical_N_s_m: 256000.0
@@ -43,6 +83,41 @@ B:
     tuned_rms_mm_s2:
     - 0.0769
     - 0.0213
+  lqg:
+    force_weight: 0.001
+    stroke_weight: 0.1
+    model_acc_noise_m_s2: 1.0e-05
+    disturbance_force_N: 0.0
+    tuned_rms_mm_s2:
+    - 0.7945
+    - 0.2482
+  preview_lqg:
+    force_weight: 0.001
+    stroke_weight: 0.1
+    model_acc_noise_m_s2: 1.0e-05
+    disturbance_force_N: 0.0
+    tuned_rms_mm_s2:
+    - 0.1943
+    - 0.1495
+  robust_lqr:
+    force_weight: 0.01
+    stroke_weight: 30.0
+    tuned_rms_mm_s2:
+    - 1.1807
+    - 0.6551
+  robust_lqg:
+    force_weight: 0.01
+    stroke_weight: 30.0
+    model_acc_noise_m_s2: 1.0e-05
+    disturbance_force_N: 1.0
+    tuned_rms_mm_s2:
+    - 1.1521
+    - 0.8389
+  robust_preview_lqg:
+    force_weight: 0.01
+    stroke_weight: 30.0
+    model_acc_noise_m_s2: 1.0e-05
+    disturbance_force_N: 1.0
 C:
   skyhook:
     c_vertical_N_s_m: 256000.0
@@ -64,3 +139,38 @@ C:
     tuned_rms_mm_s2:
     - 0.0792
     - 0.0182
+  lqg:
+    force_weight: 0.001
+    stroke_weight: 0.1
+    model_acc_noise_m_s2: 1.0e-05
+    disturbance_force_N: 0.0
+    tuned_rms_mm_s2:
+    - 0.8178
+    - 0.2299
+  preview_lqg:
+    force_weight: 0.001
+    stroke_weight: 0.1
+    model_acc_noise_m_s2: 0.001
+    disturbance_force_N: 0.0
+    tuned_rms_mm_s2:
+    - 0.2079
+    - 0.1623
+  robust_lqr:
+    force_weight: 0.01
+    stroke_weight: 30.0
+    tuned_rms_mm_s2:
+    - 1.2058
+    - 0.653
+  robust_lqg:
+    force_weight: 0.01
+    stroke_weight: 30.0
+    model_acc_noise_m_s2: 1.0e-05
+    disturbance_force_N: 1.0
+    tuned_rms_mm_s2:
+    - 1.2148
+    - 0.8556
+  robust_preview_lqg:
+    force_weight: 0.01
+    stroke_weight: 30.0
+    model_acc_noise_m_s2: 1.0e-05
+    disturbance_force_N: 1.0
