@@ -26,7 +26,7 @@ def test_tiny_benchmark(tmp_path: Path) -> None:
     assert {r["seed"] for r in rows} == {"900000", "900001"}
     md = (tmp_path / "benchmark.md").read_text()
     assert "## Scenario `paper`" in md and "## Scenario `rough`" in md
-    assert "| lqr | A | 600 |" in md and "±" in md
+    assert "| lqr (oracle) | A | 600 |" in md and "±" in md
     for sc in ("paper", "rough"):
         for png in (f"benchmark_rms_{sc}.png", f"benchmark_iso_{sc}.png"):
             assert (tmp_path / png).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
