@@ -34,9 +34,10 @@ import numpy as np
 import yaml
 
 from capsule_gym.config import config_dir, load_yaml
-from capsule_gym.control.controllers import LQRWeights, load_gains, make_controller
+from capsule_gym.control.controllers import LQRWeights, load_gains
 from capsule_gym.control.estimation import LQGWeights
 from capsule_gym.control.evaluate import run_episodes
+from capsule_gym.control.factory import make_controller
 from capsule_gym.envs.settings import make_settings
 from capsule_gym.io import write_atomic
 from capsule_gym.studies.robustness import Vehicle, closed_loop, spectral_growth

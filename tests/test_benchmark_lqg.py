@@ -25,10 +25,11 @@ def test_lqg_rows_run_and_are_not_oracle(tmp_path: Path) -> None:
 
 
 def test_oracle_label_is_for_full_state_readers() -> None:
-    from capsule_gym.studies.benchmark import OBS_MODE
+    from capsule_gym.control.registry import CONTROLLERS
 
-    for name, obs in OBS_MODE.items():
-        if name != "passive":
-            assert (name in ORACLE) == obs.startswith("full"), name
+    for spec in CONTROLLERS:
+        if spec.name != "passive" and spec.observation is not None:
+            assert (spec.name in ORACLE) == spec.observation.startswith("full"), spec.name
+    assert "lqr" in ORACLE and "lqg" not in ORACLE and "passive" not in ORACLE
     assert controller_label("policy") == "policy (oracle)"
     assert controller_label("skyhook") == "skyhook"

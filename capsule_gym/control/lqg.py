@@ -24,9 +24,9 @@ import dataclasses
 import numpy as np
 
 from ..config import ConfigError
-from ..envs.observation import has_preview, observation_structure
+from ..envs.observation import observation_structure
 from ..envs.settings import EnvSettings, force_limits_N
-from .controllers import LQRWeights, lqr_gain, preview_lqr_gain
+from .controllers import LQRController, LQRWeights, lqr_gain, preview_lqr_gain
 from .estimation import (
     KalmanModel,
     LQGWeights,
@@ -64,28 +64,38 @@ class _Design:
 
 
 class LQGController:
-    """LQG (``preview=False``, needs ``observation="sensors"``) or preview LQG
-    (``preview=True``, needs ``"sensors_preview"``); see the module docstring."""
+    """LQG (needs ``observation="sensors"``): the Kalman filter and the LQR on its estimate
+    (module docstring); :class:`PreviewLQGController` adds the preview."""
 
-    def __init__(self, settings: EnvSettings, weights: LQGWeights, preview: bool = False,
-                 name: str | None = None) -> None:
-        self.name = name or ("preview_lqg" if preview else "lqg")
-        want = "sensors_preview" if preview else "sensors"
+    name = "lqg"
+    preview = False
+
+    def __init__(self, settings: EnvSettings, weights: LQGWeights) -> None:
+        want = "sensors_preview" if self.preview else "sensors"
         if settings.observation != want:
             raise ConfigError(f"controller {self.name}: needs observation={want!r} (the "
-                              f"vehicle's sensors{' and the guideway preview' if preview else ''})"
-                              f", got {settings.observation!r}")
-        assert has_preview(want) == preview
+                              "vehicle's sensors"
+                              + (" and the guideway preview" if self.preview else "")
+                              + f"), got {settings.observation!r}")
         lo, hi = settings.speed_kmh
         self.speeds = np.array(sorted({min(max(v, lo), hi) for v in weights.speeds_kmh}
                                       | {lo, hi}))
-        self.designs = [_Design(settings, float(v), weights, preview) for v in self.speeds]
+        self.designs = [_Design(settings, float(v), weights, self.preview)
+                        for v in self.speeds]
         st = observation_structure(settings.observation)
         self.speed_index = st["speed"].start
         self.speed_scale = settings.env.observation.speed_scale_kmh
         self.force_max = force_limits_N(settings.env)
         self.prior: list[np.ndarray | None] = []
         self.which: np.ndarray = np.zeros(0, dtype=np.int64)
+
+    @classmethod
+    def robust(cls, settings: EnvSettings, weights: LQGWeights) -> LQGController:
+        """The same controller with the weights tuned against the variation, named
+        ``robust_<name>`` (its benchmark row)."""
+        ctl = cls(settings, weights)
+        ctl.name = f"robust_{cls.name}"
+        return ctl
 
     def reset(self, n: int, mask: np.ndarray | None = None) -> None:
         """Forget the estimates (all, or the vehicles in ``mask``): the next observation
@@ -122,6 +132,21 @@ class LQGController:
             u[i] = ui
         a = (u / self.force_max).astype(np.float32)
         return a[0] if single else a
+
+
+class PreviewLQGController(LQGController):
+    """Preview LQG (needs ``observation="sensors_preview"``): the filter with the preview
+    samples as measurements, u = -K_x z_hat - K_w w_hat (module docstring)."""
+
+    name = "preview_lqg"
+    preview = True
+
+
+class RobustLQRController(LQRController):
+    """The full-state LQR with the weights tuned against the vehicle variation (an oracle:
+    it reads the full state)."""
+
+    name = "robust_lqr"
 
 
 def closed_loop_lqr(settings: EnvSettings, weights: LQRWeights, plant: EnvSettings,

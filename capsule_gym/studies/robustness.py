@@ -5,9 +5,9 @@ Two reports, each written by the command that measures it:
 * ``stability``: the eigenvalues of the linear closed loops (discrete, at the control rate)
   of the nominal-designed LQR-family controllers (:func:`capsule_gym.control.lqg.
   closed_loop_lqr`, :func:`~capsule_gym.control.lqg.closed_loop_lqg`) on the linear model of
-  each vehicle of :data:`VEHICLES` (the issue-22 cases) and, when the env's vehicle
-  variation (``capsule_gym.envs.variation``) is installed, of each corner of a variation
-  preset; per vehicle the largest |eigenvalue| and its growth rate ln|lambda| * f_control
+  each vehicle of :data:`VEHICLES` (the issue-22 cases) and, with ``--variation``, of
+  each corner of a variation preset (:mod:`capsule_gym.envs.variation`, its model
+  parameters' extremes);  per vehicle the largest |eigenvalue| and its growth rate ln|lambda| * f_control
   (1/s: > 0 is a mode that grows, a drift to a stroke limit);
 * ``table``: the robustness table of issue 22: RMS carbody acceleration (vertical /
   lateral, mm/s^2) and ended episodes of each controller on each vehicle (design A,
@@ -19,6 +19,7 @@ Two reports, each written by the command that measures it:
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import math
 import sys
@@ -30,10 +31,12 @@ from typing import Any
 import numpy as np
 
 from ..config import ConfigError
-from ..control.controllers import LQG_CONTROLLERS, DesignGains, load_gains, make_controller
+from ..control.controllers import DesignGains, load_gains
 from ..control.evaluate import EpisodeMetrics, run_episodes
+from ..control.factory import make_controller
 from ..control.lqg import closed_loop_lqg, closed_loop_lqr
 from ..envs.settings import EnvSettings, make_settings
+from ..envs.variation import apply_to_model, resolve_variation
 from ..io import write_atomic
 
 #: the vehicle parameters a "stiffness", "damping" or "mass" case scales together
@@ -80,6 +83,8 @@ VEHICLES: tuple[Vehicle, ...] = (
     Vehicle("carbody mass +30 %", mass=0.30),
 )
 TABLE_VEHICLES = tuple(v for v in VEHICLES if v.name != "secondary stiffness -5 %")
+#: the output-feedback controllers (:mod:`capsule_gym.control.lqg`)
+LQG_CONTROLLERS = ("lqg", "preview_lqg", "robust_lqg", "robust_preview_lqg")
 #: controllers with a linear design whose closed loop the stability report computes
 LINEAR = ("lqr", "robust_lqr", "lqg", "robust_lqg", "preview_lqg", "robust_preview_lqg")
 TABLE_CONTROLLERS = ("passive", "skyhook", "lqr", "robust_lqr", "lqg", "robust_lqg",
@@ -101,29 +106,17 @@ def label(controller: str) -> str:
     return controller + (" (oracle)" if is_oracle(controller) else "")
 
 
-def variation_corners(preset: str, design: str) -> list[tuple[str, EnvSettings]]:
-    """(label, settings) of each corner of the variation ``preset`` (the env's
-    ``capsule_gym.envs.variation``: ``spec.corners()`` and ``apply_to_model``)."""
-    import dataclasses
-    import importlib
-
-    try:
-        var = importlib.import_module("capsule_gym.envs.variation")
-    except ImportError:
-        raise ConfigError("variation: capsule_gym.envs.variation is not installed; "
-                          "the stability report covers VEHICLES only") from None
-    spec = var.resolve_variation(preset)
-    nominal = make_settings(design=design)
-    out = []
-    for k, draw in enumerate(spec.corners()):
-        cfg = var.apply_to_model(nominal.model, draw)
-        env = nominal.env
-        bw = getattr(draw, "actuator_bandwidth_hz", None)
-        if bw is not None and bw > 0:
-            env = dataclasses.replace(env, actuator=dataclasses.replace(env.actuator,
-                                                                        bandwidth_hz=bw))
-        out.append((f"{preset} corner {k}", dataclasses.replace(nominal, model=cfg, env=env)))
-    return out
+def variation_corners(preset: str, design: str, speed_kmh: float = 600.0
+                      ) -> list[tuple[str, EnvSettings]]:
+    """(label, settings) of each corner of the variation ``preset``
+    (:meth:`capsule_gym.envs.variation.VariationSpec.corners`: the extremes of its model
+    parameters, the actuator nominal), its model by :func:`~capsule_gym.envs.variation.
+    apply_to_model`."""
+    nominal = make_settings(design=design, speed_kmh=speed_kmh)
+    spec = resolve_variation(preset)
+    return [(f"{preset} corner {k}",
+             dataclasses.replace(nominal, model=apply_to_model(nominal.model, draw)))
+            for k, draw in enumerate(spec.corners(nominal.model))]
 
 
 def spectral_growth(a_cl: np.ndarray, control_hz: float) -> tuple[float, float, float]:
@@ -155,7 +148,7 @@ def stability(design: str = "A", speed_kmh: float = 600.0,
     vehicles = [(v.name, make_settings(design=design, speed_kmh=speed_kmh,
                                        config=v.config(design))) for v in VEHICLES]
     if preset is not None:
-        vehicles += variation_corners(preset, design)
+        vehicles += variation_corners(preset, design, speed_kmh)
     rows = []
     for c in controllers:
         if getattr(gains, c) is None:
