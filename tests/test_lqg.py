@@ -10,6 +10,7 @@ from capsule_gym.config import ConfigError
 from capsule_gym.control.controllers import Controller, LQRController, LQRWeights
 from capsule_gym.control.estimation import LQGWeights
 from capsule_gym.control.evaluate import run_episodes
+from capsule_gym.control.factory import make_controller
 from capsule_gym.control.lqg import LQGController, closed_loop_lqr
 from capsule_gym.envs.settings import make_settings
 from capsule_gym.envs.vector_env import CapsuleEDSVectorEnv
@@ -132,3 +133,20 @@ def test_vehicle_cases_scale_what_they_name() -> None:
     assert v.secondary_vertical_damping_N_s_m == nominal.secondary_vertical_damping_N_s_m
     assert v.bogie_mass_kg == nominal.bogie_mass_kg
     assert case.env.actuator.bandwidth_hz == 4.0
+
+
+@pytest.mark.parametrize("name", ["lqg", "robust_lqg", "robust_lqr"])
+def test_lqg_family_is_never_told_the_draw(name: str) -> None:
+    """Made on settings with any variation, the controller's gains and filter are those
+    made on the nominal settings (the variation is drawn per episode, in the env)."""
+    obs = "full" if name == "robust_lqr" else "sensors"
+    wild = {"payload": 0.5, "secondary_vertical_stiffness": -0.5,
+            "actuator_bandwidth_hz": 4.0}
+    a, b = (make_controller(name, make_settings(**BASE, observation=obs, variation=v))
+            for v in ("none", wild))
+    for key, val in vars(a).items():
+        if isinstance(val, np.ndarray):
+            np.testing.assert_array_equal(val, vars(b)[key])
+    for da, db in zip(getattr(a, "designs", []), getattr(b, "designs", []), strict=True):
+        np.testing.assert_array_equal(da.K, db.K)
+        np.testing.assert_array_equal(da.kf.L, db.kf.L)

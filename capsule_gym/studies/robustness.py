@@ -7,8 +7,8 @@ Two reports, each written by the command that measures it:
   closed_loop_lqr`, :func:`~capsule_gym.control.lqg.closed_loop_lqg`) on the linear model of
   each vehicle of :data:`VEHICLES` (the issue-22 cases) and, with ``--variation``, of
   each corner of a variation preset (:mod:`capsule_gym.envs.variation`, its model
-  parameters' extremes);  per vehicle the largest |eigenvalue| and its growth rate ln|lambda| * f_control
-  (1/s: > 0 is a mode that grows, a drift to a stroke limit);
+  parameters' extremes); per vehicle the largest |eigenvalue| and its growth rate
+  ln|lambda| * f_control (1/s: > 0 is a mode that grows, a drift to a stroke limit);
 * ``table``: the robustness table of issue 22: RMS carbody acceleration (vertical /
   lateral, mm/s^2) and ended episodes of each controller on each vehicle (design A,
   600 km/h, ``paper``, held-out seeds), from the nonlinear simulation.
