@@ -40,7 +40,12 @@ from capsule_gym.control.evaluate import run_episodes
 from capsule_gym.control.factory import make_controller
 from capsule_gym.envs.settings import make_settings
 from capsule_gym.io import write_atomic
-from capsule_gym.studies.robustness import Vehicle, closed_loop, spectral_growth
+from capsule_gym.studies.robustness import (
+    Vehicle,
+    closed_loop,
+    nominal_design,
+    spectral_growth,
+)
 
 SEEDS = (1000, 1001)
 SPEED = 600.0
@@ -149,7 +154,8 @@ def tune_robust(design: str, noise: float) -> dict[str, Any]:
                 w = LQGWeights(fw, sw, model_acc_noise_m_s2=noise,
                                disturbance_force_N=ROBUST_DISTURBANCE)
             gains = dataclasses.replace(g, **{name: w})
-            growth = max(spectral_growth(closed_loop(name, nominal, gains, p, SPEED),
+            design = nominal_design(name, nominal, gains, SPEED)
+            growth = max(spectral_growth(closed_loop(name, nominal, gains, p, SPEED, design),
                                          nominal.control_hz)[1] for p in corners)
             if growth >= 0:
                 _say(f"{design} {name} force {fw:g} stroke {sw:g}: unstable at a corner "

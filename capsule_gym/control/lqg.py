@@ -42,8 +42,8 @@ def lqr_weights(w: LQGWeights) -> LQRWeights:
                       speeds_kmh=w.speeds_kmh)
 
 
-class _Design:
-    """Filter and gains at one speed."""
+class LQGDesign:
+    """The filter (``model``, ``kf``) and the gain ``K`` on its whole state at one speed."""
 
     def __init__(self, settings: EnvSettings, speed_kmh: float, weights: LQGWeights,
                  preview: bool) -> None:
@@ -80,7 +80,7 @@ class LQGController:
         lo, hi = settings.speed_kmh
         self.speeds = np.array(sorted({min(max(v, lo), hi) for v in weights.speeds_kmh}
                                       | {lo, hi}))
-        self.designs = [_Design(settings, float(v), weights, self.preview)
+        self.designs = [LQGDesign(settings, float(v), weights, self.preview)
                         for v in self.speeds]
         st = observation_structure(settings.observation)
         self.speed_index = st["speed"].start
@@ -164,17 +164,18 @@ def closed_loop_lqr(settings: EnvSettings, weights: LQRWeights, plant: EnvSettin
 
 
 def closed_loop_lqg(settings: EnvSettings, weights: LQGWeights, plant: EnvSettings,
-                    speed_kmh: float, preview: bool = False) -> np.ndarray:
+                    speed_kmh: float, preview: bool = False,
+                    design: LQGDesign | None = None) -> np.ndarray:
     """Discrete closed-loop matrix of the LQG (``preview``: preview LQG) designed on
     ``settings`` and run on the linear model of ``plant``: state (z, s_hat), z the plant's,
     s_hat the filter's prior, the guideway (an exogenous input) left out:
     u = -K (I - L C) s_hat - K L C_p z,
     s_hat+ = (A - B K)(I - L C) s_hat + (A - B K) L C_p z,
-    z+ = Ad_p z + Bd_p u, with C_p the plant's own sensor matrix."""
-    mode = "sensors_preview" if preview else "sensors"
-    nominal = settings if settings.observation == mode else _with_observation(settings, mode)
-    d = _Design(nominal, speed_kmh, weights, preview)
+    z+ = Ad_p z + Bd_p u, with C_p the plant's own sensor matrix. ``design``: the nominal
+    design (:func:`lqg_design` of the same arguments), if already made."""
+    d = design or lqg_design(settings, weights, speed_kmh, preview)
     m = d.model
+    mode = "sensors_preview" if preview else "sensors"
     pm = kalman_model(_with_observation(plant, mode), speed_kmh, weights)
     ad, bd, *_ = discrete_plant(plant.model, speed_kmh, plant.control_hz,
                                      plant.env.actuator.tau_s)
@@ -187,6 +188,14 @@ def closed_loop_lqg(settings: EnvSettings, weights: LQGWeights, plant: EnvSettin
     top = np.hstack([ad - bd @ d.K @ d.kf.L @ cp, -bd @ d.K @ ilc])
     bottom = np.hstack([abk @ d.kf.L @ cp, abk @ ilc])
     return np.vstack([top, bottom])
+
+
+def lqg_design(settings: EnvSettings, weights: LQGWeights, speed_kmh: float,
+               preview: bool = False) -> LQGDesign:
+    """The (preview) LQG's filter and gain at ``speed_kmh``, designed on ``settings``."""
+    mode = "sensors_preview" if preview else "sensors"
+    nominal = settings if settings.observation == mode else _with_observation(settings, mode)
+    return LQGDesign(nominal, speed_kmh, weights, preview)
 
 
 def _with_observation(settings: EnvSettings, mode: str) -> EnvSettings:

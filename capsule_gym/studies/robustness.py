@@ -34,7 +34,7 @@ from ..config import ConfigError
 from ..control.controllers import DesignGains, load_gains
 from ..control.evaluate import EpisodeMetrics, run_episodes
 from ..control.factory import make_controller
-from ..control.lqg import closed_loop_lqg, closed_loop_lqr
+from ..control.lqg import LQGDesign, closed_loop_lqg, closed_loop_lqr, lqg_design
 from ..envs.settings import EnvSettings, make_settings
 from ..envs.variation import apply_to_model, resolve_variation
 from ..io import write_atomic
@@ -128,15 +128,24 @@ def spectral_growth(a_cl: np.ndarray, control_hz: float) -> tuple[float, float, 
 
 
 def closed_loop(controller: str, nominal: EnvSettings, gains: DesignGains, plant: EnvSettings,
-                speed_kmh: float) -> np.ndarray:
+                speed_kmh: float, design: LQGDesign | None = None) -> np.ndarray:
     """Closed-loop matrix of ``controller`` (one of :data:`LINEAR`) designed on
-    ``nominal`` and run on ``plant``."""
+    ``nominal`` and run on ``plant`` (``design``: the LQG's nominal design, if made)."""
     w = getattr(gains, controller)
     if w is None:
         raise ConfigError(f"controller {controller}: no weights in controllers.yaml")
     if controller in LQG_CONTROLLERS:
-        return closed_loop_lqg(nominal, w, plant, speed_kmh, preview="preview" in controller)
+        return closed_loop_lqg(nominal, w, plant, speed_kmh, preview="preview" in controller,
+                               design=design)
     return closed_loop_lqr(nominal, w, plant, speed_kmh)
+
+
+def nominal_design(controller: str, nominal: EnvSettings, gains: DesignGains,
+                   speed_kmh: float) -> LQGDesign | None:
+    """The LQG's nominal design (None for a full-state LQR), made once per controller."""
+    if controller not in LQG_CONTROLLERS:
+        return None
+    return lqg_design(nominal, getattr(gains, controller), speed_kmh, "preview" in controller)
 
 
 def stability(design: str = "A", speed_kmh: float = 600.0,
@@ -153,8 +162,9 @@ def stability(design: str = "A", speed_kmh: float = 600.0,
     for c in controllers:
         if getattr(gains, c) is None:
             continue
+        made = nominal_design(c, nominal, gains, speed_kmh)
         for name, plant in vehicles:
-            r, g, f = spectral_growth(closed_loop(c, nominal, gains, plant, speed_kmh),
+            r, g, f = spectral_growth(closed_loop(c, nominal, gains, plant, speed_kmh, made),
                                       nominal.control_hz)
             rows.append({"controller": c, "vehicle": name, "max_abs_eig": r,
                          "growth_1_s": g, "frequency_hz": f, "stable": r < 1.0})
