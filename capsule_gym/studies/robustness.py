@@ -188,7 +188,10 @@ def stability_markdown(rows: Sequence[Mapping[str, Any]], design: str, speed_kmh
            "a drift to a stroke limit), and max |lambda|.\n",
            "| vehicle | " + " | ".join(label(c) for c in ctls) + " |",
            "|---|" + "---|" * len(ctls)]
+    corners = [v for v in vehicles if " corner " in v]
     for v in vehicles:
+        if v in corners:
+            continue
         cells = []
         for c in ctls:
             r = by.get((c, v))
@@ -196,6 +199,21 @@ def stability_markdown(rows: Sequence[Mapping[str, Any]], design: str, speed_kmh
                          f"{r['growth_1_s']:+.3f} ({r['max_abs_eig']:.5f})"
                          + ("" if r["stable"] else " **unstable**"))
         out.append(f"| {v} | " + " | ".join(cells) + " |")
+    for preset in dict.fromkeys(v.split(" corner ")[0] for v in corners):
+        mine = [v for v in corners if v.startswith(preset + " corner ")]
+        cells = []
+        for c in ctls:
+            rs = [by[(c, v)] for v in mine if (c, v) in by]
+            worst = max(rs, key=lambda r: r["growth_1_s"])
+            bad = sum(not r["stable"] for r in rs)
+            cells.append(f"{bad} of {len(rs)} unstable; worst {worst['growth_1_s']:+.3f} "
+                         f"({worst['vehicle'].split(' corner ')[1]})")
+        out.append(f"| `{preset}` corners (worst: corner number) | " + " | ".join(cells)
+                   + " |")
+    if corners:
+        out.append("\nCorners: every lo/hi combination of the preset's model parameters "
+                   "(`VariationSpec.corners`, actuator nominal); each corner's row is in "
+                   "`stability.json`.")
     return "\n".join(out) + "\n"
 
 
