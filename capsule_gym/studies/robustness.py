@@ -1,19 +1,16 @@
-"""Controllers designed on the nominal vehicle, run on vehicles that differ.
+"""Controllers designed on the nominal vehicle: closed-loop stability on vehicles that differ.
 
-Two reports, each written by the command that measures it:
+The eigenvalues of the linear closed loops (discrete, at the control rate) of the
+nominal-designed LQR-family controllers (:func:`capsule_gym.control.lqg.closed_loop_lqr`,
+:func:`~capsule_gym.control.lqg.closed_loop_lqg`) on the linear model of each vehicle of
+:data:`VEHICLES` (the issue-22 cases) and, with ``--variation``, of each corner of a variation
+preset (:mod:`capsule_gym.envs.variation`, its model parameters' extremes); per vehicle the
+largest |eigenvalue| and its growth rate ln|lambda| * f_control (1/s: > 0 is a mode that
+grows, a drift to a stroke limit). The nonlinear counterpart, issue 22's robustness table,
+is ``agents/robustness_table.py``.
 
-* ``stability``: the eigenvalues of the linear closed loops (discrete, at the control rate)
-  of the nominal-designed LQR-family controllers (:func:`capsule_gym.control.lqg.
-  closed_loop_lqr`, :func:`~capsule_gym.control.lqg.closed_loop_lqg`) on the linear model of
-  each vehicle of :data:`VEHICLES` (the issue-22 cases) and, with ``--variation``, of
-  each corner of a variation preset (:mod:`capsule_gym.envs.variation`, its model
-  parameters' extremes); per vehicle the largest |eigenvalue| and its growth rate
-  ln|lambda| * f_control (1/s: > 0 is a mode that grows, a drift to a stroke limit);
-* ``table``: the robustness table of issue 22: RMS carbody acceleration (vertical /
-  lateral, mm/s^2) and ended episodes of each controller on each vehicle (design A,
-  600 km/h, ``paper``, held-out seeds), from the nonlinear simulation.
-
-``python -m capsule_gym.studies.robustness stability|table [--out results/robustness]``.
+``python -m capsule_gym.studies.robustness stability [--variation model]
+[--out results/robustness]`` writes ``stability.md`` and ``stability.json``.
 """
 
 from __future__ import annotations
@@ -32,12 +29,11 @@ import numpy as np
 
 from ..config import ConfigError
 from ..control.controllers import DesignGains, load_gains
-from ..control.evaluate import EpisodeMetrics, run_episodes
-from ..control.factory import make_controller
 from ..control.lqg import LQGDesign, closed_loop_lqg, closed_loop_lqr, lqg_design
 from ..envs.settings import EnvSettings, make_settings
 from ..envs.variation import apply_to_model, resolve_variation
 from ..io import write_atomic
+from .benchmark import controller_label
 
 #: the vehicle parameters a "stiffness", "damping" or "mass" case scales together
 STIFFNESS = ("secondary_vertical_stiffness_N_m", "secondary_lateral_stiffness_N_m")
@@ -82,30 +78,10 @@ VEHICLES: tuple[Vehicle, ...] = (
     Vehicle("actuator bandwidth 4 Hz", bandwidth_hz=4.0),
     Vehicle("carbody mass +30 %", mass=0.30),
 )
-TABLE_VEHICLES = tuple(v for v in VEHICLES if v.name != "secondary stiffness -5 %")
 #: the output-feedback controllers (:mod:`capsule_gym.control.lqg`)
 LQG_CONTROLLERS = ("lqg", "preview_lqg", "robust_lqg", "robust_preview_lqg")
 #: controllers with a linear design whose closed loop the stability report computes
 LINEAR = ("lqr", "robust_lqr", "lqg", "robust_lqg", "preview_lqg", "robust_preview_lqg")
-TABLE_CONTROLLERS = ("passive", "skyhook", "lqr", "robust_lqr", "lqg", "robust_lqg",
-                     "preview_lqr", "preview_lqg", "robust_preview_lqg")
-#: observation each controller of the table reads; "full*" is the simulator's state (oracle)
-OBS_MODE = {"passive": "full", "skyhook": "sensors", "lqr": "full", "robust_lqr": "full",
-            "preview_lqr": "full_preview", "lqg": "sensors", "robust_lqg": "sensors",
-            "preview_lqg": "sensors_preview", "robust_preview_lqg": "sensors_preview"}
-TABLE_SEEDS = (900_000, 900_001, 900_002)  # the benchmark's first held-out seeds
-
-
-def is_oracle(controller: str) -> bool:
-    """Whether ``controller`` reads the simulator's full state (an "oracle" row)."""
-    return OBS_MODE.get(controller, "full").startswith("full") and controller != "passive"
-
-
-def label(controller: str) -> str:
-    """Row label: the name, with " (oracle)" when it reads the full state."""
-    return controller + (" (oracle)" if is_oracle(controller) else "")
-
-
 def variation_corners(preset: str, design: str, speed_kmh: float = 600.0
                       ) -> list[tuple[str, EnvSettings]]:
     """(label, settings) of each corner of the variation ``preset``
@@ -186,7 +162,7 @@ def stability_markdown(rows: Sequence[Mapping[str, Any]], design: str, speed_kmh
            "is formed with the linear model of each vehicle. Cell: growth rate "
            "ln|lambda_max| * f_control in 1/s of the least stable mode (> 0: unstable, "
            "a drift to a stroke limit), and max |lambda|.\n",
-           "| vehicle | " + " | ".join(label(c) for c in ctls) + " |",
+           "| vehicle | " + " | ".join(controller_label(c) for c in ctls) + " |",
            "|---|" + "---|" * len(ctls)]
     corners = [v for v in vehicles if " corner " in v]
     for v in vehicles:
@@ -217,81 +193,16 @@ def stability_markdown(rows: Sequence[Mapping[str, Any]], design: str, speed_kmh
     return "\n".join(out) + "\n"
 
 
-def robustness_table(design: str = "A", speed_kmh: float = 600.0,
-                     controllers: Sequence[str] = TABLE_CONTROLLERS,
-                     seeds: Sequence[int] = TABLE_SEEDS, duration_s: float | None = None,
-                     progress: Callable[[str], None] | None = None
-                     ) -> list[dict[str, Any]]:
-    """Each controller (designed on the nominal vehicle) on each of :data:`TABLE_VEHICLES`:
-    one row per (controller, vehicle, seed) with the episode's metrics."""
-    gains = load_gains(design)
-    rows = []
-    for c in controllers:
-        if c in LINEAR and getattr(gains, c) is None:
-            continue
-        base: dict[str, Any] = {"design": design, "speed_kmh": speed_kmh,
-                                "irregularity": "paper", "observation": OBS_MODE[c]}
-        if duration_s is not None:
-            base["duration_s"] = duration_s
-        if c == "passive":
-            base["control"] = "passive"
-        ctl = make_controller(c, make_settings(**base), gains)
-        for v in TABLE_VEHICLES:
-            ms: list[EpisodeMetrics] = run_episodes(ctl.act, list(seeds),
-                                                    {**base, "config": v.config(design)},
-                                                    reset=ctl.reset)
-            for m in ms:
-                rows.append({"controller": c, "vehicle": v.name, **m.as_dict()})
-            if progress:
-                progress(f"{c} on {v.name}: " + ", ".join(
-                    f"{m.rms_acc_vertical * 1e3:.2f}/{m.rms_acc_lateral * 1e3:.2f}"
-                    + (" ended" if m.terminated else "") for m in ms))
-    return rows
-
-
-def table_markdown(rows: Sequence[Mapping[str, Any]], design: str, speed_kmh: float,
-                   seeds: Sequence[int]) -> str:
-    """Issue 22's robustness table: mean RMS vertical / lateral (mm/s^2) over the episodes
-    that ran to the end, and how many ended."""
-    ctls = list(dict.fromkeys(r["controller"] for r in rows))
-    vehicles = list(dict.fromkeys(r["vehicle"] for r in rows))
-    out = ["# Robustness: nominal-designed controllers on vehicles that differ\n",
-           f"Written by `python -m capsule_gym.studies.robustness table` (design {design}, "
-           f"{speed_kmh:g} km/h, `paper`, seeds {list(seeds)}). Cell: RMS carbody "
-           "acceleration vertical / lateral in mm/s^2, mean over the episodes that ran to "
-           "the end; ended episodes are counted. (oracle): reads the simulator's full "
-           "state, which no vehicle has.\n",
-           "| vehicle | " + " | ".join(label(c) for c in ctls) + " |",
-           "|---|" + "---|" * len(ctls)]
-    for v in vehicles:
-        cells = []
-        for c in ctls:
-            sel = [r for r in rows if r["controller"] == c and r["vehicle"] == v]
-            ok = [r for r in sel if not r["terminated"]]
-            ended = len(sel) - len(ok)
-            if not ok:
-                cells.append(f"all {len(sel)} ended")
-                continue
-            cell = (f"{np.mean([r['rms_acc_vertical'] for r in ok]) * 1e3:.2f} / "
-                    f"{np.mean([r['rms_acc_lateral'] for r in ok]) * 1e3:.2f}")
-            if ended:
-                cell += f", {ended} of {len(sel)} ended"
-            cells.append(cell)
-        out.append(f"| {v} | " + " | ".join(cells) + " |")
-    return "\n".join(out) + "\n"
-
-
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="python -m capsule_gym.studies.robustness",
                                  description=__doc__.split("\n")[0])
-    ap.add_argument("report", choices=("stability", "table"))
+    ap.add_argument("report", choices=("stability",))
     ap.add_argument("--design", default="A")
     ap.add_argument("--speed-kmh", type=float, default=600.0)
     ap.add_argument("--out", default="results/robustness")
     ap.add_argument("--variation", default=None,
-                    help="also the corners of this variation preset (stability)")
+                    help="also the corners of this variation preset")
     ap.add_argument("--controllers", default=None, help="comma-separated subset")
-    ap.add_argument("--duration-s", type=float, default=None, help="table: episode length")
     args = ap.parse_args(argv)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
@@ -299,21 +210,11 @@ def main(argv: list[str] | None = None) -> int:
     def say(msg: str) -> None:
         print(msg, file=sys.stderr, flush=True)
 
-    if args.report == "stability":
-        ctls = args.controllers.split(",") if args.controllers else LINEAR
-        rows = stability(args.design, args.speed_kmh, ctls, args.variation, say)
-        write_atomic(out / "stability.json", json.dumps(rows, indent=1) + "\n")
-        write_atomic(out / "stability.md", stability_markdown(rows, args.design,
-                                                              args.speed_kmh))
-        say(f"wrote {out / 'stability.md'}")
-    else:
-        ctls = args.controllers.split(",") if args.controllers else TABLE_CONTROLLERS
-        rows = robustness_table(args.design, args.speed_kmh, ctls,
-                                duration_s=args.duration_s, progress=say)
-        write_atomic(out / "table.json", json.dumps(rows, indent=1) + "\n")
-        write_atomic(out / "table.md", table_markdown(rows, args.design, args.speed_kmh,
-                                                      TABLE_SEEDS))
-        say(f"wrote {out / 'table.md'}")
+    ctls = args.controllers.split(",") if args.controllers else LINEAR
+    rows = stability(args.design, args.speed_kmh, ctls, args.variation, say)
+    write_atomic(out / "stability.json", json.dumps(rows, indent=1) + "\n")
+    write_atomic(out / "stability.md", stability_markdown(rows, args.design, args.speed_kmh))
+    say(f"wrote {out / 'stability.md'}")
     return 0
 
 
