@@ -149,14 +149,15 @@ def stability(design: str = "A", speed_kmh: float = 600.0,
     return rows
 
 
-def stability_markdown(rows: Sequence[Mapping[str, Any]], design: str, speed_kmh: float
-                       ) -> str:
+def stability_markdown(rows: Sequence[Mapping[str, Any]], design: str, speed_kmh: float,
+                       preset: str | None = None) -> str:
     """The stability report (markdown) of :func:`stability`'s rows."""
     ctls = list(dict.fromkeys(r["controller"] for r in rows))
     vehicles = list(dict.fromkeys(r["vehicle"] for r in rows))
     by = {(r["controller"], r["vehicle"]): r for r in rows}
     out = ["# Closed-loop stability of the nominal-designed linear controllers\n",
-           f"Written by `python -m capsule_gym.studies.robustness stability` (design "
+           "Written by `python -m capsule_gym.studies.robustness stability"
+           + (f" --variation {preset}" if preset else "") + f"` (design "
            f"{design}, {speed_kmh:g} km/h). Each controller is designed on the nominal "
            "vehicle; its discrete closed loop (control rate, actuator lag, no saturation) "
            "is formed with the linear model of each vehicle. Cell: growth rate "
@@ -213,7 +214,8 @@ def main(argv: list[str] | None = None) -> int:
     ctls = args.controllers.split(",") if args.controllers else LINEAR
     rows = stability(args.design, args.speed_kmh, ctls, args.variation, say)
     write_atomic(out / "stability.json", json.dumps(rows, indent=1) + "\n")
-    write_atomic(out / "stability.md", stability_markdown(rows, args.design, args.speed_kmh))
+    write_atomic(out / "stability.md", stability_markdown(rows, args.design, args.speed_kmh,
+                                                          args.variation))
     say(f"wrote {out / 'stability.md'}")
     return 0
 
