@@ -11,7 +11,7 @@ from capsule_gym.control.controllers import Controller, LQRController, LQRWeight
 from capsule_gym.control.estimation import LQGWeights
 from capsule_gym.control.evaluate import run_episodes
 from capsule_gym.control.factory import make_controller
-from capsule_gym.control.lqg import LQGController, closed_loop_lqr
+from capsule_gym.control.lqg import LQGController, PreviewLQGController, closed_loop_lqr
 from capsule_gym.envs.settings import make_settings
 from capsule_gym.envs.vector_env import CapsuleEDSVectorEnv
 from capsule_gym.studies.robustness import Vehicle, spectral_growth
@@ -150,3 +150,19 @@ def test_lqg_family_is_never_told_the_draw(name: str) -> None:
     for da, db in zip(getattr(a, "designs", []), getattr(b, "designs", []), strict=True):
         np.testing.assert_array_equal(da.K, db.K)
         np.testing.assert_array_equal(da.kf.L, db.kf.L)
+
+
+def test_preview_lqg_uses_the_preview() -> None:
+    """The preview samples as measurements and the preview gain: well below the LQG's RMS
+    on the nominal vehicle (measured 0.21 / 0.12 against 0.64 / 0.32 mm/s^2, 30 s)."""
+    w = LQGWeights(*LQR_W, model_acc_noise_m_s2=1e-5)
+    kw = {**BASE, "duration_s": 5.0}
+    rms = {}
+    for cls, obs in ((LQGController, "sensors"), (PreviewLQGController, "sensors_preview")):
+        ctl = cls(make_settings(**kw, observation=obs), w)
+        ms = run_episodes(ctl.act, SEEDS, {**kw, "observation": obs}, reset=ctl.reset)
+        assert not any(m.terminated for m in ms)
+        rms[obs] = (np.mean([m.rms_acc_vertical for m in ms]),
+                    np.mean([m.rms_acc_lateral for m in ms]))
+    assert rms["sensors_preview"][0] < 0.7 * rms["sensors"][0]
+    assert rms["sensors_preview"][1] < 0.7 * rms["sensors"][1]

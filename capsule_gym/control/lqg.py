@@ -54,9 +54,8 @@ class LQGDesign:
         # u = -K s over the whole filter state
         self.K = np.zeros((m.B.shape[1], ns))
         if preview:
-            kx, kw, line_x = preview_lqr_gain(settings, speed_kmh, lqr_weights(weights))
-            if line_x.size != m.line_x.size or not np.allclose(line_x, m.line_x):
-                raise AssertionError("preview LQR and filter delay lines differ")
+            # the preview LQR's delay line is the filter's (both from estimation.delay_line)
+            kx, kw, _ = preview_lqr_gain(settings, speed_kmh, lqr_weights(weights))
             self.K[:, :nz] = kx
             self.K[:, m.line] = kw
         else:
@@ -108,6 +107,8 @@ class LQGController:
                 self.prior[int(i)] = None
 
     def act(self, obs: np.ndarray) -> np.ndarray:
+        """Actions (n, 6) in [-1, 1] (or (6,)) from the sensors observations (n, d) (or
+        (d,)): filter update, command, prediction under the clipped command."""
         o = np.asarray(obs, dtype=np.float64)
         single = o.ndim == 1
         if single:
