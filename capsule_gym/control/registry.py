@@ -32,9 +32,7 @@ from .controllers import (
     PreviewLQRController,
     SkyhookController,
 )
-
-#: the Stable-Baselines3 algorithms a learned controller is trained with
-ALGOS: tuple[str, ...] = ("sac", "ppo", "td3")
+from .lqg import LQGController, PreviewLQGController, RobustLQRController
 
 
 @dataclass(frozen=True)
@@ -111,6 +109,15 @@ CONTROLLERS: tuple[ControllerSpec, ...] = (
                    gains=("preview_lqr", "lqr"), residual_base=True),
     ControllerSpec("policy", None, None, policy_folder="{design}"),
     ControllerSpec("policy_preview", None, None, policy_folder="{design}_preview"),
+    # output feedback on the vehicle's sensors (Kalman filter + LQR), and the weights tuned
+    # against the vehicle variation (tools/regenerate/tune_lqg.py)
+    ControllerSpec("lqg", LQGController, "sensors", gains=("lqg",)),
+    ControllerSpec("preview_lqg", PreviewLQGController, "sensors_preview",
+                   gains=("preview_lqg",)),
+    ControllerSpec("robust_lqr", RobustLQRController, "full", gains=("robust_lqr",)),
+    ControllerSpec("robust_lqg", LQGController.robust, "sensors", gains=("robust_lqg",)),
+    ControllerSpec("robust_preview_lqg", PreviewLQGController.robust, "sensors_preview",
+                   gains=("robust_preview_lqg",)),
 )
 BY_NAME: dict[str, ControllerSpec] = {c.name: c for c in CONTROLLERS}
 NAMES: tuple[str, ...] = tuple(BY_NAME)

@@ -1,7 +1,7 @@
 """Issue 22's robustness table: controllers designed on the nominal vehicle, run on vehicles
 that differ from it by one fixed amount each (the env's ``variation`` with fixed values).
 
-``python agents/robustness_table.py [--design A] [--speed 600] [--seeds 3]
+``python tools/measure/robustness_table.py [--design A] [--speed 600] [--seeds 3]
 [--controllers passive,skyhook,lqr,policy] [--out results/robustness_A.json]``
 
 ``--ablation``: instead, the `realistic` variation's parts one at a time on the `robust`
