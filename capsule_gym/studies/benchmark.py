@@ -572,7 +572,7 @@ def _robust_lines(summary: Mapping[tuple[str, str, float], Mapping[str, Any]],
     for (c, d, v), e in sorted(summary.items(),
                                key=lambda kv: (kv[0][1], kv[0][2], order.get(kv[0][0], 99))):
         lines.append(
-            f"| {c} | {d} | {v:g} | {mm(e['rms_vertical_mean'])} | "
+            f"| {controller_label(c)} | {d} | {v:g} | {mm(e['rms_vertical_mean'])} | "
             f"{mm(e['rms_vertical_worst'])} | {mm(e['rms_lateral_mean'])} | "
             f"{mm(e['rms_lateral_worst'])} | {e['ended']}/{e['n']} | "
             f"{e['stroke_use_max']:.3f} | {e['peak_force_kN_max']:.3f} |")
@@ -604,7 +604,8 @@ def plot_robust(summary: Mapping[tuple[str, str, float], Mapping[str, Any]], out
                 mean, worst = e[f"rms_{ax_name}_mean"], e[f"rms_{ax_name}_worst"]
                 color = f"C{k}"
                 if mean is not None:
-                    ax.bar(x, mean * 1e3, width, color=color, label=c if i == 0 else None)
+                    ax.bar(x, mean * 1e3, width, color=color,
+                           label=controller_label(c) if i == 0 else None)
                     ax.plot(x, worst * 1e3, "v", color="black", ms=4)
                 if e["ended"]:  # at the foot of the bar, whatever its height
                     ax.text(x, 0.02, f"{e['ended']}/{e['n']} ended", rotation=90, fontsize=7,
