@@ -585,13 +585,18 @@ def plot_robust(summary: Mapping[tuple[str, str, float], Mapping[str, Any]], out
     """Bars of the mean RMS over the vehicle draws, a marker at the worst draw, and the
     number of episodes ended written at the foot of the bar (vertical and lateral, per
     design)."""
+    import matplotlib
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
+    from matplotlib.patches import Patch
 
     fig = Figure(figsize=(4 + 2 * len(designs), 6), dpi=100)
     FigureCanvasAgg(fig)
     axes = fig.subplots(2, 1, squeeze=False)
     width = 0.8 / max(1, len(controllers))
+    tab20 = matplotlib.colormaps["tab20"]
+    colors = [f"C{k}" if len(controllers) <= 10 else tab20(k % 20)
+              for k in range(len(controllers))]
     for row, ax_name in enumerate(("vertical", "lateral")):
         ax = axes[row][0]
         for k, c in enumerate(controllers):
@@ -602,10 +607,8 @@ def plot_robust(summary: Mapping[tuple[str, str, float], Mapping[str, Any]], out
                     continue
                 x = i + (k - (len(controllers) - 1) / 2) * width
                 mean, worst = e[f"rms_{ax_name}_mean"], e[f"rms_{ax_name}_worst"]
-                color = f"C{k}"
                 if mean is not None:
-                    ax.bar(x, mean * 1e3, width, color=color,
-                           label=controller_label(c) if i == 0 else None)
+                    ax.bar(x, mean * 1e3, width, color=colors[k])
                     ax.plot(x, worst * 1e3, "v", color="black", ms=4)
                 if e["ended"]:  # at the foot of the bar, whatever its height
                     ax.text(x, 0.02, f"{e['ended']}/{e['n']} ended", rotation=90, fontsize=7,
@@ -615,7 +618,10 @@ def plot_robust(summary: Mapping[tuple[str, str, float], Mapping[str, Any]], out
         ax.set_xticks(range(len(designs)), [f"design {d}" for d in designs])
         ax.set_ylabel(f"RMS {ax_name} (mm/s²)")
         ax.grid(axis="y", alpha=0.3)
-    axes[0][0].legend(fontsize=7, ncol=3, loc="upper right")
+    # every controller in the legend, also one whose episodes all ended (no bar)
+    axes[0][0].legend(handles=[Patch(color=colors[k], label=controller_label(c))
+                               for k, c in enumerate(controllers)],
+                      fontsize=7, ncol=3, loc="upper right")
     fig.suptitle(f"{name}: carbody RMS over vehicle draws: mean (bar), worst draw (▼), "
                  "episodes ended (n/N ended)", fontsize=10)
     fig.tight_layout()
