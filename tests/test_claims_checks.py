@@ -15,15 +15,15 @@ from capsule_gym.studies.claims import (
     CONSTRUCTION,
     DESIGNS,
     REPEAT,
+    SLOW_BAND,
     SLOW_RECORD_S,
     SLOW_SHARE_MIN,
     SPEEDS_KMH,
     Check,
-    band_share,
     evaluate_claims,
-    slow_oscillation,
     tally,
 )
+from capsule_gym.studies.signals import band_share, slow_oscillation
 from capsule_gym.studies.simulate import SimResult
 
 FS = 100.0
@@ -52,7 +52,7 @@ def test_amplitude_modulated_carrier_is_seen() -> None:
     # the 8-16 s band is ~0 (no slow component), its envelope is all 12 s
     x = (1.0 + 0.6 * np.sin(2 * np.pi * t / 12.0)) * np.sin(2 * np.pi * 1.0 * t)
     x = x + 0.05 * _noise(t.size)
-    so = slow_oscillation(t, x)
+    so = slow_oscillation(t, x, SLOW_BAND)
     assert so.direct < 0.05
     assert so.kind == "envelope"
     assert so.share > 0.8 and so.share >= SLOW_SHARE_MIN
@@ -63,7 +63,7 @@ def test_beat_of_two_close_modes_is_seen() -> None:
     t = _t()
     # 0.5 Hz and 0.5 + 1/12 Hz: they beat with a 12 s period
     x = np.sin(2 * np.pi * 0.5 * t) + 0.8 * np.sin(2 * np.pi * (0.5 + 1 / 12) * t + 1.0)
-    so = slow_oscillation(t, x)
+    so = slow_oscillation(t, x, SLOW_BAND)
     assert so.kind == "envelope" and so.share >= SLOW_SHARE_MIN
     assert so.period_s == pytest.approx(12.0, rel=0.1)
 
@@ -71,7 +71,7 @@ def test_beat_of_two_close_modes_is_seen() -> None:
 def test_slow_sway_is_seen_directly() -> None:
     t = _t()
     x = np.sin(2 * np.pi * t / 11.0) + 0.3 * np.sin(2 * np.pi * 1.3 * t)
-    so = slow_oscillation(t, x)
+    so = slow_oscillation(t, x, SLOW_BAND)
     assert so.kind == "direct" and so.share > 0.8
     assert so.period_s == pytest.approx(11.0, rel=0.1)
 
@@ -85,14 +85,14 @@ def test_no_slow_oscillation_is_not_seen(signal: str) -> None:
         x = _noise(t.size, 2)
     else:  # a beat, but with a 2 s period (outside 8-16 s)
         x = np.sin(2 * np.pi * 1.0 * t) + np.sin(2 * np.pi * 1.5 * t)
-    so = slow_oscillation(t, x)
+    so = slow_oscillation(t, x, SLOW_BAND)
     assert so.share < SLOW_SHARE_MIN, so
 
 
 def test_short_record_cannot_show_a_12_s_period() -> None:
     t = _t(30.0)  # 20 s after the onset: under two cycles of 16 s
     x = (1.0 + 0.6 * np.sin(2 * np.pi * t / 12.0)) * np.sin(2 * np.pi * t)
-    so = slow_oscillation(t, x)
+    so = slow_oscillation(t, x, SLOW_BAND)
     assert math.isnan(so.share) and so.kind == ""
 
 

@@ -16,6 +16,7 @@ from capsule_gym.physics import core
 from capsule_gym.physics.params import KMH
 from capsule_gym.studies.claims import (
     DESIGNS,
+    SLOW_BAND,
     SPEEDS_KMH,
     Check,
     ClaimVerdict,
@@ -231,14 +232,14 @@ def test_delay_recovers_subsample_lag() -> None:
 
 def test_dominant_period_and_slow_oscillation() -> None:
     t = np.arange(1, 10001) / FS
-    assert dominant_period_s(t, np.sin(2 * np.pi * 0.5 * t)) == pytest.approx(2.0)
+    assert dominant_period_s(t, np.sin(2 * np.pi * 0.5 * t), 10.0) == pytest.approx(2.0)
     fast = np.sin(2 * np.pi * 1.0 * t)
     slow = np.sin(2 * np.pi * t / 12.0)
-    assert slow_oscillation(t, fast).share < 0.05
-    so = slow_oscillation(t, fast + 0.5 * slow)
+    assert slow_oscillation(t, fast, SLOW_BAND).share < 0.05
+    so = slow_oscillation(t, fast + 0.5 * slow, SLOW_BAND)
     assert so.share == pytest.approx(0.25 / 1.25, abs=0.03)  # power share of the 12 s part
     assert so.period_s == pytest.approx(12.0, rel=0.1)
-    assert math.isnan(slow_oscillation(t[:1500], fast[:1500]).share)  # 5 s after onset
+    assert math.isnan(slow_oscillation(t[:1500], fast[:1500], SLOW_BAND).share)  # 5 s after onset
 
 
 def test_verdict_logic_edge_cases(good: Cases) -> None:

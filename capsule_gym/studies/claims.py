@@ -17,15 +17,35 @@ Conventions
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Mapping, Sequence
-from dataclasses import dataclass, field
-from typing import Any
+from collections.abc import Mapping
 
 import numpy as np
-from scipy import signal
 
 from ..physics.params import KMH
+from .signals import (
+    PeriodBand,
+    bogie_peak_mm,
+    bogie_rms_mm,
+    carbody_acc_mm_s2,
+    delay,
+    dominant_period_s,
+    rms,
+    slow_oscillation,
+)
 from .simulate import SimResult
+from .verdicts import BASES as BASES
+from .verdicts import (
+    CALIBRATED,
+    CONSTRUCTION,
+    REPEAT,
+    Check,
+    ClaimVerdict,
+    check,
+    fmt,
+    make_verdict,
+)
+from .verdicts import PREDICTION as PREDICTION
+from .verdicts import tally as tally
 
 #: Designs and speeds (km/h) of the paper's Section 6 simulations.
 DESIGNS: tuple[str, ...] = ("A", "B", "C")
@@ -85,6 +105,8 @@ SLOW_MIN_CYCLES = 2.0
 #: the lightly damped body modes (envelope spectrum a Lorentzian of half-width ~0.05 Hz)
 #: puts about 0.2 of its envelope power there; a 12 s beat puts nearly all of it.
 SLOW_SHARE_MIN = 0.3
+#: The band, onset and minimum record of C6's slow-oscillation check.
+SLOW_BAND = PeriodBand(SLOW_PERIOD_MIN_S, SLOW_PERIOD_MAX_S, SLOW_ONSET_S, SLOW_MIN_CYCLES)
 
 #: C7: "increased by approximately 0.6 mm/s^2 ... decreased by approximately 0.65 mm/s^2".
 VERTICAL_RISE_MM_S2 = 0.6
@@ -92,304 +114,32 @@ VERTICAL_FALL_MM_S2 = -0.65
 #: "approximately X" for an RMS change: within +-ABOUT_REL_TOL * |X| of X.
 ABOUT_REL_TOL = 0.5
 
-#: What a check can tell. Only "prediction" checks test the model: "calibrated" ones were
-#: made true by fitting the guideway amplitude to them (the C2 and C6 envelopes, fitted by
-#: scripts/calibrate_paper_irregularity.py); "construction" ones by deriving an unpublished
-#: parameter from them (the bogie spacing from C1's 0.2 s delay); "repeat" ones restate a
-#: check of another claim (C8's ranking of A is C5's and C7's) and count only once.
-PREDICTION = "prediction"
-CALIBRATED = "calibrated"
-CONSTRUCTION = "construction"
-REPEAT = "repeat"
-BASES: tuple[str, ...] = (PREDICTION, CALIBRATED, CONSTRUCTION, REPEAT)
-
-# ---- result types -------------------------------------------------------------------------
-
-
-@dataclass(frozen=True)
-class Check:
-    """One measured number against one criterion.
-
-    Attributes
-    ----------
-    name : str
-        What was measured, with design, speed and unit.
-    value : float
-        The measured number (NaN if it could not be measured; such a check fails).
-    criterion : str
-        The condition ``value`` must meet, in words and numbers.
-    passed : bool
-    basis : str
-        One of :data:`BASES`: whether the check tests the model ("prediction") or holds
-        by calibration, by construction, or repeats another claim's check.
-    """
-
-    name: str
-    value: float
-    criterion: str
-    passed: bool
-    basis: str = PREDICTION
-
-    def __post_init__(self) -> None:
-        if self.basis not in BASES:
-            raise ValueError(f"basis: {self.basis!r} is not allowed; allowed values: "
-                             + ", ".join(BASES))
-
-    def as_dict(self) -> dict[str, Any]:
-        return {"name": self.name, "value": _finite_or_none(self.value),
-                "criterion": self.criterion, "passed": self.passed, "basis": self.basis}
-
-
-@dataclass(frozen=True)
-class ClaimVerdict:
-    """A paper claim, its checks, and whether all of them pass.
-
-    Build with :func:`make_verdict`, which computes ``holds`` and ``explanation``.
-    """
-
-    claim: str
-    statement: str
-    checks: list[Check] = field(default_factory=list)
-    holds: bool = False
-    explanation: str = ""
-
-    @property
-    def verdict(self) -> str:
-        return "holds" if self.holds else "does not hold"
-
-    def as_dict(self) -> dict[str, Any]:
-        return {"claim": self.claim, "statement": self.statement, "holds": self.holds,
-                "verdict": self.verdict, "explanation": self.explanation,
-                "checks": [c.as_dict() for c in self.checks]}
-
-
-#: Failed checks named in full in an explanation; the rest are counted.
-EXPLAIN_MAX_FAILED = 4
-
-
-def _finite_or_none(x: float) -> float | None:
-    return float(x) if math.isfinite(x) else None
-
-
-def _fmt(x: float) -> str:
-    return "NaN (not measurable)" if not math.isfinite(x) else f"{x:.4g}"
-
-
-def explain(checks: Sequence[Check]) -> str:
-    """One sentence: all checks pass, or which fail, with value and criterion."""
-    if not checks:
-        return "Does not hold: no checks could be evaluated."
-    failed = [c for c in checks if not c.passed]
-    if not failed:
-        return f"Holds: all {len(checks)} checks pass."
-    parts = [f"{c.name} = {_fmt(c.value)}, needs {c.criterion}"
-             for c in failed[:EXPLAIN_MAX_FAILED]]
-    more = len(failed) - EXPLAIN_MAX_FAILED
-    tail = f"; and {more} more" if more > 0 else ""
-    return (f"Does not hold: {len(failed)} of {len(checks)} checks fail ("
-            + "; ".join(parts) + tail + ").")
-
-
-def make_verdict(claim: str, statement: str, checks: Sequence[Check]) -> ClaimVerdict:
-    """The verdict of ``checks``: holds iff there is at least one check and all pass."""
-    cs = list(checks)
-    holds = bool(cs) and all(c.passed for c in cs)
-    return ClaimVerdict(claim, statement, cs, holds, explain(cs))
-
-
-def _check(name: str, value: float, criterion: str, ok: Callable[[float], bool],
-           basis: str = PREDICTION) -> Check:
-    v = float(value)
-    return Check(name, v, criterion, bool(math.isfinite(v) and ok(v)), basis)
-
-
-def tally(verdicts: Sequence[ClaimVerdict]) -> dict[str, tuple[int, int]]:
-    """(passed, total) of the checks: ``all`` as listed, ``unique`` (repeats dropped),
-    ``claims`` (claims holding, claims), and one entry per :data:`BASES` value."""
-    checks = [c for v in verdicts for c in v.checks]
-    out = {"all": (sum(c.passed for c in checks), len(checks))}
-    uniq = [c for c in checks if c.basis != REPEAT]
-    out["unique"] = (sum(c.passed for c in uniq), len(uniq))
-    for b in BASES:
-        cs = [c for c in checks if c.basis == b]
-        out[b] = (sum(c.passed for c in cs), len(cs))
-    out["claims"] = (sum(v.holds for v in verdicts), len(verdicts))
-    return out
+# ---- how a check reads a word --------------------------------------------------------------
 
 
 def _slightly(name: str, ratio: float) -> Check:
-    return _check(name, ratio, f"in ({SLIGHTLY_MIN:g}, {SLIGHTLY_MAX:g}] (slightly larger)",
+    return check(name, ratio, f"in ({SLIGHTLY_MIN:g}, {SLIGHTLY_MAX:g}] (slightly larger)",
                   lambda r: SLIGHTLY_MIN < r <= SLIGHTLY_MAX)
 
 
 def _much(name: str, ratio: float) -> Check:
-    return _check(name, ratio, f"> {MUCH_LARGER_MIN:g} (much larger)",
+    return check(name, ratio, f"> {MUCH_LARGER_MIN:g} (much larger)",
                   lambda r: r > MUCH_LARGER_MIN)
 
 
 def _larger(name: str, ratio: float) -> Check:
-    return _check(name, ratio, f"> {ORDER_MIN_RATIO:g} (larger)", lambda r: r > ORDER_MIN_RATIO)
+    return check(name, ratio, f"> {ORDER_MIN_RATIO:g} (larger)", lambda r: r > ORDER_MIN_RATIO)
 
 
 def _similar(name: str, ratio: float) -> Check:
-    return _check(name, ratio, f"<= {SIMILAR_MAX_RATIO:g} (similar)",
+    return check(name, ratio, f"<= {SIMILAR_MAX_RATIO:g} (similar)",
                   lambda r: r <= SIMILAR_MAX_RATIO)
 
 
 def _about(name: str, value: float, target: float) -> Check:
     lo, hi = sorted((target * (1 - ABOUT_REL_TOL), target * (1 + ABOUT_REL_TOL)))
-    return _check(name, value, f"in [{lo:.4g}, {hi:.4g}] (about {target:g}, "
+    return check(name, value, f"in [{lo:.4g}, {hi:.4g}] (about {target:g}, "
                   f"+-{ABOUT_REL_TOL:.0%})", lambda x: lo <= x <= hi)
-
-
-# ---- measures on one run ------------------------------------------------------------------
-
-
-def _rms(x: np.ndarray) -> float:
-    return float(np.sqrt(np.mean(np.square(x)))) if x.size else math.nan
-
-
-def bogie_rms_mm(res: SimResult, direction: str) -> float:
-    """RMS over the front and rear bogie of ``direction`` ("vertical" or "lateral"), mm."""
-    ch = res.channels()
-    both = np.concatenate([ch[f"bogie_front_{direction}_mm"], ch[f"bogie_rear_{direction}_mm"]])
-    return _rms(both)
-
-
-def bogie_peak_mm(res: SimResult, direction: str) -> float:
-    """Largest |displacement| of the front or rear bogie in ``direction``, mm."""
-    ch = res.channels()
-    return float(max(np.max(np.abs(ch[f"bogie_front_{direction}_mm"])),
-                     np.max(np.abs(ch[f"bogie_rear_{direction}_mm"]))))
-
-
-def carbody_acc_mm_s2(res: SimResult, direction: str) -> np.ndarray:
-    """Carbody acceleration at the centre in ``direction``, mm/s^2."""
-    return res.channels()[f"carbody_{direction}_acc_mm_s2"]
-
-
-def _sample_interval(t: np.ndarray) -> float:
-    if t.size < 2:
-        raise ValueError("need at least two samples")
-    dt = float(np.median(np.diff(t)))
-    if not dt > 0:
-        raise ValueError("time samples must increase")
-    return dt
-
-
-@dataclass(frozen=True)
-class Lag:
-    """Delay of ``later`` behind ``earlier`` from their normalised cross-correlation."""
-
-    lag_s: float          # sub-sample (parabolic) peak of the correlation curve
-    correlation: float    # Pearson coefficient at the best integer lag (after alignment)
-
-
-def delay(t: np.ndarray, earlier: np.ndarray, later: np.ndarray, max_lag_s: float) -> Lag:
-    """Lag tau maximising corr(later(t), earlier(t - tau)) over |tau| <= ``max_lag_s``.
-
-    The Pearson coefficient is computed on the overlapping part at every integer lag, so
-    lags near the window edge are not favoured or penalised by the shrinking overlap.
-    """
-    dt = _sample_interval(t)
-    n = earlier.size
-    kmax = min(round(max_lag_s / dt), n - 3)
-    if kmax < 1:
-        return Lag(math.nan, math.nan)
-    ks = np.arange(-kmax, kmax + 1)
-    r = np.full(ks.size, np.nan)
-    for i, k in enumerate(ks):
-        a = earlier[: n - k] if k >= 0 else earlier[-k:]
-        b = later[k:] if k >= 0 else later[: n + k]
-        sa, sb = float(np.std(a)), float(np.std(b))
-        if sa > 0 and sb > 0:
-            r[i] = float(np.mean((a - a.mean()) * (b - b.mean())) / (sa * sb))
-    if not np.any(np.isfinite(r)):
-        return Lag(math.nan, math.nan)
-    i = int(np.nanargmax(r))
-    frac = 0.0
-    if 0 < i < ks.size - 1 and np.all(np.isfinite(r[i - 1: i + 2])):
-        # parabola through the peak and its neighbours: the lag to a fraction of a sample
-        den = r[i - 1] - 2 * r[i] + r[i + 1]
-        if den < 0:
-            frac = float(0.5 * (r[i - 1] - r[i + 1]) / den)
-    return Lag(float((ks[i] + frac) * dt), float(r[i]))
-
-
-def dominant_period_s(t: np.ndarray, x: np.ndarray) -> float:
-    """Period of the largest Welch power-spectrum peak of ``x`` (DC excluded), s."""
-    fs = 1.0 / _sample_interval(t)
-    nper = min(x.size, max(8, round(WELCH_SEGMENT_S * fs)))
-    f, p = signal.welch(x - np.mean(x), fs=fs, nperseg=nper)
-    keep = f > 0
-    if not np.any(keep) or not np.any(p[keep] > 0):
-        return math.nan
-    return float(1.0 / f[keep][int(np.argmax(p[keep]))])
-
-
-def band_share(t: np.ndarray, x: np.ndarray, period_min_s: float, period_max_s: float
-               ) -> tuple[float, float]:
-    """Share of the power of ``x - mean`` in the period band, and the band's peak period.
-
-    Hann-windowed periodogram: power in periods [period_min_s, period_max_s] over the
-    power at all frequencies above DC. NaN, NaN for a constant record.
-    """
-    fs = 1.0 / _sample_interval(t)
-    xc = x - np.mean(x)
-    if not np.any(xc != 0):
-        return math.nan, math.nan
-    f, p = signal.periodogram(xc, fs=fs, window="hann", detrend=False)
-    above = f > 0
-    total = float(np.sum(p[above]))
-    if not total > 0:
-        return math.nan, math.nan
-    band = (f >= 1.0 / period_max_s) & (f <= 1.0 / period_min_s)
-    if not np.any(band):
-        return math.nan, math.nan
-    k = int(np.argmax(np.where(band, p, -1.0)))
-    return float(np.sum(p[band]) / total), float(1.0 / f[k])
-
-
-@dataclass(frozen=True)
-class SlowOscillation:
-    """How strongly a record shows an 8-16 s oscillation after SLOW_ONSET_S.
-
-    ``direct``: power share of the acceleration itself in the band (a slow sway);
-    ``envelope``: power share of the fluctuation of its Hilbert envelope in the band (a
-    beat, or a faster oscillation whose amplitude swells and fades with that period).
-    ``share`` is the larger, ``period_s`` the band's peak period of that measure.
-    """
-
-    share: float
-    period_s: float
-    direct: float
-    envelope: float
-    kind: str  # "direct" or "envelope" (which measure gives ``share``), "" if NaN
-
-
-def slow_oscillation(t: np.ndarray, x: np.ndarray) -> SlowOscillation:
-    """Detect C6's slow (8-16 s) oscillation in ``x`` after SLOW_ONSET_S.
-
-    The envelope is |analytic signal| of the whole mean-free record (so its start-up edge
-    falls before SLOW_ONSET_S), then cut to t > SLOW_ONSET_S like the record itself.
-    Both measures are NaN (the check fails) when fewer than SLOW_MIN_CYCLES of the longest
-    period follow the onset: the record is too short to show the oscillation.
-    """
-    nan = SlowOscillation(math.nan, math.nan, math.nan, math.nan, "")
-    late = t > SLOW_ONSET_S
-    tl = t[late]
-    if tl.size < 3 or tl[-1] - tl[0] < SLOW_MIN_CYCLES * SLOW_PERIOD_MAX_S:
-        return nan
-    env = np.abs(signal.hilbert(x - np.mean(x)))
-    direct, p_dir = band_share(tl, x[late], SLOW_PERIOD_MIN_S, SLOW_PERIOD_MAX_S)
-    envelope, p_env = band_share(tl, env[late], SLOW_PERIOD_MIN_S, SLOW_PERIOD_MAX_S)
-    if not (math.isfinite(direct) or math.isfinite(envelope)):
-        return nan
-    d = direct if math.isfinite(direct) else -1.0
-    e = envelope if math.isfinite(envelope) else -1.0
-    if e > d:
-        return SlowOscillation(e, p_env, direct, envelope, "envelope")
-    return SlowOscillation(d, p_dir, direct, envelope, "direct")
 
 
 # ---- the claims -----------------------------------------------------------------------------
@@ -414,11 +164,11 @@ def _c1(results: Results, spacing_m: float) -> ClaimVerdict:
         for direction in ("vertical", "lateral"):
             lag = delay(res.t, ch[f"bogie_front_{direction}_mm"],
                         ch[f"bogie_rear_{direction}_mm"], window)
-            checks.append(_check(
+            checks.append(check(
                 f"{d} {C1_SPEED_KMH} km/h rear-behind-front {direction} lag (s)", lag.lag_s,
                 f"in [{lo:.3g}, {hi:.3g}] (about {DELAY_PAPER_S:g} s; spacing/v = {geo:.4g} s)",
                 lambda x: lo <= x <= hi, CONSTRUCTION))
-            checks.append(_check(
+            checks.append(check(
                 f"{d} {C1_SPEED_KMH} km/h {direction} correlation after alignment",
                 lag.correlation, f"> {ALIGNED_CORR_MIN:g} (almost the same)",
                 lambda r: r > ALIGNED_CORR_MIN))
@@ -432,7 +182,7 @@ def _c2(results: Results) -> ClaimVerdict:
     checks: list[Check] = []
     for d in DESIGNS:
         res = _get(results, d, s)
-        checks.append(_check(f"{d} {s} km/h peak |bogie vertical| (mm)",
+        checks.append(check(f"{d} {s} km/h peak |bogie vertical| (mm)",
                              bogie_peak_mm(res, "vertical"),
                              f"<= {BOGIE_VERTICAL_BOUND_MM:g} mm",
                              lambda x: x <= BOGIE_VERTICAL_BOUND_MM, CALIBRATED))
@@ -515,26 +265,26 @@ def _c6(results: Results, slow: Mapping[str, SimResult] | None) -> ClaimVerdict:
             peaks = {d: float(np.max(np.abs(carbody_acc_mm_s2(_get(results, d, s), direction))))
                      for d in DESIGNS}
             worst = max(peaks, key=lambda k: peaks[k])
-            checks.append(_check(
+            checks.append(check(
                 f"{s} km/h peak |carbody {direction} acc| (mm/s^2, max over designs: {worst})",
                 peaks[worst], f"<= {CARBODY_ACC_BOUND_MM_S2:g} mm/s^2",
                 lambda x: x <= CARBODY_ACC_BOUND_MM_S2, CALIBRATED))
     s = PERIOD_SPEED_KMH
     for d in DESIGNS:
         res = _get(results, d, s)
-        tv = dominant_period_s(res.t, carbody_acc_mm_s2(res, "vertical"))
-        tl = dominant_period_s(res.t, carbody_acc_mm_s2(res, "lateral"))
-        checks.append(_check(
+        tv = dominant_period_s(res.t, carbody_acc_mm_s2(res, "vertical"), WELCH_SEGMENT_S)
+        tl = dominant_period_s(res.t, carbody_acc_mm_s2(res, "lateral"), WELCH_SEGMENT_S)
+        checks.append(check(
             f"{d} {s} km/h dominant period vertical/lateral carbody acc "
-            f"(T_v = {_fmt(tv)} s, T_l = {_fmt(tl)} s)", tv / tl,
+            f"(T_v = {fmt(tv)} s, T_l = {fmt(tl)} s)", tv / tl,
             "< 1 (vertical period shorter)", lambda r: r < 1.0))
     s = SLOW_SPEED_KMH
     for d in DESIGNS:
         res = slow[d] if slow is not None else _get(results, d, s)
         for direction in ("vertical", "lateral"):
-            so = slow_oscillation(res.t, carbody_acc_mm_s2(res, direction))
-            how = f"{so.kind}, period {_fmt(so.period_s)} s" if so.kind else "not measurable"
-            checks.append(_check(
+            so = slow_oscillation(res.t, carbody_acc_mm_s2(res, direction), SLOW_BAND)
+            how = f"{so.kind}, period {fmt(so.period_s)} s" if so.kind else "not measurable"
+            checks.append(check(
                 f"{d} {s} km/h carbody {direction} acc: power share of the acc or of its "
                 f"envelope in {SLOW_PERIOD_MIN_S:g}-{SLOW_PERIOD_MAX_S:g} s periods after "
                 f"{SLOW_ONSET_S:g} s ({how}; {res.t[-1]:.0f} s record)", so.share,
@@ -549,27 +299,27 @@ def _c6(results: Results, slow: Mapping[str, SimResult] | None) -> ClaimVerdict:
 def _c7(results: Results) -> ClaimVerdict:
     lo, mid, hi = SPEEDS_KMH
 
-    def rms(d: str, s: int, direction: str) -> float:
-        return _rms(carbody_acc_mm_s2(_get(results, d, s), direction))
+    def acc_rms(d: str, s: int, direction: str) -> float:
+        return rms(carbody_acc_mm_s2(_get(results, d, s), direction))
 
     checks: list[Check] = []
     for d in DESIGNS:
         checks.append(_about(f"{d} carbody vertical acc RMS change {lo}->{mid} km/h (mm/s^2)",
-                             rms(d, mid, "vertical") - rms(d, lo, "vertical"),
+                             acc_rms(d, mid, "vertical") - acc_rms(d, lo, "vertical"),
                              VERTICAL_RISE_MM_S2))
         checks.append(_about(f"{d} carbody vertical acc RMS change {mid}->{hi} km/h (mm/s^2)",
-                             rms(d, hi, "vertical") - rms(d, mid, "vertical"),
+                             acc_rms(d, hi, "vertical") - acc_rms(d, mid, "vertical"),
                              VERTICAL_FALL_MM_S2))
     for d in DESIGNS:
         for s0, s1 in ((lo, mid), (mid, hi)):
-            checks.append(_check(
+            checks.append(check(
                 f"{d} carbody lateral acc RMS {s1}/{s0} km/h",
-                rms(d, s1, "lateral") / rms(d, s0, "lateral"), "< 1 (falls with speed)",
+                acc_rms(d, s1, "lateral") / acc_rms(d, s0, "lateral"), "< 1 (falls with speed)",
                 lambda r: r < 1.0))
-    lat = {d: rms(d, mid, "lateral") for d in DESIGNS}
+    lat = {d: acc_rms(d, mid, "lateral") for d in DESIGNS}
     checks.append(_larger(f"{mid} km/h carbody lateral acc RMS A / max(B, C) (A highest)",
                           lat["A"] / max(lat["B"], lat["C"])))
-    lat = {d: rms(d, hi, "lateral") for d in DESIGNS}
+    lat = {d: acc_rms(d, hi, "lateral") for d in DESIGNS}
     checks.append(_larger(f"{hi} km/h carbody lateral acc RMS min(B, C) / A (A lowest)",
                           min(lat["B"], lat["C"]) / lat["A"]))
     return make_verdict(
@@ -582,13 +332,13 @@ def _c8(results: Results) -> ClaimVerdict:
     checks: list[Check] = []
     for s in SPEEDS_KMH:
         lat = {d: bogie_rms_mm(_get(results, d, s), "lateral") for d in DESIGNS}
-        checks.append(_check(f"{s} km/h bogie lateral RMS min(B, C) / A",
+        checks.append(check(f"{s} km/h bogie lateral RMS min(B, C) / A",
                              min(lat["B"], lat["C"]) / lat["A"],
                              f"> {ORDER_MIN_RATIO:g} (repeats C5's A-lowest check)",
                              lambda r: r > ORDER_MIN_RATIO, REPEAT))
     s = SPEEDS_KMH[2]
-    acc = {d: _rms(carbody_acc_mm_s2(_get(results, d, s), "lateral")) for d in DESIGNS}
-    checks.append(_check(f"{s} km/h carbody lateral acc RMS min(B, C) / A",
+    acc = {d: rms(carbody_acc_mm_s2(_get(results, d, s), "lateral")) for d in DESIGNS}
+    checks.append(check(f"{s} km/h carbody lateral acc RMS min(B, C) / A",
                          min(acc["B"], acc["C"]) / acc["A"],
                          f"> {ORDER_MIN_RATIO:g} (repeats C7's A-lowest check)",
                          lambda r: r > ORDER_MIN_RATIO, REPEAT))
@@ -638,3 +388,4 @@ def evaluate_claims(results: Mapping[tuple[str, int], SimResult],
         raise ValueError(f"spacing_m: must be a positive finite length, got {spacing_m!r}")
     return [_c1(results, float(spacing_m)), _c2(results), _c3(results), _c4(results),
             _c5(results), _c6(results, slow), _c7(results), _c8(results)]
+
