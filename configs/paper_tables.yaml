@@ -11,3 +11,7 @@ table3_kN:                    # Table 3: at the balance height (A -0.05 m, B/C -
   B: {levitation_mean: 13.5549, levitation_ripple: 0.6150, guidance_mean: 2.7399, guidance_ripple: 0.0827}
   C: {levitation_mean: 13.7655, levitation_ripple: 0.4010, guidance_mean: 2.1630, guidance_ripple: 0.2331}
 eq3_ripple_period_ms_at_500kmh: {A: 1.944, B: 2.916, C: 3.888}   # Eq. (3) text
+table4_levitation_stiffness:  # Table 4, Eq. (6): k_zz = a_z exp(-b_z / v), a_z as printed (N/m), v in m/s
+  A: {a_z: 264400, b_z: 14.22}
+  B: {a_z: 366600, b_z: 8.99}
+  C: {a_z: 367100, b_z: 6.66}

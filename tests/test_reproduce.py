@@ -140,7 +140,7 @@ def _vertical_too_big(c: Cases) -> None:
 
 
 def _lateral_600_not_much_larger(c: Cases) -> None:
-    for d in DESIGNS:
+    for d in DESIGNS:  # lateral grows by 1.1, less than the vertical's 1.2
         r = c[(d, 600)]
         k = BOGIE_L[300][d] * 1.1 / BOGIE_L[600][d]
         c[(d, 600)] = _with(_with(r, core.YF, k * r.q[:, core.YF]), core.YR,
@@ -261,7 +261,8 @@ def test_run_reproduction_end_to_end(tmp_path: Path) -> None:
     out = tmp_path / "repro"
     messages: list[str] = []
     res = run_reproduction(out, duration_s=12, irregularity="fra6", progress=messages.append,
-                           slow_duration_s=12)
+                           slow_duration_s=12, period_duration_s=12, seeds=(0,),
+                           variants=False)
     assert messages
     for name in FIGURES.values():
         p = out / name

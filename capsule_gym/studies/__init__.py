@@ -1,9 +1,10 @@
 """Studies: what the project measures with the layers below.
 
 Owns passive runs and their summaries (:mod:`.simulate`), the paper's tables
-(:mod:`.reference`), the claim checks (verdict machinery :mod:`.verdicts`, signal metrics
-:mod:`.signals`, the claims :mod:`.claims`) and the reproduction report (:mod:`.reproduce`), the passive-versus-active benchmark (:mod:`.benchmark`) and sweeps and
-hyperparameter search (:mod:`.sweep`).
+(:mod:`.reference`), the claim checks (verdict machinery :mod:`.verdicts`, signal
+metrics :mod:`.signals`, the claims :mod:`.claims`), the reasons for the misses
+(:mod:`.diagnosis`), the reproduction report (:mod:`.reproduce`), the passive-versus-active
+benchmark (:mod:`.benchmark`) and sweeps and hyperparameter search (:mod:`.sweep`).
 
 May import every layer below (control, envs, physics) and the shared leaves; nothing
 imports a study except the command line.

@@ -18,6 +18,7 @@ import json
 import math
 import time
 from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -32,6 +33,8 @@ from ..physics.params import ModelConfig, load_model_config
 from .claims import (
     BASES,
     DESIGNS,
+    PERIOD_RECORD_S,
+    PERIOD_SPEED_KMH,
     REPEAT,
     SLOW_RECORD_S,
     SLOW_SPEED_KMH,
@@ -42,6 +45,19 @@ from .claims import (
     evaluate_claims,
     tally,
 )
+from .diagnosis import reasons
+from .explained import (
+    SEEDS,
+    VARIANTS,
+    check_key,
+    choices_section,
+    misses_section,
+    pass_counts,
+    readings_section,
+    seed_totals,
+    seeds_section,
+)
+from .markdown import g, md_table
 from .reference import Row, compare_forces
 from .simulate import SUMMARY_KEYS, RunSpec, SimResult, simulate_many
 
@@ -180,21 +196,6 @@ def _draw_figures(cases: Mapping[tuple[str, int], SimResult], out: Path) -> dict
 # ---- report -------------------------------------------------------------------------------
 
 
-def _cell(text: str) -> str:
-    # check names such as "peak |bogie vertical|" would otherwise split the table's cells
-    return text.replace("|", "\\|")
-
-
-def _md_table(header: Sequence[str], rows: Sequence[Sequence[str]]) -> list[str]:
-    lines = ["| " + " | ".join(map(_cell, header)) + " |", "|" + "---|" * len(header)]
-    lines += ["| " + " | ".join(map(_cell, r)) + " |" for r in rows]
-    return lines + [""]
-
-
-def _g(x: float, digits: int = 4) -> str:
-    return "n/a" if not math.isfinite(x) else f"{x:.{digits}g}"
-
-
 def _force_section(rows: Sequence[Row]) -> list[str]:
     def line(r: Row, label: str) -> list[str]:
         mark = " (†)" if r.note else ""
@@ -211,11 +212,11 @@ def _force_section(rows: Sequence[Row]) -> list[str]:
            "Traveling body at 500 km/h (Table 2: y = 0; Table 3: balance height, y = 0 for "
            "levitation and y = 0.02 m for guidance). (†) marks a known inconsistency of the "
            "source; see its note.", "", "### Table 2: levitation force", ""]
-    out += _md_table(head, t2)
+    out += md_table(head, t2)
     out += ["### Table 3: mean and 0-peak ripple (kN)", ""]
-    out += _md_table(head, t3)
+    out += md_table(head, t3)
     out += ["### Eq. (3): ripple period tau_l / v at 500 km/h", ""]
-    out += _md_table(head, eq3)
+    out += md_table(head, eq3)
     return out
 
 
@@ -236,13 +237,13 @@ def _modes_section(mode_tab: Mapping[str, Sequence[Mode]],
             row += ([f"{ms[k].frequency_hz:.3f}", f"{ms[k].damping_ratio:.3f}",
                      ms[k].dominant_dof] if k < len(ms) else ["", "", ""])
         rows.append(row)
-    out += _md_table(head, rows)
+    out += md_table(head, rows)
     head = ["design", "lift-off speed (km/h)"] + [f"z_abs at {s} km/h (mm)" for s in SPEEDS_KMH]
-    rows = [[d, _g(liftoff[d], 4)] + [f"{heights[d][s]:.2f}" for s in SPEEDS_KMH]
+    rows = [[d, g(liftoff[d], 4)] + [f"{heights[d][s]:.2f}" for s in SPEEDS_KMH]
             for d in DESIGNS]
     out += ["Equilibrium running height (magnet below the coil null-flux centre) and lift-off "
             "speed (no levitated equilibrium below it):", ""]
-    out += _md_table(head, rows)
+    out += md_table(head, rows)
     return out
 
 
@@ -263,7 +264,7 @@ def _runs_section(cases: Mapping[tuple[str, int], SimResult]) -> list[str]:
         head = ["design", "speed (km/h)"] + [_SHORT.get(k, k) for k in keys]
         rows = [[d, str(s)] + [f"{cases[(d, s)].summary[stat][k]:.3f}" for k in keys]
                 for d in DESIGNS for s in SPEEDS_KMH]
-        out += [f"### {stat.upper()}", ""] + _md_table(head, rows)
+        out += [f"### {stat.upper()}", ""] + md_table(head, rows)
     return out
 
 
@@ -275,13 +276,15 @@ _BASIS_WORDS = {
 }
 
 
-def _claims_section(verdicts: Sequence[ClaimVerdict]) -> list[str]:
+def _claims_section(verdicts: Sequence[ClaimVerdict], counts_over_seeds: Mapping[str, int],
+                    n_seeds: int) -> list[str]:
     def frac(cs: Sequence[Any]) -> str:
         return f"{sum(c.passed for c in cs)}/{len(cs)}"
 
-    out = ["## The paper's claims", "",
+    out = ["## The paper's claims (seed 0 in detail)", "",
            "Tolerances and how they read the paper's words: `capsule_gym/studies/claims.py` "
-           "(module constants). Each check has a basis: only predictions test the model.", ""]
+           "(module constants; the table of thresholds above). Each check has a basis: only "
+           f"predictions test the model. *Seeds passed* counts the {n_seeds} seeds.", ""]
     rows = []
     for v in verdicts:
         row = [v.claim, v.verdict, frac(v.checks)]
@@ -291,7 +294,7 @@ def _claims_section(verdicts: Sequence[ClaimVerdict]) -> list[str]:
     rows.append(["all", f"{counts['claims'][0]}/{counts['claims'][1]} hold",
                  "/".join(map(str, counts["all"]))]
                 + ["/".join(map(str, counts[b])) for b in BASES])
-    out += _md_table(["claim", "verdict", "checks passed"] + list(BASES), rows)
+    out += md_table(["claim", "verdict", "checks passed"] + list(BASES), rows)
     uniq = counts["unique"]
     out += [f"Checks passed: {counts['all'][0]} of {counts['all'][1]} as listed; "
             f"{uniq[0]} of {uniq[1]} counting each measured comparison once (C8's "
@@ -303,16 +306,21 @@ def _claims_section(verdicts: Sequence[ClaimVerdict]) -> list[str]:
     for v in verdicts:
         out += [f"### {v.claim}: {v.verdict}", "", f"*Paper:* {v.statement}", "",
                 f"*Verdict:* **{v.verdict}**. {v.explanation}", ""]
-        out += _md_table(["check", "measured", "criterion", "basis", "result"],
-                         [[c.name, _g(c.value), c.criterion, c.basis,
-                           "pass" if c.passed else "FAIL"] for c in v.checks])
+        out += md_table(["check", "measured", "criterion", "basis", "result", "seeds passed",
+                         "detail"],
+                        [[c.name, g(c.value), c.criterion, c.basis,
+                          "pass" if c.passed else "FAIL",
+                          f"{counts_over_seeds[check_key(v.claim, c.name)]}/{n_seeds}",
+                          c.detail] for c in v.checks])
     return out
 
 
 def _report(settings: Mapping[str, Any], rows: Sequence[Row],
             mode_tab: Mapping[str, Sequence[Mode]], heights: Mapping[str, Mapping[int, float]],
             liftoff: Mapping[str, float], cases: Mapping[tuple[str, int], SimResult],
-            verdicts: Sequence[ClaimVerdict], figures: Mapping[str, Path]) -> str:
+            verdicts: Sequence[ClaimVerdict], figures: Mapping[str, Path],
+            explanations: Sequence[str], counts_over_seeds: Mapping[str, int],
+            n_seeds: int) -> str:
     irr = settings["irregularity_spec"]
     lines = ["# capsule-gym: reproduction of the paper's Section 6 (Figs. 18-25)", "",
              "## Settings", "",
@@ -328,10 +336,15 @@ def _report(settings: Mapping[str, Any], rows: Sequence[Row],
              f"- bogie spacing: {settings['bogie_spacing_m']:g} m",
              f"- roll gravity (pendulum term): {settings['roll_gravity']}",
              f"- C6 slow-oscillation check: {SLOW_SPEED_KMH} km/h records of "
-             f"{settings['slow_duration_s']:g} s (3 more runs, same seed and guideway)",
+             f"{settings['slow_duration_s']:g} s; C6 period check: {PERIOD_SPEED_KMH} km/h "
+             f"records of {settings['period_duration_s']:g} s (6 more runs, same seed and "
+             "guideway)",
+             f"- seeds of the pass counts: {', '.join(map(str, settings['seeds']))} "
+             f"({settings['seeds_s']:.1f} s for the other seeds and "
+             f"{settings['variants_s']:.1f} s for the variants)",
              f"- config overrides: `{json.dumps(settings['config'], default=str)}`",
-             f"- simulation wall time: {settings['simulate_s']:.2f} s (12 runs, one batched "
-             "call)", ""]
+             f"- simulation wall time of the figures' seed: {settings['simulate_s']:.2f} s "
+             "(15 runs, one batched call)", ""]
     lines += _force_section(rows)
     lines += _modes_section(mode_tab, heights, liftoff)
     lines += _runs_section(cases)
@@ -344,55 +357,71 @@ def _report(settings: Mapping[str, Any], rows: Sequence[Row],
     }
     for k, p in figures.items():
         lines += [f"![Fig. {k[3:]}: {captions[k]}]({p.name})", ""]
-    lines += _claims_section(verdicts)
+    lines += list(explanations)
+    lines += _claims_section(verdicts, counts_over_seeds, n_seeds)
     return "\n".join(lines) + "\n"
 
 
 # ---- entry point --------------------------------------------------------------------------
 
 
+@dataclass(frozen=True)
+class Runs:
+    """The runs the claims are judged on: the nine Section 6 cases and the long records.
+
+    ``cases``: ``(design, speed_kmh) -> SimResult`` (the figures' runs); ``slow``:
+    ``design -> SimResult`` at SLOW_SPEED_KMH, SLOW_RECORD_S long (C6's slow oscillation);
+    ``period``: ``design -> SimResult`` at PERIOD_SPEED_KMH, PERIOD_RECORD_S long (C6's
+    period comparison). All on one seed and guideway.
+    """
+
+    cases: dict[tuple[str, int], SimResult]
+    slow: dict[str, SimResult]
+    period: dict[str, SimResult]
+
+
 def run_cases(duration_s: float | None = None, seed: int = 0,
               irregularity: str | Mapping[str, Any] = "paper",
               config: Mapping[str, Any] | None = None,
-              slow_duration_s: float = SLOW_RECORD_S
-              ) -> tuple[dict[tuple[str, int], SimResult], dict[str, SimResult]]:
-    """The nine Section 6 runs and the three long SLOW_SPEED_KMH runs, in one batched call.
-
-    Returns
-    -------
-    (cases, slow)
-        ``(design, speed_kmh) -> SimResult`` and ``design -> SimResult``, the arguments of
-        :func:`~capsule_gym.studies.claims.evaluate_claims`.
-    """
+              slow_duration_s: float = SLOW_RECORD_S,
+              period_duration_s: float = PERIOD_RECORD_S) -> Runs:
+    """The nine Section 6 runs and the six long records, in one batched core call."""
     if duration_s is None:  # the env's run length (configs/env.yaml, arguments)
         duration_s = float(env_default("duration_s"))
     specs = [RunSpec(d, float(s), duration_s, seed, irregularity, config)
              for d in DESIGNS for s in SPEEDS_KMH]
     specs += [RunSpec(d, float(SLOW_SPEED_KMH), slow_duration_s, seed, irregularity, config)
               for d in DESIGNS]
+    specs += [RunSpec(d, float(PERIOD_SPEED_KMH), period_duration_s, seed, irregularity,
+                      config) for d in DESIGNS]
     results = simulate_many(specs)
-    n = len(DESIGNS) * len(SPEEDS_KMH)
+    n, m = len(DESIGNS) * len(SPEEDS_KMH), len(DESIGNS)
     cases = {(r.design, int(r.speed_kmh)): res
              for r, res in zip(specs[:n], results[:n], strict=True)}
-    slow = {r.design: res for r, res in zip(specs[n:], results[n:], strict=True)}
-    return cases, slow
+    slow = {r.design: res for r, res in zip(specs[n:n + m], results[n:n + m], strict=True)}
+    period = {r.design: res for r, res in zip(specs[n + m:], results[n + m:], strict=True)}
+    return Runs(cases, slow, period)
 
 
 def judge(duration_s: float | None = None, seed: int = 0,
           irregularity: str | Mapping[str, Any] = "paper",
           config: Mapping[str, Any] | None = None,
-          slow_duration_s: float = SLOW_RECORD_S) -> list[ClaimVerdict]:
+          slow_duration_s: float = SLOW_RECORD_S,
+          period_duration_s: float = PERIOD_RECORD_S) -> list[ClaimVerdict]:
     """The claims' verdicts of one guideway realisation (no files, no figures)."""
-    cases, slow = run_cases(duration_s, seed, irregularity, config, slow_duration_s)
+    runs = run_cases(duration_s, seed, irregularity, config, slow_duration_s,
+                     period_duration_s)
     spacing = load_model_config(DESIGNS[0], config).vehicle.bogie_spacing_m
-    return evaluate_claims(cases, spacing, slow)
+    return evaluate_claims(runs.cases, spacing, runs.slow, runs.period)
 
 
 def run_reproduction(out: Path, duration_s: float | None = None, seed: int = 0,
                      irregularity: str | Mapping[str, Any] = "paper",
                      config: Mapping[str, Any] | None = None,
                      progress: Progress = print,
-                     slow_duration_s: float = SLOW_RECORD_S) -> dict[str, Any]:
+                     slow_duration_s: float = SLOW_RECORD_S,
+                     period_duration_s: float = PERIOD_RECORD_S,
+                     seeds: Sequence[int] = SEEDS, variants: bool = True) -> dict[str, Any]:
     """Run the nine Section 6 cases, draw Figs. 18-25, write ``summary.json`` and ``report.md``.
 
     Parameters
@@ -413,6 +442,16 @@ def run_reproduction(out: Path, duration_s: float | None = None, seed: int = 0,
     slow_duration_s : float
         Length of the three extra 900 km/h runs C6's slow-oscillation check is judged on
         (:data:`~capsule_gym.studies.claims.SLOW_RECORD_S`).
+    period_duration_s : float
+        Length of the three extra 300 km/h runs C6's period check is judged on
+        (:data:`~capsule_gym.studies.claims.PERIOD_RECORD_S`).
+    seeds : sequence of int
+        Seeds whose claim verdicts are counted (each check's passes over them); ``seed``
+        is judged in any case and is the one drawn and detailed.
+    variants : bool
+        Also judge the claims over ``seeds`` with the paper's reading of the secondary
+        heights and the force law (:data:`~capsule_gym.studies.explained.VARIANTS`);
+        only without ``config`` overrides.
 
     Returns
     -------
@@ -436,14 +475,48 @@ def run_reproduction(out: Path, duration_s: float | None = None, seed: int = 0,
         duration_s = float(env_default("duration_s"))
     say(f"reproduce: simulating 9 runs of {duration_s:g} s and 3 of {slow_duration_s:g} s "
         f"at {SLOW_SPEED_KMH} km/h (irregularity {irregularity!r}, seed {seed})")
+    if any(not isinstance(x, int) or isinstance(x, bool) or x < 0 for x in seeds):
+        raise ValueError(f"seeds: must be non-negative integers, got {list(seeds)!r}")
     t0 = time.perf_counter()
-    cases, slow = run_cases(duration_s, seed, irregularity, config, slow_duration_s)
+    runs = run_cases(duration_s, seed, irregularity, config, slow_duration_s,
+                     period_duration_s)
+    cases = runs.cases
     t_sim = time.perf_counter() - t0
     results = list(cases.values())
     say(f"reproduce: simulated in {t_sim:.2f} s; judging claims")
 
     spacing = cfgs[DESIGNS[0]].vehicle.bogie_spacing_m
-    verdicts = evaluate_claims(cases, spacing, slow)
+    verdicts = evaluate_claims(cases, spacing, runs.slow, runs.period)
+
+    def over_seeds(cfg: Mapping[str, Any] | None) -> dict[int, list[ClaimVerdict]]:
+        return {s: judge(duration_s, s, irregularity, cfg, slow_duration_s,
+                         period_duration_s) for s in seeds}
+
+    t0 = time.perf_counter()
+    say(f"reproduce: judging seeds {list(seeds)}")
+    per_seed: dict[int, list[ClaimVerdict]] = {seed: verdicts}
+    per_seed.update({s: judge(duration_s, s, irregularity, config, slow_duration_s,
+                              period_duration_s) for s in seeds if s != seed})
+    t_seeds = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    per_variant: dict[str, dict[int, list[ClaimVerdict]]] = {}
+    variant_modes: dict[str, dict[int, list[Mode]]] = {}
+    for var in VARIANTS:
+        if var.config is not None and (not variants or config is not None):
+            continue
+        say(f"reproduce: variant {var.name!r}")
+        per_variant[var.name] = (
+            {s: per_seed[s] for s in seeds} if var.config is None else over_seeds(var.config))
+        cfg_a = load_model_config("A", var.config if var.config is not None else config)
+        variant_modes[var.name] = {s: modes(cfg_a, s) for s in (300, 900)}
+    t_var = time.perf_counter() - t0
+    all_modes = {(d, s): modes(cfgs[d], s) for d in DESIGNS for s in SPEEDS_KMH}
+    heights0 = load_model_config("A", VARIANTS[1].config)
+    why = reasons(spec, cfgs, all_modes, {s: modes(heights0, s) for s in (300, 900)})
+    counted = {s: per_seed[s] for s in seeds} if seeds else {seed: verdicts}
+    explanations = readings_section() + seeds_section(counted) + misses_section(counted, why)
+    if per_variant and any(v.config is not None for v in VARIANTS if v.name in per_variant):
+        explanations += choices_section(variant_modes, per_variant)
 
     say("reproduce: drawing figures")
     t0 = time.perf_counter()
@@ -470,6 +543,8 @@ def run_reproduction(out: Path, duration_s: float | None = None, seed: int = 0,
         "bogie_spacing_m": float(spacing),
         "roll_gravity": bool(cfgs[DESIGNS[0]].simulation.roll_gravity),
         "slow_duration_s": float(slow_duration_s),
+        "period_duration_s": float(period_duration_s),
+        "seeds": [int(x) for x in counted], "seeds_s": t_seeds, "variants_s": t_var,
         "config": (None if config is None else
                    jsonable(config) if isinstance(config, Mapping) else str(config)),
         "simulate_s": t_sim, "figures_s": t_fig,
@@ -477,8 +552,10 @@ def run_reproduction(out: Path, duration_s: float | None = None, seed: int = 0,
 
     report_path = out / "report.md"
     summary_path = out / "summary.json"
+    counts_over_seeds = pass_counts(counted)
     write_atomic(report_path, _report(settings, rows, mode_tab, heights, liftoff, cases,
-                                      verdicts, figures))
+                                      verdicts, figures, explanations, counts_over_seeds,
+                                      len(counted)))
     bogie_rms, body_rms = _rms_tables(cases)
     wall = time.perf_counter() - t_start
     data = {
@@ -490,6 +567,14 @@ def run_reproduction(out: Path, duration_s: float | None = None, seed: int = 0,
         "bogie_rms_front_and_rear_mm": bogie_rms,
         "carbody_acc_rms_mm_s2": body_rms,
         "claims": [v.as_dict() for v in verdicts],
+        "check_passes_over_seeds": {"seeds": [int(x) for x in counted],
+                                    "passes": counts_over_seeds},
+        "checks_passed_per_seed": {str(k): t for k, t in seed_totals(counted).items()},
+        "variants": {nm: {"checks_passed_per_seed": {str(k): t for k, t in
+                                                     seed_totals(ps).items()},
+                          "config": next(v.config for v in VARIANTS if v.name == nm)}
+                     for nm, ps in per_variant.items()},
+        "miss_reasons": {k: {"class": r.kind, "text": r.text} for k, r in why.items()},
         "check_counts": {k: {"passed": p, "total": n} for k, (p, n) in tally(verdicts).items()},
         "forces": [r.as_dict() for r in rows],
         f"modes_{MODES_SPEED_KMH}kmh": {d: [m.as_dict() for m in mode_tab[d]]

@@ -94,9 +94,10 @@ def delay(t: np.ndarray, earlier: np.ndarray, later: np.ndarray, max_lag_s: floa
 def dominant_period_s(t: np.ndarray, x: np.ndarray, segment_s: float) -> float:
     """Period of the largest Welch power-spectrum peak of ``x`` (DC excluded), s.
 
-    ``segment_s`` is the Welch segment length (Hann, half overlap): the frequency bins are
-    1 / segment_s apart, so two periods T1 < T2 are told apart only if
-    1 / T1 - 1 / T2 exceeds about that bin width.
+    ``segment_s`` is the Welch segment length (Hann, half overlap): the bins are
+    1 / segment_s apart. The peak is placed between bins by the parabola through the log
+    power of the peak bin and its neighbours, so two periods whose frequencies differ by
+    less than a bin can still be ordered when the record holds enough segments.
     """
     fs = 1.0 / sample_interval(t)
     nper = min(x.size, max(8, round(segment_s * fs)))
@@ -104,7 +105,15 @@ def dominant_period_s(t: np.ndarray, x: np.ndarray, segment_s: float) -> float:
     keep = f > 0
     if not np.any(keep) or not np.any(p[keep] > 0):
         return math.nan
-    return float(1.0 / f[keep][int(np.argmax(p[keep]))])
+    fk, pk = f[keep], p[keep]
+    i = int(np.argmax(pk))
+    peak = float(fk[i])
+    if 0 < i < pk.size - 1 and np.all(pk[i - 1: i + 2] > 0):
+        la, lb, lc = np.log(pk[i - 1: i + 2])
+        den = la - 2 * lb + lc
+        if den < 0:
+            peak += float(0.5 * (la - lc) / den) * float(fk[1] - fk[0])
+    return 1.0 / peak
 
 
 def band_share(t: np.ndarray, x: np.ndarray, period_min_s: float, period_max_s: float

@@ -44,6 +44,9 @@ class Check:
     basis : str
         One of :data:`BASES`: whether the check tests the model ("prediction") or holds
         by calibration, by construction, or repeats another claim's check.
+    detail : str
+        What this run's measurement found besides ``value`` (periods, which design); the
+        ``name`` stays the same for every run, so checks can be counted over seeds.
     """
 
     name: str
@@ -51,6 +54,7 @@ class Check:
     criterion: str
     passed: bool
     basis: str = PREDICTION
+    detail: str = ""
 
     def __post_init__(self) -> None:
         if self.basis not in BASES:
@@ -59,7 +63,8 @@ class Check:
 
     def as_dict(self) -> dict[str, Any]:
         return {"name": self.name, "value": _finite_or_none(self.value),
-                "criterion": self.criterion, "passed": self.passed, "basis": self.basis}
+                "criterion": self.criterion, "passed": self.passed, "basis": self.basis,
+                "detail": self.detail}
 
 
 @dataclass(frozen=True)
@@ -121,9 +126,10 @@ def make_verdict(claim: str, statement: str, checks: Sequence[Check]) -> ClaimVe
 
 
 def check(name: str, value: float, criterion: str, ok: Callable[[float], bool],
-           basis: str = PREDICTION) -> Check:
+           basis: str = PREDICTION, detail: str = "") -> Check:
+    """A :class:`Check` that passes iff ``value`` is finite and ``ok(value)``."""
     v = float(value)
-    return Check(name, v, criterion, bool(math.isfinite(v) and ok(v)), basis)
+    return Check(name, v, criterion, bool(math.isfinite(v) and ok(v)), basis, detail)
 
 
 def tally(verdicts: Sequence[ClaimVerdict]) -> dict[str, tuple[int, int]]:
