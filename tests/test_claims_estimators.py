@@ -5,6 +5,7 @@ independent references (the paper's Table 4 by hand, the guideway's band varianc
 from __future__ import annotations
 
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -27,6 +28,7 @@ from capsule_gym.studies.diagnosis import (
     family,
     levitation_stiffness_kN_m,
 )
+from capsule_gym.studies.diagnosis import reasons as reasons_of
 from capsule_gym.studies.explained import check_key, pass_counts
 from capsule_gym.studies.signals import dominant_period_s
 from capsule_gym.studies.simulate import SimResult
@@ -136,3 +138,46 @@ def test_pass_counts_over_seeds() -> None:
     counts = pass_counts(per_seed)
     key = check_key("C7", "A carbody vertical acc RMS change 600->900 km/h (mm/s^2)")
     assert counts[key] == 1  # only seed 0 falls from 600 to 900 km/h
+
+
+def test_every_miss_gets_a_class_and_predictions_are_counted_apart() -> None:
+    from capsule_gym.studies.diagnosis import UNDETERMINED
+    from capsule_gym.studies.explained import misses_section, seeds_section
+
+    # seed 0: the model's shape (rise, rise); seed 1: the paper's (rise, fall)
+    per_seed = {0: evaluate_claims(_cases({300: 3.0, 600: 3.6, 900: 5.4}), 16.7),
+                1: evaluate_claims(_cases({300: 3.0, 600: 3.6, 900: 2.95}), 16.7)}
+    why = {"C7_vertical": Reason(UNDETERMINED, "the guideway decides")}
+    text = "\n".join(misses_section(per_seed, why))
+    assert "C7_vertical" in text and "the guideway decides" in text
+    # the fall passes on one of two seeds: decided by the realisation
+    assert "the realisation decides (1 of 2 seeds pass)" in text
+    table = "\n".join(seeds_section(per_seed))
+    assert "Passes over 2 seeds" in table and "prediction" in table
+
+
+def test_reasons_of_the_shipped_model() -> None:
+    from capsule_gym.physics.linear import modes
+    from capsule_gym.physics.params import load_model_config
+    from capsule_gym.studies.explained import VARIANTS
+
+    spec = resolve_irregularity("paper")
+    cfgs = {d: load_model_config(d) for d in DESIGNS}
+    tabs = {(d, s): modes(cfgs[d], s) for d in DESIGNS for s in SPEEDS_KMH}
+    h0 = load_model_config("A", VARIANTS[1].config)
+    why = reasons_of(spec, cfgs, tabs, {s: modes(h0, s) for s in (300, 900)})
+    assert set(why) == {"C3_lateral", "C5_B_highest", "C6_period", "C6_slow", "C7_vertical",
+                        "C7_lateral", "C7_A_highest"}
+    assert all(r.kind in CLASSES for r in why.values())
+    assert "249.8" in why["C5_B_highest"].text
+    assert "3000 m" in why["C6_slow"].text  # 12 s at 250 m/s
+    for v in VARIANTS:  # every variant is a valid config
+        load_model_config("B", v.config)
+
+
+def test_run_reproduction_rejects_bad_seeds(tmp_path: Path) -> None:
+    from capsule_gym.studies.reproduce import run_reproduction
+
+    with pytest.raises(ValueError, match="seeds"):
+        run_reproduction(tmp_path, duration_s=2, seeds=[-1], progress=None)
+    assert not list(tmp_path.glob("*.png"))

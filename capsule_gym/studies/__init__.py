@@ -3,7 +3,8 @@
 Owns passive runs and their summaries (:mod:`.simulate`), the paper's tables
 (:mod:`.reference`), the claim checks (verdict machinery :mod:`.verdicts`, signal
 metrics :mod:`.signals`, the claims :mod:`.claims`), the reasons for the misses
-(:mod:`.diagnosis`), the reproduction report (:mod:`.reproduce`), the passive-versus-active
+(:mod:`.diagnosis`), the reproduction report (:mod:`.reproduce`, its explanations
+:mod:`.explained` and tables :mod:`.markdown`), the passive-versus-active
 benchmark (:mod:`.benchmark`) and sweeps and hyperparameter search (:mod:`.sweep`).
 
 May import every layer below (control, envs, physics) and the shared leaves; nothing

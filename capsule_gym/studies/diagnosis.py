@@ -26,7 +26,7 @@ from scipy import integrate
 
 from ..physics.guideway import IrregularitySpec, psd
 from ..physics.linear import Mode
-from ..physics.params import KMH, ModelConfig
+from ..physics.params import KMH, ModelConfig, load_design
 from .reference import paper_tables
 
 MODEL_DIFFERS = "the model differs from the paper"
@@ -51,6 +51,21 @@ def levitation_stiffness_kN_m(speed_kmh: float) -> dict[str, float]:
     t4 = paper_tables()["table4_levitation_stiffness"]
     v = speed_kmh * KMH
     return {d: 1e-3 * float(p["a_z"]) * math.exp(-float(p["b_z"]) / v) for d, p in t4.items()}
+
+
+def guidance_stiffness_kN_m(speed_kmh: float) -> dict[str, float]:
+    """Table 9's mean guidance stiffness at the balance height, y = 0, kN/m, per design.
+
+    k_g = (p0 + p2 l_v^2) q0 1e3 exp(-d/v) / exp(-d/v_fit) N/m (the polynomials were
+    fitted at 500 km/h; the paper's balance point z_abs = l_v, the `deviation` reading).
+    """
+    out = {}
+    v = speed_kmh * KMH
+    for d in ("A", "B", "C"):
+        p = load_design(d)
+        speed = math.exp(-p.d_guid / v) / math.exp(-p.d_guid / (p.fit_speed_kmh * KMH))
+        out[d] = (p.guid_p0 + p.guid_p2 * p.l_v_m ** 2) * p.guid_q0 * speed  # 1e3 N/m
+    return out
 
 
 def base_excited_rms_m(spec: IrregularitySpec, direction: Direction, speed_kmh: float,
@@ -157,13 +172,13 @@ def reasons(spec: IrregularitySpec, cfgs: Mapping[str, ModelConfig],
     k = levitation_stiffness_kN_m(900)
     kt = ", ".join(f"{d} {v:.1f}" for d, v in k.items())
     out: dict[str, Reason] = {}
-    out["C5_B_highest"] = Reason(CONTRADICTS, (
+    out["C5_B_highest"] = Reason(UNDETERMINED, (
         f"Eq. (6) with Table 4 at 900 km/h (250 m/s) gives levitation stiffness {kt} kN/m, "
         "and Sec. 6.1 says the levitation stiffness 'is the lowest for Design A'; B and C "
         f"differ by {abs(k['C'] / k['B'] - 1):.1%}. A bogie on a softer primary follows the "
         "guideway less closely, so a response that follows the stiffness ranks A (the "
-        "softest) highest and B and C alike: nothing in the published stiffness makes B "
-        "the highest."))
+        "softest) highest and B and C alike; the model ranks B highest on no seed. The "
+        "published information cannot produce B the highest."))
     bounds = []
     for d in ("A", "B", "C"):
         for direction in DIRECTIONS:
@@ -188,17 +203,19 @@ def reasons(spec: IrregularitySpec, cfgs: Mapping[str, ModelConfig],
     pbody = {s: carbody_modes(paper_modes[s]) for s in (300, 900)}
     co = {s: cut_on_hz(spec, "vertical", s) for s in (300, 600, 900)}
     out["C6_period"] = Reason(MODEL_DIFFERS, (
-        "modes at 300 km/h: bounce z_c " + _f(body[300]["z_c"]) + " Hz, sway y_c "
-        + _f(body[300]["y_c"]) + " Hz, roll roll_c " + _f(body[300]["roll_c"])
-        + " Hz. Our secondary heights (-1.0 m / +0.3 m, not published) couple sway and roll: "
-        "the lateral carbody response is the roll mode (period "
-        + _f(1 / body[300]["roll_c"]) + " s), shorter than the vertical. With the heights "
-        "at 0 (Table 10 alone) the sway is " + _f(pbody[300]["y_c"]) + " Hz against bounce "
-        + _f(pbody[300]["z_c"]) + " Hz, the paper's order (periods "
-        + _f(1 / pbody[300]["z_c"]) + " s < " + _f(1 / pbody[300]["y_c"]) + " s); but the "
-        f"guideway's longest wavelength gives no input below v / lambda_max = {_f(co[300])} Hz "
-        "at 300 km/h, above both modes, so the dominant periods are set near that cut-on "
-        "(see the choices section for the measured periods)."))
+        "our secondary heights make the lateral period the roll mode's; the guideway's "
+        "band decides the rest. The guideway's longest wavelength (the standard band's "
+        "304.8 m) gives no input "
+        f"below v / lambda_max = {_f(co[300])} Hz at 300 km/h, above the carbody's bounce "
+        f"({_f(body[300]['z_c'])} Hz) and sway, so the vertical period is pinned near that "
+        "cut-on rather than at a mode. Our secondary heights (-1.0 m / +0.3 m, not "
+        "published) add to it: they couple sway and roll, and the lateral response is the "
+        f"roll mode ({_f(body[300]['roll_c'])} Hz, period {_f(1 / body[300]['roll_c'])} s), "
+        f"shorter than the vertical; the sway falls to {_f(body[300]['y_c'])} Hz. With the "
+        f"heights at 0 (Table 10 alone) sway is {_f(pbody[300]['y_c'])} Hz against bounce "
+        f"{_f(pbody[300]['z_c'])} Hz, periods {_f(1 / pbody[300]['z_c'])} s < "
+        f"{_f(1 / pbody[300]['y_c'])} s: the paper's 'somewhat shorter'. The choices "
+        "section runs both, and both on a spectrum reaching 1000 m wavelengths."))
     lateral_pair: dict[str, float] = {k: body[900][k] for k in ("y_c", "roll_c")
                                       if k in body[900]}
     beats = beat_periods_s(lateral_pair)
@@ -220,22 +237,32 @@ def reasons(spec: IrregularitySpec, cfgs: Mapping[str, ModelConfig],
         f"is {longest:.1f} m. No mode, beat in one direction or standard spectrum gives a "
         "12 s period; what Fig. 16's guideway holds is not published."))
     out["C7_vertical"] = Reason(UNDETERMINED, (
-        "under a spectrum falling as Omega^-2 the temporal input PSD at a fixed body "
-        "frequency f is S(2 pi f / v) 2 pi / v ~ v, so every frequency above the cut-on "
-        f"(v / lambda_max = {_f(co[300])}, {_f(co[600])}, {_f(co[900])} Hz at 300, 600, "
-        "900 km/h) gets more input with speed, and the carbody's acceleration RMS rises "
-        "from 600 to 900 km/h; a fall needs a guideway that is not fixed in space or not "
-        "of that shape. The seed-to-seed spread of the changes (table above) is the size "
-        "of the paper's 0.6 / 0.65 mm/s^2, so one realisation of Fig. 16 can show it."))
+        "which way the carbody RMS moves with speed is set by where the guideway's input "
+        "starts against the carbody modes and by its level: v / lambda_max = "
+        f"{_f(co[300])}, {_f(co[600])}, {_f(co[900])} Hz at 300, 600, 900 km/h on the "
+        "standard band, above every carbody mode, with a level ~ v at each frequency "
+        "(S(2 pi f / v) 2 pi / v for S ~ Omega^-2). On that band the model's changes are "
+        "systematic, not the realisation's (the column 'value over seeds' is narrow): "
+        "its vertical RMS rises from 600 to 900 km/h on every seed. On a band reaching "
+        "1000 m (choices section) the changes take either sign by seed. The paper's "
+        "+0.6 / -0.65 mm/s^2 need a guideway whose spectrum and band it does not publish "
+        "(Fig. 16 is a picture)."))
     out["C7_lateral"] = Reason(UNDETERMINED, (
-        "the same input scaling (~ v at each body frequency) makes the lateral RMS rise "
-        "with speed in a linear model on a guideway fixed in space; the paper's fall "
-        "needs an input it does not publish (Fig. 16 is a picture)."))
+        "as for the vertical: on the standard band the input at each frequency grows ~ v "
+        "and starts above the carbody modes, so the lateral RMS rises from 600 to 900 km/h; "
+        "on a band reaching 1000 m with the heights at 0 it falls on most seeds (choices "
+        "section). The guideway's long-wave content, which the paper does not publish, "
+        "decides."))
+    kg = {s_: guidance_stiffness_kN_m(s_) for s_ in (600, 900)}
     out["C7_A_highest"] = Reason(UNDETERMINED, (
-        "A has the highest guidance stiffness (Sec. 6.1), which the model's lateral "
-        "carbody acceleration does not rank first at 600 km/h on most realisations; the "
-        "ordering of three values within a few per cent changes with the seed (pass count "
-        "above)."))
+        "Table 9 at the balance point ranks the guidance stiffness A > B > C at both "
+        "speeds (600 km/h: " + ", ".join(f"{d} {v:.0f}" for d, v in kg[600].items())
+        + "; 900 km/h: " + ", ".join(f"{d} {v:.0f}" for d, v in kg[900].items())
+        + " kN/m per traveling body), and Sec. 6.1 says the same. On one guideway a model "
+        "whose response follows the stiffness keeps one order of the designs at both "
+        "speeds; the paper has A highest at 600 km/h and lowest at 900 km/h. The model "
+        "ranks A lowest at 900 km/h and never highest at 600 km/h (no seed, no variant: "
+        "the tables); the paper's flip is not produced by its published stiffness."))
     return out
 
 

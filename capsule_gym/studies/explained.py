@@ -10,6 +10,7 @@ paper's reading of the two choices that matter (secondary heights, force law).
 
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
@@ -34,6 +35,11 @@ class Variant:
     name: str
     config: dict[str, Any] | None
     what: str
+    guideway: dict[str, Any] | None = None  # overrides of the irregularity preset
+
+    def irregularity(self, preset: str) -> str | dict[str, Any]:
+        """The run's irregularity ``preset`` with this variant's overrides."""
+        return preset if self.guideway is None else {"preset": preset, **self.guideway}
 
 
 _HEIGHTS_0 = {"secondary_height_carbody_m": 0.0, "secondary_height_bogie_m": 0.0}
@@ -48,6 +54,10 @@ VARIANTS: tuple[Variant, ...] = (
     Variant("paper reading", {"vehicle": dict(_HEIGHTS_0),
                               "simulation": {"force_law": "deviation"}},
             "both: heights 0 and the deviation force law"),
+    Variant("heights 0, 1 km waves", {"vehicle": dict(_HEIGHTS_0)},
+            "heights 0 on the same spectrum extended to 1000 m wavelengths (the standard "
+            "band stops at 304.8 m: no input below v / 304.8 m, 0.27 Hz at 300 km/h, above "
+            "the carbody's bounce and sway)", {"wavelength_max_m": 1000.0}),
 )
 
 
@@ -64,6 +74,20 @@ def pass_counts(per_seed: PerSeed) -> dict[str, int]:
             for c in v.checks:
                 k = check_key(v.claim, c.name)
                 out[k] = out.get(k, 0) + int(c.passed)
+    return out
+
+
+def value_ranges(per_seed: PerSeed) -> dict[str, tuple[float, float]]:
+    """Smallest and largest finite value of each check over the seeds (NaN, NaN if none)."""
+    vals: dict[str, list[float]] = {}
+    for verdicts in per_seed.values():
+        for v in verdicts:
+            for c in v.checks:
+                vals.setdefault(check_key(v.claim, c.name), []).append(c.value)
+    out = {}
+    for k, xs in vals.items():
+        fin = [x for x in xs if math.isfinite(x)]
+        out[k] = (min(fin), max(fin)) if fin else (math.nan, math.nan)
     return out
 
 
@@ -120,6 +144,7 @@ def misses_section(per_seed: PerSeed, reasons: Mapping[str, Reason]) -> list[str
     n = len(per_seed)
     first = next(iter(per_seed.values()))
     counts = pass_counts(per_seed)
+    ranges = value_ranges(per_seed)
     out = ["## A reason for every miss", "",
            "Classes: " + "; ".join(f"*{c}*" for c in CLASSES) + ". A check that passes on "
            "some seeds and fails on others is decided by the guideway realisation, which the "
@@ -142,8 +167,23 @@ def misses_section(per_seed: PerSeed, reasons: Mapping[str, Reason]) -> list[str
                     used.append(fam)
             else:
                 kind, why = "unclassed", "no reason computed"
-            rows.append([v.claim, c.name, c.basis, f"{k}/{n}", kind, why])
-    out += md_table(["claim", "check", "basis", "passes", "class", "why"], rows)
+            lo, hi = ranges[check_key(v.claim, c.name)]
+            rows.append([v.claim, c.name, c.criterion, c.basis, f"{k}/{n}",
+                         f"{g(lo, 3)} .. {g(hi, 3)}", kind, why])
+    out += md_table(["claim", "check", "criterion", "basis", "passes", "value over seeds",
+                     "class", "why"], rows)
+    fails0 = [(v.claim, c) for v in first for c in v.checks if not c.passed]
+    tab = []
+    by_key = {(r[0], r[1]): r[6] for r in rows}
+    for kind in (*CLASSES, "unclassed"):
+        row = [kind]
+        for basis in BASES:
+            row.append(str(sum(by_key.get((cl, c.name)) == kind and c.basis == basis
+                               for cl, c in fails0)))
+        tab.append(row)
+    out += [f"Misses on seed {next(iter(per_seed))} by class and basis (predictions apart "
+            "from calibrated and by-construction checks):", ""]
+    out += md_table(["class"] + list(BASES), tab)
     for fam in dict.fromkeys(used):
         out += [f"**{fam}** ({reasons[fam].kind}): {reasons[fam].text}", ""]
     return out
@@ -199,6 +239,18 @@ def choices_section(mode_tabs: Mapping[str, Mapping[int, Sequence[Mode]]],
     rows.append(row)
     out += ["Claim checks passed, summed over the seeds:", ""]
     out += md_table(header, rows)
+    counts = {nm: pass_counts(per_variant[nm]) for nm in names}
+    diff_rows = []
+    for cv in first:
+        for c in cv.checks:
+            k = check_key(cv.claim, c.name)
+            passes = [counts[nm].get(k, 0) for nm in names]
+            if len(set(passes)) > 1:
+                diff_rows.append([cv.claim, c.name]
+                                 + [f"{x}/{len(per_variant[nm])}"
+                                    for x, nm in zip(passes, names, strict=True)])
+    out += ["Checks whose pass count (seeds) differs between the variants:", ""]
+    out += md_table(["claim", "check"] + names, diff_rows)
     period_rows = []
     for nm in names:
         for vs in list(per_variant[nm].values())[:1]:

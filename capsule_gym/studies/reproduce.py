@@ -4,7 +4,10 @@
 900 km/h) in one batched core call, draws the model's versions of Figs. 18-25, and writes
 ``summary.json`` and ``report.md``: the settings, the force tables against the paper's
 Tables 2 and 3, the modal table, the RMS/peak table and the verdict of every claim with
-its measured numbers (:mod:`capsule_gym.studies.claims`).
+its measured numbers (:mod:`capsule_gym.studies.claims`). The claims are also judged on
+seeds 0-9 (each check's pass count), every miss gets its class and computation
+(:mod:`capsule_gym.studies.diagnosis`), and the paper's reading of the secondary heights
+and the force law runs beside ours (:mod:`capsule_gym.studies.explained`).
 
 Figures are drawn with matplotlib's object API on the Agg canvas (``Figure`` +
 ``FigureCanvasAgg``): no pyplot, so no global backend switch, no display needed and no
@@ -49,6 +52,7 @@ from .diagnosis import reasons
 from .explained import (
     SEEDS,
     VARIANTS,
+    Variant,
     check_key,
     choices_section,
     misses_section,
@@ -424,6 +428,10 @@ def run_reproduction(out: Path, duration_s: float | None = None, seed: int = 0,
                      seeds: Sequence[int] = SEEDS, variants: bool = True) -> dict[str, Any]:
     """Run the nine Section 6 cases, draw Figs. 18-25, write ``summary.json`` and ``report.md``.
 
+    The defaults (seeds 0-9 and the variants) are what ``results/reproduction/`` was made
+    with; ``seeds=(seed,)`` and ``variants=False`` give the one-seed report in a fraction of
+    the time.
+
     Parameters
     ----------
     out : Path
@@ -473,8 +481,9 @@ def run_reproduction(out: Path, duration_s: float | None = None, seed: int = 0,
     cfgs: dict[str, ModelConfig] = {d: load_model_config(d, config) for d in DESIGNS}
     if duration_s is None:
         duration_s = float(env_default("duration_s"))
-    say(f"reproduce: simulating 9 runs of {duration_s:g} s and 3 of {slow_duration_s:g} s "
-        f"at {SLOW_SPEED_KMH} km/h (irregularity {irregularity!r}, seed {seed})")
+    say(f"reproduce: simulating 9 runs of {duration_s:g} s, 3 of {slow_duration_s:g} s at "
+        f"{SLOW_SPEED_KMH} km/h and 3 of {period_duration_s:g} s at {PERIOD_SPEED_KMH} km/h "
+        f"(irregularity {irregularity!r}, seed {seed})")
     if any(not isinstance(x, int) or isinstance(x, bool) or x < 0 for x in seeds):
         raise ValueError(f"seeds: must be non-negative integers, got {list(seeds)!r}")
     t0 = time.perf_counter()
@@ -488,9 +497,10 @@ def run_reproduction(out: Path, duration_s: float | None = None, seed: int = 0,
     spacing = cfgs[DESIGNS[0]].vehicle.bogie_spacing_m
     verdicts = evaluate_claims(cases, spacing, runs.slow, runs.period)
 
-    def over_seeds(cfg: Mapping[str, Any] | None) -> dict[int, list[ClaimVerdict]]:
-        return {s: judge(duration_s, s, irregularity, cfg, slow_duration_s,
-                         period_duration_s) for s in seeds}
+    def over_seeds(var: Variant) -> dict[int, list[ClaimVerdict]]:
+        irr = var.irregularity(irregularity) if isinstance(irregularity, str) else irregularity
+        return {s: judge(duration_s, s, irr, var.config, slow_duration_s, period_duration_s)
+                for s in seeds}
 
     t0 = time.perf_counter()
     say(f"reproduce: judging seeds {list(seeds)}")
@@ -502,11 +512,12 @@ def run_reproduction(out: Path, duration_s: float | None = None, seed: int = 0,
     per_variant: dict[str, dict[int, list[ClaimVerdict]]] = {}
     variant_modes: dict[str, dict[int, list[Mode]]] = {}
     for var in VARIANTS:
-        if var.config is not None and (not variants or config is not None):
+        if var.config is not None and (not variants or config is not None
+                                       or (var.guideway and not isinstance(irregularity, str))):
             continue
         say(f"reproduce: variant {var.name!r}")
         per_variant[var.name] = (
-            {s: per_seed[s] for s in seeds} if var.config is None else over_seeds(var.config))
+            {s: per_seed[s] for s in seeds} if var.config is None else over_seeds(var))
         cfg_a = load_model_config("A", var.config if var.config is not None else config)
         variant_modes[var.name] = {s: modes(cfg_a, s) for s in (300, 900)}
     t_var = time.perf_counter() - t0
@@ -572,7 +583,8 @@ def run_reproduction(out: Path, duration_s: float | None = None, seed: int = 0,
         "checks_passed_per_seed": {str(k): t for k, t in seed_totals(counted).items()},
         "variants": {nm: {"checks_passed_per_seed": {str(k): t for k, t in
                                                      seed_totals(ps).items()},
-                          "config": next(v.config for v in VARIANTS if v.name == nm)}
+                          "config": next(v.config for v in VARIANTS if v.name == nm),
+                          "guideway": next(v.guideway for v in VARIANTS if v.name == nm)}
                      for nm, ps in per_variant.items()},
         "miss_reasons": {k: {"class": r.kind, "text": r.text} for k, r in why.items()},
         "check_counts": {k: {"passed": p, "total": n} for k, (p, n) in tally(verdicts).items()},
