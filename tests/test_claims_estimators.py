@@ -142,7 +142,7 @@ def test_pass_counts_over_seeds() -> None:
 
 def test_every_miss_gets_a_class_and_predictions_are_counted_apart() -> None:
     from capsule_gym.studies.diagnosis import UNDETERMINED
-    from capsule_gym.studies.explained import misses_section, seeds_section
+    from capsule_gym.studies.explained import misses_section, seeds_section, summary_section
 
     # seed 0: the model's shape (rise, rise); seed 1: the paper's (rise, fall)
     per_seed = {0: evaluate_claims(_cases({300: 3.0, 600: 3.6, 900: 5.4}), 16.7),
@@ -154,6 +154,9 @@ def test_every_miss_gets_a_class_and_predictions_are_counted_apart() -> None:
     assert "the realisation decides (1 of 2 seeds pass)" in text
     table = "\n".join(seeds_section(per_seed))
     assert "Passes over 2 seeds" in table and "prediction" in table
+    summary = "\n".join(summary_section(per_seed, why))
+    assert "| C7 | does not hold | 0/2 |" in summary
+    assert f"{UNDETERMINED} (C7_vertical)" in summary
 
 
 def test_reasons_of_the_shipped_model() -> None:

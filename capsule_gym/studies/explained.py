@@ -129,6 +129,50 @@ def seeds_section(per_seed: PerSeed) -> list[str]:
     return out
 
 
+def _classify(claim: str, name: str, passes: int, n: int,
+              reasons: Mapping[str, Reason]) -> tuple[str, str]:
+    """(class, why) of a check that fails on some seed (see :func:`misses_section`)."""
+    fam = family(claim, name)
+    if fam is not None and fam in reasons and passes == 0:
+        return reasons[fam].kind, f"see {fam}"
+    if 0 < passes < n:
+        why = f"the realisation decides ({passes} of {n} seeds pass)"
+        return CLASSES[1], why + (f"; see {fam}" if fam is not None and fam in reasons else "")
+    return "unclassed", "no reason computed"
+
+
+def summary_section(per_seed: PerSeed, reasons: Mapping[str, Reason]) -> list[str]:
+    """Claim by claim: does the model reproduce it, on how many seeds, and if not, why."""
+    n = len(per_seed)
+    first = next(iter(per_seed.values()))
+    counts = pass_counts(per_seed)
+    rows = []
+    for i, v in enumerate(first):
+        held = sum(all(c.passed for c in vs[i].checks) for vs in per_seed.values())
+        preds = [c for c in v.checks if c.basis == PREDICTION]
+        pp = sum(counts[check_key(v.claim, c.name)] for c in preds)
+        misses: dict[str, int] = {}
+        for c in v.checks:
+            k = counts[check_key(v.claim, c.name)]
+            if k < n:
+                kind, why = _classify(v.claim, c.name, k, n, reasons)
+                fam = why.split("see ")[-1] if "see " in why else "realisation"
+                label = f"{kind} ({fam})"
+                misses[label] = misses.get(label, 0) + 1
+        why_text = "; ".join(f"{m} x {k}" for k, m in misses.items()) or "-"
+        rows.append([v.claim, "holds" if v.holds else "does not hold", f"{held}/{n}",
+                     f"{pp}/{len(preds) * n}" if preds else "-", why_text])
+    out = ["## Summary: claim by claim", "",
+           f"Seed {next(iter(per_seed))} verdict, the seeds (of {n}) on which the claim holds, "
+           "its prediction checks passed summed over the seeds, and the classes of its "
+           "misses (checks failing on some seed; families explained under *A reason for "
+           "every miss*).", ""]
+    out += md_table(["claim", f"verdict (seed {next(iter(per_seed))})", "holds on seeds",
+                     "predictions passed",
+                     "misses: class (family) x checks"], rows)
+    return out
+
+
 def readings_section() -> list[str]:
     """Every threshold beside the paper's words."""
     out = ["## Thresholds and the paper's words", "",
@@ -155,18 +199,10 @@ def misses_section(per_seed: PerSeed, reasons: Mapping[str, Reason]) -> list[str
             k = counts[check_key(v.claim, c.name)]
             if k == n:
                 continue
+            kind, why = _classify(v.claim, c.name, k, n, reasons)
             fam = family(v.claim, c.name)
-            if fam is not None and fam in reasons and k == 0:
-                kind, why = reasons[fam].kind, f"see {fam}"
+            if fam is not None and fam in reasons and "see " in why:
                 used.append(fam)
-            elif 0 < k < n:
-                kind = CLASSES[1]
-                why = f"the realisation decides ({k} of {n} seeds pass)"
-                if fam is not None and fam in reasons:
-                    why += f"; see {fam}"
-                    used.append(fam)
-            else:
-                kind, why = "unclassed", "no reason computed"
             lo, hi = ranges[check_key(v.claim, c.name)]
             rows.append([v.claim, c.name, c.criterion, c.basis, f"{k}/{n}",
                          f"{g(lo, 3)} .. {g(hi, 3)}", kind, why])

@@ -60,6 +60,7 @@ from .explained import (
     readings_section,
     seed_totals,
     seeds_section,
+    summary_section,
 )
 from .markdown import g, md_table
 from .reference import Row, compare_forces
@@ -525,7 +526,8 @@ def run_reproduction(out: Path, duration_s: float | None = None, seed: int = 0,
     heights0 = load_model_config("A", VARIANTS[1].config)
     why = reasons(spec, cfgs, all_modes, {s: modes(heights0, s) for s in (300, 900)})
     counted = {s: per_seed[s] for s in seeds} if seeds else {seed: verdicts}
-    explanations = readings_section() + seeds_section(counted) + misses_section(counted, why)
+    explanations = (summary_section(counted, why) + readings_section() + seeds_section(counted)
+                    + misses_section(counted, why))
     if per_variant and any(v.config is not None for v in VARIANTS if v.name in per_variant):
         explanations += choices_section(variant_modes, per_variant)
 
