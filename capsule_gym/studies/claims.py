@@ -1,8 +1,11 @@
-"""The paper's Section 6 results as computable claims C1-C8, judged on nine passive runs.
+"""The paper's Section 6 results as computable claims C1-C8, judged on passive runs.
 
 The paper describes Figs. 18-25 only in words (its Section 6). Each claim
 here turns those words into numbered checks with a named tolerance, so a reproduction can
 say, claim by claim and with the measured numbers, which results hold and which do not.
+The runs are the nine Section 6 cases plus long records where an estimator needs them
+(C6's period and slow oscillation). :data:`READINGS` puts every threshold beside the words
+it reads.
 Nothing in this module knows the values of any particular run: the verdicts and their
 explanations are computed from the time histories handed in.
 
@@ -455,7 +458,8 @@ READINGS: tuple[Reading, ...] = (
     Reading("SIGNIFICANTLY_OVER_SLIGHTLY_MIN", f"{SIGNIFICANTLY_OVER_SLIGHTLY_MIN:g}",
             "The lateral displacement of the bogie is significantly greater than that at "
             "300 km/h (beside 'slightly greater' for the vertical)",
-            "lateral growth 600/300 over vertical growth 600/300; the fixed 1.5 is out of "
+            f"lateral growth 600/300 over vertical growth 600/300; the fixed {MUCH_LARGER_MIN:g} "
+            "is out of "
             "reach (single-mass bound, report)"),
     Reading("SIMILAR_MAX_RATIO", f"{SIMILAR_MAX_RATIO:g}",
             "the three designs exhibit largely the same performance up to the medium speed; "

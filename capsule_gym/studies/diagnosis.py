@@ -27,6 +27,7 @@ from scipy import integrate
 from ..physics.guideway import IrregularitySpec, psd
 from ..physics.linear import Mode
 from ..physics.params import KMH, ModelConfig, load_design
+from .claims import MUCH_LARGER_MIN
 from .reference import paper_tables
 
 MODEL_DIFFERS = "the model differs from the paper"
@@ -195,7 +196,8 @@ def reasons(spec: IrregularitySpec, cfgs: Mapping[str, ModelConfig],
         + ", ".join(f"{b.design} {_f(b.low)}-{_f(b.high)}" for b in lat)
         + "; vertical " + ", ".join(f"{b.design} {_f(b.low)}-{_f(b.high)}" for b in vert)
         + f". Any spectrum falling as Omega^-2 gives RMS^2 = a + b v, at most sqrt(2) = "
-        f"{math.sqrt(2):.3f} for twice the speed, so the fixed 1.5 of 'much larger' is out "
+        f"{math.sqrt(2):.3f} for twice the speed, so the fixed {MUCH_LARGER_MIN:g} of 'much "
+        "larger' (the check before 2026-12-17) is out "
         "of reach; with one spectrum shape for both directions the lateral and vertical "
         "growth are of one size, and a clearly larger lateral growth needs a lateral "
         "input the paper does not publish (Fig. 16 is a picture)."))
