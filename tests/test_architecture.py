@@ -115,17 +115,15 @@ def test_each_layer_says_what_it_owns_and_may_import() -> None:
                 assert f":mod:`.{mod.stem}`" in doc, f"{layer} docstring misses {mod.stem}"
 
 
-def _readme_layout() -> str:
-    text = (ROOT / "README.md").read_text()
-    m = re.search(r"^## Layout\n(.*?)^## ", text, flags=re.S | re.M)
-    assert m, "README has no '## Layout' section"
-    return m.group(1)
+def _layout() -> str:
+    """The package's layout as documented (``docs/layout.md``)."""
+    return (ROOT / "docs" / "layout.md").read_text()
 
 
-def test_readme_layout_names_every_module_and_nothing_else() -> None:
+def test_layout_names_every_module_and_nothing_else() -> None:
     named_full: set[str] = set()
     folder = "capsule_gym/"
-    for line in _readme_layout().splitlines():
+    for line in _layout().splitlines():
         m = re.match(r"^`(capsule_gym/(?:\w+/)?)`", line)
         if m:
             folder = m.group(1)
@@ -137,8 +135,8 @@ def test_readme_layout_names_every_module_and_nothing_else() -> None:
               if p.name not in ("__main__.py", "__init__.py")}
     missing = sorted(actual - named_full)
     stale = sorted(named_full - actual)
-    assert not missing, f"README layout misses: {missing}"
-    assert not stale, f"README layout names files that do not exist: {stale}"
+    assert not missing, f"docs/layout.md misses: {missing}"
+    assert not stale, f"docs/layout.md names files that do not exist: {stale}"
 
 
 def test_env_docstring_carries_the_published_observation_tables() -> None:
@@ -168,23 +166,26 @@ def test_env_publishes_its_observation_structure_and_it_tiles_the_vector() -> No
         env.close()
 
 
-def test_env_docstring_states_the_yaml_defaults() -> None:
-    """The defaults live in configs/env.yaml; the docstring's Arguments section must agree."""
+def test_env_signature_states_the_yaml_defaults() -> None:
+    """The defaults live in configs/env.yaml; the env's signature shows the same ones, and its
+    docstring's Arguments section documents every argument."""
+    import inspect
+
     from capsule_gym.envs.env import CapsuleEDSEnv
     from capsule_gym.envs.settings import ENV_ARGUMENTS, env_defaults
 
-    doc = CapsuleEDSEnv.__doc__ or ""
-    args = doc[doc.index("## Arguments"):]
+    params = inspect.signature(CapsuleEDSEnv.__init__).parameters
+    shown = {n: p.default for n, p in params.items() if p.kind is p.KEYWORD_ONLY}
     defaults = env_defaults()
     assert set(defaults) == set(ENV_ARGUMENTS)
+    assert list(shown) == list(ENV_ARGUMENTS), "env signature: not the arguments of env.yaml"
     for name, value in defaults.items():
-        line = next((ln for ln in args.splitlines() if f"``{name}``" in ln), None)
-        assert line is not None, f"env docstring: argument {name} undocumented"
-        if name == "config":
-            continue
-        shown = {True: "True", False: "False"}.get(value, None) if isinstance(value, bool) \
-            else f"{value:g}" if isinstance(value, float) else str(value)
-        assert shown in line, f"env docstring: {name} default {shown} not stated: {line!r}"
+        assert shown[name] == value and type(shown[name]) is type(value), \
+            f"env signature: {name}={shown[name]!r}, configs/env.yaml says {value!r}"
+    doc = CapsuleEDSEnv.__doc__ or ""
+    args = doc[doc.index("## Arguments"):]
+    for name in ENV_ARGUMENTS:
+        assert f"``{name}``" in args, f"env docstring: argument {name} undocumented"
 
 
 def test_cli_docstring_names_every_command() -> None:

@@ -17,17 +17,16 @@ Each works on the single env (``obs`` of shape (d,)) and the vector env ((n, d))
   ``*_preview`` observations); the rear bogie meets that input one bogie spacing later.
   u = -K_x x - K_w w, both from one discrete Riccati equation.
 
-Gains are not picked by hand: ``agents/tune_classical.py`` tunes them on tuning seeds
+Gains are not picked by hand: ``tools/regenerate/tune_classical.py`` tunes them on tuning seeds
 (disjoint from the benchmark's held-out seeds) and writes ``configs/controllers.yaml``.
 """
 
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Protocol
+from typing import Protocol
 
 import numpy as np
 from scipy.linalg import expm, solve_discrete_are
@@ -40,11 +39,13 @@ from ..config import (
     from_dict,
     load_yaml,
 )
-from ..envs.observation import has_preview, observation_structure, preview_offsets_m
-from ..envs.settings import EnvSettings, force_limits_N, full_obs_scale
+from ..envs.decoder import ObservationDecoder
+from ..envs.observation import has_preview, preview_offsets_m
+from ..envs.settings import EnvSettings, force_limits_N
 from ..physics import core
 from ..physics.linear import linearize, stroke_matrix
-from ..physics.model import magnet_track_offsets, param_row
+from ..physics.model import param_row
+from .estimation import LQGWeights, delay_line
 
 #: acceleration scale of the (L)QR cost: its ``force_weight`` and ``stroke_weight`` are
 #: relative to (acceleration / 0.01 m/s^2)^2 (the env's reward is logarithmic, the LQR's
@@ -65,46 +66,6 @@ class Controller(Protocol):
 def _batched(obs: np.ndarray) -> tuple[np.ndarray, bool]:
     o = np.asarray(obs, dtype=np.float64)
     return (o[None, :], True) if o.ndim == 1 else (o, False)
-
-
-class _Geometry:
-    """What the controllers need to know of the env: scales, stroke kinematics, force limits.
-
-    Scales and limits are the engine's own; the stroke matrix is read off the core's
-    kinematics (:func:`capsule_gym.physics.linear.stroke_matrix`), nothing is restated here.
-    """
-
-    def __init__(self, settings: EnvSettings) -> None:
-        self.settings = settings
-        op = settings.env.observation
-        self.obs_mode = settings.observation
-        self.fields = observation_structure(settings.observation)
-        self.inv_scale = 1.0 / full_obs_scale(settings.env)[: 2 * core.NQ]
-        self.acc_scale = op.acc_scale_m_s2
-        self.speed_scale = op.speed_scale_kmh
-        self.force_max = force_limits_N(settings.env)
-        self.dt = 1.0 / settings.control_hz
-        row = param_row(settings.model, settings.speed_kmh[0], coil_ripple=False)
-        self.stroke = stroke_matrix(row)  # stroke = S q: carbody point minus bogie point
-        carbody = [core.ZC, core.YC, core.RC, core.PC, core.WC]
-        self.stroke_carbody = np.zeros_like(self.stroke)
-        self.stroke_carbody[:, carbody] = self.stroke[:, carbody]
-
-    def state(self, obs: np.ndarray) -> np.ndarray:
-        """The 30 mechanical states (SI) from "full" observations."""
-        x = np.concatenate([obs[:, self.fields["q"]], obs[:, self.fields["dq"]]], axis=1)
-        return x / self.inv_scale
-
-    def speed_kmh(self, obs: np.ndarray) -> np.ndarray:
-        return obs[:, self.fields["speed"]][:, 0] * self.speed_scale
-
-    def point_velocity(self, x: np.ndarray) -> np.ndarray:
-        """Absolute carbody velocity at the 6 actuator points, (n, 6)."""
-        return x[:, core.NQ:] @ self.stroke_carbody.T
-
-    def stroke_rate(self, x: np.ndarray) -> np.ndarray:
-        """Rate of the 6 secondary strokes (carbody point minus bogie point), (n, 6)."""
-        return x[:, core.NQ:] @ self.stroke.T
 
 
 class PassiveController:
@@ -153,7 +114,7 @@ class SkyhookController:
     name = "skyhook"
 
     def __init__(self, settings: EnvSettings, gains: SkyhookGains) -> None:
-        self.g = _Geometry(settings)
+        self.g = ObservationDecoder(settings)
         self.gains = gains
         self.c = np.array([gains.c_vertical_N_s_m] * 4 + [gains.c_lateral_N_s_m] * 2)
         veh = settings.model.vehicle
@@ -226,6 +187,13 @@ class DesignGains:
     lqr: LQRWeights
     #: weights of the preview LQR (``preview_lqr``); None: the LQR's
     preview_lqr: LQRWeights | None = None
+    #: output feedback (:mod:`capsule_gym.control.lqg`): None: not tuned for this design
+    lqg: LQGWeights | None = None
+    preview_lqg: LQGWeights | None = None
+    #: weights tuned against the vehicle variation (``agents/tune_robust.py``)
+    robust_lqr: LQRWeights | None = None
+    robust_lqg: LQGWeights | None = None
+    robust_preview_lqg: LQGWeights | None = None
 
 
 def _lqr_problem(settings: EnvSettings, speed_kmh: float, weights: LQRWeights
@@ -304,23 +272,8 @@ def preview_line(settings: EnvSettings, speed_kmh: float) -> tuple[np.ndarray, n
     the leading one, and the matrix G (32 x 2L) giving the linear model's guideway input
     (z, dz/dt, y, dy/dt at the 8 magnet positions, :attr:`LinearModel.E`'s columns) from
     the line (L vertical samples, then L lateral ones) by linear interpolation."""
-    v = speed_kmh / 3.6
-    d = v / settings.control_hz
-    offs = magnet_track_offsets(settings.model)
-    lo, hi = float(offs.min()), float(offs.max())
-    n = int(math.ceil((hi - lo) / d)) + 1
-    x = hi - d * np.arange(n)  # x[0] at the leading magnet, then backwards
-    g = np.zeros((4 * core.NPOS, 2 * n))
-    for j, o in enumerate(offs):
-        k = min(int((hi - o) // d), n - 2)
-        r = (x[k] - o) / d  # o = x[k] - r d, between samples k and k + 1
-        for c, base in ((0, 0), (2, n)):
-            g[4 * j + c, base + k] += 1.0 - r
-            g[4 * j + c, base + k + 1] += r
-            # d/dt of the input at a magnet moving forward at v: v dz/dx
-            g[4 * j + c + 1, base + k] += v / d
-            g[4 * j + c + 1, base + k + 1] -= v / d
-    return x, g
+    # one line for the preview LQR and the Kalman filter's guideway model
+    return delay_line(settings.model, speed_kmh, settings.control_hz)
 
 
 def preview_lqr_gain(settings: EnvSettings, speed_kmh: float, weights: LQRWeights
@@ -374,7 +327,7 @@ class LQRController:
     def __init__(self, settings: EnvSettings, weights: LQRWeights) -> None:
         if settings.observation != "full":
             raise ConfigError("controller lqr: needs observation='full' (the full state)")
-        self.g = _Geometry(settings)
+        self.g = ObservationDecoder(settings)
         lo, hi = settings.speed_kmh
         grid = sorted({min(max(v, lo), hi) for v in weights.speeds_kmh} | {lo, hi})
         self.speeds = np.array(grid)
@@ -422,7 +375,7 @@ class PreviewLQRController:
         if not (settings.observation.startswith("full") and has_preview(settings.observation)):
             raise ConfigError("controller preview_lqr: needs observation='full_preview' (the "
                               "full state and the guideway preview)")
-        self.g = _Geometry(settings)
+        self.g = ObservationDecoder(settings)
         lo, hi = settings.speed_kmh
         self.speeds = np.array(sorted({min(max(v, lo), hi) for v in weights.speeds_kmh}
                                       | {lo, hi}))
@@ -462,34 +415,5 @@ def load_gains(design: str, path: str | Path | None = None) -> DesignGains:
     data = load_yaml(path or config_dir() / "controllers.yaml")
     if design not in data:
         raise ConfigError(f"controllers.yaml: no gains for design {design!r}; run "
-                          "agents/tune_classical.py")
+                          "tools/regenerate/tune_classical.py")
     return from_dict(DesignGains, data[design], f"controllers.{design}")
-
-
-def make_controller(name: str, settings: EnvSettings,
-                    gains: DesignGains | Mapping[str, Any] | None = None,
-                    policy: str | Path | None = None) -> Controller:
-    """``passive``, ``skyhook``, ``lqr``, ``preview_lqr`` (tuned or given ``gains``) or
-    ``policy`` (the trained policy in folder ``policy``) for ``settings``."""
-    if name == "passive":
-        return PassiveController(settings)
-    if name == "policy":
-        if policy is None:
-            raise ConfigError("controller policy: needs the policy folder (policy=...)")
-        from .policy import PolicyController
-
-        return PolicyController(policy, settings)
-    if gains is None:
-        g = load_gains(settings.design)
-    elif isinstance(gains, DesignGains):
-        g = gains
-    else:
-        g = from_dict(DesignGains, gains, "gains")
-    if name == "skyhook":
-        return SkyhookController(settings, g.skyhook)
-    if name == "lqr":
-        return LQRController(settings, g.lqr)
-    if name == "preview_lqr":
-        return PreviewLQRController(settings, g.preview_lqr or g.lqr)
-    raise ConfigError(f"controller: {name!r} is not known; allowed values: passive, skyhook, "
-                      "lqr, preview_lqr, policy")

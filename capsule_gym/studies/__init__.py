@@ -5,7 +5,9 @@ Owns passive runs and their summaries (:mod:`.simulate`), the paper's tables
 metrics :mod:`.signals`, the claims :mod:`.claims`), the reasons for the misses
 (:mod:`.diagnosis`), the reproduction report (:mod:`.reproduce`, its explanations
 :mod:`.explained` and tables :mod:`.markdown`), the passive-versus-active
-benchmark (:mod:`.benchmark`) and sweeps and hyperparameter search (:mod:`.sweep`).
+benchmark (:mod:`.benchmark`), sweeps and hyperparameter search (:mod:`.sweep`), and the
+nominal designs on vehicles that differ: closed-loop stability and the robustness table
+(:mod:`.robustness`).
 
 May import every layer below (control, envs, physics) and the shared leaves; nothing
 imports a study except the command line.

@@ -4,7 +4,7 @@ speed.
 Two scenarios (:data:`SCENARIOS`): ``paper``, the guideway calibrated to the paper's
 envelopes, at 300/600/900 km/h; ``rough``, a standard spectrum over its full band (German
 high-speed, low interference, 1.5-305 m) at 600 km/h, where the passive carbody RMS is
-~10x `paper`'s and the actuator force limit binds. Every controller runs on the same
+several times `paper`'s and the actuator force limit binds. Every controller runs on the same
 held-out irregularity seeds (never used for training, training evaluation or gain tuning),
 with the coil ripple on, for the full episode. The benchmark writes into ``--out``:
 
@@ -34,30 +34,41 @@ import numpy as np
 from scipy import stats
 
 from ..config import ConfigError
-from ..control.controllers import Controller, make_controller
+from ..control.controllers import Controller
 from ..control.evaluate import EpisodeMetrics, run_episodes
-from ..control.policy import PolicyController, policy_env_kwargs, shipped_policy_dir
-from ..envs.settings import env_default, make_settings
+from ..control.factory import controller_with_env
+from ..control.policy import shipped_policy_dir
+from ..control.registry import CONTROLLERS as REGISTRY
+from ..control.registry import NAMES
+from ..envs.settings import env_default
 from ..io import save_figure, write_atomic
 from ..physics import core
 from ..physics.params import check_design
 
 HELD_OUT_SEED0 = 900_000
-CONTROLLERS: tuple[str, ...] = ("passive", "skyhook", "lqr", "preview_lqr", "policy",
-                                "policy_preview")
-#: observation mode each controller uses: skyhook from accelerometers and strokes, LQR from
-#: the full state, the preview LQR from the full state and the guideway preview, the
-#: policies from whatever they were trained on (meta.json)
-OBS_MODE = {"passive": "full", "skyhook": "sensors", "lqr": "full",
-            "preview_lqr": "full_preview"}
+#: the controllers compared (:data:`capsule_gym.control.registry.CONTROLLERS`)
+CONTROLLERS: tuple[str, ...] = NAMES
+#: what ``run_benchmark`` runs by default; the sensor-based LQG and the robust rows run on
+#: request (``controllers=CONTROLLERS`` or the CLI's ``--controllers``)
+DEFAULT_CONTROLLERS: tuple[str, ...] = ("passive", "skyhook", "lqr", "preview_lqr", "policy",
+                                        "policy_preview")
+#: controllers that read the simulator's full state, which no vehicle has: "oracle" rows
+#: (a learned one reads what it was trained on: the shipped policies, ``full`` /
+#: ``full_preview``, policies/*/meta.json)
+ORACLE: frozenset[str] = frozenset(
+    c.name for c in REGISTRY if c.control != "passive"
+    and (c.observation is None or c.observation.startswith("full")))
+
+
+def controller_label(name: str) -> str:
+    """The controller's name in the benchmark's tables and plots, `` (oracle)`` appended
+    when it reads the full state (:data:`ORACLE`)."""
+    return f"{name} (oracle)" if name in ORACLE else name
 #: below this many control steps of all cells together (one step advances a cell's whole
-#: batch), the default ``jobs`` runs the cells in this process: starting a spawned worker
-#: (Python, numpy, numba's cache) took ~3 s here, and a step ~0.35 ms (the default
-#: benchmark in one process: 216k steps in 76 s), so 50k steps, ~17 s of one process's
-#: work, are where two workers first save more than they cost
+#: batch), the default ``jobs`` runs the cells in this process: a spawned worker's start-up
+#: (Python, numpy, numba's cache) costs more than it saves (measured: docs/experiments.md,
+#: "core threads and the benchmark's processes")
 PROCESS_MIN_STEPS = 50_000
-#: folder of each learned controller's policy, below the policy folder
-POLICY_FOLDER = {"policy": "{design}", "policy_preview": "{design}_preview"}
 
 
 @dataclass(frozen=True)
@@ -70,12 +81,10 @@ class Scenario:
     about: str
 
 
-#: ``rough``: German low interference over its full band. German high interference (and
-#: FRA 4 / 5) end passive runs within 4-9 s here (the bogies' weakly damped primary mode
-#: takes the magnet gaps past their 30 mm limit), so low interference is the roughest
-#: standard spectrum a passive capsule survives: 19.4 / 10.0 mm/s^2 passive RMS (design A,
-#: 600 km/h, the benchmark's held-out seeds), 5.5x / 3.6x `paper`, with the skyhook and LQR
-#: forces past the 0.3 kN limit.
+#: ``rough``: German low interference over its full band, the roughest standard spectrum a
+#: passive capsule survives (German high interference and FRA 4 / 5 end passive runs: the
+#: magnet gaps pass their limit), where the skyhook's and the LQR's forces pass the
+#: actuators' limit (measured: docs/experiments.md, "the rough benchmark scenario").
 SCENARIOS: dict[str, Scenario] = {
     "paper": Scenario("paper", "paper", None, "the guideway calibrated to the paper"),
     "rough": Scenario("rough", "german-low", (600.0,),
@@ -110,25 +119,14 @@ def _controller(name: str, design: str, env_kwargs: dict[str, Any], policy_dir: 
 
     ``allow_pickle`` lets a policy folder holding only SB3 pickles load (runs their code:
     trusted folders only, see :data:`capsule_gym.control.policy.PICKLE_WARNING`)."""
-    if name not in CONTROLLERS:
-        raise ConfigError(f"controllers: {name!r} is not known; allowed values: "
-                          + ", ".join(CONTROLLERS))
-    if name in POLICY_FOLDER:
-        run = policy_dir / POLICY_FOLDER[name].format(design=design)
-        if not (run / "meta.json").is_file():
-            raise ConfigError(f"{name}: no shipped policy for design {design} in {run}")
-        # the policy runs with the actuator and env settings it was trained with
-        kw = policy_env_kwargs(run, **env_kwargs)
-        return PolicyController(run, make_settings(**kw), allow_pickle=allow_pickle), kw
-    kw = {**env_kwargs, "observation": OBS_MODE[name]}
-    if name == "passive":
-        kw["control"] = "passive"
-    return make_controller(name, make_settings(**kw)), kw
+    return controller_with_env(name, {**env_kwargs, "design": design}, policy_dir,
+                               allow_pickle)
 
 
 def run_benchmark(out: str | Path, designs: Sequence[str] = ("A", "B", "C"),
                   speeds: Sequence[float] = (300.0, 600.0, 900.0), n_seeds: int = 5,
-                  controllers: Sequence[str] = CONTROLLERS, duration_s: float | None = None,
+                  controllers: Sequence[str] = DEFAULT_CONTROLLERS,
+                  duration_s: float | None = None,
                   coil_ripple: bool = True, policy_dir: str | Path | None = None,
                   progress: Callable[[str], None] | None = None,
                   allow_pickle: bool = False,
@@ -395,7 +393,7 @@ def _table_lines(table: Table) -> list[str]:
             red = (f"{100 * reduction(table, c, d, v, 'rms_acc_vertical'):+.0f} % / "
                    f"{100 * reduction(table, c, d, v, 'rms_acc_lateral'):+.0f} %")
         lines.append(
-            f"| {c} | {d} | {v:g} | {_fmt(e['rms_acc_vertical'], 1e3)} | "
+            f"| {controller_label(c)} | {d} | {v:g} | {_fmt(e['rms_acc_vertical'], 1e3)} | "
             f"{_fmt(e['rms_acc_lateral'], 1e3)} | {_fmt(e['iso_acc_vertical'], 1e3)} | "
             f"{_fmt(e['iso_acc_lateral'], 1e3)} | {_fmt(e['sperling_vertical'], 1, 2)} | "
             f"{_fmt(e['sperling_lateral'], 1, 2)} | {_fmt(e['peak_force_kN'], 1, 3)} | "
@@ -418,9 +416,12 @@ def report(tables: Mapping[str, Table] | Table, rows: Sequence[Row], seeds: Sequ
         "- values: mean ± 95 % confidence half-width (Student t over seeds); accelerations "
         "at the carbody centre in mm/s^2; ISO = ISO 2631-1 Wk (vertical) / Wd (lateral) "
         "weighted RMS; Wz = Sperling ride index; stroke use = max |stroke| / limit",
-        "- observations: passive and LQR `full`, skyhook `sensors` (accelerometers and "
-        "strokes), preview LQR `full_preview`, policies as trained (see "
+        "- observations: " + ", ".join(f"{c.name} `{c.observation}`" for c in REGISTRY
+                                       if c.observation is not None)
+        + " (`sensors`: what a vehicle measures), policies as trained (see "
         "policies/<design>/meta.json and policies/<design>_preview/meta.json)",
+        "- robust_*: weights tuned against vehicle variation (configs/controllers.yaml)",
+        "- (oracle): the controller reads the simulator's full state, which no vehicle has",
         f"- {len(rows)} episodes in {wall:.0f} s wall time, in {processes} "
         f"process{'es' if processes > 1 else ''}",
     ]
@@ -467,7 +468,7 @@ def plot(table: dict[tuple[str, str, float], dict[str, Any]], out: Path,
                         xs.append(i + (k - (len(controllers) - 1) / 2) * width)
                         ms.append(m * 1e3)
                         cs.append(0.0 if math.isnan(ci) else ci * 1e3)
-                    ax.bar(xs, ms, width, yerr=cs, capsize=2, label=c)
+                    ax.bar(xs, ms, width, yerr=cs, capsize=2, label=controller_label(c))
                 ax.set_xticks(range(len(designs)), [f"design {d}" for d in designs])
                 ax.set_title(f"{ax_name}, {v:g} km/h", fontsize=10)
                 ax.set_ylabel(f"{label} (mm/s²)")

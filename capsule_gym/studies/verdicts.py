@@ -15,7 +15,7 @@ from typing import Any
 
 #: What a check can tell. Only "prediction" checks test the model: "calibrated" ones were
 #: made true by fitting the guideway amplitude to them (the C2 and C6 envelopes, fitted by
-#: scripts/calibrate_paper_irregularity.py); "construction" ones by deriving an unpublished
+#: tools/regenerate/calibrate_paper_irregularity.py); "construction" ones by deriving an unpublished
 #: parameter from them (the bogie spacing from C1's 0.2 s delay); "repeat" ones restate a
 #: check of another claim (C8's ranking of A is C5's and C7's) and count only once.
 PREDICTION = "prediction"
