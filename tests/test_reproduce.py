@@ -27,7 +27,8 @@ from capsule_gym.studies.claims import (
     make_verdict,
     slow_oscillation,
 )
-from capsule_gym.studies.reproduce import FIGURES, run_reproduction
+from capsule_gym.studies.figures import FIGURES
+from capsule_gym.studies.reproduce import run_reproduction
 from capsule_gym.studies.simulate import SimResult, summarize
 
 SPACING_M = 16.7

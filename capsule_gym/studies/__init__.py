@@ -3,11 +3,11 @@
 Owns passive runs and their summaries (:mod:`.simulate`), the paper's tables
 (:mod:`.reference`), the claim checks (verdict machinery :mod:`.verdicts`, signal
 metrics :mod:`.signals`, the claims :mod:`.claims`), the reasons for the misses
-(:mod:`.diagnosis`), the reproduction report (:mod:`.reproduce`, its explanations
-:mod:`.explained` and tables :mod:`.markdown`), the passive-versus-active
-benchmark (:mod:`.benchmark`), sweeps and hyperparameter search (:mod:`.sweep`), and the
-nominal designs on vehicles that differ: closed-loop stability and the robustness table
-(:mod:`.robustness`).
+(:mod:`.diagnosis`), the reproduction report (:mod:`.reproduce`, its figures
+:mod:`.figures`, explanations :mod:`.explained` and tables :mod:`.markdown`), the
+passive-versus-active benchmark (:mod:`.benchmark`), sweeps and hyperparameter search
+(:mod:`.sweep`), and the nominal designs on vehicles that differ: closed-loop stability
+and the robustness table (:mod:`.robustness`).
 
 May import every layer below (control, envs, physics) and the shared leaves; nothing
 imports a study except the command line.
