@@ -279,7 +279,8 @@ def cmd_train(args: argparse.Namespace) -> int:
                 conf_file=args.conf_file, progress_bar=not args.no_progress,
                 eval_freq=args.eval_freq, checkpoint_freq=args.eval_freq,
                 n_eval_episodes=args.eval_episodes,
-                command=["capsule-gym", *sys.argv[1:]], select=not args.no_select)
+                command=["capsule-gym", *sys.argv[1:]], select=not args.no_select,
+                env_overrides=({"variation": args.variation} if args.variation else None))
     print(f"wrote {run / 'policy.safetensors'}" + ("" if args.no_select else
                                           f" and the selected policy {run / 'best'}"))
     return 0
@@ -386,7 +387,8 @@ def build_parser() -> argparse.ArgumentParser:
                     default="passive,skyhook,lqr,preview_lqr,policy,policy_preview")
     sp.add_argument("--scenarios", default="paper,rough",
                     help="paper (the calibrated guideway, at --speeds) and/or rough (German "
-                         "low interference, full band, 600 km/h)")
+                         "low interference, full band, 600 km/h); robust (opt-in: held-out "
+                         "realistic vehicle draws on both at 600 km/h, docs/variation.md)")
     sp.add_argument("--duration-s", dest="duration_s", type=_positive, default=None,
                     help="run length in s (default: the env's, configs/env.yaml)")
     sp.add_argument("--policy-dir", dest="policy_dir", default=None,
@@ -432,6 +434,10 @@ def build_parser() -> argparse.ArgumentParser:
                     help="rl_zoo3-format YAML (default configs/agents/<algo>.yml)")
     sp.add_argument("--out", default=None,
                     help="run folder (default runs/<algo>_<design>_seed<seed>)")
+    sp.add_argument("--variation", default=None,
+                    help="vehicle variation drawn per episode: a preset of "
+                         "configs/variation.yaml (none, realistic, model); default: the "
+                         "agent file's env_kwargs, else none")
     sp.add_argument("--no-progress", dest="no_progress", action="store_true")
     sp.add_argument("--eval-freq", dest="eval_freq", type=_positive_int, default=50_000,
                     help="steps between evaluations and checkpoints")

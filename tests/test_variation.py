@@ -185,10 +185,26 @@ def test_draw_is_the_same_in_a_fresh_process() -> None:
     assert json.loads(out.stdout) == json.loads(json.dumps(here["variation"]))
 
 
-@pytest.mark.parametrize("observation", ["sensors", "full_preview"])
-def test_single_env_equals_the_vector_env_under_variation(observation: str) -> None:
+@pytest.mark.parametrize(("observation", "threads"),
+                         [("sensors", 1), ("full_preview", 1), ("sensors", 2)])
+def test_single_env_equals_the_vector_env_under_variation(
+        observation: str, threads: int, monkeypatch: pytest.MonkeyPatch) -> None:
     """Each sub-env of the batch its own draw, bit-identical to the single env of its seed
-    (observations with the drawn noise and biases, rewards, the reported draw)."""
+    (observations with the drawn noise and biases, rewards, the reported draw); threads 2:
+    every vector step on the core's helper threads (threshold 0), the single envs alone."""
+    if threads > core.max_threads():
+        pytest.skip("needs NUMBA_NUM_THREADS >= 2")
+    before = core.threads()
+    monkeypatch.setattr(core, "PARALLEL_MIN_SUBSTEPS", 0 if threads > 1 else
+                        core.PARALLEL_MIN_SUBSTEPS)
+    core.set_threads(threads)
+    try:
+        _vector_equals_single(observation)
+    finally:
+        core.set_threads(before)
+
+
+def _vector_equals_single(observation: str) -> None:
     acts = np.random.default_rng(1).uniform(-1, 1, (50, 6))
     kw = {"variation": "realistic", "observation": observation, **SHORT}
     seeds = [21, 22, 23]
@@ -348,3 +364,26 @@ def test_delay_in_the_env_holds_the_previous_command() -> None:
         want2 = u2 + (f_sw - u2) * math.exp(-(T - d) / tau)
         assert np.allclose(f1, want1, atol=1e-6 * fmax.max()), d
         assert np.allclose(f2, want2, atol=1e-6 * fmax.max()), d
+
+
+def test_autoreset_draws_a_new_vehicle_and_final_info_keeps_the_old() -> None:
+    """SAME_STEP autoreset: the step that ends an episode reports the new episode's vehicle
+    in info["variation"] and the ended one's in final_info; NEXT_STEP reports the new one
+    with the reset observation."""
+    venv = CapsuleEDSVectorEnv(2, variation="realistic", duration_s=0.03,
+                               autoreset_mode="same_step")
+    _, info = venv.reset(seed=[1, 2])
+    old = info["variation"]["carbody_mass_kg"].copy()
+    for _ in range(3):
+        _, _, _, tr, info = venv.step(np.zeros((2, 6)))
+    assert tr.all()
+    assert np.array_equal(info["final_info"]["variation"]["carbody_mass_kg"], old)
+    new = info["variation"]["carbody_mass_kg"]
+    assert np.all(new != old)
+    assert np.array_equal(new, [d.carbody_mass_kg for d in venv.batch.draws])
+    nxt = CapsuleEDSVectorEnv(2, variation="realistic", duration_s=0.03)
+    nxt.reset(seed=[1, 2])
+    for _ in range(4):
+        _, _, _, _, info2 = nxt.step(np.zeros((2, 6)))
+    # the same streams: the second episode's vehicles are the same in both modes
+    assert np.array_equal(info2["variation"]["carbody_mass_kg"], new)
