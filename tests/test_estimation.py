@@ -81,11 +81,17 @@ def test_empirical_error_covariance_is_the_posterior_covariance() -> None:
     np.testing.assert_allclose(emp / np.outer(d, d), kf.P_post / np.outer(d, d), atol=0.06)
 
 
-def test_capsule_filter_gain_matches_the_recursion() -> None:
-    """The capsule's own filter model (design A, 600 km/h, sensors): scipy's solution is the
-    fixed point of the recursion."""
-    st = make_settings(design="A", observation="sensors")
-    km = kalman_model(st, 600.0, LQGWeights(0.001, 0.1, model_acc_noise_m_s2=1e-4))
+@pytest.mark.parametrize(("design", "observation", "irregularity"), [
+    ("A", "sensors", "paper"),
+    # scipy's balanced QZ fails on this one: the unbalanced retry must give the fixed point
+    ("B", "sensors_preview", "german-low"),
+])
+def test_capsule_filter_gain_matches_the_recursion(design: str, observation: str,
+                                                   irregularity: str) -> None:
+    """The capsule's own filter model (600 km/h): scipy's solution is the fixed point of
+    the recursion."""
+    st = make_settings(design=design, observation=observation, irregularity=irregularity)
+    km = kalman_model(st, 600.0, LQGWeights(0.001, 0.1, model_acc_noise_m_s2=1e-5))
     kf = SteadyStateKalman.design(km.A, km.B, km.C, km.Q, km.R, km.state_scale)
     # one step of the recursion from the solution returns the solution
     p = km.A @ kf.P_post @ km.A.T + km.Q

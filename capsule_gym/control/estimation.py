@@ -376,7 +376,12 @@ class SteadyStateKalman:
         c_s = c_mat * t[None, :] / rs[:, None]
         q_s = q / np.outer(t, t)
         r_s = r_mat / np.outer(rs, rs)
-        p_s = solve_discrete_are(a_s.T, c_s.T, q_s, r_s)
+        try:
+            p_s = solve_discrete_are(a_s.T, c_s.T, q_s, r_s)
+        except (ValueError, np.linalg.LinAlgError):
+            # scipy's balancing can leave the QZ reordering too ill-conditioned (seen with
+            # the preview's 64 extra measurements on a rough spectrum); unbalanced, it solves
+            p_s = solve_discrete_are(a_s.T, c_s.T, q_s, r_s, balanced=False)
         p = p_s * np.outer(t, t)
         p = 0.5 * (p + p.T)
         s = c_mat @ p @ c_mat.T + r_mat
