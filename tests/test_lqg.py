@@ -166,3 +166,18 @@ def test_preview_lqg_uses_the_preview() -> None:
                     np.mean([m.rms_acc_lateral for m in ms]))
     assert rms["sensors_preview"][0] < 0.7 * rms["sensors"][0]
     assert rms["sensors_preview"][1] < 0.7 * rms["sensors"][1]
+
+
+def test_guideway_feedforward_from_the_filters_own_estimate() -> None:
+    """With ``guideway_feedforward`` the LQG acts on the guideway line its filter estimates
+    from the gap sensors (no preview observation): its RMS falls well below the plain
+    LQG's (measured on 10 s: 0.19-0.24 against 0.48-0.68 mm/s^2 vertical)."""
+    kw = {**BASE, "duration_s": 5.0, "observation": "sensors"}
+    rms = []
+    for ff in (False, True):
+        w = LQGWeights(*LQR_W, model_acc_noise_m_s2=1e-5, guideway_feedforward=ff)
+        ctl = LQGController(make_settings(**kw), w)
+        ms = run_episodes(ctl.act, SEEDS, kw, reset=ctl.reset)
+        assert not any(m.terminated for m in ms)
+        rms.append(np.mean([m.rms_acc_vertical for m in ms]))
+    assert rms[1] < 0.6 * rms[0], rms

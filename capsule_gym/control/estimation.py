@@ -77,6 +77,10 @@ class LQGWeights:
     or damper differs from the model feels exactly such a force (the error's share of the
     suspension force, acting where the actuators act); the filter then explains it instead
     of misreading it as motion. The controller does not act on it (the LQR's own gain).
+    ``guideway_feedforward``: the plain LQG also acts on its estimate of the guideway delay
+    line (the preview LQR's second gain on the line the front bogie's gap sensors have
+    measured), the certainty-equivalent control of the plant with its guideway model;
+    False: the LQR's gain on the vehicle's states only.
     """
 
     force_weight: float
@@ -84,6 +88,7 @@ class LQGWeights:
     model_acc_noise_m_s2: float = 1e-4
     guideway_scale: float = 1.0
     disturbance_force_N: float = 0.0
+    guideway_feedforward: bool = False
     speeds_kmh: tuple[float, ...] = (300.0, 450.0, 600.0, 750.0, 900.0)
     tuned_rms_mm_s2: tuple[float, float] | None = None
 

@@ -53,7 +53,7 @@ class LQGDesign:
         ns, nz = m.A.shape[0], m.n_plant
         # u = -K s over the whole filter state
         self.K = np.zeros((m.B.shape[1], ns))
-        if preview:
+        if preview or weights.guideway_feedforward:
             # the preview LQR's delay line is the filter's (both from estimation.delay_line)
             kx, kw, _ = preview_lqr_gain(settings, speed_kmh, lqr_weights(weights))
             self.K[:, :nz] = kx
