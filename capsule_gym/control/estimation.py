@@ -384,8 +384,8 @@ class SteadyStateKalman:
         try:
             p_s = solve_discrete_are(a_s.T, c_s.T, q_s, r_s)
         except (ValueError, np.linalg.LinAlgError):
-            # scipy's balancing can leave the QZ reordering too ill-conditioned (seen with
-            # the preview's 64 extra measurements on a rough spectrum); unbalanced, it solves
+            # scipy's balancing can leave the QZ reordering too far from Schur form (design B's
+            # preview filter on german-low); the unbalanced pencil solves the same equation
             p_s = solve_discrete_are(a_s.T, c_s.T, q_s, r_s, balanced=False)
         p = p_s * np.outer(t, t)
         p = 0.5 * (p + p.T)

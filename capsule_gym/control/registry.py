@@ -34,9 +34,6 @@ from .controllers import (
 )
 from .lqg import LQGController, PreviewLQGController, RobustLQRController
 
-#: the Stable-Baselines3 algorithms a learned controller is trained with
-ALGOS: tuple[str, ...] = ("sac", "ppo", "td3")
-
 
 @dataclass(frozen=True)
 class ControllerSpec:
@@ -113,7 +110,7 @@ CONTROLLERS: tuple[ControllerSpec, ...] = (
     ControllerSpec("policy", None, None, policy_folder="{design}"),
     ControllerSpec("policy_preview", None, None, policy_folder="{design}_preview"),
     # output feedback on the vehicle's sensors (Kalman filter + LQR), and the weights tuned
-    # against the vehicle variation (agents/tune_lqg.py)
+    # against the vehicle variation (tools/regenerate/tune_lqg.py)
     ControllerSpec("lqg", LQGController, "sensors", gains=("lqg",)),
     ControllerSpec("preview_lqg", PreviewLQGController, "sensors_preview",
                    gains=("preview_lqg",)),

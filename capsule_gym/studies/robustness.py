@@ -7,7 +7,7 @@ nominal-designed LQR-family controllers (:func:`capsule_gym.control.lqg.closed_l
 preset (:mod:`capsule_gym.envs.variation`, its model parameters' extremes); per vehicle the
 largest |eigenvalue| and its growth rate ln|lambda| * f_control (1/s: > 0 is a mode that
 grows, a drift to a stroke limit). The nonlinear counterpart, issue 22's robustness table,
-is ``agents/robustness_table.py``.
+is ``tools/measure/robustness_table.py``.
 
 ``python -m capsule_gym.studies.robustness stability [--variation model]
 [--out results/robustness]`` writes ``stability.md`` and ``stability.json``.

@@ -18,7 +18,7 @@ A coarse, small search (2 cores shared; the numbers below are all of it):
 Tuning runs: 600 km/h, ``paper``, coil ripple on, ``DURATION_S`` episodes, seeds ``SEEDS``
 (disjoint from the benchmark's held-out seeds 900000+ and the training seeds).
 
-Usage: python agents/tune_lqg.py [--designs A,B,C] [--only nominal|robust] [--dry-run]
+Usage: python tools/regenerate/tune_lqg.py [--designs A,B,C] [--only nominal|robust] [--dry-run]
 """
 
 from __future__ import annotations
@@ -66,15 +66,15 @@ TUNING_VEHICLES = (
 KEYS = ("lqg", "preview_lqg", "robust_lqr", "robust_lqg", "robust_preview_lqg")
 HEADER = {
     "lqg": "# lqg: LQR weights of lqr, filter model noise from MODEL_NOISE by nominal comfort "
-           "(agents/tune_lqg.py).",
+           "(tools/regenerate/tune_lqg.py).",
     "preview_lqg": "# preview_lqg: preview_lqr's weights, filter model noise as lqg's search "
-                   "(agents/tune_lqg.py).",
+                   "(tools/regenerate/tune_lqg.py).",
     "robust_lqr": "# robust_lqr: force x stroke weight grid, stable at every tuning-box corner, "
-                  "best worst tuning vehicle (agents/tune_lqg.py).",
+                  "best worst tuning vehicle (tools/regenerate/tune_lqg.py).",
     "robust_lqg": "# robust_lqg: the same search with disturbance-force states in the filter "
-                  "(agents/tune_lqg.py).",
+                  "(tools/regenerate/tune_lqg.py).",
     "robust_preview_lqg": "# robust_preview_lqg: robust_lqg's weights with the preview "
-                          "(agents/tune_lqg.py).",
+                          "(tools/regenerate/tune_lqg.py).",
 }
 
 

@@ -14,7 +14,7 @@ Procedure (reproducible, no hand-picked constants):
   one with the lowest comfort cost (mean of vertical^2 + lateral^2 RMS);
 * preview LQR (``full_preview`` observations): the same sweep for its own weights.
 
-Usage: python agents/tune_classical.py [--designs A,B,C] [--dry-run]
+Usage: python tools/regenerate/tune_classical.py [--designs A,B,C] [--dry-run]
 """
 
 from __future__ import annotations
@@ -106,16 +106,18 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--dry-run", action="store_true")
     args = ap.parse_args(argv)
     path = Path(config_dir()) / "controllers.yaml"
-    # the entries other scripts tune (agents/tune_lqg.py) and their header lines are kept
+    # the entries other scripts tune (tools/regenerate/tune_lqg.py) and their header lines
+    # are kept
     old = path.read_text() if path.is_file() else ""
     kept = load_yaml(path) if old else {}
     out = {d: {**kept.get(d, {}), **tune(d)} for d in args.designs.split(",")}
     out = {**kept, **out}
-    ours = ("# Written by agents/tune_classical.py", "# tuned_rms_mm_s2:", "# preview_lqr:")
+    ours = ("# Written by tools/regenerate/tune_classical.py", "# tuned_rms_mm_s2:",
+            "# preview_lqr:")
     others = "".join(ln + "\n" for ln in old.splitlines()
                      if ln.startswith("#") and not ln.startswith(ours))
-    header = ("# Written by agents/tune_classical.py (procedure in its docstring): tuning seeds "
-              f"{list(SEEDS)}, {SPEED:g} km/h, 30 s, irregularity 'paper'.\n"
+    header = ("# Written by tools/regenerate/tune_classical.py (procedure in its docstring): "
+              f"tuning seeds {list(SEEDS)}, {SPEED:g} km/h, 30 s, irregularity 'paper'.\n"
               "# tuned_rms_mm_s2: [vertical, lateral] mean RMS carbody acceleration at the "
               "chosen gains.\n"
               "# preview_lqr: the preview LQR's weights (optional; absent = the LQR's).\n")
