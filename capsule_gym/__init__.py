@@ -10,7 +10,13 @@ Importing the package registers ``CapsuleEDS-v0`` (idempotently)::
 
 from __future__ import annotations
 
-__version__ = "0.1.0"
+from importlib.metadata import PackageNotFoundError
+from importlib.metadata import version as _version
+
+try:  # one place: pyproject.toml's version, through the installed metadata
+    __version__: str = _version("capsule-gym")
+except PackageNotFoundError:  # pragma: no cover - run from a source tree never installed
+    __version__ = "0+unknown"
 
 ENV_ID = "CapsuleEDS-v0"
 

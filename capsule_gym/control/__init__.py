@@ -1,8 +1,9 @@
 """Controllers and how they are made: classical controllers, trained policies, training.
 
 Owns the classical controllers and their gains (:mod:`.controllers`: passive, skyhook,
-LQR), trained policies (:mod:`.policy`: loading, checks against the env, the controller
-wrapper), residual policies on the LQR (:mod:`.residual`, and their SB3 wrapper
+LQR), trained policies (:mod:`.policy_format`: the safe file format and its checks against
+the env; :mod:`.sb3_export`: SB3 models to that format; :mod:`.policy`: running one, the
+controller wrapper), residual policies on the LQR (:mod:`.residual`, and their SB3 wrapper
 :mod:`.residual_sb3`), Stable-Baselines3 training (:mod:`.training`, with the regularised
 TD3 of :mod:`.td3` and the training reward's RMS shaping of :mod:`.shaping` and
 :mod:`.shaping_sb3`) and the episode metrics that evaluate any controller

@@ -23,6 +23,7 @@ import csv
 import io
 import math
 import multiprocessing
+import sys
 import time
 from collections.abc import Callable, Iterable, Mapping, Sequence
 from concurrent.futures import ProcessPoolExecutor
@@ -233,9 +234,31 @@ def _run_cell(cell: _Cell) -> list[EpisodeMetrics]:
     return run_episodes(ctl.act, cell.seeds, kw, reset=ctl.reset)
 
 
-def _one_thread() -> None:
-    # a worker steps small batches; the processes, not the core's threads, share the cores
-    core.set_threads(1)
+#: environment variables that size the thread pools of the numerical libraries a worker
+#: loads (OpenMP for torch's intra-op pool, MKL / OpenBLAS for numpy's BLAS); set in each
+#: spawned worker before it imports them, so that ``jobs`` workers never start more threads
+#: than the cores they share
+_POOL_VARS = ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "OPENBLAS_NUM_THREADS")
+
+
+def worker_threads(jobs: int, cores: int | None = None) -> int:
+    """Threads each of ``jobs`` processes running side by side may use on ``cores`` cores
+    (default: the core's thread count, :func:`capsule_gym.physics.core.threads`):
+    ``cores // jobs``, at least 1."""
+    return max(1, (core.threads() if cores is None else cores) // max(1, jobs))
+
+
+def _init_worker(n_threads: int) -> None:
+    """Initializer of a spawned benchmark worker: its share of the cores for the core's
+    threads, torch's intra-op pool and BLAS (a worker steps small batches and runs a small
+    MLP, where extra threads only contend with the other workers)."""
+    import os
+
+    for var in _POOL_VARS:
+        os.environ[var] = str(n_threads)
+    core.set_threads(min(n_threads, core.max_threads()))
+    if "torch" in sys.modules:  # pragma: no cover - spawned workers import it later
+        sys.modules["torch"].set_num_threads(n_threads)
 
 
 def _run_cells(cells: Sequence[_Cell], jobs: int, bar: Callable[[str], None]
@@ -253,10 +276,18 @@ def _run_cells(cells: Sequence[_Cell], jobs: int, bar: Callable[[str], None]
         return out
 
     if jobs == 1:
-        return collect(map(_run_cell, cells))
+        torch = sys.modules.get("torch")  # loaded by the policies' check, if any ran
+        saved = torch.get_num_threads() if torch is not None else None
+        try:
+            if torch is not None:  # a small MLP on a few vehicles: one thread is fastest,
+                torch.set_num_threads(1)  # and an idle pool would contend with the core's
+            return collect(map(_run_cell, cells))
+        finally:
+            if torch is not None and saved is not None:
+                torch.set_num_threads(saved)
     ctx = multiprocessing.get_context("spawn")
-    with ProcessPoolExecutor(max_workers=jobs, mp_context=ctx,
-                             initializer=_one_thread) as pool:
+    with ProcessPoolExecutor(max_workers=jobs, mp_context=ctx, initializer=_init_worker,
+                             initargs=(worker_threads(jobs),)) as pool:
         return collect(pool.map(_run_cell, cells))
 
 

@@ -1,0 +1,182 @@
+"""Stable-Baselines3 models to and from the safe policy format (:mod:`.policy_format`).
+
+:func:`export_policy` writes an SB3 model's deterministic actor (and its VecNormalize
+observation statistics) as ``policy.safetensors`` + ``policy.json``; :func:`load_sb3` loads
+SB3's own pickled files, which RUNS CODE they carry (:data:`~.policy_format.PICKLE_WARNING`:
+trusted files only); :func:`convert_sb3_policy` turns such a folder into the safe format once.
+"""
+
+from __future__ import annotations
+
+import json
+import pickle
+import zipfile
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ..config import ConfigError
+from ..io import write_atomic, write_bytes
+from .policy_format import (
+    ACTIVATIONS,
+    ALGOS,
+    POLICY_FILE,
+    POLICY_FORMAT,
+    POLICY_FORMAT_VERSION,
+    WEIGHTS_FILE,
+    is_sb3_zip,
+    read_meta,
+    sb3_zip_files,
+)
+
+
+def algo_class(algo: str) -> Any:
+    """The Stable-Baselines3 class of ``algo``."""
+    if algo not in ALGOS:
+        raise ConfigError(f"algo: {algo!r} is not known; allowed values: " + ", ".join(ALGOS))
+    import stable_baselines3 as sb3
+
+    from .td3 import RegularisedTD3  # SB3's TD3 plus an optional actor penalty
+
+    return {"sac": sb3.SAC, "ppo": sb3.PPO, "td3": RegularisedTD3}[algo]
+
+
+
+def _layers_of(model: Any) -> tuple[list[tuple[str, Any]], str]:
+    """The deterministic actor of an SB3 model as (op, module) pairs, and its output
+    transform ("clip" or "unscale"), exactly as ``predict(deterministic=True)`` runs it."""
+    import torch.nn as nn
+    from stable_baselines3.common.torch_layers import FlattenExtractor
+
+    pol = model.policy
+    if getattr(model, "use_sde", False):
+        raise ConfigError("policy: gSDE policies cannot be exported (use_sde=True)")
+    ops: list[tuple[str, Any]] = []
+
+    def add(mod: Any) -> None:
+        if isinstance(mod, nn.Sequential):
+            for m in mod:
+                add(m)
+        elif isinstance(mod, nn.Linear):
+            ops.append(("linear", mod))
+        elif type(mod).__name__ in ACTIVATIONS:
+            ops.append((type(mod).__name__, mod))
+        elif isinstance(mod, nn.Flatten | nn.Identity):
+            return
+        else:
+            raise ConfigError(f"policy: layer {type(mod).__name__} cannot be exported")
+
+    if hasattr(pol, "mlp_extractor"):  # PPO / A2C ActorCriticPolicy
+        feats = pol.pi_features_extractor if hasattr(pol, "pi_features_extractor") \
+            else pol.features_extractor
+        if not isinstance(feats, FlattenExtractor):
+            raise ConfigError("policy: only flat (MLP) observations can be exported")
+        add(pol.mlp_extractor.policy_net)
+        add(pol.action_net)
+    else:  # SAC / TD3 actor
+        actor = pol.actor
+        if not isinstance(actor.features_extractor, FlattenExtractor):
+            raise ConfigError("policy: only flat (MLP) observations can be exported")
+        if hasattr(actor, "latent_pi"):  # SAC: tanh of the Gaussian mean
+            add(actor.latent_pi)
+            add(actor.mu)
+            ops.append(("Tanh", nn.Tanh()))
+        else:  # TD3: mu ends in Tanh
+            add(actor.mu)
+    return ops, ("unscale" if pol.squash_output else "clip")
+
+
+def _norm_record(norm: Any) -> dict[str, Any] | None:
+    if norm is None or not getattr(norm, "norm_obs", True):
+        return None
+    rms = norm.obs_rms
+    return {"mean": np.asarray(rms.mean, dtype=np.float64).tolist(),
+            "var": np.asarray(rms.var, dtype=np.float64).tolist(),
+            "epsilon": float(norm.epsilon), "clip_obs": float(norm.clip_obs)}
+
+
+def export_policy(model: Any, norm: Any, out: str | Path) -> None:
+    """Write ``policy.safetensors`` and ``policy.json`` for an SB3 model (and its
+    VecNormalize, or None) into ``out``, atomically."""
+    from safetensors.torch import save
+
+    out = Path(out)
+    ops, output = _layers_of(model)
+    tensors: dict[str, Any] = {}
+    layers: list[dict[str, Any]] = []
+    for i, (op, mod) in enumerate(ops):
+        if op == "linear":
+            w, b = f"layer{i}.weight", f"layer{i}.bias"
+            tensors[w] = mod.weight.detach().cpu().contiguous()
+            entry: dict[str, Any] = {"op": "linear", "in": int(mod.in_features),
+                                     "out": int(mod.out_features), "weight": w}
+            if mod.bias is not None:
+                tensors[b] = mod.bias.detach().cpu().contiguous()
+                entry["bias"] = b
+            layers.append(entry)
+        else:
+            layers.append({"op": op})
+    space = model.action_space
+    spec = {
+        "format": POLICY_FORMAT, "version": POLICY_FORMAT_VERSION,
+        "obs_dim": int(model.observation_space.shape[0]),
+        "action_dim": int(space.shape[0]),
+        "action_low": np.asarray(space.low, dtype=np.float64).tolist(),
+        "action_high": np.asarray(space.high, dtype=np.float64).tolist(),
+        "action_dtype": str(space.dtype),
+        "layers": layers, "output": output,
+        "normalization": _norm_record(norm),
+        "exported_from": f"stable-baselines3 {type(model).__name__}",
+    }
+    write_bytes(out / WEIGHTS_FILE, save(tensors))
+    write_atomic(out / POLICY_FILE, json.dumps(spec, indent=1) + "\n")
+
+
+def load_sb3(run: str | Path, model_file: str = "model.zip",
+             norm_file: str = "vecnormalize.pkl") -> tuple[Any, Any]:
+    """Load an SB3 model and its VecNormalize pickle (None if there is none) from a policy
+    folder, or from an SB3 ``.zip`` with the ``vecnormalize.pkl`` found beside it
+    (:func:`~.policy_format.sb3_zip_files`). RUNS CODE from the files: only for files from
+    a trusted source (see :data:`~.policy_format.PICKLE_WARNING`)."""
+    run = Path(run)
+    meta = read_meta(run)
+    cls = algo_class(meta.get("algo", ""))
+    vn: Path | None
+    if is_sb3_zip(run):
+        model_path, vn = run, sb3_zip_files(run)["vecnormalize"]
+    else:
+        model_path, vn = run / model_file, run / norm_file
+    try:
+        model = cls.load(str(model_path), device="cpu")
+    except (zipfile.BadZipFile, ValueError, KeyError, RuntimeError, EOFError, OSError,
+            pickle.UnpicklingError) as exc:
+        raise ConfigError(f"policy: {model_path} is corrupt or not an SB3 "
+                          f"{meta.get('algo')} model ({type(exc).__name__})") from None
+    norm = None
+    if vn is not None and vn.is_file():
+        try:
+            with vn.open("rb") as fh:
+                norm = pickle.load(fh)  # noqa: S301 (trusted, explicit opt-in)
+        except (pickle.UnpicklingError, EOFError, AttributeError, ValueError) as exc:
+            raise ConfigError(f"policy: {vn} is corrupt ({type(exc).__name__})") from None
+        if not hasattr(norm, "obs_rms"):
+            raise ConfigError(f"policy: {vn} is not a VecNormalize ({type(norm).__name__})")
+    return model, norm
+
+
+def convert_sb3_policy(src: str | Path, dst: str | Path | None = None) -> Path:
+    """Convert an SB3 policy folder (``model.zip``, ``vecnormalize.pkl``, ``meta.json``)
+    into the safe format in ``dst`` (default: in place). A trusted migration: it unpickles
+    the SB3 files once."""
+    src = Path(src)
+    dst = Path(dst) if dst is not None else src
+    model, norm = load_sb3(src)
+    export_policy(model, norm, dst)
+    if dst != src:
+        for f in ("meta.json", "config.yml"):
+            if (src / f).is_file():
+                write_bytes(dst / f, (src / f).read_bytes())
+    return dst
+
+
