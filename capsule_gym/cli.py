@@ -2,8 +2,16 @@
 
 Physics: ``forces`` (Tables 2 and 3 beside the model), ``equilibrium``, ``modes``,
 ``simulate`` (one passive run). Studies: ``reproduce`` (the paper's figures and claims
-C1-C8), ``benchmark`` (passive against active suspension). Control: ``train`` (SB3),
-``sweep`` (Ray Tune grid), ``hpo`` (Optuna search).
+C1-C8), ``benchmark`` (passive against active suspension), ``evaluate`` (one policy with the
+benchmark's metrics). Control: ``train`` (SB3), ``sweep`` (Ray Tune grid), ``hpo`` (Optuna
+search).
+
+Conventions: an option in the singular takes one value (``--design A``, ``--speed-kmh 600``,
+``--seed 0``), in the plural a comma-separated list (``--designs A,B``, ``--speeds-kmh
+300,600``); units are in the names; ``--config`` (overrides of the shipped configs) is taken
+by every command that builds a model or an env (``equilibrium``, ``modes``, ``simulate``,
+``reproduce``, ``benchmark``, ``evaluate``, ``train``). A closed pipe ends quietly (status
+141), Ctrl-C with one line (status 130).
 
 Every user error (bad design, speed, preset, config) ends as one line on stderr naming the
 argument and the allowed values, with exit status 2; never a traceback.
@@ -179,10 +187,30 @@ def cmd_reproduce(args: argparse.Namespace) -> int:
     from .studies.reproduce import run_reproduction
 
     check_out(args.out)
-    info = run_reproduction(Path(args.out), duration_s=args.duration_s, seed=args.seed,
-                            irregularity=args.irregularity, config=args.config)
-    print(f"wrote {info['report']}")
+    run_reproduction(Path(args.out), duration_s=args.duration_s, seed=args.seed,
+                     irregularity=args.irregularity, config=args.config)  # says what it wrote
     return 0
+
+
+def _env_config(path: str | None) -> dict[str, Any] | None:
+    """The ``--config`` file as a mapping (one-line errors; its sections are checked where
+    an env is built)."""
+    from .config import load_yaml
+
+    return None if path is None else load_yaml(path)
+
+
+def _named_paths(entries: Sequence[str] | None) -> dict[str, str]:
+    """``--policy NAME=PATH`` entries as name -> path (one-line errors)."""
+    out: dict[str, str] = {}
+    for text in entries or ():
+        name, sep, path = text.partition("=")
+        if not sep or not name.strip() or not path.strip():
+            raise ConfigError(f"policy: expected NAME=PATH, got {text!r}")
+        if name.strip() in out:
+            raise ConfigError(f"policy: the name {name.strip()!r} is given twice")
+        out[name.strip()] = path.strip()
+    return out
 
 
 def cmd_benchmark(args: argparse.Namespace) -> int:
@@ -198,9 +226,9 @@ def cmd_benchmark(args: argparse.Namespace) -> int:
     from .studies.benchmark import CONTROLLERS
 
     try:
-        speeds = [float(x) for x in _list(args.speeds, "speeds")]
+        speeds = [float(x) for x in _list(args.speeds, "speeds-kmh")]
     except ValueError:
-        raise ConfigError(f"speeds: expected numbers in km/h, got {args.speeds!r}") from None
+        raise ConfigError(f"speeds-kmh: expected numbers in km/h, got {args.speeds!r}") from None
     designs = _list(args.designs, "designs")
     controllers = _list(args.controllers, "controllers")
     for c in controllers:
@@ -212,14 +240,17 @@ def cmd_benchmark(args: argparse.Namespace) -> int:
         controllers.insert(0, "passive")
         print("capsule-gym benchmark: note: added passive, the reference the others are "
               "compared with", file=sys.stderr)
-    if args.seeds < 2:
-        raise ConfigError(f"seeds: need at least 2 held-out seeds for a confidence interval, "
-                          f"got {args.seeds}")
+    if args.episodes < 2:
+        raise ConfigError(f"episodes: need at least 2 held-out seeds for a confidence "
+                          f"interval, got {args.episodes}")
+    config = _env_config(args.config)
     for d in designs:  # every cell's env arguments, checked before the first episode
         for v in speeds:
             make_settings(design=d, speed_kmh=v, irregularity="paper", control="passive",
+                          config=config,
                           **({} if args.duration_s is None else
                              {"duration_s": args.duration_s}))
+    policies = _named_paths(args.policies)
     check_out(args.out)
     from .studies.benchmark import SCENARIOS
 
@@ -228,11 +259,38 @@ def cmd_benchmark(args: argparse.Namespace) -> int:
         if sc not in SCENARIOS:
             raise ConfigError(f"scenarios: {sc!r} is not known; allowed values: "
                               + ", ".join(SCENARIOS))
+    say = (lambda msg: print(msg, file=sys.stderr)) if args.json else print
     info = run_benchmark(args.out, designs=designs, speeds=speeds, scenarios=scenarios,
-                         n_seeds=args.seeds, controllers=controllers,
-                         duration_s=args.duration_s, policy_dir=args.policy_dir, progress=print,
-                         allow_pickle=args.allow_pickle, jobs=args.jobs)
-    print(f"wrote {info['md']}")
+                         n_seeds=args.episodes, controllers=controllers,
+                         duration_s=args.duration_s, policy_dir=args.policy_dir, progress=say,
+                         allow_pickle=args.allow_pickle, jobs=args.jobs, policies=policies,
+                         config=config)
+    if args.json:
+        print(Path(info["json"]).read_text(), end="")
+    else:
+        print(f"wrote {info['md']}, {Path(info['csv']).name}, {Path(info['json']).name} and "
+              "the plots")
+    return 0
+
+
+def cmd_evaluate(args: argparse.Namespace) -> int:
+    from .studies.policy_eval import evaluate, format_summary
+
+    if args.video is not None:
+        check_out(args.video, "--video")
+    scenario: dict[str, Any] = {"speed_kmh": args.speed_kmh, "irregularity": args.irregularity,
+                                "coil_ripple": True}
+    if args.duration_s is not None:
+        scenario["duration_s"] = args.duration_s
+    config = _env_config(args.config)
+    if config is not None:
+        scenario["config"] = config
+    result = evaluate(args.policy, episodes=args.episodes, seed=args.seed, design=args.design,
+                      allow_pickle=args.allow_pickle, video=args.video, **scenario)
+    if args.json:
+        _print_json(result)
+    else:
+        print(format_summary(result))
     return 0
 
 
@@ -240,7 +298,7 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     from .studies.sweep import run_sweep
 
     check_out(args.out)
-    info = run_sweep(args.config, args.out, address=args.address,
+    info = run_sweep(args.sweep_file, args.out, address=args.address,
                      cpus_per_trial=args.cpus_per_trial, name=args.name)
     return 1 if info["errors"] else 0
 
@@ -277,8 +335,10 @@ def cmd_train(args: argparse.Namespace) -> int:
 
     check_design(args.design)
     out = args.out or f"runs/{args.algo}_{args.design}_seed{args.seed}"
+    config = _env_config(args.config)
     check_out(out)
     run = train(args.algo, args.design, out, seed=args.seed, timesteps=args.timesteps,
+                env_overrides=None if config is None else {"config": config},
                 conf_file=args.conf_file, progress_bar=not args.no_progress,
                 eval_freq=args.eval_freq, checkpoint_freq=args.eval_freq,
                 n_eval_episodes=args.eval_episodes,
@@ -332,131 +392,289 @@ class _Parser(argparse.ArgumentParser):
         self.exit(2, f"{self.prog}: error: {message}\n")
 
 
+class _Formatter(argparse.ArgumentDefaultsHelpFormatter, argparse.RawDescriptionHelpFormatter):
+    """Help with every option's default (argparse's ``(default: ...)``; an option whose
+    default is None says in its text what it falls back to, a flag is off unless given) and
+    the descriptions' line breaks kept."""
+
+    def _get_help_string(self, action: argparse.Action) -> str | None:
+        if action.default is None or isinstance(action, argparse._StoreTrueAction):
+            return action.help
+        return super()._get_help_string(action)
+
+
+class _Deprecated(argparse.Action):
+    """An old spelling of an option: works, says which spelling replaces it, hidden from
+    ``--help``."""
+
+    def __init__(self, option_strings: Sequence[str], dest: str, new: str = "",
+                 **kwargs: Any) -> None:
+        kwargs["help"] = argparse.SUPPRESS
+        kwargs["default"] = argparse.SUPPRESS
+        super().__init__(option_strings, dest, **kwargs)
+        self.new = new
+
+    def __call__(self, parser: argparse.ArgumentParser, namespace: argparse.Namespace,
+                 values: Any, option_string: str | None = None) -> None:
+        print(f"{parser.prog}: note: {option_string} is deprecated; use {self.new}",
+              file=sys.stderr)
+        setattr(namespace, self.dest, values)
+
+
+#: the benchmark's controllers and scenarios (``capsule_gym.studies.benchmark.CONTROLLERS``
+#: and ``SCENARIOS``, kept here so that ``--help`` does not import the physics; a test keeps
+#: them equal: a controller added to the benchmark is added here too)
+BENCHMARK_CONTROLLERS: tuple[str, ...] = ("passive", "skyhook", "lqr", "preview_lqr", "policy",
+                                          "policy_preview")
+BENCHMARK_SCENARIOS: tuple[str, ...] = ("paper", "rough")
+#: levitation-coil designs (``capsule_gym.physics.params.DESIGNS``; a test keeps them equal)
+DESIGNS: tuple[str, ...] = ("A", "B", "C")
+
+
+def _irregularities() -> list[str]:
+    """Guideway presets of ``configs/irregularity.yaml`` (the ``--irregularity`` choices)."""
+    from .config import config_dir, load_yaml
+
+    return list(load_yaml(config_dir() / "irregularity.yaml"))
+
+
+def _version() -> str:
+    from . import ENV_ID, __version__
+
+    return f"capsule-gym {__version__} (environment {ENV_ID})"
+
+
+#: what ``--config`` holds wherever a command builds a model or an env
+CONFIG_HELP = ("YAML file of overrides of the shipped configs: sections design, vehicle, "
+               "simulation and env (configs/*.yaml)")
+
+
 def build_parser() -> argparse.ArgumentParser:
-    p = _Parser(prog="capsule-gym", description=__doc__.split("\n")[0])
-    sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser)
+    """The ``capsule-gym`` argument parser (docs/cli.md is generated from it)."""
+    p = _Parser(prog="capsule-gym", description=__doc__.split("\n")[0],
+                formatter_class=_Formatter)
+    p.add_argument("--version", action="version", version=_version())
+    sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser,
+                           metavar="COMMAND")
+    presets = _irregularities()
 
-    def common(sp: argparse.ArgumentParser, speed: float | None = 600.0,
-               design: bool = True) -> None:
-        if design:
-            sp.add_argument("--design", default="A", help="levitation-coil design: A, B or C")
-        if speed is not None:
-            sp.add_argument("--speed-kmh", dest="speed_kmh", type=_speed, default=speed,
-                            help="running speed in km/h")
-        sp.add_argument("--config", default=None,
-                        help="YAML file of overrides {design:, vehicle:, simulation:}")
-        sp.add_argument("--json", action="store_true", help="print JSON")
+    def command(name: str, help: str, description: str | None = None) -> argparse.ArgumentParser:
+        return sub.add_parser(name, help=help, description=description or help,
+                              formatter_class=_Formatter)
 
-    sp = sub.add_parser("forces", help="Tables 2 and 3 of the paper beside the model")
-    sp.add_argument("--json", action="store_true", help="print JSON rows")
+    def design(sp: argparse.ArgumentParser) -> None:
+        sp.add_argument("--design", default="A", choices=DESIGNS,
+                        help="levitation-coil design of the paper")
+
+    def speed(sp: argparse.ArgumentParser, default: float) -> None:
+        sp.add_argument("--speed-kmh", dest="speed_kmh", type=_speed, default=default,
+                        help="running speed in km/h")
+
+    def config(sp: argparse.ArgumentParser) -> None:
+        sp.add_argument("--config", default=None, help=CONFIG_HELP)
+
+    def json_flag(sp: argparse.ArgumentParser, what: str = "print JSON instead of text"
+                  ) -> None:
+        sp.add_argument("--json", action="store_true", help=what)
+
+    def duration(sp: argparse.ArgumentParser) -> None:
+        sp.add_argument("--duration-s", dest="duration_s", type=_positive, default=None,
+                        help="episode length in s (default: the env's, configs/env.yaml)")
+
+    def irregularity(sp: argparse.ArgumentParser) -> None:
+        sp.add_argument("--irregularity", default="paper", choices=presets, metavar="PRESET",
+                        help="guideway irregularity preset (configs/irregularity.yaml): "
+                             + ", ".join(presets))
+
+    def seed(sp: argparse.ArgumentParser, default: int = 0, what: str = "random seed") -> None:
+        sp.add_argument("--seed", type=_seed, default=default, help=what)
+
+    def allow_pickle(sp: argparse.ArgumentParser) -> None:
+        sp.add_argument("--allow-pickle", dest="allow_pickle", action="store_true",
+                        help="also load SB3 model.zip / vecnormalize.pkl files. These are "
+                             "pickles: loading one runs any code it carries, so use this "
+                             "only for files from a source you trust")
+
+    sp = command("forces", "Tables 2 and 3 of the paper beside the model")
+    json_flag(sp, "print JSON rows")
     sp.set_defaults(func=cmd_forces)
 
-    sp = sub.add_parser("equilibrium", help="running height, stiffness, lift-off speed")
-    common(sp, 300.0)
+    sp = command("equilibrium", "running height, stiffness, lift-off speed")
+    design(sp)
+    speed(sp, 300.0)
+    config(sp)
+    json_flag(sp)
     sp.set_defaults(func=cmd_equilibrium)
 
-    sp = sub.add_parser("modes", help="modes of the linearised capsule")
-    common(sp, 600.0)
+    sp = command("modes", "modes of the linearised capsule")
+    design(sp)
+    speed(sp, 600.0)
+    config(sp)
+    json_flag(sp)
     sp.set_defaults(func=cmd_modes)
 
-    sp = sub.add_parser("simulate", help="one passive run; summary and time histories")
-    common(sp, 600.0)
-    sp.add_argument("--duration-s", dest="duration_s", type=_positive, default=None,
-                    help="run length in s (default: the env's, configs/env.yaml)")
-    sp.add_argument("--seed", type=_seed, default=0)
-    sp.add_argument("--irregularity", default="paper", help="irregularity preset name")
+    sp = command("simulate", "one passive run; summary and time histories")
+    design(sp)
+    speed(sp, 600.0)
+    duration(sp)
+    seed(sp)
+    irregularity(sp)
     sp.add_argument("--coil-ripple", dest="coil_ripple", type=_bool, default=None,
-                    help="on/off (default: configs/simulation.yaml)")
+                    metavar="on|off", help="coil ripple (default: configs/simulation.yaml)")
     sp.add_argument("--out", default=None, help="folder for summary.json and timeseries.csv")
+    config(sp)
+    json_flag(sp)
     sp.set_defaults(func=cmd_simulate)
 
-    sp = sub.add_parser("reproduce", help="the paper's Figs. 18-25 and claims C1-C8")
+    sp = command("reproduce", "the paper's Figs. 18-25 and claims C1-C8")
     sp.add_argument("--out", default="reproduction", help="output folder")
-    sp.add_argument("--duration-s", dest="duration_s", type=_positive, default=None,
-                    help="run length in s (default: the env's, configs/env.yaml)")
-    sp.add_argument("--seed", type=_seed, default=0)
-    sp.add_argument("--irregularity", default="paper")
-    sp.add_argument("--config", default=None)
+    duration(sp)
+    seed(sp)
+    irregularity(sp)
+    config(sp)
     sp.set_defaults(func=cmd_reproduce)
 
-    sp = sub.add_parser("benchmark", help="passive vs skyhook vs LQR vs trained policies")
+    sp = command("benchmark", "passive vs classical controllers vs trained policies",
+                 "Passive against active suspension on held-out seeds: per scenario, design "
+                 "and speed,\nthe benchmark's metrics with 95 % confidence intervals, written "
+                 "to --out as\nbenchmark.md, benchmark.csv, benchmark.json and plots.")
     sp.add_argument("--out", default="benchmark", help="output folder")
-    sp.add_argument("--designs", default="A,B,C")
-    sp.add_argument("--speeds", default="300,600,900", help="km/h, comma-separated")
-    sp.add_argument("--seeds", type=_positive_int, default=5,
-                    help="number of held-out seeds (>= 2)")
-    sp.add_argument("--controllers",
-                    default="passive,skyhook,lqr,preview_lqr,policy,policy_preview")
-    sp.add_argument("--scenarios", default="paper,rough",
-                    help="paper (the calibrated guideway, at --speeds) and/or rough (German "
-                         "low interference, full band, 600 km/h)")
-    sp.add_argument("--duration-s", dest="duration_s", type=_positive, default=None,
-                    help="run length in s (default: the env's, configs/env.yaml)")
+    sp.add_argument("--designs", default="A,B,C",
+                    help="designs, comma-separated: " + ", ".join(DESIGNS))
+    sp.add_argument("--speeds-kmh", dest="speeds", default="300,600,900",
+                    help="speeds of the paper scenario in km/h, comma-separated")
+    sp.add_argument("--speeds", dest="speeds", action=_Deprecated, new="--speeds-kmh")
+    sp.add_argument("--episodes", dest="episodes", type=_positive_int, default=5,
+                    help="episodes per cell, one per held-out seed (>= 2)")
+    sp.add_argument("--seeds", dest="episodes", type=_positive_int, action=_Deprecated,
+                    new="--episodes")
+    sp.add_argument("--controllers", default=",".join(BENCHMARK_CONTROLLERS),
+                    help="rows, comma-separated: " + ", ".join(BENCHMARK_CONTROLLERS))
+    sp.add_argument("--policy", dest="policies", action="append", default=None,
+                    metavar="NAME=PATH",
+                    help="a further row NAME: a policy folder (meta.json), an SB3 .zip (with "
+                         "--allow-pickle) or a folder of <design>/ policies; repeatable")
+    sp.add_argument("--scenarios", default=",".join(BENCHMARK_SCENARIOS),
+                    help="comma-separated: paper (the calibrated guideway, at --speeds-kmh) "
+                         "and/or rough (German low interference, full band, 600 km/h)")
+    duration(sp)
     sp.add_argument("--policy-dir", dest="policy_dir", default=None,
-                    help="folder with <design>/policy.json and policy.safetensors (default: "
-                         "the shipped policies/)")
-    sp.add_argument("--allow-pickle", dest="allow_pickle", action="store_true",
-                    help="also load SB3 model.zip / vecnormalize.pkl policy folders. These are "
-                         "pickles: loading one runs any code it carries, so use this only "
-                         "for folders from a source you trust")
+                    help="folder with <design>/ and <design>_preview/ policies for the policy "
+                         "and policy_preview rows (default: the shipped policies/)")
+    allow_pickle(sp)
     sp.add_argument("--jobs", type=_positive_int, default=None,
-                    help="processes the cells run in (default: CAPSULE_GYM_THREADS, else "
-                         "all cores; 1: this process); the results do not depend on it")
+                    help="processes the cells run in (default: CAPSULE_GYM_THREADS, else all "
+                         "cores, for runs of 50k control steps or more; 1: this process); "
+                         "the results do not depend on it")
+    config(sp)
+    json_flag(sp, "print the tables and targets as JSON (benchmark.json) instead of text")
     sp.set_defaults(func=cmd_benchmark)
 
-    sp = sub.add_parser("sweep", help="grid of training runs on Ray Tune (resumes)")
-    sp.add_argument("--config", default="configs/sweeps/default.yml")
-    sp.add_argument("--out", default="runs/sweep")
-    sp.add_argument("--name", default="sweep", help="experiment name (resume key)")
-    sp.add_argument("--address", default=None, help="Ray cluster address (default: local)")
-    sp.add_argument("--cpus-per-trial", dest="cpus_per_trial", type=_positive, default=None)
-    sp.set_defaults(func=cmd_sweep)
+    sp = command("evaluate", "run one policy; print the benchmark's metrics; record a video",
+                 "Run a policy (a shipped policy folder, a training run folder or its best/, "
+                 "or with\n--allow-pickle an SB3 .zip) with the settings it was trained with, "
+                 "one episode per\nseed, and print the benchmark's metrics (mean and 95 % "
+                 "confidence half-width).")
+    sp.add_argument("--policy", required=True, metavar="PATH",
+                    help="policy folder (e.g. policies/A, runs/sac_A_seed0/best) or SB3 .zip")
+    sp.add_argument("--episodes", type=_positive_int, default=5, help="episodes (seeds)")
+    seed(sp, 900_000, "first seed (900000: the benchmark's first held-out seed)")
+    sp.add_argument("--design", default=None, choices=DESIGNS,
+                    help="check that the policy is this design's (default: the policy's own)")
+    speed(sp, 600.0)
+    irregularity(sp)
+    duration(sp)
+    sp.add_argument("--video", default=None, metavar="DIR",
+                    help="also record the first episode as a video in DIR (needs moviepy)")
+    allow_pickle(sp)
+    config(sp)
+    json_flag(sp, "print the per-episode metrics and the summary as JSON")
+    sp.set_defaults(func=cmd_evaluate)
 
-    sp = sub.add_parser("hpo", help="Optuna hyperparameter search (TPE, median pruner)")
-    sp.add_argument("--algo", default="ppo", choices=ALGOS)
-    sp.add_argument("--design", default="A")
-    sp.add_argument("--trials", type=_positive_int, default=20)
-    sp.add_argument("--timesteps", type=_positive_int, default=100_000)
-    sp.add_argument("--storage", default=None,
-                    help="SQLAlchemy URL (default sqlite:///<out>/optuna.db)")
-    sp.add_argument("--study-name", dest="study_name", default=None)
-    sp.add_argument("--out", default="runs/hpo")
-    sp.add_argument("--write-yaml", dest="write_yaml", default=None,
-                    help="rl_zoo3 YAML for the best parameters (default <out>/<algo>_best.yml)")
-    sp.set_defaults(func=cmd_hpo)
-
-    sp = sub.add_parser("train", help="train an SB3 ride-comfort controller (resumes)")
-    sp.add_argument("--algo", default="sac", choices=ALGOS, help="sac, ppo or td3")
-    sp.add_argument("--design", default="A")
-    sp.add_argument("--seed", type=_seed, default=0)
+    sp = command("train", "train an SB3 ride-comfort controller (resumes)")
+    sp.add_argument("--algo", default="sac", choices=ALGOS, help="SB3 algorithm")
+    design(sp)
+    seed(sp)
     sp.add_argument("--timesteps", type=_positive_int, default=None,
-                    help="override n_timesteps of the hyperparameter file")
+                    help="environment steps (default: n_timesteps of the hyperparameter file; "
+                         "rounded up to whole rollouts)")
     sp.add_argument("--conf-file", dest="conf_file", default=None,
-                    help="rl_zoo3-format YAML (default configs/agents/<algo>.yml)")
+                    help="rl_zoo3-format YAML (default: configs/agents/<algo>.yml)")
     sp.add_argument("--out", default=None,
-                    help="run folder (default runs/<algo>_<design>_seed<seed>)")
-    sp.add_argument("--no-progress", dest="no_progress", action="store_true")
+                    help="run folder (default: runs/<algo>_<design>_seed<seed>)")
+    sp.add_argument("--no-progress", dest="no_progress", action="store_true",
+                    help="no progress bar")
     sp.add_argument("--eval-freq", dest="eval_freq", type=_positive_int, default=50_000,
                     help="steps between evaluations and checkpoints")
-    sp.add_argument("--eval-episodes", dest="eval_episodes", type=_positive_int, default=2)
+    sp.add_argument("--eval-episodes", dest="eval_episodes", type=_positive_int, default=2,
+                    help="episodes of each evaluation")
     sp.add_argument("--no-select", dest="no_select", action="store_true",
                     help="skip choosing the policy to ship (run/best) after training")
+    config(sp)
     sp.set_defaults(func=cmd_train)
+
+    sp = command("sweep", "grid of training runs on Ray Tune (resumes)")
+    sp.add_argument("--sweep-file", dest="sweep_file", default="configs/sweeps/default.yml",
+                    help="the sweep's YAML (grid, designs, seeds, timesteps)")
+    sp.add_argument("--config", dest="sweep_file", action=_Deprecated, new="--sweep-file")
+    sp.add_argument("--out", default="runs/sweep", help="output folder")
+    sp.add_argument("--name", default="sweep", help="experiment name (resume key)")
+    sp.add_argument("--address", default=None, help="Ray cluster address (default: local)")
+    sp.add_argument("--cpus-per-trial", dest="cpus_per_trial", type=_positive, default=None,
+                    help="CPUs per trial (default: the sweep file's)")
+    sp.set_defaults(func=cmd_sweep)
+
+    sp = command("hpo", "Optuna hyperparameter search (TPE, median pruner)")
+    sp.add_argument("--algo", default="ppo", choices=ALGOS, help="SB3 algorithm")
+    design(sp)
+    sp.add_argument("--trials", type=_positive_int, default=20, help="trials")
+    sp.add_argument("--timesteps", type=_positive_int, default=100_000,
+                    help="environment steps per trial")
+    sp.add_argument("--storage", default=None,
+                    help="SQLAlchemy URL (default: sqlite:///<out>/optuna.db)")
+    sp.add_argument("--study-name", dest="study_name", default=None,
+                    help="Optuna study name (resume key; None: <algo>_<design>)")
+    sp.add_argument("--out", default="runs/hpo", help="output folder")
+    sp.add_argument("--write-yaml", dest="write_yaml", default=None,
+                    help="rl_zoo3 YAML for the best parameters (default: <out>/<algo>_best.yml)")
+    sp.set_defaults(func=cmd_hpo)
     return p
+
+
+def _quiet_broken_pipe() -> int:
+    """After a reader closed stdout (``capsule-gym modes | head -c 1``): point stdout at
+    devnull, so that the interpreter's final flush does not raise again; exit status 141
+    (128 + SIGPIPE), as a shell tool killed by the signal."""
+    import os
+
+    try:
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+    except (OSError, ValueError):  # pragma: no cover - stdout without a file descriptor
+        pass
+    return 141
 
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``capsule-gym`` console script."""
-    parser = build_parser()
-    args = parser.parse_args(argv)
     try:
-        return int(args.func(args))
-    except ConfigError as exc:
-        print(f"capsule-gym {args.command}: error: {exc}", file=sys.stderr)
-        return 2
-    except KeyboardInterrupt as exc:  # train: SIGINT/SIGTERM saved a checkpoint (its message)
-        print(f"capsule-gym {args.command}: {exc or 'interrupted'}", file=sys.stderr)
-        return int(getattr(exc, "exit_code", 130))
+        parser = build_parser()
+        args = parser.parse_args(argv)
+        try:
+            code = int(args.func(args))
+            sys.stdout.flush()  # a closed pipe shows here, not at the interpreter's exit
+            return code
+        except ConfigError as exc:
+            print(f"capsule-gym {args.command}: error: {exc}", file=sys.stderr)
+            return 2
+        except KeyboardInterrupt as exc:  # train: SIGINT/SIGTERM saved a checkpoint
+            print(f"capsule-gym {args.command}: {exc or 'interrupted'}", file=sys.stderr)
+            return int(getattr(exc, "exit_code", 130))
+    except BrokenPipeError:
+        return _quiet_broken_pipe()
+    except KeyboardInterrupt:  # Ctrl-C while parsing or importing
+        print("capsule-gym: interrupted", file=sys.stderr)
+        return 130
 
 
 if __name__ == "__main__":

@@ -18,8 +18,8 @@ def test_tiny_benchmark(tmp_path: Path) -> None:
     rows = list(csv.DictReader((tmp_path / "benchmark.csv").open()))
     assert len(rows) == 2 * 4 * 2  # scenarios x controllers x seeds (one speed each)
     assert set(CSV_COLUMNS) <= set(rows[0])
-    for col in ("scenario", "controller", "design", "speed_kmh", "seed", "rms_acc_vertical",
-                "rms_acc_lateral"):
+    for col in ("scenario", "controller", "design", "speed_kmh", "seed", "rms_vertical_mm_s2",
+                "rms_lateral_mm_s2"):
         assert col in rows[0]
     assert {r["scenario"] for r in rows} == {"paper", "rough"}
     assert {r["controller"] for r in rows} == {"passive", "skyhook", "lqr", "preview_lqr"}
@@ -36,7 +36,7 @@ def test_tiny_benchmark(tmp_path: Path) -> None:
             table[("passive", "A", 600.0)]["rms_acc_vertical"][0]
     # the rough guideway is rougher: passive RMS several times paper's (independent of
     # the code path: the two rows of the CSV)
-    pr = {r["scenario"]: float(r["rms_acc_vertical"]) for r in rows
+    pr = {r["scenario"]: float(r["rms_vertical_mm_s2"]) for r in rows
           if r["controller"] == "passive" and r["seed"] == "900000"}
     assert pr["rough"] > 3 * pr["paper"]
 

@@ -45,7 +45,7 @@ __all__ = [
     "ACTIVATIONS", "ALGOS", "PICKLE_WARNING", "POLICY_FILE", "POLICY_FORMAT",
     "POLICY_FORMAT_VERSION", "POLICY_SECTIONS", "WEIGHTS_FILE", "PolicyController",
     "algo_class", "check_env_settings", "convert_sb3_policy", "env_settings_record",
-    "export_policy", "load_sb3", "policy_env_kwargs", "policy_meta", "read_meta",
+    "export_policy", "is_sb3_zip", "load_sb3", "policy_env_kwargs", "policy_meta", "read_meta",
     "read_spec", "settings_of", "shipped_policy_dir",
 ]
 

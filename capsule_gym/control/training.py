@@ -496,7 +496,7 @@ def train(algo: str, design: str, out: str | Path, *, seed: int = 0,
                     verbose=0, **kwargs)
         if base is not None:
             zero_output_layer(model)  # a residual policy starts as its base, exactly
-    remaining = total - model.num_timesteps
+    remaining = whole_rollouts(model, total - model.num_timesteps, algo)
     meta = {
         "algo": algo, "design": design, "env_id": ENV_ID, "seed": seed,
         **policy_meta(settings, env_kwargs), "total_timesteps": total,
@@ -549,6 +549,30 @@ def train(algo: str, design: str, out: str | Path, *, seed: int = 0,
     if select:
         select_best(run)
     return run
+
+
+def whole_rollouts(model: Any, steps: int, algo: str = "") -> int:
+    """``steps`` rounded up to what ``model.learn`` really runs: whole rollouts of
+    ``n_steps x n_envs`` for an on-policy algorithm (PPO), whole collection rounds of
+    ``train_freq x n_envs`` steps for an off-policy one (SAC, TD3). Says so on stderr when it
+    rounds, so that the progress bar's total is the work done (0 stays 0)."""
+    from stable_baselines3.common.on_policy_algorithm import OnPolicyAlgorithm
+    from stable_baselines3.common.type_aliases import TrainFrequencyUnit
+
+    if steps <= 0:
+        return steps
+    n_envs = int(model.n_envs)
+    if isinstance(model, OnPolicyAlgorithm):
+        chunk, what = int(model.n_steps) * n_envs, f"rollouts of n_steps {model.n_steps:,}"
+    else:
+        tf = model.train_freq
+        k = int(tf.frequency) if tf.unit == TrainFrequencyUnit.STEP else 1
+        chunk, what = k * n_envs, f"rounds of train_freq {k:,}"
+    rounded = -(-steps // chunk) * chunk
+    if rounded != steps:
+        print(f"train: {algo or type(model).__name__} collects {what} x {n_envs} envs = "
+              f"{chunk:,} steps: {steps:,} steps asked, {rounded:,} run", file=sys.stderr)
+    return rounded
 
 
 def select_best(run: str | Path, top: int = 5, episodes: int = 8,

@@ -8,10 +8,12 @@ high-speed, low interference, 1.5-305 m) at 600 km/h, where the passive carbody 
 held-out irregularity seeds (never used for training, training evaluation or gain tuning),
 with the coil ripple on, for the full episode. The benchmark writes into ``--out``:
 
-* ``benchmark.csv``: one row per scenario, controller, design, speed and seed;
+* ``benchmark.csv``: one row per scenario, controller, design, speed and seed, units in the
+  column names (:data:`CSV_UNITS`: accelerations in mm/s^2);
 * ``benchmark.md``: per scenario, mean and 95 % confidence interval (Student t over seeds)
-  of each metric and the reduction against passive; then the issue's targets, computed
-  from the data (met or missed, with the numbers);
+  of each metric and the change against passive (negative: lower than passive); then the
+  issue's targets, computed from the data (met or missed, with the numbers);
+* ``benchmark.json``: the same tables and targets as numbers (:func:`summary_json`);
 * ``benchmark_rms_<scenario>.png``, ``benchmark_iso_<scenario>.png``: bar charts.
 
 The benchmark measures physical quantities (RMS, ISO 2631, Sperling), not the reward.
@@ -21,6 +23,7 @@ from __future__ import annotations
 
 import csv
 import io
+import json
 import math
 import multiprocessing
 import sys
@@ -37,7 +40,13 @@ from scipy import stats
 from ..config import ConfigError
 from ..control.controllers import Controller, make_controller
 from ..control.evaluate import EpisodeMetrics, run_episodes
-from ..control.policy import PolicyController, policy_env_kwargs, shipped_policy_dir
+from ..control.policy import (
+    PolicyController,
+    is_sb3_zip,
+    policy_env_kwargs,
+    read_meta,
+    shipped_policy_dir,
+)
 from ..envs.settings import env_default, make_settings
 from ..io import save_figure, write_atomic
 from ..physics import core
@@ -86,8 +95,20 @@ METRICS: tuple[str, ...] = (
     "rms_acc_vertical", "rms_acc_lateral", "iso_acc_vertical", "iso_acc_lateral",
     "sperling_vertical", "sperling_lateral", "peak_force_kN", "stroke_use",
 )
-CSV_COLUMNS: tuple[str, ...] = ("scenario", "controller", "design", "speed_kmh", "seed", *METRICS,
-                                "terminated", "termination_reason", "episode_reward", "steps")
+#: CSV column (unit in the name) and the factor from the metric's SI value, per metric
+CSV_UNITS: dict[str, tuple[str, float]] = {
+    "rms_acc_vertical": ("rms_vertical_mm_s2", 1e3),
+    "rms_acc_lateral": ("rms_lateral_mm_s2", 1e3),
+    "iso_acc_vertical": ("iso_wk_vertical_mm_s2", 1e3),
+    "iso_acc_lateral": ("iso_wd_lateral_mm_s2", 1e3),
+    "sperling_vertical": ("sperling_wz_vertical", 1.0),
+    "sperling_lateral": ("sperling_wz_lateral", 1.0),
+    "peak_force_kN": ("peak_force_kN", 1.0),
+    "stroke_use": ("stroke_use_of_limit", 1.0),
+}
+CSV_COLUMNS: tuple[str, ...] = ("scenario", "controller", "design", "speed_kmh", "seed",
+                                *(CSV_UNITS[m][0] for m in METRICS), "terminated",
+                                "termination_reason", "episode_reward", "steps")
 
 
 @dataclass(frozen=True)
@@ -101,16 +122,33 @@ class Row:
     def as_csv(self) -> dict[str, Any]:
         d = self.m.as_dict()
         return {"scenario": self.scenario, "controller": self.controller,
-                "design": self.design, "speed_kmh": self.speed_kmh,
-                **{k: d[k] for k in CSV_COLUMNS[4:]}}
+                "design": self.design, "speed_kmh": self.speed_kmh, "seed": d["seed"],
+                **{CSV_UNITS[k][0]: d[k] * CSV_UNITS[k][1] for k in METRICS},
+                **{k: d[k] for k in ("terminated", "termination_reason", "episode_reward",
+                                     "steps")}}
+
+
+def policy_for_design(path: str | Path, design: str) -> Path | None:
+    """The policy of ``design`` in ``path``: ``path`` itself if it is one policy (a folder
+    with ``meta.json``, or an SB3 ``.zip``) trained for ``design``; ``path/<design>`` if
+    ``path`` holds one folder per design (the shipped ``policies/`` layout); else None."""
+    p = Path(path)
+    if (p / "meta.json").is_file() or is_sb3_zip(p):
+        return p if read_meta(p).get("design") == design else None
+    return p / design if (p / design / "meta.json").is_file() else None
 
 
 def _controller(name: str, design: str, env_kwargs: dict[str, Any], policy_dir: Path,
-                allow_pickle: bool = False) -> tuple[Controller, dict[str, Any]]:
-    """The controller ``name`` for ``design`` and the env arguments it runs with.
+                allow_pickle: bool = False, policy_path: Path | None = None
+                ) -> tuple[Controller, dict[str, Any]]:
+    """The controller ``name`` for ``design`` and the env arguments it runs with;
+    ``policy_path``: a policy of the user's (``--policy NAME=PATH``), run as ``name``.
 
     ``allow_pickle`` lets a policy folder holding only SB3 pickles load (runs their code:
     trusted folders only, see :data:`capsule_gym.control.policy.PICKLE_WARNING`)."""
+    if policy_path is not None:
+        kw = policy_env_kwargs(policy_path, **env_kwargs)
+        return PolicyController(policy_path, make_settings(**kw), allow_pickle=allow_pickle), kw
     if name not in CONTROLLERS:
         raise ConfigError(f"controllers: {name!r} is not known; allowed values: "
                           + ", ".join(CONTROLLERS))
@@ -134,7 +172,9 @@ def run_benchmark(out: str | Path, designs: Sequence[str] = ("A", "B", "C"),
                   progress: Callable[[str], None] | None = None,
                   allow_pickle: bool = False,
                   scenarios: Sequence[str] = tuple(SCENARIOS),
-                  jobs: int | None = 1) -> dict[str, Any]:
+                  jobs: int | None = 1,
+                  policies: Mapping[str, str | Path] | None = None,
+                  config: Mapping[str, Any] | None = None) -> dict[str, Any]:
     """Run the benchmark and write its files; returns paths and the summary tables.
 
     ``speeds`` are the `paper` scenario's (a scenario with its own speeds keeps them).
@@ -143,6 +183,10 @@ def run_benchmark(out: str | Path, designs: Sequence[str] = ("A", "B", "C"),
     loading runs the code they carry (trusted folders only).
 
     ``duration_s`` defaults to the env's episode length (``configs/env.yaml``).
+
+    ``config``: overrides of the shipped configs for every cell (the env's ``config``).
+    ``policies``: further rows, name -> a policy (a folder or an SB3 ``.zip``: it runs on the
+    cells of its own design) or a folder of ``<design>/`` policies (:func:`policy_for_design`).
 
     ``jobs``: processes the cells (scenario, controller, design, speed) are spread over;
     1 (the default) runs them in this process. A cell is a batch of a few vehicles stepped
@@ -174,20 +218,24 @@ def run_benchmark(out: str | Path, designs: Sequence[str] = ("A", "B", "C"),
         raise ConfigError(f"seeds: need at least 2 held-out seeds for a confidence interval, "
                           f"got {n_seeds}")
     pdir = Path(policy_dir) if policy_dir else shipped_policy_dir()
+    custom = _custom_policies(policies or {}, designs)
     seeds = [HELD_OUT_SEED0 + k for k in range(n_seeds)]
     keys = [(sc, c, d, float(v)) for sc in scenarios
-            for v in (SCENARIOS[sc].speeds_kmh or speeds) for d in designs for c in controllers]
+            for v in (SCENARIOS[sc].speeds_kmh or speeds) for d in designs
+            for c in (*controllers, *custom) if c not in custom or d in custom[c]]
 
     def env_kwargs(sc: str, d: str, v: float) -> dict[str, Any]:
         return {"design": d, "speed_kmh": v, "duration_s": duration_s,
-                "coil_ripple": coil_ripple, "irregularity": SCENARIOS[sc].irregularity}
+                "coil_ripple": coil_ripple, "irregularity": SCENARIOS[sc].irregularity,
+                **({} if config is None else {"config": dict(config)})}
 
     # every controller (each policy folder: present, safe format, matching settings) loads
     # before any episode runs
     for sc, c, d, v in dict.fromkeys((keys[0][0], c, d, keys[0][3]) for _, c, d, _ in keys):
-        _controller(c, d, env_kwargs(sc, d, v), pdir, allow_pickle)
+        _controller(c, d, env_kwargs(sc, d, v), pdir, allow_pickle, custom.get(c, {}).get(d))
     cells = [_Cell(c, d, env_kwargs(sc, d, v), pdir, allow_pickle, seeds,
-                   f"{sc} {c} {d} {v:g} km/h") for sc, c, d, v in keys]
+                   f"{sc} {c} {d} {v:g} km/h", custom.get(c, {}).get(d))
+             for sc, c, d, v in keys]
     if jobs is None:
         steps = len(cells) * duration_s * float(env_default("control_hz"))
         jobs = core.threads() if steps >= PROCESS_MIN_STEPS else 1
@@ -203,14 +251,17 @@ def run_benchmark(out: str | Path, designs: Sequence[str] = ("A", "B", "C"),
     tables = {sc: summarize([r for r in rows if r.scenario == sc]) for sc in scenarios}
     md = report(tables, rows, seeds, duration_s, coil_ripple, wall, processes)
     write_atomic(out / "benchmark.md", md)
+    write_atomic(out / "benchmark.json", json.dumps(summary_json(
+        tables, seeds, duration_s, coil_ripple, wall, processes), indent=1) + "\n")
     figs: dict[str, Path] = {}
     for sc in scenarios:
         figs.update(plot(tables[sc], out, designs, SCENARIOS[sc].speeds_kmh or speeds,
-                         controllers, suffix=f"_{sc}", title=sc))
+                         [*controllers, *custom], suffix=f"_{sc}", title=sc))
     if progress:
         progress(f"benchmark: {len(rows)} episodes in {wall:.0f} s "
-                 f"({processes} processes); wrote {out}")
-    return {"csv": out / "benchmark.csv", "md": out / "benchmark.md", "figures": figs,
+                 f"({processes} process{'es' if processes > 1 else ''}); wrote {out}")
+    return {"csv": out / "benchmark.csv", "md": out / "benchmark.md",
+            "json": out / "benchmark.json", "figures": figs,
             "tables": tables, "table": tables[scenarios[0]], "wall_s": wall,
             "targets": targets(tables)}
 
@@ -226,11 +277,31 @@ class _Cell:
     allow_pickle: bool
     seeds: list[int]
     label: str
+    policy_path: Path | None = None
+
+
+def _custom_policies(policies: Mapping[str, str | Path], designs: Sequence[str]
+                     ) -> dict[str, dict[str, Path]]:
+    """name -> design -> policy path of the user's policies, checked up front."""
+    out: dict[str, dict[str, Path]] = {}
+    for name, path in policies.items():
+        if not name.isidentifier() or name in CONTROLLERS:
+            raise ConfigError(f"policy: {name!r} cannot name a policy row; allowed: a new "
+                              "identifier (not " + ", ".join(CONTROLLERS) + ")")
+        if not Path(path).exists():
+            raise ConfigError(f"policy: {name}={path}: no such file or folder")
+        found = {d: p for d in designs if (p := policy_for_design(path, d)) is not None}
+        if not found:
+            raise ConfigError(f"policy: {name}={path} holds no policy for the designs run ("
+                              + ", ".join(designs) + "); allowed: a policy folder with "
+                              "meta.json, an SB3 .zip, or a folder of <design>/ policies")
+        out[name] = found
+    return out
 
 
 def _run_cell(cell: _Cell) -> list[EpisodeMetrics]:
     ctl, kw = _controller(cell.controller, cell.design, cell.env_kwargs, cell.policy_dir,
-                          cell.allow_pickle)
+                          cell.allow_pickle, cell.policy_path)
     return run_episodes(ctl.act, cell.seeds, kw, reset=ctl.reset)
 
 
@@ -309,7 +380,7 @@ def _progress(total: int) -> Callable[[str], None]:
 
         def plain(msg: str) -> None:
             count[0] += 1
-            print(f"[{count[0]}/{total}] {msg}", flush=True)
+            print(f"[{count[0]}/{total}] {msg}", file=sys.stderr, flush=True)
 
         return plain
     bar = tqdm(total=total, desc="benchmark", unit="run")
@@ -414,7 +485,8 @@ def targets(tables: Mapping[str, Table]) -> list[tuple[str, bool, str]]:
 def _table_lines(table: Table) -> list[str]:
     lines = [
         "| controller | design | km/h | RMS vert | RMS lat | ISO vert | ISO lat | Wz vert | "
-        "Wz lat | peak force kN | stroke use | vs passive (vert / lat) | terminated |",
+        "Wz lat | peak force kN | stroke use | RMS change vs passive (vert / lat) | "
+        "terminated |",
         "|---|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for (c, d, v), e in sorted(table.items(), key=lambda kv: (kv[0][1], kv[0][2],
@@ -423,8 +495,8 @@ def _table_lines(table: Table) -> list[str]:
                                                                else 9)):
         red = ""
         if ("passive", d, v) in table and c != "passive":
-            red = (f"{100 * reduction(table, c, d, v, 'rms_acc_vertical'):+.0f} % / "
-                   f"{100 * reduction(table, c, d, v, 'rms_acc_lateral'):+.0f} %")
+            red = (f"{-100 * reduction(table, c, d, v, 'rms_acc_vertical'):+.0f} % / "
+                   f"{-100 * reduction(table, c, d, v, 'rms_acc_lateral'):+.0f} %")
         lines.append(
             f"| {c} | {d} | {v:g} | {_fmt(e['rms_acc_vertical'], 1e3)} | "
             f"{_fmt(e['rms_acc_lateral'], 1e3)} | {_fmt(e['iso_acc_vertical'], 1e3)} | "
@@ -448,7 +520,8 @@ def report(tables: Mapping[str, Table] | Table, rows: Sequence[Row], seeds: Sequ
         f"{env_default('control_hz'):g} Hz",
         "- values: mean ± 95 % confidence half-width (Student t over seeds); accelerations "
         "at the carbody centre in mm/s^2; ISO = ISO 2631-1 Wk (vertical) / Wd (lateral) "
-        "weighted RMS; Wz = Sperling ride index; stroke use = max |stroke| / limit",
+        "weighted RMS; Wz = Sperling ride index; stroke use = max |stroke| / limit; "
+        "RMS change vs passive: negative = lower than passive (-90 % = a tenth of it)",
         "- observations: passive and LQR `full`, skyhook `sensors` (accelerometers and "
         "strokes), preview LQR `full_preview`, policies as trained (see "
         "policies/<design>/meta.json and policies/<design>_preview/meta.json)",
@@ -469,6 +542,35 @@ def report(tables: Mapping[str, Table] | Table, rows: Sequence[Row], seeds: Sequ
         lines += ["", f"{sum(ok for _, ok, _ in tg)} of {len(tg)} targets met."]
     lines.append("")
     return "\n".join(lines)
+
+
+def summary_json(tables: Mapping[str, Table], seeds: Sequence[int], duration_s: float,
+                 coil_ripple: bool, wall: float, processes: int) -> dict[str, Any]:
+    """The benchmark's tables and targets as JSON-ready numbers (``benchmark.json``,
+    ``capsule-gym benchmark --json``): per scenario one entry per controller, design and
+    speed with ``n``, ``terminated``, each metric's ``mean`` and ``ci95`` half-width in the
+    CSV's units (:data:`CSV_UNITS`), and ``rms_change_vs_passive`` (vertical, lateral:
+    relative, negative = lower than passive)."""
+    out: dict[str, Any] = {"seeds": list(seeds), "duration_s": duration_s,
+                           "coil_ripple": coil_ripple, "wall_s": round(wall, 3),
+                           "processes": processes, "scenarios": {}}
+    for sc, table in tables.items():
+        entries = []
+        for (c, d, v), e in table.items():
+            entry: dict[str, Any] = {"controller": c, "design": d, "speed_kmh": v,
+                                     "n": e["n"], "terminated": e["terminated"]}
+            for k in METRICS:
+                col, scale = CSV_UNITS[k]
+                m, ci = e[k]
+                entry[col] = {"mean": m * scale, "ci95": None if math.isnan(ci) else ci * scale}
+            if ("passive", d, v) in table and c != "passive":
+                entry["rms_change_vs_passive"] = {
+                    ax: -reduction(table, c, d, v, f"rms_acc_{ax}")
+                    for ax in ("vertical", "lateral")}
+            entries.append(entry)
+        out["scenarios"][sc] = entries
+    out["targets"] = [{"target": n, "met": ok, "measured": t} for n, ok, t in targets(tables)]
+    return out
 
 
 def plot(table: dict[tuple[str, str, float], dict[str, Any]], out: Path,
