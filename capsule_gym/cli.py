@@ -268,8 +268,8 @@ def cmd_benchmark(args: argparse.Namespace) -> int:
     if args.json:
         print(Path(info["json"]).read_text(), end="")
     else:
-        print(f"wrote {info['md']}, {Path(info['csv']).name}, {Path(info['json']).name} and "
-              "the plots")
+        print(f"wrote {info['md']} (and benchmark.csv, benchmark.json and the plots beside "
+              "it)")
     return 0
 
 

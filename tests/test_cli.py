@@ -65,13 +65,15 @@ def test_simulate_writes_summary_and_matches_api(tmp_path: Path) -> None:
 
 
 BAD = [
-    (["simulate", "--design", "D"], "design: 'D' is not a design; allowed values: A, B, C"),
+    (["simulate", "--design", "D"], "argument --design: invalid choice: 'D' (choose from 'A', "
+                                    "'B', 'C')"),
     (["simulate", "--speed-kmh", "nan"], "speed_kmh: nan is not a positive finite speed"),
     (["simulate", "--speed-kmh", "inf"], "speed_kmh: inf is not a positive finite speed"),
     (["modes", "--speed-kmh", "0"], "speed_kmh: 0.0 is not a positive finite speed"),
     (["equilibrium", "--speed-kmh", "100"], "below the lift-off speed 132.9 km/h"),
     (["equilibrium", "--speed-kmh", "1200"], "above the fits' valid range 1000 km/h"),
-    (["simulate", "--irregularity", "bumpy"], "irregularity: 'bumpy' is not a preset"),
+    (["simulate", "--irregularity", "bumpy"], "argument --irregularity: invalid choice: 'bumpy' "
+                                              "(choose from 'none', 'fra1'"),
     (["simulate", "--duration-s", "-1"], "argument --duration-s"),
     (["simulate", "--speed-kmh", "fast"], "argument --speed-kmh"),
 ]
@@ -136,7 +138,7 @@ def _bad_cli_cases(tmp: Path) -> list[tuple[list[str], str]]:
     afile = tmp / "afile"
     afile.write_text("x")
     unwritable = "/proc/capsule-gym-out"  # no folder can be made there, even by root
-    small = ["--designs", "A", "--speeds", "600", "--seeds", "2", "--duration-s", "1"]
+    small = ["--designs", "A", "--speeds-kmh", "600", "--episodes", "2", "--duration-s", "1"]
     return [
         (["simulate", "--duration-s", "1e9"], "duration_s: 1e+09 s needs"),
         (["simulate", "--duration-s", "0.015"], "whole number of intervals"),
@@ -149,9 +151,9 @@ def _bad_cli_cases(tmp: Path) -> list[tuple[list[str], str]]:
         (["benchmark", "--controllers", "pid", "--out", str(tmp / "b")],
          "controllers: 'pid' is not known; allowed values: passive, skyhook, lqr, "
          "preview_lqr, policy, policy_preview"),
-        (["benchmark", "--speeds", "100", "--out", str(tmp / "b")], "lift-off"),
+        (["benchmark", "--speeds-kmh", "100", "--out", str(tmp / "b")], "lift-off"),
         (["benchmark", "--duration-s", "0.015", "--out", str(tmp / "b")], "duration_s"),
-        (["benchmark", "--seeds", "0", "--out", str(tmp / "b")], "argument --seeds"),
+        (["benchmark", "--episodes", "0", "--out", str(tmp / "b")], "argument --episodes"),
         (["hpo", "--algo", "bogus"], "argument --algo: invalid choice: 'bogus'"),
         (["hpo", "--trials", "0"], "argument --trials: expected a positive integer"),
         (["hpo", "--timesteps", "0"], "argument --timesteps: expected a positive integer"),
@@ -222,7 +224,7 @@ def test_benchmark_policy_alone_adds_the_passive_reference(
 
     monkeypatch.setattr(bm, "run_benchmark", fake)
     code, err = main_run(["benchmark", "--controllers", "skyhook", "--designs", "A",
-                          "--speeds", "600", "--out", str(tmp_path)], capsys)
+                          "--speeds-kmh", "600", "--out", str(tmp_path)], capsys)
     assert code == 0, err
     assert seen["controllers"] == ["passive", "skyhook"]
     assert "added passive" in err

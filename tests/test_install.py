@@ -85,8 +85,8 @@ def test_gym_make_from_the_installed_wheel(installed: dict[str, Path]) -> None:
 
 def test_benchmark_cell_from_the_installed_wheel(installed: dict[str, Path]) -> None:
     """One benchmark cell (design A, 600 km/h, 2 seeds, passive and the shipped policy)."""
-    r = _run(installed, "-m", "capsule_gym", "benchmark", "--designs", "A", "--speeds",
-             "600", "--seeds", "2", "--controllers", "passive,policy", "--out", "bench")
+    r = _run(installed, "-m", "capsule_gym", "benchmark", "--designs", "A", "--speeds-kmh",
+             "600", "--episodes", "2", "--controllers", "passive,policy", "--out", "bench")
     assert r.returncode == 0, r.stderr[-3000:]
     print(r.stdout.splitlines()[-2:])
     import csv

@@ -155,8 +155,8 @@ def test_benchmark_refuses_pickles_without_the_flag(sb3_run: Path, tmp_path: Pat
     (pdir / "A").mkdir(parents=True)
     for f in ("meta.json", "model.zip", "vecnormalize.pkl"):
         (pdir / "A" / f).write_bytes((sb3_run / f).read_bytes())
-    cmd = [sys.executable, "-m", "capsule_gym", "benchmark", "--designs", "A", "--speeds",
-           "600", "--seeds", "2", "--controllers", "passive,policy", "--duration-s", "0.5",
+    cmd = [sys.executable, "-m", "capsule_gym", "benchmark", "--designs", "A", "--speeds-kmh",
+           "600", "--episodes", "2", "--controllers", "passive,policy", "--duration-s", "0.5",
            "--policy-dir", str(pdir), "--out", str(tmp_path / "out")]
     r = subprocess.run(cmd, capture_output=True, text=True, timeout=300)
     assert r.returncode == 2 and r.stderr.strip().count("\n") == 0, r.stderr
