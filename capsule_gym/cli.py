@@ -342,7 +342,8 @@ def cmd_train(args: argparse.Namespace) -> int:
                 conf_file=args.conf_file, progress_bar=not args.no_progress,
                 eval_freq=args.eval_freq, checkpoint_freq=args.eval_freq,
                 n_eval_episodes=args.eval_episodes,
-                command=["capsule-gym", *sys.argv[1:]], select=not args.no_select)
+                command=["capsule-gym", *sys.argv[1:]], select=not args.no_select,
+                init_policy=args.init_policy)
     print(f"wrote {run / 'policy.safetensors'}" + ("" if args.no_select else
                                           f" and the selected policy {run / 'best'}"))
     return 0
@@ -610,6 +611,10 @@ def build_parser() -> argparse.ArgumentParser:
                     help="episodes of each evaluation")
     sp.add_argument("--no-select", dest="no_select", action="store_true",
                     help="skip choosing the policy to ship (run/best) after training")
+    sp.add_argument("--init-policy", dest="init_policy", default=None, metavar="PATH",
+                    help="fine-tune: start from this policy folder's actor weights and "
+                         "observation statistics (e.g. policies/A with --conf-file "
+                         "policies/A/config.yml)")
     config(sp)
     sp.set_defaults(func=cmd_train)
 
@@ -668,7 +673,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             print(f"capsule-gym {args.command}: error: {exc}", file=sys.stderr)
             return 2
         except KeyboardInterrupt as exc:  # train: SIGINT/SIGTERM saved a checkpoint
-            print(f"capsule-gym {args.command}: {exc or 'interrupted'}", file=sys.stderr)
+            print(f"capsule-gym {args.command}: {str(exc) or 'interrupted'}", file=sys.stderr)
             return int(getattr(exc, "exit_code", 130))
     except BrokenPipeError:
         return _quiet_broken_pipe()

@@ -101,7 +101,8 @@ _ZooLoader.add_constructor("tag:yaml.org,2002:python/object/apply:collections.Or
 
 def sb3_zip_files(path: str | Path) -> dict[str, Path | None]:
     """The files around an SB3 zip: ``meta.json`` beside it, and ``vecnormalize.pkl`` and
-    rl_zoo3's ``config.yml`` beside it or in rl_zoo3's ``<folder>/<env id>/``."""
+    rl_zoo3's ``config.yml`` (hyperparameters) and ``args.yml`` (its command line) beside it
+    or in rl_zoo3's ``<folder>/<env id>/``."""
     p = Path(path)
     dirs = [p.parent, *sorted(d for d in p.parent.glob("*") if d.is_dir())]
 
@@ -110,7 +111,7 @@ def sb3_zip_files(path: str | Path) -> dict[str, Path | None]:
 
     meta = p.parent / "meta.json"
     return {"meta": meta if meta.is_file() else None, "vecnormalize": first("vecnormalize.pkl"),
-            "config": first("config.yml")}
+            "config": first("config.yml"), "args": first("args.yml")}
 
 
 def sb3_zip_algo(path: str | Path) -> str:
@@ -139,14 +140,17 @@ def sb3_zip_meta(path: str | Path) -> dict[str, Any]:
         meta = read_meta(Path(path).parent)
     else:
         kwargs: dict[str, Any] = {}
-        if files["config"] is not None:
+        for key in ("config", "args"):  # the file's env_kwargs, then the command line's
+            yml = files[key]
+            if yml is None:
+                continue
             try:
-                conf = yaml.load(files["config"].read_text(), Loader=_ZooLoader)  # noqa: S506
+                conf = yaml.load(yml.read_text(), Loader=_ZooLoader)  # noqa: S506
             except yaml.YAMLError as exc:
-                raise ConfigError(f"policy: {files['config']} is not safe YAML "
+                raise ConfigError(f"policy: {yml} is not safe YAML "
                                   f"({str(exc).splitlines()[0]})") from None
             raw = conf.get("env_kwargs") if isinstance(conf, dict) else None
-            kwargs = dict(raw) if isinstance(raw, Mapping) else {}
+            kwargs.update(raw if isinstance(raw, Mapping) else {})
         meta = {"env_kwargs": kwargs}
     meta["algo"] = sb3_zip_algo(path)
     settings = make_settings(**meta.get("env_kwargs", {}))

@@ -27,6 +27,7 @@ from .policy_format import (
     WEIGHTS_FILE,
     is_sb3_zip,
     read_meta,
+    read_spec,
     sb3_zip_files,
 )
 
@@ -131,6 +132,50 @@ def export_policy(model: Any, norm: Any, out: str | Path) -> None:
     }
     write_bytes(out / WEIGHTS_FILE, save(tensors))
     write_atomic(out / POLICY_FILE, json.dumps(spec, indent=1) + "\n")
+
+
+def load_policy_weights(model: Any, run: str | Path, norm: Any = None) -> None:
+    """Start ``model`` (a new SB3 model of the same algorithm family and architecture) from
+    the policy in ``run`` (safe format), to fine-tune it: the deterministic actor's linear
+    layers get the recorded weights (and a TD3 actor's target too), and ``norm`` (the
+    training VecNormalize, or None) the recorded observation statistics. Refuses, with one
+    line, a policy whose layers, observation size or normalisation do not match."""
+    import torch
+    from safetensors import SafetensorError
+    from safetensors.torch import load_file
+
+    run = Path(run)
+    spec = read_spec(run)
+    ops, output = _layers_of(model)
+    mine = [mod for op, mod in ops if op == "linear"]
+    theirs = [layer for layer in spec["layers"] if layer["op"] == "linear"]
+    shapes = [(int(m.in_features), int(m.out_features)) for m in mine]
+    recorded = [(int(la["in"]), int(la["out"])) for la in theirs]
+    if shapes != recorded or output != spec["output"]:
+        raise ConfigError(f"init_policy: {run} has layers {recorded} ({spec['output']}), the "
+                          f"model {shapes} ({output}); use the policy's own config.yml")
+    try:
+        tensors = load_file(str(run / WEIGHTS_FILE), device="cpu")
+    except (SafetensorError, OSError, ValueError) as exc:
+        raise ConfigError(f"init_policy: {run / WEIGHTS_FILE} is corrupt "
+                          f"({type(exc).__name__})") from None
+    with torch.no_grad():
+        for mod, layer in zip(mine, theirs, strict=True):
+            mod.weight.copy_(tensors[layer["weight"]])
+            if "bias" in layer and mod.bias is not None:
+                mod.bias.copy_(tensors[layer["bias"]])
+    pol = model.policy
+    if hasattr(pol, "actor_target"):  # TD3: the target starts equal to the actor
+        pol.actor_target.load_state_dict(pol.actor.state_dict())
+    rec = spec.get("normalization")
+    if (rec is None) != (norm is None or not getattr(norm, "norm_obs", True)):
+        raise ConfigError(f"init_policy: {run} was trained "
+                          f"{'without' if rec is None else 'with'} observation normalisation; "
+                          "use the policy's own config.yml")
+    if rec is not None:
+        norm.obs_rms.mean = np.asarray(rec["mean"], dtype=np.float64)
+        norm.obs_rms.var = np.asarray(rec["var"], dtype=np.float64)
+        norm.obs_rms.count = 1e4  # a recorded estimate: new data moves it slowly
 
 
 def load_sb3(run: str | Path, model_file: str = "model.zip",

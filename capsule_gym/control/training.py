@@ -54,6 +54,7 @@ from .policy import (
     read_meta,
 )
 from .residual import ResidualBase, parse_residual
+from .sb3_export import load_policy_weights
 from .shaping import parse_shaping
 
 #: seeds of the checkpoint selection after training (disjoint from all others)
@@ -403,7 +404,8 @@ def train(algo: str, design: str, out: str | Path, *, seed: int = 0,
           command: Sequence[str] | None = None,
           overrides: Mapping[str, Any] | None = None,
           env_overrides: Mapping[str, Any] | None = None,
-          extra_callbacks: Sequence[Any] = (), select: bool = True) -> Path:
+          extra_callbacks: Sequence[Any] = (), select: bool = True,
+          init_policy: str | Path | None = None) -> Path:
     """Train ``algo`` on CapsuleEDS-v0 for ``design``; resume from ``out/checkpoints``.
 
     Returns the run folder. ``timesteps`` overrides the file's ``n_timesteps``;
@@ -411,6 +413,9 @@ def train(algo: str, design: str, out: str | Path, *, seed: int = 0,
     entries of its ``env_kwargs`` (sweeps and hyperparameter search use both). With
     ``select`` the policy to ship is chosen by :func:`select_best` into ``out/best``.
     Raises :class:`TrainingInterrupted` (after saving a checkpoint) on SIGINT / SIGTERM.
+    ``init_policy``: a policy folder (a shipped one, a run's ``best/``) whose actor weights
+    and observation statistics a new run starts from, to fine-tune it
+    (:func:`~capsule_gym.control.sb3_export.load_policy_weights`; ignored on resume).
     """
     import torch
     from stable_baselines3.common.callbacks import CallbackList
@@ -496,6 +501,8 @@ def train(algo: str, design: str, out: str | Path, *, seed: int = 0,
                     verbose=0, **kwargs)
         if base is not None:
             zero_output_layer(model)  # a residual policy starts as its base, exactly
+        if init_policy is not None:  # fine-tuning: the actor and statistics of a policy
+            load_policy_weights(model, init_policy, venv if norm is not None else None)
     remaining = whole_rollouts(model, total - model.num_timesteps, algo)
     meta = {
         "algo": algo, "design": design, "env_id": ENV_ID, "seed": seed,
@@ -504,6 +511,7 @@ def train(algo: str, design: str, out: str | Path, *, seed: int = 0,
         "obs_dim": int(venv.observation_space.shape[0]),
         "hyperparams_file": (portable_command([str(conf_file)], run) if conf_file
                              else f"configs/agents/{algo}.yml"),
+        **({"init_policy": portable_command([str(init_policy)], run)} if init_policy else {}),
         "command": portable_command(command or sys.argv, run),
     }
     write_atomic(run / "config.yml", yaml.safe_dump({ENV_ID: _plain(hp)}, sort_keys=False))

@@ -26,10 +26,10 @@ import io
 import json
 import math
 import multiprocessing
+import signal
 import sys
 import time
 from collections.abc import Callable, Iterable, Mapping, Sequence
-from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, cast
@@ -325,6 +325,7 @@ def _init_worker(n_threads: int) -> None:
     MLP, where extra threads only contend with the other workers)."""
     import os
 
+    signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the parent's to handle
     for var in _POOL_VARS:
         os.environ[var] = str(n_threads)
     core.set_threads(min(n_threads, core.max_threads()))
@@ -357,9 +358,22 @@ def _run_cells(cells: Sequence[_Cell], jobs: int, bar: Callable[[str], None]
             if torch is not None and saved is not None:
                 torch.set_num_threads(saved)
     ctx = multiprocessing.get_context("spawn")
-    with ProcessPoolExecutor(max_workers=jobs, mp_context=ctx, initializer=_init_worker,
-                             initargs=(worker_threads(jobs),)) as pool:
-        return collect(pool.map(_run_cell, cells))
+    # the workers start ignoring SIGINT (inherited through spawn, before their first
+    # import), so that Ctrl-C in a terminal, sent to the whole group, is the parent's alone
+    old = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:
+        pool = ctx.Pool(jobs, initializer=_init_worker, initargs=(worker_threads(jobs),))
+    finally:
+        signal.signal(signal.SIGINT, old)
+    try:
+        out = collect(pool.imap(_run_cell, cells))  # in order, whatever finishes first
+    except BaseException:  # Ctrl-C or a failed cell: stop the workers now
+        pool.terminate()
+        pool.join()
+        raise
+    pool.close()
+    pool.join()
+    return out
 
 
 def write_csv(rows: Sequence[Row], path: Path) -> None:

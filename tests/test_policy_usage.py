@@ -1,0 +1,208 @@
+"""Policies as SB3 users expect them (issue 24): predict() for evaluate_policy and user loops,
+``capsule-gym evaluate``, benchmark ``--policy NAME=PATH``, SB3 zips, fine-tuning."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+pytest.importorskip("stable_baselines3")
+
+import capsule_gym  # noqa: E402,F401
+from capsule_gym.config import ConfigError  # noqa: E402
+from capsule_gym.control.policy import (  # noqa: E402
+    PolicyController,
+    policy_env_kwargs,
+    shipped_policy_dir,
+)
+
+SHIPPED = shipped_policy_dir() / "A"
+
+
+def _loop(policy: PolicyController, kw: dict[str, object], seed: int) -> tuple[float, dict]:
+    """One episode of ``policy`` in the single env, through ``predict``."""
+    env = gym.make("CapsuleEDS-v0", **kw)
+    obs, info = env.reset(seed=seed)
+    total, done = 0.0, False
+    while not done:
+        a, state = policy.predict(obs)
+        assert state is None and a.shape == env.action_space.shape
+        obs, r, te, tr, info = env.step(a)
+        total += float(r)
+        done = te or tr
+    env.close()
+    return total, info
+
+
+def test_evaluate_policy_runs_a_shipped_policy() -> None:
+    """SB3's evaluate_policy on the SB3 vector env gives the episode rewards of a plain
+    single-env loop on the same seeds (two code paths: batched adapter vs gym.make)."""
+    from stable_baselines3.common.evaluation import evaluate_policy
+
+    from capsule_gym.envs.sb3 import make_sb3_vec_env
+
+    kw = policy_env_kwargs(SHIPPED, speed_kmh=600.0, duration_s=1.0)
+    policy = PolicyController(SHIPPED)
+    venv = make_sb3_vec_env(num_envs=2, **kw)
+    venv.seed(123)
+    rewards, _ = evaluate_policy(policy, venv, n_eval_episodes=2, return_episode_rewards=True)
+    venv.close()
+    loop = sorted(_loop(PolicyController(SHIPPED), kw, s)[0] for s in (123, 124))
+    assert sorted(rewards) == pytest.approx(loop, rel=1e-5)
+
+
+def test_predict_batches_and_refuses_stochastic() -> None:
+    policy = PolicyController(SHIPPED)
+    obs = np.zeros((3, 42), dtype=np.float32)
+    a, _ = policy.predict(obs, episode_start=np.ones(3, dtype=bool))
+    assert a.shape == (3, 6) and np.all(np.abs(a) <= 1.0)
+    one, _ = policy.predict(obs[0])
+    assert one.shape == (6,)
+    with pytest.raises(ValueError, match="deterministic"):
+        policy.predict(obs, deterministic=False)
+
+
+def test_evaluate_command_matches_the_env_running_rms(tmp_path: Path) -> None:
+    """``capsule-gym evaluate`` (batched episodes, RMS from the recorded accelerations)
+    against the single env's own running RMS at the episode's end, same seed."""
+    r = subprocess.run([sys.executable, "-m", "capsule_gym", "evaluate", "--policy",
+                        str(SHIPPED), "--episodes", "1", "--seed", "77", "--duration-s", "1",
+                        "--json"], capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stderr
+    out = json.loads(r.stdout)
+    kw = policy_env_kwargs(SHIPPED, speed_kmh=600.0, duration_s=1.0, irregularity="paper",
+                           coil_ripple=True)
+    _, info = _loop(PolicyController(SHIPPED), kw, 77)
+    ep = out["episodes"][0]
+    assert ep["rms_vertical_mm_s2"] == pytest.approx(1e3 * info["rms_acc_vertical"], rel=1e-6)
+    assert ep["rms_lateral_mm_s2"] == pytest.approx(1e3 * info["rms_acc_lateral"], rel=1e-6)
+    assert out["summary"]["rms_vertical_mm_s2"]["ci95"] is None  # one episode
+    text = subprocess.run([sys.executable, "-m", "capsule_gym", "evaluate", "--policy",
+                           str(SHIPPED), "--episodes", "2", "--duration-s", "0.5"],
+                          capture_output=True, text=True, timeout=300)
+    assert text.returncode == 0 and "rms_vertical_mm_s2" in text.stdout
+
+
+def test_evaluate_refuses_a_wrong_design_and_a_missing_path(tmp_path: Path) -> None:
+    from capsule_gym.studies.policy_eval import evaluate
+
+    with pytest.raises(ConfigError, match="trained for design 'A', not 'B'"):
+        evaluate(SHIPPED, design="B", episodes=1, duration_s=0.1)
+    with pytest.raises(ConfigError, match="no such file or folder"):
+        evaluate(tmp_path / "nothing", episodes=1)
+
+
+def test_evaluate_records_a_video(tmp_path: Path) -> None:
+    pytest.importorskip("moviepy")
+    from capsule_gym.studies.policy_eval import evaluate
+
+    res = evaluate(SHIPPED, episodes=1, duration_s=0.2, video=tmp_path / "video")
+    assert [p.suffix for p in (tmp_path / "video").iterdir()] == [".mp4"]
+    assert res["video"] == str(tmp_path / "video")
+
+
+def test_benchmark_takes_named_policies_of_one_design(tmp_path: Path) -> None:
+    """A single-design policy runs on its own design's cells only; a folder of <design>/
+    policies on every design; both beside the built-in rows."""
+    from capsule_gym.studies.benchmark import run_benchmark
+
+    info = run_benchmark(tmp_path, designs=["A", "B"], speeds=[600.0], n_seeds=2,
+                         controllers=["passive"], duration_s=0.5, scenarios=["paper"],
+                         policies={"mine": SHIPPED, "all": shipped_policy_dir()})
+    keys = set(info["tables"]["paper"])
+    assert ("mine", "A", 600.0) in keys and ("mine", "B", 600.0) not in keys
+    assert {("all", "A", 600.0), ("all", "B", 600.0)} <= keys
+    # the named copy of the shipped A policy gives the rows of the built-in one
+    ref = run_benchmark(tmp_path / "ref", designs=["A"], speeds=[600.0], n_seeds=2,
+                        controllers=["passive", "policy"], duration_s=0.5, scenarios=["paper"])
+    assert info["tables"]["paper"][("mine", "A", 600.0)]["rms_acc_vertical"] == \
+        ref["tables"]["paper"][("policy", "A", 600.0)]["rms_acc_vertical"]
+    js = json.loads((tmp_path / "benchmark.json").read_text())
+    assert {e["controller"] for e in js["scenarios"]["paper"]} == {"passive", "mine", "all"}
+    with pytest.raises(ConfigError, match="cannot name a policy row"):
+        run_benchmark(tmp_path, designs=["A"], policies={"lqr": SHIPPED})
+    with pytest.raises(ConfigError, match="holds no policy for the designs run"):
+        run_benchmark(tmp_path, designs=["B"], policies={"mine": SHIPPED})
+
+
+@pytest.mark.parametrize("bad", ["noequals", "=x", "a="])
+def test_benchmark_policy_entries_need_name_and_path(bad: str, tmp_path: Path,
+                                                     capsys: pytest.CaptureFixture[str]) -> None:
+    from capsule_gym.cli import main
+
+    assert main(["benchmark", "--policy", bad, "--out", str(tmp_path)]) == 2
+    assert "expected NAME=PATH" in capsys.readouterr().err
+
+
+@pytest.fixture(scope="module")
+def ppo_run(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """A tiny PPO training run (model.zip, vecnormalize.pkl, meta.json, safe format)."""
+    from capsule_gym.control.training import train
+
+    out = tmp_path_factory.mktemp("ppo")
+    return train("ppo", "A", out, timesteps=64, progress_bar=False, select=False,
+                 overrides={"n_envs": 2, "n_steps": 32, "batch_size": 32},
+                 env_overrides={"duration_s": 0.5}, eval_freq=10**9, checkpoint_freq=10**9)
+
+
+def test_training_rounds_to_whole_rollouts(ppo_run: Path,
+                                           capsys: pytest.CaptureFixture[str]) -> None:
+    """SB3's PPO runs whole rollouts (n_steps x n_envs = 64): what it reports it ran is what
+    whole_rollouts said it would."""
+    from stable_baselines3 import PPO
+
+    from capsule_gym.control.training import whole_rollouts
+    from capsule_gym.envs.sb3 import make_sb3_vec_env
+
+    model = PPO("MlpPolicy", make_sb3_vec_env(num_envs=2, duration_s=0.5), n_steps=32,
+                batch_size=32, device="cpu")
+    assert whole_rollouts(model, 100, "ppo") == 128
+    assert "100 steps asked, 128 run" in capsys.readouterr().err
+    model.learn(100)
+    assert model.num_timesteps == 128
+    assert whole_rollouts(model, 128) == 128
+    meta = json.loads((ppo_run / "meta.json").read_text())
+    assert meta["trained_timesteps"] == 64
+
+
+def test_sb3_zip_runs_with_allow_pickle_only(ppo_run: Path) -> None:
+    zipped = ppo_run / "model.zip"
+    with pytest.raises(ConfigError, match="SB3 pickles"):
+        PolicyController(zipped)
+    a = PolicyController(zipped, allow_pickle=True)
+    b = PolicyController(ppo_run)  # the same model in the safe format
+    obs = np.random.default_rng(0).normal(size=(4, 42)).astype(np.float32)
+    assert np.allclose(a.predict(obs)[0], b.predict(obs)[0], atol=1e-5)
+
+
+def test_finetune_starts_from_the_shipped_actor(tmp_path: Path) -> None:
+    """Fine-tuning for fewer steps than learning_starts updates nothing: the exported
+    actor is the shipped one, tensor for tensor (read back from both files)."""
+    from safetensors.numpy import load_file
+
+    from capsule_gym.control.training import train
+
+    run = train("td3", "A", tmp_path / "ft", conf_file=SHIPPED / "config.yml",
+                init_policy=SHIPPED, timesteps=16, progress_bar=False, select=False,
+                env_overrides={"duration_s": 0.5}, eval_freq=10**9, checkpoint_freq=10**9)
+    mine, theirs = load_file(str(run / "policy.safetensors")), \
+        load_file(str(SHIPPED / "policy.safetensors"))
+    assert set(mine) == set(theirs)
+    for k in theirs:
+        assert np.array_equal(mine[k], theirs[k]), k
+    assert json.loads((run / "meta.json").read_text())["init_policy"]
+
+
+def test_finetune_refuses_another_architecture(tmp_path: Path) -> None:
+    from capsule_gym.control.training import train
+
+    with pytest.raises(ConfigError, match="init_policy: .* has layers"):
+        train("td3", "A", tmp_path / "ft", init_policy=SHIPPED, timesteps=16,
+              progress_bar=False, select=False, overrides={"policy_kwargs": "dict(net_arch=[8])"},
+              env_overrides={"duration_s": 0.5}, eval_freq=10**9, checkpoint_freq=10**9)
