@@ -47,6 +47,7 @@ def main(argv: list[str] | None = None) -> dict[str, float]:
         print(f"{name:8} episode reward {total:9.3f}; last accelerometer readings "
               + " ".join(f"{a:+.3f}" for a in acc))
         rewards[name] = total
+        rewards[f"{name}_lateral_weight"] = env.unwrapped.settings.env.reward.lateral_weight
         env.close()
     return rewards
 

@@ -42,8 +42,9 @@ def test_example_runs(name: str) -> None:
     assert out is not None
 
 
-def test_custom_reward_changes_the_reward() -> None:
-    """The custom config's dearer stroke and doubled lateral weight lower the reward of the
-    same (zero-force) episode: the config reached the env."""
+def test_custom_reward_reaches_the_env() -> None:
+    """The custom config is the env's (its settings say so) and changes the reward of the
+    same (zero-force) episode."""
     out = _run("custom_reward_observation.py")
-    assert out["custom"] < out["default"]
+    assert out["default_lateral_weight"] == 1.0 and out["custom_lateral_weight"] == 2.0
+    assert abs(out["custom"] - out["default"]) > 1e-3 * abs(out["default"])

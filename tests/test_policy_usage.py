@@ -25,19 +25,22 @@ from capsule_gym.control.policy import (  # noqa: E402
 SHIPPED = shipped_policy_dir() / "A"
 
 
-def _loop(policy: PolicyController, kw: dict[str, object], seed: int) -> tuple[float, dict]:
-    """One episode of ``policy`` in the single env, through ``predict``."""
+def _loop(policy: PolicyController, kw: dict[str, object], seed: int
+          ) -> tuple[float, np.ndarray]:
+    """One episode of ``policy`` in the single env, through ``predict``: its reward and
+    the carbody centre accelerations (vertical, lateral) of every step."""
     env = gym.make("CapsuleEDS-v0", **kw)
     obs, info = env.reset(seed=seed)
-    total, done = 0.0, False
+    total, done, acc = 0.0, False, []
     while not done:
         a, state = policy.predict(obs)
         assert state is None and a.shape == env.action_space.shape
         obs, r, te, tr, info = env.step(a)
+        acc.append(np.asarray(info["carbody_acc_m_s2"], dtype=float))
         total += float(r)
         done = te or tr
     env.close()
-    return total, info
+    return total, np.array(acc)
 
 
 def test_evaluate_policy_runs_a_shipped_policy() -> None:
@@ -68,9 +71,9 @@ def test_predict_batches_and_refuses_stochastic() -> None:
         policy.predict(obs, deterministic=False)
 
 
-def test_evaluate_command_matches_the_env_running_rms(tmp_path: Path) -> None:
-    """``capsule-gym evaluate`` (batched episodes, RMS from the recorded accelerations)
-    against the single env's own running RMS at the episode's end, same seed."""
+def test_evaluate_command_matches_a_single_env_loop(tmp_path: Path) -> None:
+    """``capsule-gym evaluate`` (batched vector env, run_episodes) against the RMS of the
+    accelerations a plain single-env loop sees, same seed."""
     r = subprocess.run([sys.executable, "-m", "capsule_gym", "evaluate", "--policy",
                         str(SHIPPED), "--episodes", "1", "--seed", "77", "--duration-s", "1",
                         "--json"], capture_output=True, text=True, timeout=300)
@@ -78,10 +81,11 @@ def test_evaluate_command_matches_the_env_running_rms(tmp_path: Path) -> None:
     out = json.loads(r.stdout)
     kw = policy_env_kwargs(SHIPPED, speed_kmh=600.0, duration_s=1.0, irregularity="paper",
                            coil_ripple=True)
-    _, info = _loop(PolicyController(SHIPPED), kw, 77)
+    _, acc = _loop(PolicyController(SHIPPED), kw, 77)
+    rms = 1e3 * np.sqrt(np.mean(acc ** 2, axis=0))
     ep = out["episodes"][0]
-    assert ep["rms_vertical_mm_s2"] == pytest.approx(1e3 * info["rms_acc_vertical"], rel=1e-6)
-    assert ep["rms_lateral_mm_s2"] == pytest.approx(1e3 * info["rms_acc_lateral"], rel=1e-6)
+    assert ep["rms_vertical_mm_s2"] == pytest.approx(rms[0], rel=1e-6)
+    assert ep["rms_lateral_mm_s2"] == pytest.approx(rms[1], rel=1e-6)
     assert out["summary"]["rms_vertical_mm_s2"]["ci95"] is None  # one episode
     text = subprocess.run([sys.executable, "-m", "capsule_gym", "evaluate", "--policy",
                            str(SHIPPED), "--episodes", "2", "--duration-s", "0.5"],

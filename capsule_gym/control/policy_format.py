@@ -116,7 +116,8 @@ def sb3_zip_files(path: str | Path) -> dict[str, Path | None]:
 
 def sb3_zip_algo(path: str | Path) -> str:
     """The algorithm of an SB3 zip, from the policy class's module named in its JSON
-    ``data`` entry (e.g. ``stable_baselines3.sac.policies``); nothing is unpickled."""
+    ``data`` entry (``stable_baselines3.sac.policies``, ``...td3.policies``; PPO's generic
+    ``common.policies`` with its ``clip_range``); nothing is unpickled."""
     try:
         with zipfile.ZipFile(path) as zf:
             data = json.loads(zf.read("data"))
@@ -127,6 +128,8 @@ def sb3_zip_algo(path: str | Path) -> str:
     for algo in ALGOS:
         if f".{algo}." in f".{module}.":
             return algo
+    if module.endswith("common.policies") and "clip_range" in data:
+        return "ppo"  # PPO saves SB3's generic ActorCriticPolicy and its clip range
     raise ConfigError(f"policy: {path} holds a {module} policy; allowed: "
                       + ", ".join(ALGOS))
 
