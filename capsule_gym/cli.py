@@ -28,14 +28,11 @@ from pathlib import Path
 from typing import Any, NoReturn
 
 from .config import ConfigError
+from .control.registry import ALGOS, NAMES  # the training algorithms, the controllers
 
 
 def _print_json(obj: Any) -> None:
     print(json.dumps(obj, indent=2))
-
-
-#: training algorithms (``capsule_gym.control.policy.ALGOS``; a test keeps them equal)
-ALGOS: tuple[str, ...] = ("sac", "ppo", "td3")
 
 
 def check_out(path: str | Path, name: str = "--out") -> Path:
@@ -422,11 +419,10 @@ class _Deprecated(argparse.Action):
         setattr(namespace, self.dest, values)
 
 
-#: the benchmark's controllers and scenarios (``capsule_gym.studies.benchmark.CONTROLLERS``
-#: and ``SCENARIOS``, kept here so that ``--help`` does not import the physics; a test keeps
-#: them equal: a controller added to the benchmark is added here too)
-BENCHMARK_CONTROLLERS: tuple[str, ...] = ("passive", "skyhook", "lqr", "preview_lqr", "policy",
-                                          "policy_preview")
+#: the benchmark's controllers (the registry's) and scenarios
+#: (``capsule_gym.studies.benchmark.SCENARIOS``, kept here so that ``--help`` does not import
+#: the physics; a test keeps them equal)
+BENCHMARK_CONTROLLERS: tuple[str, ...] = NAMES
 BENCHMARK_SCENARIOS: tuple[str, ...] = ("paper", "rough")
 #: levitation-coil designs (``capsule_gym.physics.params.DESIGNS``; a test keeps them equal)
 DESIGNS: tuple[str, ...] = ("A", "B", "C")

@@ -34,9 +34,8 @@ import yaml
 
 from ..config import ConfigError, merge, resource_dir, to_dict
 from ..envs.settings import EnvSettings, make_settings
+from .registry import ALGOS
 
-#: algorithms a policy may come from (Stable-Baselines3 classes: :mod:`.sb3_export`)
-ALGOS: tuple[str, ...] = ("sac", "ppo", "td3")
 POLICY_FILE = "policy.json"
 WEIGHTS_FILE = "policy.safetensors"
 POLICY_FORMAT = "capsule-gym-policy"
