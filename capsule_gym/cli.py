@@ -448,7 +448,12 @@ CONFIG_HELP = ("YAML file of overrides of the shipped configs: sections design, 
 
 def build_parser() -> argparse.ArgumentParser:
     """The ``capsule-gym`` argument parser (docs/cli.md is generated from it)."""
-    p = _Parser(prog="capsule-gym", description=__doc__.split("\n")[0],
+    p = _Parser(prog="capsule-gym",
+                description="CapsuleEDS-v0, a maglev capsule on a sidewall electrodynamic "
+                            "suspension: its physics,\nthe paper's reproduction, the benchmark "
+                            "and training from the command line.",
+                epilog="Run capsule-gym COMMAND --help for a command's options "
+                       "(docs/cli.md has them all).",
                 formatter_class=_Formatter)
     p.add_argument("--version", action="version", version=_version())
     sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser,

@@ -164,7 +164,8 @@ def test_signal_saves_a_checkpoint_and_exits(conf: Path, tmp_path: Path,
     _, err = proc.communicate(timeout=240)
     assert proc.returncode == status, err[-2000:]
     assert "Traceback" not in err
-    lines = [ln for ln in err.splitlines() if ln.strip()]
+    # beside the note on whole rollouts (train: ... steps asked, ... run), one line
+    lines = [ln for ln in err.splitlines() if ln.strip() and not ln.startswith("train: ")]
     assert len(lines) == 1, err
     name = sig.name
     assert f"capsule-gym train: interrupted by {name} at " in lines[0]

@@ -13,7 +13,8 @@ with the coil ripple on, for the full episode. The benchmark writes into ``--out
 * ``benchmark.md``: per scenario, mean and 95 % confidence interval (Student t over seeds)
   of each metric and the change against passive (negative: lower than passive); then the
   issue's targets, computed from the data (met or missed, with the numbers);
-* ``benchmark.json``: the same tables and targets as numbers (:func:`summary_json`);
+* ``benchmark.json``: the same tables and targets as numbers (:func:`summary_json`), and
+  each cell's wall time (``cell_wall_s``, in its process);
 * ``benchmark_rms_<scenario>.png``, ``benchmark_iso_<scenario>.png``: bar charts.
 
 The benchmark measures physical quantities (RMS, ISO 2631, Sperling), not the reward.
@@ -48,7 +49,7 @@ from ..control.policy import (
     read_meta,
     shipped_policy_dir,
 )
-from ..control.registry import NAMES
+from ..control.registry import NAMES, controller_spec
 from ..envs.settings import env_default, make_settings
 from ..io import save_figure, write_atomic
 from ..physics import core
@@ -224,8 +225,10 @@ def run_benchmark(out: str | Path, designs: Sequence[str] = ("A", "B", "C"),
         jobs = core.threads() if steps >= PROCESS_MIN_STEPS else 1
     t0 = time.perf_counter()
     processes = min(jobs, len(cells))
-    results = _run_cells(cells, processes, _progress(len(cells)))
+    timed = _run_cells(cells, processes, _progress(len(cells)))
     wall = time.perf_counter() - t0
+    results = [ms for ms, _ in timed]
+    cell_s = {k: sec for k, (_, sec) in zip(keys, timed, strict=True)}
     rows = [Row(c, d, v, m, sc) for (sc, c, d, v), ms in zip(keys, results, strict=True)
             for m in ms]
     out = Path(out)
@@ -234,13 +237,20 @@ def run_benchmark(out: str | Path, designs: Sequence[str] = ("A", "B", "C"),
     tables = {sc: summarize([r for r in rows if r.scenario == sc]) for sc in scenarios}
     md = report(tables, rows, seeds, duration_s, coil_ripple, wall, processes)
     write_atomic(out / "benchmark.md", md)
-    write_atomic(out / "benchmark.json", json.dumps(summary_json(
-        tables, seeds, duration_s, coil_ripple, wall, processes), indent=1) + "\n")
+    summary = summary_json(tables, seeds, duration_s, coil_ripple, wall, processes)
+    summary["cell_wall_s"] = [{"scenario": sc, "controller": c, "design": d, "speed_kmh": v,
+                               "wall_s": round(sec, 3)} for (sc, c, d, v), sec in cell_s.items()]
+    write_atomic(out / "benchmark.json", json.dumps(summary, indent=1) + "\n")
     figs: dict[str, Path] = {}
     for sc in scenarios:
         figs.update(plot(tables[sc], out, designs, SCENARIOS[sc].speeds_kmh or speeds,
                          [*controllers, *custom], suffix=f"_{sc}", title=sc))
     if progress:
+        learned = sum(sec for (_, c, _, _), sec in cell_s.items()
+                      if c in custom or controller_spec(c).learned)
+        progress(f"benchmark: cell wall times, summed over the processes: "
+                 f"{sum(cell_s.values()) - learned:.0f} s classical (passive included), "
+                 f"{learned:.0f} s learned policies")
         progress(f"benchmark: {len(rows)} episodes in {wall:.0f} s "
                  f"({processes} process{'es' if processes > 1 else ''}); wrote {out}")
     return {"csv": out / "benchmark.csv", "md": out / "benchmark.md",
@@ -282,10 +292,13 @@ def _custom_policies(policies: Mapping[str, str | Path], designs: Sequence[str]
     return out
 
 
-def _run_cell(cell: _Cell) -> list[EpisodeMetrics]:
+def _run_cell(cell: _Cell) -> tuple[list[EpisodeMetrics], float]:
+    """The cell's episodes and its wall time in s (building the controller included)."""
+    t0 = time.perf_counter()
     ctl, kw = _controller(cell.controller, cell.design, cell.env_kwargs, cell.policy_dir,
                           cell.allow_pickle, cell.policy_path)
-    return run_episodes(ctl.act, cell.seeds, kw, reset=ctl.reset)
+    ms = run_episodes(ctl.act, cell.seeds, kw, reset=ctl.reset)
+    return ms, time.perf_counter() - t0
 
 
 #: environment variables that size the thread pools of the numerical libraries a worker
@@ -317,16 +330,18 @@ def _init_worker(n_threads: int) -> None:
 
 
 def _run_cells(cells: Sequence[_Cell], jobs: int, bar: Callable[[str], None]
-               ) -> list[list[EpisodeMetrics]]:
-    """Each cell's episodes, in the order of ``cells``, over ``jobs`` processes.
+               ) -> list[tuple[list[EpisodeMetrics], float]]:
+    """Each cell's episodes and wall time, in the order of ``cells``, over ``jobs``
+    processes.
 
     Workers are spawned, not forked: a fork would copy torch's and BLAS's threads in an
     unknown state. The results come back in order whatever finishes first.
     """
-    def collect(results: Iterable[list[EpisodeMetrics]]) -> list[list[EpisodeMetrics]]:
+    def collect(results: Iterable[tuple[list[EpisodeMetrics], float]]
+                ) -> list[tuple[list[EpisodeMetrics], float]]:
         out = []
-        for cell, ms in zip(cells, results, strict=True):
-            out.append(ms)
+        for cell, res in zip(cells, results, strict=True):
+            out.append(res)
             bar(cell.label)
         return out
 
