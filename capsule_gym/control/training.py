@@ -60,6 +60,7 @@ from .policy import (
     read_meta,
 )
 from .residual import ResidualBase
+from .sb3_export import load_policy_weights
 
 #: seeds of the checkpoint selection after training (disjoint from all others)
 VALID_SEED0 = 60_000
@@ -372,7 +373,8 @@ def train(algo: str, design: str, out: str | Path, *, seed: int = 0,
           command: Sequence[str] | None = None,
           overrides: Mapping[str, Any] | None = None,
           env_overrides: Mapping[str, Any] | None = None,
-          extra_callbacks: Sequence[Any] = (), select: bool = True) -> Path:
+          extra_callbacks: Sequence[Any] = (), select: bool = True,
+          init_policy: str | Path | None = None) -> Path:
     """Train ``algo`` on CapsuleEDS-v0 for ``design``; resume from ``out/checkpoints``.
 
     Returns the run folder. ``timesteps`` overrides the file's ``n_timesteps``;
@@ -380,6 +382,9 @@ def train(algo: str, design: str, out: str | Path, *, seed: int = 0,
     entries of its ``env_kwargs`` (sweeps and hyperparameter search use both). With
     ``select`` the policy to ship is chosen by :func:`select_best` into ``out/best``.
     Raises :class:`TrainingInterrupted` (after saving a checkpoint) on SIGINT / SIGTERM.
+    ``init_policy``: a policy folder (a shipped one, a run's ``best/``) whose actor weights
+    and observation statistics a new run starts from, to fine-tune it
+    (:func:`~capsule_gym.control.sb3_export.load_policy_weights`; ignored on resume).
     """
     import torch
     from stable_baselines3.common.callbacks import CallbackList
@@ -396,6 +401,8 @@ def train(algo: str, design: str, out: str | Path, *, seed: int = 0,
     venv, eval_env = _make_envs(plan, seed, ckpt_dir, latest)
     vecnorm = venv if plan.norm is not None else None
     model = _make_model(plan, venv, seed, run, ckpt_dir, latest)
+    if latest is None and init_policy is not None:  # fine-tuning: a policy's actor and statistics
+        load_policy_weights(model, init_policy, vecnorm)
     meta = {
         "algo": algo, "design": design, "env_id": ENV_ID, "seed": seed,
         **policy_meta(plan.settings, plan.env_kwargs), "total_timesteps": plan.total,
@@ -403,6 +410,7 @@ def train(algo: str, design: str, out: str | Path, *, seed: int = 0,
         "obs_dim": int(venv.observation_space.shape[0]),
         "hyperparams_file": (portable_command([str(conf_file)], run) if conf_file
                              else f"configs/agents/{algo}.yml"),
+        **({"init_policy": portable_command([str(init_policy)], run)} if init_policy else {}),
         "command": portable_command(command or sys.argv, run),
     }
     write_atomic(run / "config.yml", yaml.safe_dump({ENV_ID: plain(plan.hp)},
@@ -414,12 +422,36 @@ def train(algo: str, design: str, out: str | Path, *, seed: int = 0,
                     n_eval_episodes, max(1, eval_freq // n_envs), stop),
         *extra_callbacks,
     ])
-    _learn(model, plan.total - model.num_timesteps, callbacks, stop, ckpt_dir, vecnorm,
-           progress_bar, latest is None, algo)
+    _learn(model, whole_rollouts(model, plan.total - model.num_timesteps, algo), callbacks,
+           stop, ckpt_dir, vecnorm, progress_bar, latest is None, algo)
     _write_run(run, model, vecnorm, meta)
     if select:
         select_best(run)
     return run
+
+
+def whole_rollouts(model: Any, steps: int, algo: str = "") -> int:
+    """``steps`` rounded up to what ``model.learn`` really runs: whole rollouts of
+    ``n_steps x n_envs`` for an on-policy algorithm (PPO), whole collection rounds of
+    ``train_freq x n_envs`` steps for an off-policy one (SAC, TD3). Says so on stderr when it
+    rounds, so that the progress bar's total is the work done (0 stays 0)."""
+    from stable_baselines3.common.on_policy_algorithm import OnPolicyAlgorithm
+    from stable_baselines3.common.type_aliases import TrainFrequencyUnit
+
+    if steps <= 0:
+        return steps
+    n_envs = int(model.n_envs)
+    if isinstance(model, OnPolicyAlgorithm):
+        chunk, what = int(model.n_steps) * n_envs, f"rollouts of n_steps {model.n_steps:,}"
+    else:
+        tf = model.train_freq
+        k = int(tf.frequency) if tf.unit == TrainFrequencyUnit.STEP else 1
+        chunk, what = k * n_envs, f"rounds of train_freq {k:,}"
+    rounded = -(-steps // chunk) * chunk
+    if rounded != steps:
+        print(f"train: {algo or type(model).__name__} collects {what} x {n_envs} envs = "
+              f"{chunk:,} steps: {steps:,} steps asked, {rounded:,} run", file=sys.stderr)
+    return rounded
 
 
 def select_best(run: str | Path, top: int = 5, episodes: int = 8,
