@@ -11,6 +11,7 @@ import numpy as np
 import pytest
 from scipy import signal
 
+from capsule_gym.physics import core
 from capsule_gym.physics.guideway import band_variance, resolve_irregularity
 from capsule_gym.studies.claims import (
     DESIGNS,
@@ -184,3 +185,26 @@ def test_run_reproduction_rejects_bad_seeds(tmp_path: Path) -> None:
     with pytest.raises(ValueError, match="seeds"):
         run_reproduction(tmp_path, duration_s=2, seeds=[-1], progress=None)
     assert not list(tmp_path.glob("*.png"))
+
+
+def _c3_significantly(lateral_600_factor: float) -> list[bool]:
+    """C3's lateral-over-vertical checks when the lateral RMS grows by the factor and the
+    vertical by 1.2 from 300 to 600 km/h."""
+    cases = _cases({300: 3.0, 600: 3.6, 900: 2.95})
+    for d in DESIGNS:
+        base = cases[(d, 300)].q
+        q = cases[(d, 600)].q.copy()
+        for col in (core.ZF, core.ZR):
+            q[:, col] = 1.2 * base[:, col]
+        for col in (core.YF, core.YR):
+            q[:, col] = lateral_600_factor * base[:, col]
+        r = cases[(d, 600)]
+        cases[(d, 600)] = SimResult(r.t, q, r.dq, r.acc, {})
+    c3 = evaluate_claims(cases, 16.7)[2]
+    return [c.passed for c in c3.checks if "over vertical" in c.name]
+
+
+def test_c3_lateral_growth_against_the_vertical() -> None:
+    assert _c3_significantly(1.3) == [True] * 3   # lateral grows more: "significantly"
+    assert _c3_significantly(1.2) == [False] * 3  # the same growth: not
+    assert _c3_significantly(1.1) == [False] * 3
