@@ -33,7 +33,7 @@ def test_robust_is_opt_in_and_runs_its_held_out_draws(tmp_path: Path) -> None:
     for part in ("robust_paper", "robust_rough"):
         assert (tmp_path / f"benchmark_{part}.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     # the rough guideway is rougher than paper's on the same vehicles (the CSV's rows)
-    pv = {sc: [float(r["rms_acc_vertical"]) for r in rows
+    pv = {sc: [float(r["rms_vertical_mm_s2"]) for r in rows
                if r["scenario"] == sc and r["controller"] == "passive"]
           for sc in ("robust_paper", "robust_rough")}
     assert sum(pv["robust_rough"]) > 2 * sum(pv["robust_paper"])

@@ -190,7 +190,7 @@ class DesignGains:
     #: output feedback (:mod:`capsule_gym.control.lqg`): None: not tuned for this design
     lqg: LQGWeights | None = None
     preview_lqg: LQGWeights | None = None
-    #: weights tuned against the vehicle variation (``agents/tune_robust.py``)
+    #: weights tuned against the vehicle variation (``tools/regenerate/tune_lqg.py``)
     robust_lqr: LQRWeights | None = None
     robust_lqg: LQGWeights | None = None
     robust_preview_lqg: LQGWeights | None = None

@@ -8,10 +8,13 @@ several times `paper`'s and the actuator force limit binds. Every controller run
 held-out irregularity seeds (never used for training, training evaluation or gain tuning),
 with the coil ripple on, for the full episode. The benchmark writes into ``--out``:
 
-* ``benchmark.csv``: one row per scenario, controller, design, speed and seed;
+* ``benchmark.csv``: one row per scenario, controller, design, speed and seed, units in the
+  column names (:data:`CSV_UNITS`: accelerations in mm/s^2);
 * ``benchmark.md``: per scenario, mean and 95 % confidence interval (Student t over seeds)
-  of each metric and the reduction against passive; then the issue's targets, computed
-  from the data (met or missed, with the numbers);
+  of each metric and the change against passive (negative: lower than passive); then the
+  issue's targets, computed from the data (met or missed, with the numbers);
+* ``benchmark.json``: the same tables and targets as numbers (:func:`summary_json`), and
+  each cell's wall time (``cell_wall_s``, in its process);
 * ``benchmark_rms_<scenario>.png``, ``benchmark_iso_<scenario>.png``: bar charts.
 
 ``robust`` (opt-in: ``--scenarios robust``): the controllers, designed on the nominal
@@ -29,11 +32,13 @@ from __future__ import annotations
 
 import csv
 import io
+import json
 import math
 import multiprocessing
+import signal
+import sys
 import time
 from collections.abc import Callable, Iterable, Mapping, Sequence
-from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, cast
@@ -45,10 +50,16 @@ from ..config import ConfigError
 from ..control.controllers import Controller
 from ..control.evaluate import EpisodeMetrics, run_episodes
 from ..control.factory import controller_with_env
-from ..control.policy import shipped_policy_dir
+from ..control.policy import (
+    PolicyController,
+    is_sb3_zip,
+    policy_env_kwargs,
+    read_meta,
+    shipped_policy_dir,
+)
 from ..control.registry import CONTROLLERS as REGISTRY
-from ..control.registry import NAMES
-from ..envs.settings import env_default
+from ..control.registry import NAMES, controller_spec
+from ..envs.settings import env_default, make_settings
 from ..envs.variation import variation_seeds
 from ..io import save_figure, write_atomic
 from ..physics import core
@@ -125,8 +136,20 @@ METRICS: tuple[str, ...] = (
     "rms_acc_vertical", "rms_acc_lateral", "iso_acc_vertical", "iso_acc_lateral",
     "sperling_vertical", "sperling_lateral", "peak_force_kN", "stroke_use",
 )
-CSV_COLUMNS: tuple[str, ...] = ("scenario", "controller", "design", "speed_kmh", "seed", *METRICS,
-                                "terminated", "termination_reason", "episode_reward", "steps")
+#: CSV column (unit in the name) and the factor from the metric's SI value, per metric
+CSV_UNITS: dict[str, tuple[str, float]] = {
+    "rms_acc_vertical": ("rms_vertical_mm_s2", 1e3),
+    "rms_acc_lateral": ("rms_lateral_mm_s2", 1e3),
+    "iso_acc_vertical": ("iso_wk_vertical_mm_s2", 1e3),
+    "iso_acc_lateral": ("iso_wd_lateral_mm_s2", 1e3),
+    "sperling_vertical": ("sperling_wz_vertical", 1.0),
+    "sperling_lateral": ("sperling_wz_lateral", 1.0),
+    "peak_force_kN": ("peak_force_kN", 1.0),
+    "stroke_use": ("stroke_use_of_limit", 1.0),
+}
+CSV_COLUMNS: tuple[str, ...] = ("scenario", "controller", "design", "speed_kmh", "seed",
+                                *(CSV_UNITS[m][0] for m in METRICS), "terminated",
+                                "termination_reason", "episode_reward", "steps")
 
 
 @dataclass(frozen=True)
@@ -140,16 +163,33 @@ class Row:
     def as_csv(self) -> dict[str, Any]:
         d = self.m.as_dict()
         return {"scenario": self.scenario, "controller": self.controller,
-                "design": self.design, "speed_kmh": self.speed_kmh,
-                **{k: d[k] for k in CSV_COLUMNS[4:]}}
+                "design": self.design, "speed_kmh": self.speed_kmh, "seed": d["seed"],
+                **{CSV_UNITS[k][0]: d[k] * CSV_UNITS[k][1] for k in METRICS},
+                **{k: d[k] for k in ("terminated", "termination_reason", "episode_reward",
+                                     "steps")}}
+
+
+def policy_for_design(path: str | Path, design: str) -> Path | None:
+    """The policy of ``design`` in ``path``: ``path`` itself if it is one policy (a folder
+    with ``meta.json``, or an SB3 ``.zip``) trained for ``design``; ``path/<design>`` if
+    ``path`` holds one folder per design (the shipped ``policies/`` layout); else None."""
+    p = Path(path)
+    if (p / "meta.json").is_file() or is_sb3_zip(p):
+        return p if read_meta(p).get("design") == design else None
+    return p / design if (p / design / "meta.json").is_file() else None
 
 
 def _controller(name: str, design: str, env_kwargs: dict[str, Any], policy_dir: Path,
-                allow_pickle: bool = False) -> tuple[Controller, dict[str, Any]]:
-    """The controller ``name`` for ``design`` and the env arguments it runs with.
+                allow_pickle: bool = False, policy_path: Path | None = None
+                ) -> tuple[Controller, dict[str, Any]]:
+    """The controller ``name`` for ``design`` and the env arguments it runs with;
+    ``policy_path``: a policy of the user's (``--policy NAME=PATH``), run as ``name``.
 
     ``allow_pickle`` lets a policy folder holding only SB3 pickles load (runs their code:
     trusted folders only, see :data:`capsule_gym.control.policy.PICKLE_WARNING`)."""
+    if policy_path is not None:
+        kw = policy_env_kwargs(policy_path, **env_kwargs)
+        return PolicyController(policy_path, make_settings(**kw), allow_pickle=allow_pickle), kw
     return controller_with_env(name, {**env_kwargs, "design": design}, policy_dir,
                                allow_pickle)
 
@@ -162,7 +202,9 @@ def run_benchmark(out: str | Path, designs: Sequence[str] = ("A", "B", "C"),
                   progress: Callable[[str], None] | None = None,
                   allow_pickle: bool = False,
                   scenarios: Sequence[str] = DEFAULT_SCENARIOS,
-                  jobs: int | None = 1) -> dict[str, Any]:
+                  jobs: int | None = 1,
+                  policies: Mapping[str, str | Path] | None = None,
+                  config: Mapping[str, Any] | None = None) -> dict[str, Any]:
     """Run the benchmark and write its files; returns paths and the summary tables.
 
     ``speeds`` are the `paper` scenario's (a scenario with its own speeds keeps them).
@@ -171,6 +213,10 @@ def run_benchmark(out: str | Path, designs: Sequence[str] = ("A", "B", "C"),
     loading runs the code they carry (trusted folders only).
 
     ``duration_s`` defaults to the env's episode length (``configs/env.yaml``).
+
+    ``config``: overrides of the shipped configs for every cell (the env's ``config``).
+    ``policies``: further rows, name -> a policy (a folder or an SB3 ``.zip``: it runs on the
+    cells of its own design) or a folder of ``<design>/`` policies (:func:`policy_for_design`).
 
     ``jobs``: processes the cells (scenario, controller, design, speed) are spread over;
     1 (the default) runs them in this process. A cell is a batch of a few vehicles stepped
@@ -202,15 +248,18 @@ def run_benchmark(out: str | Path, designs: Sequence[str] = ("A", "B", "C"),
         raise ConfigError(f"seeds: need at least 2 held-out seeds for a confidence interval, "
                           f"got {n_seeds}")
     pdir = Path(policy_dir) if policy_dir else shipped_policy_dir()
+    custom = _custom_policies(policies or {}, designs)
     seeds = [HELD_OUT_SEED0 + k for k in range(n_seeds)]
     scenarios = [p for sc in scenarios for p in (SCENARIOS[sc].parts or (sc,))]
     keys = [(sc, c, d, float(v)) for sc in scenarios
-            for v in (scenario(sc).speeds_kmh or speeds) for d in designs for c in controllers]
+            for v in (scenario(sc).speeds_kmh or speeds) for d in designs
+            for c in (*controllers, *custom) if c not in custom or d in custom[c]]
 
     def env_kwargs(sc: str, d: str, v: float) -> dict[str, Any]:
         return {"design": d, "speed_kmh": v, "duration_s": duration_s,
                 "coil_ripple": coil_ripple, "irregularity": scenario(sc).irregularity,
-                "variation": scenario(sc).variation}
+                "variation": scenario(sc).variation,
+                **({} if config is None else {"config": dict(config)})}
 
     def seeds_of(sc: str) -> list[int]:
         name = scenario(sc).seeds
@@ -219,16 +268,19 @@ def run_benchmark(out: str | Path, designs: Sequence[str] = ("A", "B", "C"),
     # every controller (each policy folder: present, safe format, matching settings) loads
     # before any episode runs
     for sc, c, d, v in dict.fromkeys((keys[0][0], c, d, keys[0][3]) for _, c, d, _ in keys):
-        _controller(c, d, env_kwargs(sc, d, v), pdir, allow_pickle)
+        _controller(c, d, env_kwargs(sc, d, v), pdir, allow_pickle, custom.get(c, {}).get(d))
     cells = [_Cell(c, d, env_kwargs(sc, d, v), pdir, allow_pickle, seeds_of(sc),
-                   f"{sc} {c} {d} {v:g} km/h") for sc, c, d, v in keys]
+                   f"{sc} {c} {d} {v:g} km/h", custom.get(c, {}).get(d))
+             for sc, c, d, v in keys]
     if jobs is None:
         steps = len(cells) * duration_s * float(env_default("control_hz"))
         jobs = core.threads() if steps >= PROCESS_MIN_STEPS else 1
     t0 = time.perf_counter()
     processes = min(jobs, len(cells))
-    results = _run_cells(cells, processes, _progress(len(cells)))
+    timed = _run_cells(cells, processes, _progress(len(cells)))
     wall = time.perf_counter() - t0
+    results = [ms for ms, _ in timed]
+    cell_s = {k: sec for k, (_, sec) in zip(keys, timed, strict=True)}
     rows = [Row(c, d, v, m, sc) for (sc, c, d, v), ms in zip(keys, results, strict=True)
             for m in ms]
     out = Path(out)
@@ -237,18 +289,28 @@ def run_benchmark(out: str | Path, designs: Sequence[str] = ("A", "B", "C"),
     tables = {sc: summarize([r for r in rows if r.scenario == sc]) for sc in scenarios}
     md = report(tables, rows, seeds, duration_s, coil_ripple, wall, processes)
     write_atomic(out / "benchmark.md", md)
+    summary = summary_json(tables, seeds, duration_s, coil_ripple, wall, processes)
+    summary["cell_wall_s"] = [{"scenario": sc, "controller": c, "design": d, "speed_kmh": v,
+                               "wall_s": round(sec, 3)} for (sc, c, d, v), sec in cell_s.items()]
+    write_atomic(out / "benchmark.json", json.dumps(summary, indent=1) + "\n")
     figs: dict[str, Path] = {}
     for sc in scenarios:
         if scenario(sc).seeds:  # vehicle draws: the robust summary's plot
             figs.update(plot_robust(robust_summary([r for r in rows if r.scenario == sc]),
-                                    out, designs, controllers, sc))
+                                    out, designs, [*controllers, *custom], sc))
             continue
         figs.update(plot(tables[sc], out, designs, scenario(sc).speeds_kmh or speeds,
-                         controllers, suffix=f"_{sc}", title=sc))
+                         [*controllers, *custom], suffix=f"_{sc}", title=sc))
     if progress:
+        learned = sum(sec for (_, c, _, _), sec in cell_s.items()
+                      if c in custom or controller_spec(c).learned)
+        progress(f"benchmark: cell wall times, summed over the processes: "
+                 f"{sum(cell_s.values()) - learned:.0f} s classical (passive included), "
+                 f"{learned:.0f} s learned policies")
         progress(f"benchmark: {len(rows)} episodes in {wall:.0f} s "
-                 f"({processes} processes); wrote {out}")
-    return {"csv": out / "benchmark.csv", "md": out / "benchmark.md", "figures": figs,
+                 f"({processes} process{'es' if processes > 1 else ''}); wrote {out}")
+    return {"csv": out / "benchmark.csv", "md": out / "benchmark.md",
+            "json": out / "benchmark.json", "figures": figs,
             "tables": tables, "table": tables[scenarios[0]], "wall_s": wall,
             "targets": targets(tables) + robust_targets(rows)}
 
@@ -264,39 +326,108 @@ class _Cell:
     allow_pickle: bool
     seeds: list[int]
     label: str
+    policy_path: Path | None = None
 
 
-def _run_cell(cell: _Cell) -> list[EpisodeMetrics]:
+def _custom_policies(policies: Mapping[str, str | Path], designs: Sequence[str]
+                     ) -> dict[str, dict[str, Path]]:
+    """name -> design -> policy path of the user's policies, checked up front."""
+    out: dict[str, dict[str, Path]] = {}
+    for name, path in policies.items():
+        if not name.isidentifier() or name in CONTROLLERS:
+            raise ConfigError(f"policy: {name!r} cannot name a policy row; allowed: a new "
+                              "identifier (not " + ", ".join(CONTROLLERS) + ")")
+        if not Path(path).exists():
+            raise ConfigError(f"policy: {name}={path}: no such file or folder")
+        found = {d: p for d in designs if (p := policy_for_design(path, d)) is not None}
+        if not found:
+            raise ConfigError(f"policy: {name}={path} holds no policy for the designs run ("
+                              + ", ".join(designs) + "); allowed: a policy folder with "
+                              "meta.json, an SB3 .zip, or a folder of <design>/ policies")
+        out[name] = found
+    return out
+
+
+def _run_cell(cell: _Cell) -> tuple[list[EpisodeMetrics], float]:
+    """The cell's episodes and its wall time in s (building the controller included)."""
+    t0 = time.perf_counter()
     ctl, kw = _controller(cell.controller, cell.design, cell.env_kwargs, cell.policy_dir,
-                          cell.allow_pickle)
-    return run_episodes(ctl.act, cell.seeds, kw, reset=ctl.reset)
+                          cell.allow_pickle, cell.policy_path)
+    ms = run_episodes(ctl.act, cell.seeds, kw, reset=ctl.reset)
+    return ms, time.perf_counter() - t0
 
 
-def _one_thread() -> None:
-    # a worker steps small batches; the processes, not the core's threads, share the cores
-    core.set_threads(1)
+#: environment variables that size the thread pools of the numerical libraries a worker
+#: loads (OpenMP for torch's intra-op pool, MKL / OpenBLAS for numpy's BLAS); set in each
+#: spawned worker before it imports them, so that ``jobs`` workers never start more threads
+#: than the cores they share
+_POOL_VARS = ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "OPENBLAS_NUM_THREADS")
+
+
+def worker_threads(jobs: int, cores: int | None = None) -> int:
+    """Threads each of ``jobs`` processes running side by side may use on ``cores`` cores
+    (default: the core's thread count, :func:`capsule_gym.physics.core.threads`):
+    ``cores // jobs``, at least 1."""
+    return max(1, (core.threads() if cores is None else cores) // max(1, jobs))
+
+
+def _init_worker(n_threads: int) -> None:
+    """Initializer of a spawned benchmark worker: its share of the cores for the core's
+    threads, torch's intra-op pool and BLAS (a worker steps small batches and runs a small
+    MLP, where extra threads only contend with the other workers)."""
+    import os
+
+    signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the parent's to handle
+    for var in _POOL_VARS:
+        os.environ[var] = str(n_threads)
+    core.set_threads(min(n_threads, core.max_threads()))
+    if "torch" in sys.modules:  # pragma: no cover - spawned workers import it later
+        sys.modules["torch"].set_num_threads(n_threads)
 
 
 def _run_cells(cells: Sequence[_Cell], jobs: int, bar: Callable[[str], None]
-               ) -> list[list[EpisodeMetrics]]:
-    """Each cell's episodes, in the order of ``cells``, over ``jobs`` processes.
+               ) -> list[tuple[list[EpisodeMetrics], float]]:
+    """Each cell's episodes and wall time, in the order of ``cells``, over ``jobs``
+    processes.
 
     Workers are spawned, not forked: a fork would copy torch's and BLAS's threads in an
     unknown state. The results come back in order whatever finishes first.
     """
-    def collect(results: Iterable[list[EpisodeMetrics]]) -> list[list[EpisodeMetrics]]:
+    def collect(results: Iterable[tuple[list[EpisodeMetrics], float]]
+                ) -> list[tuple[list[EpisodeMetrics], float]]:
         out = []
-        for cell, ms in zip(cells, results, strict=True):
-            out.append(ms)
+        for cell, res in zip(cells, results, strict=True):
+            out.append(res)
             bar(cell.label)
         return out
 
     if jobs == 1:
-        return collect(map(_run_cell, cells))
+        torch = sys.modules.get("torch")  # loaded by the policies' check, if any ran
+        saved = torch.get_num_threads() if torch is not None else None
+        try:
+            if torch is not None:  # a small MLP on a few vehicles: one thread is fastest,
+                torch.set_num_threads(1)  # and an idle pool would contend with the core's
+            return collect(map(_run_cell, cells))
+        finally:
+            if torch is not None and saved is not None:
+                torch.set_num_threads(saved)
     ctx = multiprocessing.get_context("spawn")
-    with ProcessPoolExecutor(max_workers=jobs, mp_context=ctx,
-                             initializer=_one_thread) as pool:
-        return collect(pool.map(_run_cell, cells))
+    # the workers start ignoring SIGINT (inherited through spawn, before their first
+    # import), so that Ctrl-C in a terminal, sent to the whole group, is the parent's alone
+    old = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:
+        pool = ctx.Pool(jobs, initializer=_init_worker, initargs=(worker_threads(jobs),))
+    finally:
+        signal.signal(signal.SIGINT, old)
+    try:
+        out = collect(pool.imap(_run_cell, cells))  # in order, whatever finishes first
+    except BaseException:  # Ctrl-C or a failed cell: stop the workers now
+        pool.terminate()
+        pool.join()
+        raise
+    pool.close()
+    pool.join()
+    return out
 
 
 def write_csv(rows: Sequence[Row], path: Path) -> None:
@@ -317,7 +448,7 @@ def _progress(total: int) -> Callable[[str], None]:
 
         def plain(msg: str) -> None:
             count[0] += 1
-            print(f"[{count[0]}/{total}] {msg}", flush=True)
+            print(f"[{count[0]}/{total}] {msg}", file=sys.stderr, flush=True)
 
         return plain
     bar = tqdm(total=total, desc="benchmark", unit="run")
@@ -422,7 +553,8 @@ def targets(tables: Mapping[str, Table]) -> list[tuple[str, bool, str]]:
 def _table_lines(table: Table) -> list[str]:
     lines = [
         "| controller | design | km/h | RMS vert | RMS lat | ISO vert | ISO lat | Wz vert | "
-        "Wz lat | peak force kN | stroke use | vs passive (vert / lat) | terminated |",
+        "Wz lat | peak force kN | stroke use | RMS change vs passive (vert / lat) | "
+        "terminated |",
         "|---|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for (c, d, v), e in sorted(table.items(), key=lambda kv: (kv[0][1], kv[0][2],
@@ -431,8 +563,8 @@ def _table_lines(table: Table) -> list[str]:
                                                                else 9)):
         red = ""
         if ("passive", d, v) in table and c != "passive":
-            red = (f"{100 * reduction(table, c, d, v, 'rms_acc_vertical'):+.0f} % / "
-                   f"{100 * reduction(table, c, d, v, 'rms_acc_lateral'):+.0f} %")
+            red = (f"{-100 * reduction(table, c, d, v, 'rms_acc_vertical'):+.0f} % / "
+                   f"{-100 * reduction(table, c, d, v, 'rms_acc_lateral'):+.0f} %")
         lines.append(
             f"| {controller_label(c)} | {d} | {v:g} | {_fmt(e['rms_acc_vertical'], 1e3)} | "
             f"{_fmt(e['rms_acc_lateral'], 1e3)} | {_fmt(e['iso_acc_vertical'], 1e3)} | "
@@ -457,7 +589,8 @@ def report(tables: Mapping[str, Table] | Table, rows: Sequence[Row], seeds: Sequ
         f"{env_default('control_hz'):g} Hz",
         "- values: mean ± 95 % confidence half-width (Student t over seeds); accelerations "
         "at the carbody centre in mm/s^2; ISO = ISO 2631-1 Wk (vertical) / Wd (lateral) "
-        "weighted RMS; Wz = Sperling ride index; stroke use = max |stroke| / limit",
+        "weighted RMS; Wz = Sperling ride index; stroke use = max |stroke| / limit; "
+        "RMS change vs passive: negative = lower than passive (-90 % = a tenth of it)",
         "- observations: " + ", ".join(f"{c.name} `{c.observation}`" for c in REGISTRY
                                        if c.observation is not None)
         + " (`sensors`: what a vehicle measures), policies as trained (see "
@@ -486,6 +619,35 @@ def report(tables: Mapping[str, Table] | Table, rows: Sequence[Row], seeds: Sequ
         lines += ["", f"{sum(ok for _, ok, _ in tg)} of {len(tg)} targets met."]
     lines.append("")
     return "\n".join(lines)
+
+
+def summary_json(tables: Mapping[str, Table], seeds: Sequence[int], duration_s: float,
+                 coil_ripple: bool, wall: float, processes: int) -> dict[str, Any]:
+    """The benchmark's tables and targets as JSON-ready numbers (``benchmark.json``,
+    ``capsule-gym benchmark --json``): per scenario one entry per controller, design and
+    speed with ``n``, ``terminated``, each metric's ``mean`` and ``ci95`` half-width in the
+    CSV's units (:data:`CSV_UNITS`), and ``rms_change_vs_passive`` (vertical, lateral:
+    relative, negative = lower than passive)."""
+    out: dict[str, Any] = {"seeds": list(seeds), "duration_s": duration_s,
+                           "coil_ripple": coil_ripple, "wall_s": round(wall, 3),
+                           "processes": processes, "scenarios": {}}
+    for sc, table in tables.items():
+        entries = []
+        for (c, d, v), e in table.items():
+            entry: dict[str, Any] = {"controller": c, "design": d, "speed_kmh": v,
+                                     "n": e["n"], "terminated": e["terminated"]}
+            for k in METRICS:
+                col, scale = CSV_UNITS[k]
+                m, ci = e[k]
+                entry[col] = {"mean": m * scale, "ci95": None if math.isnan(ci) else ci * scale}
+            if ("passive", d, v) in table and c != "passive":
+                entry["rms_change_vs_passive"] = {
+                    ax: -reduction(table, c, d, v, f"rms_acc_{ax}")
+                    for ax in ("vertical", "lateral")}
+            entries.append(entry)
+        out["scenarios"][sc] = entries
+    out["targets"] = [{"target": n, "met": ok, "measured": t} for n, ok, t in targets(tables)]
+    return out
 
 
 def plot(table: dict[tuple[str, str, float], dict[str, Any]], out: Path,
