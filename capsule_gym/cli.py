@@ -28,7 +28,7 @@ from pathlib import Path
 from typing import Any, NoReturn
 
 from .config import ConfigError
-from .control.registry import ALGOS, NAMES  # the training algorithms, the controllers
+from .control.algorithms import ALGOS  # the training algorithms (no heavy import)
 
 
 def _print_json(obj: Any) -> None:
@@ -334,8 +334,10 @@ def cmd_train(args: argparse.Namespace) -> int:
     out = args.out or f"runs/{args.algo}_{args.design}_seed{args.seed}"
     config = _env_config(args.config)
     check_out(out)
+    env_overrides = {**({} if config is None else {"config": config}),
+                     **({"variation": args.variation} if args.variation else {})}
     run = train(args.algo, args.design, out, seed=args.seed, timesteps=args.timesteps,
-                env_overrides=None if config is None else {"config": config},
+                env_overrides=env_overrides or None,
                 conf_file=args.conf_file, progress_bar=not args.no_progress,
                 eval_freq=args.eval_freq, checkpoint_freq=args.eval_freq,
                 n_eval_episodes=args.eval_episodes,
@@ -419,11 +421,16 @@ class _Deprecated(argparse.Action):
         setattr(namespace, self.dest, values)
 
 
-#: the benchmark's controllers (the registry's) and scenarios
-#: (``capsule_gym.studies.benchmark.SCENARIOS``, kept here so that ``--help`` does not import
-#: the physics; a test keeps them equal)
-BENCHMARK_CONTROLLERS: tuple[str, ...] = NAMES
-BENCHMARK_SCENARIOS: tuple[str, ...] = ("paper", "rough")
+#: the benchmark's controllers (the registry's, :data:`capsule_gym.control.registry.NAMES`),
+#: those of a default run, and its scenarios (``capsule_gym.studies.benchmark.SCENARIOS``),
+#: kept here so that ``--help`` does not import the physics; a test keeps them equal
+BENCHMARK_CONTROLLERS: tuple[str, ...] = (
+    "passive", "skyhook", "lqr", "preview_lqr", "policy", "policy_preview", "lqg",
+    "preview_lqg", "robust_lqr", "robust_lqg", "robust_preview_lqg")
+BENCHMARK_DEFAULT_CONTROLLERS: tuple[str, ...] = (
+    "passive", "skyhook", "lqr", "preview_lqr", "policy", "policy_preview")
+BENCHMARK_SCENARIOS: tuple[str, ...] = ("paper", "rough", "robust")
+BENCHMARK_DEFAULT_SCENARIOS: tuple[str, ...] = ("paper", "rough")
 #: levitation-coil designs (``capsule_gym.physics.params.DESIGNS``; a test keeps them equal)
 DESIGNS: tuple[str, ...] = ("A", "B", "C")
 
@@ -550,15 +557,17 @@ def build_parser() -> argparse.ArgumentParser:
                     help="episodes per cell, one per held-out seed (>= 2)")
     sp.add_argument("--seeds", dest="episodes", type=_positive_int, action=_Deprecated,
                     new="--episodes")
-    sp.add_argument("--controllers", default=",".join(BENCHMARK_CONTROLLERS),
+    sp.add_argument("--controllers", default=",".join(BENCHMARK_DEFAULT_CONTROLLERS),
                     help="rows, comma-separated: " + ", ".join(BENCHMARK_CONTROLLERS))
     sp.add_argument("--policy", dest="policies", action="append", default=None,
                     metavar="NAME=PATH",
                     help="a further row NAME: a policy folder (meta.json), an SB3 .zip (with "
                          "--allow-pickle) or a folder of <design>/ policies; repeatable")
-    sp.add_argument("--scenarios", default=",".join(BENCHMARK_SCENARIOS),
-                    help="comma-separated: paper (the calibrated guideway, at --speeds-kmh) "
-                         "and/or rough (German low interference, full band, 600 km/h)")
+    sp.add_argument("--scenarios", default=",".join(BENCHMARK_DEFAULT_SCENARIOS),
+                    help="comma-separated: paper (the calibrated guideway, at --speeds-kmh), "
+                         "rough (German low interference, full band, 600 km/h), robust "
+                         "(held-out realistic vehicle draws on both at 600 km/h, "
+                         "docs/variation.md)")
     duration(sp)
     sp.add_argument("--policy-dir", dest="policy_dir", default=None,
                     help="folder with <design>/ and <design>_preview/ policies for the policy "
@@ -606,6 +615,10 @@ def build_parser() -> argparse.ArgumentParser:
                     help="run folder (default: runs/<algo>_<design>_seed<seed>)")
     sp.add_argument("--no-progress", dest="no_progress", action="store_true",
                     help="no progress bar")
+    sp.add_argument("--variation", default=None,
+                    help="vehicle variation drawn per episode: a preset of "
+                         "configs/variation.yaml (none, realistic, model); default: the "
+                         "agent file's env_kwargs, else none")
     sp.add_argument("--eval-freq", dest="eval_freq", type=_positive_int, default=50_000,
                     help="steps between evaluations and checkpoints")
     sp.add_argument("--eval-episodes", dest="eval_episodes", type=_positive_int, default=2,

@@ -86,12 +86,19 @@ def test_config_wherever_an_env_is_built() -> None:
 
 def test_constants_kept_here_match_their_sources() -> None:
     from capsule_gym.physics.params import DESIGNS
-    from capsule_gym.studies.benchmark import CONTROLLERS, SCENARIOS
+    from capsule_gym.studies.benchmark import (
+        CONTROLLERS,
+        DEFAULT_CONTROLLERS,
+        DEFAULT_SCENARIOS,
+        SCENARIOS,
+    )
 
     assert cli.DESIGNS == DESIGNS
     assert cli.BENCHMARK_CONTROLLERS == CONTROLLERS, \
         "a benchmark controller was added: add it to capsule_gym.cli.BENCHMARK_CONTROLLERS"
+    assert cli.BENCHMARK_DEFAULT_CONTROLLERS == DEFAULT_CONTROLLERS
     assert cli.BENCHMARK_SCENARIOS == tuple(SCENARIOS)
+    assert cli.BENCHMARK_DEFAULT_SCENARIOS == DEFAULT_SCENARIOS
 
 
 def test_closed_pipe_ends_quietly() -> None:
@@ -164,14 +171,14 @@ def test_csv_columns_carry_units_and_values_in_them(tmp_path: Path) -> None:
 
 
 def test_reduction_is_printed_as_a_negative_change() -> None:
-    from capsule_gym.studies.benchmark import Row, _table_lines, summarize
+    from capsule_gym.studies.benchmark import Row, _table_lines, controller_label, summarize
 
     rows = [Row(c, "A", 600.0, _metrics(v, v / 2)) for c, v in  # type: ignore[arg-type]
             (("passive", 0.004), ("passive", 0.004), ("lqr", 0.0004), ("lqr", 0.0004),
              ("skyhook", 0.005), ("skyhook", 0.005))]
     lines = _table_lines(summarize(rows))
     assert "RMS change vs passive" in lines[0]
-    lqr = next(line for line in lines if line.startswith("| lqr |"))
+    lqr = next(line for line in lines if line.startswith(f"| {controller_label('lqr')} |"))
     sky = next(line for line in lines if line.startswith("| skyhook |"))
     assert "| -90 % / -90 % |" in lqr  # a tenth of passive
     assert "| +25 % / +25 % |" in sky  # worse than passive

@@ -7,10 +7,12 @@ them by name (:mod:`.factory`), trained policies (:mod:`.policy_format`: the saf
 format and its checks against the env; :mod:`.sb3_export`: SB3 models to that format;
 :mod:`.policy`: running one, the controller wrapper), residual policies on the LQR
 (:mod:`.residual`, and their SB3 wrapper :mod:`.residual_sb3`), Stable-Baselines3 training
-(:mod:`.training`, with the regularised TD3 of :mod:`.td3` and the training reward's RMS
-shaping of :mod:`.shaping` and :mod:`.shaping_sb3`) and the episode metrics that evaluate
-any controller
-(:mod:`.evaluate`).
+(:mod:`.training`, the loop; the names of its algorithms :mod:`.algorithms`, its
+hyperparameter files :mod:`.hyperparams` and checkpoints :mod:`.checkpoints`; the
+regularised TD3 of :mod:`.td3` and the training reward's RMS shaping of :mod:`.shaping` and
+:mod:`.shaping_sb3`), the episode metrics that evaluate any controller (:mod:`.evaluate`),
+and output feedback from the vehicle's sensors: the Kalman filter (:mod:`.estimation`) and
+the LQG controllers on it (:mod:`.lqg`).
 
 May import: :mod:`capsule_gym.envs`, :mod:`capsule_gym.physics` and the shared leaves.
 Never studies.

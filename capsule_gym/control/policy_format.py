@@ -34,7 +34,7 @@ import yaml
 
 from ..config import ConfigError, merge, resource_dir, to_dict
 from ..envs.settings import EnvSettings, make_settings
-from .registry import ALGOS
+from .algorithms import ALGOS
 
 POLICY_FILE = "policy.json"
 WEIGHTS_FILE = "policy.safetensors"

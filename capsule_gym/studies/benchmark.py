@@ -4,7 +4,7 @@ speed.
 Two scenarios (:data:`SCENARIOS`): ``paper``, the guideway calibrated to the paper's
 envelopes, at 300/600/900 km/h; ``rough``, a standard spectrum over its full band (German
 high-speed, low interference, 1.5-305 m) at 600 km/h, where the passive carbody RMS is
-~10x `paper`'s and the actuator force limit binds. Every controller runs on the same
+several times `paper`'s and the actuator force limit binds. Every controller runs on the same
 held-out irregularity seeds (never used for training, training evaluation or gain tuning),
 with the coil ripple on, for the full episode. The benchmark writes into ``--out``:
 
@@ -16,6 +16,14 @@ with the coil ripple on, for the full episode. The benchmark writes into ``--out
 * ``benchmark.json``: the same tables and targets as numbers (:func:`summary_json`), and
   each cell's wall time (``cell_wall_s``, in its process);
 * ``benchmark_rms_<scenario>.png``, ``benchmark_iso_<scenario>.png``: bar charts.
+
+``robust`` (opt-in: ``--scenarios robust``): the controllers, designed on the nominal
+vehicle, run on held-out vehicle draws of the ``realistic`` variation
+(``configs/variation.yaml``: its ``robust_benchmark`` seeds, which no tuning uses) on the
+`paper` and the `rough` guideway at 600 km/h (as ``robust_paper`` and ``robust_rough``).
+Its tables give per controller the mean and the worst draw's RMS, the episodes ended
+(counted apart, never averaged in), the peak stroke use and force;
+``benchmark_robust_<guideway>.png`` plots them.
 
 The benchmark measures physical quantities (RMS, ISO 2631, Sperling), not the reward.
 """
@@ -49,8 +57,10 @@ from ..control.policy import (
     read_meta,
     shipped_policy_dir,
 )
+from ..control.registry import CONTROLLERS as REGISTRY
 from ..control.registry import NAMES, controller_spec
 from ..envs.settings import env_default, make_settings
+from ..envs.variation import variation_seeds
 from ..io import save_figure, write_atomic
 from ..physics import core
 from ..physics.params import check_design
@@ -58,11 +68,26 @@ from ..physics.params import check_design
 HELD_OUT_SEED0 = 900_000
 #: the controllers compared (:data:`capsule_gym.control.registry.CONTROLLERS`)
 CONTROLLERS: tuple[str, ...] = NAMES
+#: what ``run_benchmark`` runs by default; the sensor-based LQG and the robust rows run on
+#: request (``controllers=CONTROLLERS`` or the CLI's ``--controllers``)
+DEFAULT_CONTROLLERS: tuple[str, ...] = ("passive", "skyhook", "lqr", "preview_lqr", "policy",
+                                        "policy_preview")
+#: controllers that read the simulator's full state, which no vehicle has: "oracle" rows
+#: (a learned one reads what it was trained on: the shipped policies, ``full`` /
+#: ``full_preview``, policies/*/meta.json)
+ORACLE: frozenset[str] = frozenset(
+    c.name for c in REGISTRY if c.control != "passive"
+    and (c.observation is None or c.observation.startswith("full")))
+
+
+def controller_label(name: str) -> str:
+    """The controller's name in the benchmark's tables and plots, `` (oracle)`` appended
+    when it reads the full state (:data:`ORACLE`)."""
+    return f"{name} (oracle)" if name in ORACLE else name
 #: below this many control steps of all cells together (one step advances a cell's whole
-#: batch), the default ``jobs`` runs the cells in this process: starting a spawned worker
-#: (Python, numpy, numba's cache) took ~3 s here, and a step ~0.35 ms (the default
-#: benchmark in one process: 216k steps in 76 s), so 50k steps, ~17 s of one process's
-#: work, are where two workers first save more than they cost
+#: batch), the default ``jobs`` runs the cells in this process: a spawned worker's start-up
+#: (Python, numpy, numba's cache) costs more than it saves (measured: docs/experiments.md,
+#: "core threads and the benchmark's processes")
 PROCESS_MIN_STEPS = 50_000
 
 
@@ -74,19 +99,39 @@ class Scenario:
     irregularity: str
     speeds_kmh: tuple[float, ...] | None  # None: the benchmark's ``speeds``
     about: str
+    variation: str = "none"  # the vehicle variation preset (configs/variation.yaml)
+    seeds: str | None = None  # its ``seeds`` section; None: the held-out benchmark seeds
+    parts: tuple[str, ...] = ()  # a group of scenarios (:data:`SCENARIO_PARTS`), run as them
 
 
-#: ``rough``: German low interference over its full band. German high interference (and
-#: FRA 4 / 5) end passive runs within 4-9 s here (the bogies' weakly damped primary mode
-#: takes the magnet gaps past their 30 mm limit), so low interference is the roughest
-#: standard spectrum a passive capsule survives: 19.4 / 10.0 mm/s^2 passive RMS (design A,
-#: 600 km/h, the benchmark's held-out seeds), 5.5x / 3.6x `paper`, with the skyhook and LQR
-#: forces past the 0.3 kN limit.
+#: ``rough``: German low interference over its full band, the roughest standard spectrum a
+#: passive capsule survives (German high interference and FRA 4 / 5 end passive runs: the
+#: magnet gaps pass their limit), where the skyhook's and the LQR's forces pass the
+#: actuators' limit (measured: docs/experiments.md, "the rough benchmark scenario").
 SCENARIOS: dict[str, Scenario] = {
     "paper": Scenario("paper", "paper", None, "the guideway calibrated to the paper"),
     "rough": Scenario("rough", "german-low", (600.0,),
                       "German high-speed spectrum, low interference, full band 1.5-305 m"),
+    "robust": Scenario("robust", "paper", (600.0,), "held-out realistic vehicle draws on "
+                       "`paper` and `rough`", "realistic", "robust_benchmark",
+                       ("robust_paper", "robust_rough")),
 }
+#: the parts of a scenario group (``robust``): each a guideway with the group's vehicles
+SCENARIO_PARTS: dict[str, Scenario] = {
+    "robust_paper": Scenario("robust_paper", "paper", (600.0,), "held-out realistic "
+                             "vehicle draws, the paper's guideway", "realistic",
+                             "robust_benchmark"),
+    "robust_rough": Scenario("robust_rough", "german-low", (600.0,), "held-out realistic "
+                             "vehicle draws, German low interference", "realistic",
+                             "robust_benchmark"),
+}
+#: the scenarios of a default run (``robust`` is opt-in)
+DEFAULT_SCENARIOS: tuple[str, ...] = ("paper", "rough")
+
+
+def scenario(name: str) -> Scenario:
+    """The scenario (or scenario part) ``name``."""
+    return SCENARIOS[name] if name in SCENARIOS else SCENARIO_PARTS[name]
 METRICS: tuple[str, ...] = (
     "rms_acc_vertical", "rms_acc_lateral", "iso_acc_vertical", "iso_acc_lateral",
     "sperling_vertical", "sperling_lateral", "peak_force_kN", "stroke_use",
@@ -151,11 +196,12 @@ def _controller(name: str, design: str, env_kwargs: dict[str, Any], policy_dir: 
 
 def run_benchmark(out: str | Path, designs: Sequence[str] = ("A", "B", "C"),
                   speeds: Sequence[float] = (300.0, 600.0, 900.0), n_seeds: int = 5,
-                  controllers: Sequence[str] = CONTROLLERS, duration_s: float | None = None,
+                  controllers: Sequence[str] = DEFAULT_CONTROLLERS,
+                  duration_s: float | None = None,
                   coil_ripple: bool = True, policy_dir: str | Path | None = None,
                   progress: Callable[[str], None] | None = None,
                   allow_pickle: bool = False,
-                  scenarios: Sequence[str] = tuple(SCENARIOS),
+                  scenarios: Sequence[str] = DEFAULT_SCENARIOS,
                   jobs: int | None = 1,
                   policies: Mapping[str, str | Path] | None = None,
                   config: Mapping[str, Any] | None = None) -> dict[str, Any]:
@@ -204,20 +250,26 @@ def run_benchmark(out: str | Path, designs: Sequence[str] = ("A", "B", "C"),
     pdir = Path(policy_dir) if policy_dir else shipped_policy_dir()
     custom = _custom_policies(policies or {}, designs)
     seeds = [HELD_OUT_SEED0 + k for k in range(n_seeds)]
+    scenarios = [p for sc in scenarios for p in (SCENARIOS[sc].parts or (sc,))]
     keys = [(sc, c, d, float(v)) for sc in scenarios
-            for v in (SCENARIOS[sc].speeds_kmh or speeds) for d in designs
+            for v in (scenario(sc).speeds_kmh or speeds) for d in designs
             for c in (*controllers, *custom) if c not in custom or d in custom[c]]
 
     def env_kwargs(sc: str, d: str, v: float) -> dict[str, Any]:
         return {"design": d, "speed_kmh": v, "duration_s": duration_s,
-                "coil_ripple": coil_ripple, "irregularity": SCENARIOS[sc].irregularity,
+                "coil_ripple": coil_ripple, "irregularity": scenario(sc).irregularity,
+                "variation": scenario(sc).variation,
                 **({} if config is None else {"config": dict(config)})}
+
+    def seeds_of(sc: str) -> list[int]:
+        name = scenario(sc).seeds
+        return variation_seeds(name) if name else seeds
 
     # every controller (each policy folder: present, safe format, matching settings) loads
     # before any episode runs
     for sc, c, d, v in dict.fromkeys((keys[0][0], c, d, keys[0][3]) for _, c, d, _ in keys):
         _controller(c, d, env_kwargs(sc, d, v), pdir, allow_pickle, custom.get(c, {}).get(d))
-    cells = [_Cell(c, d, env_kwargs(sc, d, v), pdir, allow_pickle, seeds,
+    cells = [_Cell(c, d, env_kwargs(sc, d, v), pdir, allow_pickle, seeds_of(sc),
                    f"{sc} {c} {d} {v:g} km/h", custom.get(c, {}).get(d))
              for sc, c, d, v in keys]
     if jobs is None:
@@ -243,7 +295,11 @@ def run_benchmark(out: str | Path, designs: Sequence[str] = ("A", "B", "C"),
     write_atomic(out / "benchmark.json", json.dumps(summary, indent=1) + "\n")
     figs: dict[str, Path] = {}
     for sc in scenarios:
-        figs.update(plot(tables[sc], out, designs, SCENARIOS[sc].speeds_kmh or speeds,
+        if scenario(sc).seeds:  # vehicle draws: the robust summary's plot
+            figs.update(plot_robust(robust_summary([r for r in rows if r.scenario == sc]),
+                                    out, designs, [*controllers, *custom], sc))
+            continue
+        figs.update(plot(tables[sc], out, designs, scenario(sc).speeds_kmh or speeds,
                          [*controllers, *custom], suffix=f"_{sc}", title=sc))
     if progress:
         learned = sum(sec for (_, c, _, _), sec in cell_s.items()
@@ -256,7 +312,7 @@ def run_benchmark(out: str | Path, designs: Sequence[str] = ("A", "B", "C"),
     return {"csv": out / "benchmark.csv", "md": out / "benchmark.md",
             "json": out / "benchmark.json", "figures": figs,
             "tables": tables, "table": tables[scenarios[0]], "wall_s": wall,
-            "targets": targets(tables)}
+            "targets": targets(tables) + robust_targets(rows)}
 
 
 @dataclass(frozen=True)
@@ -510,7 +566,7 @@ def _table_lines(table: Table) -> list[str]:
             red = (f"{-100 * reduction(table, c, d, v, 'rms_acc_vertical'):+.0f} % / "
                    f"{-100 * reduction(table, c, d, v, 'rms_acc_lateral'):+.0f} %")
         lines.append(
-            f"| {c} | {d} | {v:g} | {_fmt(e['rms_acc_vertical'], 1e3)} | "
+            f"| {controller_label(c)} | {d} | {v:g} | {_fmt(e['rms_acc_vertical'], 1e3)} | "
             f"{_fmt(e['rms_acc_lateral'], 1e3)} | {_fmt(e['iso_acc_vertical'], 1e3)} | "
             f"{_fmt(e['iso_acc_lateral'], 1e3)} | {_fmt(e['sperling_vertical'], 1, 2)} | "
             f"{_fmt(e['sperling_lateral'], 1, 2)} | {_fmt(e['peak_force_kN'], 1, 3)} | "
@@ -527,26 +583,35 @@ def report(tables: Mapping[str, Table] | Table, rows: Sequence[Row], seeds: Sequ
     by_scenario = cast(Mapping[str, Table], tables)
     lines = [
         "# capsule-gym benchmark: passive against active secondary suspension", "",
-        f"- held-out irregularity seeds: {list(seeds)}, {duration_s:g} s episodes, coil "
+        f"- held-out irregularity seeds: {list(seeds)} (vehicle-draw scenarios: their own, "
+        f"below), {duration_s:g} s episodes, coil "
         f"ripple {'on' if coil_ripple else 'off'}, control at "
         f"{env_default('control_hz'):g} Hz",
         "- values: mean ± 95 % confidence half-width (Student t over seeds); accelerations "
         "at the carbody centre in mm/s^2; ISO = ISO 2631-1 Wk (vertical) / Wd (lateral) "
         "weighted RMS; Wz = Sperling ride index; stroke use = max |stroke| / limit; "
         "RMS change vs passive: negative = lower than passive (-90 % = a tenth of it)",
-        "- observations: passive and LQR `full`, skyhook `sensors` (accelerometers and "
-        "strokes), preview LQR `full_preview`, policies as trained (see "
+        "- observations: " + ", ".join(f"{c.name} `{c.observation}`" for c in REGISTRY
+                                       if c.observation is not None)
+        + " (`sensors`: what a vehicle measures), policies as trained (see "
         "policies/<design>/meta.json and policies/<design>_preview/meta.json)",
+        "- robust_*: weights tuned against vehicle variation (configs/controllers.yaml)",
+        "- (oracle): the controller reads the simulator's full state, which no vehicle has",
         f"- {len(rows)} episodes in {wall:.0f} s wall time, in {processes} "
         f"process{'es' if processes > 1 else ''}",
     ]
     for sc, table in by_scenario.items():
-        scen = SCENARIOS[sc]
+        scen = scenario(sc)
         lines += ["", f"## Scenario `{sc}`: {scen.about} (preset `{scen.irregularity}`)", ""]
+        if scen.seeds:  # vehicle draws: mean and worst draw, episodes ended
+            lines += _robust_lines(robust_summary([r for r in rows if r.scenario == sc]),
+                                   scen)
+            lines += ["", f"Figure: [RMS, mean and worst draw](benchmark_{sc}.png)"]
+            continue
         lines += _table_lines(table)
         lines += ["", f"Figures: [RMS](benchmark_rms_{sc}.png), "
                   f"[ISO weighted](benchmark_iso_{sc}.png)"]
-    tg = targets(by_scenario)
+    tg = targets(by_scenario) + robust_targets(rows)
     if tg:
         lines += ["", "## Targets (computed from the tables above)", "",
                   "| target | met | measured |", "|---|---|---|"]
@@ -612,7 +677,7 @@ def plot(table: dict[tuple[str, str, float], dict[str, Any]], out: Path,
                         xs.append(i + (k - (len(controllers) - 1) / 2) * width)
                         ms.append(m * 1e3)
                         cs.append(0.0 if math.isnan(ci) else ci * 1e3)
-                    ax.bar(xs, ms, width, yerr=cs, capsize=2, label=c)
+                    ax.bar(xs, ms, width, yerr=cs, capsize=2, label=controller_label(c))
                 ax.set_xticks(range(len(designs)), [f"design {d}" for d in designs])
                 ax.set_title(f"{ax_name}, {v:g} km/h", fontsize=10)
                 ax.set_ylabel(f"{label} (mm/s²)")
@@ -625,3 +690,141 @@ def plot(table: dict[tuple[str, str, float], dict[str, Any]], out: Path,
         save_figure(fig, path)
         figs[name] = path
     return figs
+
+
+def robust_summary(rows: Sequence[Row]) -> dict[tuple[str, str, float], dict[str, Any]]:
+    """Per (controller, design, speed) over the vehicle draws: ``n``, ``ended`` (episodes
+    terminated), the mean over the draws that ran to the end and the worst (largest) draw
+    of the RMS accelerations (``rms_*_mean``, ``rms_*_worst``; None if every one ended),
+    and the peak stroke use and force over all draws (ended ones included)."""
+    groups: dict[tuple[str, str, float], list[EpisodeMetrics]] = {}
+    for r in rows:
+        groups.setdefault((r.controller, r.design, r.speed_kmh), []).append(r.m)
+    out: dict[tuple[str, str, float], dict[str, Any]] = {}
+    for key, ms in groups.items():
+        ran = [m for m in ms if not m.terminated]
+        e: dict[str, Any] = {"n": len(ms), "ended": len(ms) - len(ran),
+                             "seeds_ended": [m.seed for m in ms if m.terminated],
+                             "stroke_use_max": max(m.stroke_use for m in ms),
+                             "peak_force_kN_max": max(m.peak_force_kN for m in ms)}
+        for ax in ("vertical", "lateral"):
+            vals = [getattr(m, f"rms_acc_{ax}") for m in ran]
+            e[f"rms_{ax}_mean"] = float(np.mean(vals)) if vals else None
+            e[f"rms_{ax}_worst"] = float(np.max(vals)) if vals else None
+        out[key] = e
+    return out
+
+
+def _robust_lines(summary: Mapping[tuple[str, str, float], Mapping[str, Any]],
+                  scen: Scenario) -> list[str]:
+    seeds = variation_seeds(scen.seeds) if scen.seeds else []
+    lines = [f"Vehicles: variation `{scen.variation}`, one draw per seed "
+             f"{seeds[0]}-{seeds[-1]} (configs/variation.yaml); the controllers are "
+             "designed on the nominal vehicle and never told the draw. Mean and worst "
+             "draw over the episodes that ran to the end; the ended ones are counted, not "
+             "averaged in.", "",
+             "| controller | design | km/h | RMS vert mean | RMS vert worst | RMS lat mean | "
+             "RMS lat worst | ended | peak stroke use | peak force kN |",
+             "|---|---|---|---|---|---|---|---|---|---|"]
+
+    def mm(x: float | None) -> str:
+        return "-" if x is None else f"{x * 1e3:.3f}"
+
+    order = {c: i for i, c in enumerate(CONTROLLERS)}
+    for (c, d, v), e in sorted(summary.items(),
+                               key=lambda kv: (kv[0][1], kv[0][2], order.get(kv[0][0], 99))):
+        lines.append(
+            f"| {controller_label(c)} | {d} | {v:g} | {mm(e['rms_vertical_mean'])} | "
+            f"{mm(e['rms_vertical_worst'])} | {mm(e['rms_lateral_mean'])} | "
+            f"{mm(e['rms_lateral_worst'])} | {e['ended']}/{e['n']} | "
+            f"{e['stroke_use_max']:.3f} | {e['peak_force_kN_max']:.3f} |")
+    return lines
+
+
+def plot_robust(summary: Mapping[tuple[str, str, float], Mapping[str, Any]], out: Path,
+                designs: Sequence[str], controllers: Sequence[str], name: str
+                ) -> dict[str, Path]:
+    """Bars of the mean RMS over the vehicle draws, a marker at the worst draw, and the
+    number of episodes ended written at the foot of the bar (vertical and lateral, per
+    design)."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=(4 + 2 * len(designs), 6), dpi=100)
+    FigureCanvasAgg(fig)
+    axes = fig.subplots(2, 1, squeeze=False)
+    width = 0.8 / max(1, len(controllers))
+    for row, ax_name in enumerate(("vertical", "lateral")):
+        ax = axes[row][0]
+        for k, c in enumerate(controllers):
+            for i, d in enumerate(designs):
+                e = next((e for (cc, dd, _), e in summary.items() if cc == c and dd == d),
+                         None)
+                if e is None:
+                    continue
+                x = i + (k - (len(controllers) - 1) / 2) * width
+                mean, worst = e[f"rms_{ax_name}_mean"], e[f"rms_{ax_name}_worst"]
+                color = f"C{k}"
+                if mean is not None:
+                    ax.bar(x, mean * 1e3, width, color=color,
+                           label=controller_label(c) if i == 0 else None)
+                    ax.plot(x, worst * 1e3, "v", color="black", ms=4)
+                if e["ended"]:  # at the foot of the bar, whatever its height
+                    ax.text(x, 0.02, f"{e['ended']}/{e['n']} ended", rotation=90, fontsize=7,
+                            ha="center", va="bottom", color="black",
+                            bbox={"facecolor": "white", "alpha": 0.7, "lw": 0, "pad": 1},
+                            transform=ax.get_xaxis_transform())
+        ax.set_xticks(range(len(designs)), [f"design {d}" for d in designs])
+        ax.set_ylabel(f"RMS {ax_name} (mm/s²)")
+        ax.grid(axis="y", alpha=0.3)
+    axes[0][0].legend(fontsize=7, ncol=3, loc="upper right")
+    fig.suptitle(f"{name}: carbody RMS over vehicle draws: mean (bar), worst draw (▼), "
+                 "episodes ended (n/N ended)", fontsize=10)
+    fig.tight_layout()
+    path = out / f"benchmark_{name}.png"
+    save_figure(fig, path)
+    return {path.name: path}
+
+
+#: the robust targets' rivals of each learned controller (issue 22, item 4), where run
+ROBUST_RIVALS: dict[str, tuple[str, ...]] = {
+    "policy": ("skyhook", "robust_lqg"), "policy_preview": ("robust_preview_lqg",)}
+
+
+def robust_targets(rows: Sequence[Row]) -> list[tuple[str, bool, str]]:
+    """The issue's targets on the vehicle-draw scenarios, from the episodes: per part and
+    design, the learned controller ends no episode on any draw, and beats each rival that
+    was run on the mean and on the worst draw, vertical and lateral (a rival's ended
+    episodes count against it: its worst draw is then an ended one)."""
+    out: list[tuple[str, bool, str]] = []
+    for sc in dict.fromkeys(r.scenario for r in rows):
+        if sc not in SCENARIO_PARTS:
+            continue
+        summ = robust_summary([r for r in rows if r.scenario == sc])
+        for (c, d, v), e in sorted(summ.items()):
+            if c not in ROBUST_RIVALS:
+                continue
+            out.append((f"{sc} {d} {v:g} km/h: {c} ends no episode", e["ended"] == 0,
+                        f"{e['ended']} of {e['n']} ended"))
+            for rival in ROBUST_RIVALS[c]:
+                r_e = summ.get((rival, d, v))
+                if r_e is None:
+                    continue
+                ok, parts = e["ended"] == 0, []
+                for stat in ("mean", "worst"):
+                    for ax in ("vertical", "lateral"):
+                        a, b = e[f"rms_{ax}_{stat}"], r_e[f"rms_{ax}_{stat}"]
+                        rival_ended = stat == "worst" and r_e["ended"] > 0
+                        if a is None:
+                            ok = False
+                        elif b is not None and not rival_ended:
+                            ok = ok and a < b
+                        parts.append(f"{stat} {ax} " + ("ended" if a is None else
+                                                        f"{a * 1e3:.3f}") + " vs " +
+                                     ("ended" if b is None or rival_ended else
+                                      f"{b * 1e3:.3f}"))
+                out.append((f"{sc} {d} {v:g} km/h: {c} beats {rival} (mean and worst draw, "
+                            "vertical and lateral)", ok,
+                            "; ".join(parts) + f" mm/s^2; ended {e['ended']} vs "
+                            f"{r_e['ended']}"))
+    return out

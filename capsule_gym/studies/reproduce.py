@@ -4,27 +4,26 @@
 900 km/h) in one batched core call, draws the model's versions of Figs. 18-25, and writes
 ``summary.json`` and ``report.md``: the settings, the force tables against the paper's
 Tables 2 and 3, the modal table, the RMS/peak table and the verdict of every claim with
-its measured numbers (:mod:`capsule_gym.studies.claims`).
+its measured numbers (:mod:`capsule_gym.studies.claims`). The claims are also judged on
+seeds 0-9 (each check's pass count), every miss gets its class and computation
+(:mod:`capsule_gym.studies.diagnosis`), and the paper's reading of the secondary heights
+and the force law runs beside ours (:mod:`capsule_gym.studies.explained`).
 
-Figures are drawn with matplotlib's object API on the Agg canvas (``Figure`` +
-``FigureCanvasAgg``): no pyplot, so no global backend switch, no display needed and no
-figure registry to leak.
+The figures are drawn by :mod:`capsule_gym.studies.figures`.
 """
 
 from __future__ import annotations
 
 import dataclasses
 import json
-import math
 import time
 from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-import numpy as np
-
 from ..envs.settings import env_default
-from ..io import jsonable, save_figure, write_atomic
+from ..io import jsonable, write_atomic
 from ..physics.guideway import resolve_irregularity
 from ..physics.linear import Mode, modes
 from ..physics.model import equilibrium, liftoff_speed_kmh
@@ -32,167 +31,41 @@ from ..physics.params import ModelConfig, load_model_config
 from .claims import (
     BASES,
     DESIGNS,
+    PERIOD_RECORD_S,
+    PERIOD_SPEED_KMH,
     REPEAT,
     SLOW_RECORD_S,
     SLOW_SPEED_KMH,
     SPEEDS_KMH,
     ClaimVerdict,
-    bogie_rms_mm,
-    carbody_acc_mm_s2,
     evaluate_claims,
     tally,
 )
+from .diagnosis import reasons
+from .explained import (
+    SEEDS,
+    VARIANTS,
+    Variant,
+    check_key,
+    choices_section,
+    misses_section,
+    pass_counts,
+    readings_section,
+    seed_totals,
+    seeds_section,
+    summary_section,
+)
+from .figures import draw_figures, rms_tables
+from .markdown import g, md_table
 from .reference import Row, compare_forces
 from .simulate import SUMMARY_KEYS, RunSpec, SimResult, simulate_many
 
-#: File names of the model's versions of the paper's figures.
-FIGURES: dict[str, str] = {
-    "fig18": "fig18_bogie_300kmh.png",
-    "fig19": "fig19_bogie_600kmh.png",
-    "fig20": "fig20_bogie_900kmh.png",
-    "fig21": "fig21_bogie_rms.png",
-    "fig22": "fig22_carbody_300kmh.png",
-    "fig23": "fig23_carbody_600kmh.png",
-    "fig24": "fig24_carbody_900kmh.png",
-    "fig25": "fig25_carbody_rms.png",
-}
-#: Figure numbers of the time-history figures per speed (bogie, carbody).
-_TIME_FIGS: dict[int, tuple[str, str]] = {
-    300: ("fig18", "fig22"), 600: ("fig19", "fig23"), 900: ("fig20", "fig24"),
-}
 #: Speed at which the modal table is reported (the middle of the paper's range).
 MODES_SPEED_KMH = 600
-#: Plotted points per line at most: a 30 s record at 100 Hz is 3000 samples, and more
-#: points than pixels only slow the rasteriser.
-MAX_POINTS = 3000
-DPI = 100
-_COLORS = {"A": "tab:blue", "B": "tab:orange", "C": "tab:green"}
-
 Progress = Callable[[str], object] | None
 
 
-# ---- files --------------------------------------------------------------------------------
-
-
-# ---- figures ------------------------------------------------------------------------------
-
-
-def _new_figure(nrows: int, ncols: int, height: float) -> tuple[Any, Any]:
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
-    from matplotlib.figure import Figure
-
-    fig = Figure(figsize=(11, height), dpi=DPI)
-    FigureCanvasAgg(fig)
-    axes = fig.subplots(nrows, ncols, squeeze=False)
-    # fixed margins (inches): constrained layout would double the rendering time
-    fig.subplots_adjust(left=0.7 / 11, right=1 - 0.2 / 11, top=1 - 0.6 / height,
-                        bottom=0.55 / height, hspace=0.55, wspace=0.18)
-    return fig, axes
-
-
-def _thin(t: np.ndarray, *ys: np.ndarray) -> tuple[np.ndarray, ...]:
-    step = max(1, math.ceil(t.size / MAX_POINTS))
-    return (t[::step],) + tuple(y[::step] for y in ys)
-
-
-def _bogie_time_figure(cases: Mapping[tuple[str, int], SimResult], speed: int, num: int,
-                       path: Path) -> None:
-    fig, axes = _new_figure(len(DESIGNS), 2, 2.4 * len(DESIGNS) + 0.6)
-    for i, d in enumerate(DESIGNS):
-        res = cases[(d, speed)]
-        ch = res.channels()
-        for j, direction in enumerate(("vertical", "lateral")):
-            ax = axes[i, j]
-            t, f, r = _thin(res.t, ch[f"bogie_front_{direction}_mm"],
-                            ch[f"bogie_rear_{direction}_mm"])
-            ax.plot(t, f, lw=0.7, label="front bogie")
-            ax.plot(t, r, lw=0.7, label="rear bogie", alpha=0.8)
-            ax.set_title(f"Design {d}: {direction} displacement", fontsize=10)
-            ax.set_ylabel("mm")
-            ax.grid(alpha=0.3)
-            if i == len(DESIGNS) - 1:
-                ax.set_xlabel("time (s)")
-    axes[0, 0].legend(loc="upper right", fontsize=8)
-    fig.suptitle(f"Fig. {num} (model): front and rear bogie displacement at {speed} km/h")
-    save_figure(fig, path, dpi=DPI)
-
-
-def _carbody_time_figure(cases: Mapping[tuple[str, int], SimResult], speed: int, num: int,
-                         path: Path) -> None:
-    fig, axes = _new_figure(len(DESIGNS), 2, 2.4 * len(DESIGNS) + 0.6)
-    for i, d in enumerate(DESIGNS):
-        res = cases[(d, speed)]
-        for j, direction in enumerate(("vertical", "lateral")):
-            ax = axes[i, j]
-            t, a = _thin(res.t, carbody_acc_mm_s2(res, direction))
-            ax.plot(t, a, lw=0.7, color=_COLORS[d])
-            ax.set_title(f"Design {d}: carbody {direction} acceleration", fontsize=10)
-            ax.set_ylabel("mm/s$^2$")
-            ax.grid(alpha=0.3)
-            if i == len(DESIGNS) - 1:
-                ax.set_xlabel("time (s)")
-    fig.suptitle(f"Fig. {num} (model): carbody acceleration at {speed} km/h")
-    save_figure(fig, path, dpi=DPI)
-
-
-def _rms_figure(table: Mapping[str, Mapping[str, Sequence[float]]], title: str, unit: str,
-                path: Path) -> None:
-    """``table[direction][design]`` = RMS at SPEEDS_KMH."""
-    fig, axes = _new_figure(1, 2, 3.8)
-    for j, direction in enumerate(("vertical", "lateral")):
-        ax = axes[0, j]
-        for d in DESIGNS:
-            ax.plot(SPEEDS_KMH, table[direction][d], marker="o", color=_COLORS[d],
-                    label=f"Design {d}")
-        ax.set_title(f"RMS {direction}", fontsize=10)
-        ax.set_xlabel("speed (km/h)")
-        ax.set_ylabel(unit)
-        ax.set_xticks(list(SPEEDS_KMH))
-        ax.grid(alpha=0.3)
-        ax.legend(fontsize=8)
-    fig.suptitle(title)
-    save_figure(fig, path, dpi=DPI)
-
-
-def _rms_tables(cases: Mapping[tuple[str, int], SimResult]
-                ) -> tuple[dict[str, dict[str, list[float]]], dict[str, dict[str, list[float]]]]:
-    bogie = {dr: {d: [bogie_rms_mm(cases[(d, s)], dr) for s in SPEEDS_KMH] for d in DESIGNS}
-             for dr in ("vertical", "lateral")}
-    body = {dr: {d: [float(np.sqrt(np.mean(carbody_acc_mm_s2(cases[(d, s)], dr) ** 2)))
-                     for s in SPEEDS_KMH] for d in DESIGNS}
-            for dr in ("vertical", "lateral")}
-    return bogie, body
-
-
-def _draw_figures(cases: Mapping[tuple[str, int], SimResult], out: Path) -> dict[str, Path]:
-    paths = {k: out / v for k, v in FIGURES.items()}
-    for speed, (fb, fc) in _TIME_FIGS.items():
-        _bogie_time_figure(cases, speed, int(fb[3:]), paths[fb])
-        _carbody_time_figure(cases, speed, int(fc[3:]), paths[fc])
-    bogie, body = _rms_tables(cases)
-    _rms_figure(bogie, "Fig. 21 (model): RMS bogie displacement (front and rear) vs speed",
-                "mm", paths["fig21"])
-    _rms_figure(body, "Fig. 25 (model): RMS carbody acceleration vs speed", "mm/s$^2$",
-                paths["fig25"])
-    return paths
-
-
 # ---- report -------------------------------------------------------------------------------
-
-
-def _cell(text: str) -> str:
-    # check names such as "peak |bogie vertical|" would otherwise split the table's cells
-    return text.replace("|", "\\|")
-
-
-def _md_table(header: Sequence[str], rows: Sequence[Sequence[str]]) -> list[str]:
-    lines = ["| " + " | ".join(map(_cell, header)) + " |", "|" + "---|" * len(header)]
-    lines += ["| " + " | ".join(map(_cell, r)) + " |" for r in rows]
-    return lines + [""]
-
-
-def _g(x: float, digits: int = 4) -> str:
-    return "n/a" if not math.isfinite(x) else f"{x:.{digits}g}"
 
 
 def _force_section(rows: Sequence[Row]) -> list[str]:
@@ -211,11 +84,11 @@ def _force_section(rows: Sequence[Row]) -> list[str]:
            "Traveling body at 500 km/h (Table 2: y = 0; Table 3: balance height, y = 0 for "
            "levitation and y = 0.02 m for guidance). (†) marks a known inconsistency of the "
            "source; see its note.", "", "### Table 2: levitation force", ""]
-    out += _md_table(head, t2)
+    out += md_table(head, t2)
     out += ["### Table 3: mean and 0-peak ripple (kN)", ""]
-    out += _md_table(head, t3)
+    out += md_table(head, t3)
     out += ["### Eq. (3): ripple period tau_l / v at 500 km/h", ""]
-    out += _md_table(head, eq3)
+    out += md_table(head, eq3)
     return out
 
 
@@ -236,13 +109,13 @@ def _modes_section(mode_tab: Mapping[str, Sequence[Mode]],
             row += ([f"{ms[k].frequency_hz:.3f}", f"{ms[k].damping_ratio:.3f}",
                      ms[k].dominant_dof] if k < len(ms) else ["", "", ""])
         rows.append(row)
-    out += _md_table(head, rows)
+    out += md_table(head, rows)
     head = ["design", "lift-off speed (km/h)"] + [f"z_abs at {s} km/h (mm)" for s in SPEEDS_KMH]
-    rows = [[d, _g(liftoff[d], 4)] + [f"{heights[d][s]:.2f}" for s in SPEEDS_KMH]
+    rows = [[d, g(liftoff[d], 4)] + [f"{heights[d][s]:.2f}" for s in SPEEDS_KMH]
             for d in DESIGNS]
     out += ["Equilibrium running height (magnet below the coil null-flux centre) and lift-off "
             "speed (no levitated equilibrium below it):", ""]
-    out += _md_table(head, rows)
+    out += md_table(head, rows)
     return out
 
 
@@ -263,7 +136,7 @@ def _runs_section(cases: Mapping[tuple[str, int], SimResult]) -> list[str]:
         head = ["design", "speed (km/h)"] + [_SHORT.get(k, k) for k in keys]
         rows = [[d, str(s)] + [f"{cases[(d, s)].summary[stat][k]:.3f}" for k in keys]
                 for d in DESIGNS for s in SPEEDS_KMH]
-        out += [f"### {stat.upper()}", ""] + _md_table(head, rows)
+        out += [f"### {stat.upper()}", ""] + md_table(head, rows)
     return out
 
 
@@ -275,13 +148,15 @@ _BASIS_WORDS = {
 }
 
 
-def _claims_section(verdicts: Sequence[ClaimVerdict]) -> list[str]:
+def _claims_section(verdicts: Sequence[ClaimVerdict], counts_over_seeds: Mapping[str, int],
+                    n_seeds: int) -> list[str]:
     def frac(cs: Sequence[Any]) -> str:
         return f"{sum(c.passed for c in cs)}/{len(cs)}"
 
-    out = ["## The paper's claims", "",
+    out = ["## The paper's claims (seed 0 in detail)", "",
            "Tolerances and how they read the paper's words: `capsule_gym/studies/claims.py` "
-           "(module constants). Each check has a basis: only predictions test the model.", ""]
+           "(module constants; the table of thresholds above). Each check has a basis: only "
+           f"predictions test the model. *Seeds passed* counts the {n_seeds} seeds.", ""]
     rows = []
     for v in verdicts:
         row = [v.claim, v.verdict, frac(v.checks)]
@@ -291,7 +166,7 @@ def _claims_section(verdicts: Sequence[ClaimVerdict]) -> list[str]:
     rows.append(["all", f"{counts['claims'][0]}/{counts['claims'][1]} hold",
                  "/".join(map(str, counts["all"]))]
                 + ["/".join(map(str, counts[b])) for b in BASES])
-    out += _md_table(["claim", "verdict", "checks passed"] + list(BASES), rows)
+    out += md_table(["claim", "verdict", "checks passed"] + list(BASES), rows)
     uniq = counts["unique"]
     out += [f"Checks passed: {counts['all'][0]} of {counts['all'][1]} as listed; "
             f"{uniq[0]} of {uniq[1]} counting each measured comparison once (C8's "
@@ -303,16 +178,21 @@ def _claims_section(verdicts: Sequence[ClaimVerdict]) -> list[str]:
     for v in verdicts:
         out += [f"### {v.claim}: {v.verdict}", "", f"*Paper:* {v.statement}", "",
                 f"*Verdict:* **{v.verdict}**. {v.explanation}", ""]
-        out += _md_table(["check", "measured", "criterion", "basis", "result"],
-                         [[c.name, _g(c.value), c.criterion, c.basis,
-                           "pass" if c.passed else "FAIL"] for c in v.checks])
+        out += md_table(["check", "measured", "criterion", "basis", "result", "seeds passed",
+                         "detail"],
+                        [[c.name, g(c.value), c.criterion, c.basis,
+                          "pass" if c.passed else "FAIL",
+                          f"{counts_over_seeds[check_key(v.claim, c.name)]}/{n_seeds}",
+                          c.detail] for c in v.checks])
     return out
 
 
 def _report(settings: Mapping[str, Any], rows: Sequence[Row],
             mode_tab: Mapping[str, Sequence[Mode]], heights: Mapping[str, Mapping[int, float]],
             liftoff: Mapping[str, float], cases: Mapping[tuple[str, int], SimResult],
-            verdicts: Sequence[ClaimVerdict], figures: Mapping[str, Path]) -> str:
+            verdicts: Sequence[ClaimVerdict], figures: Mapping[str, Path],
+            explanations: Sequence[str], counts_over_seeds: Mapping[str, int],
+            n_seeds: int) -> str:
     irr = settings["irregularity_spec"]
     lines = ["# capsule-gym: reproduction of the paper's Section 6 (Figs. 18-25)", "",
              "## Settings", "",
@@ -328,10 +208,15 @@ def _report(settings: Mapping[str, Any], rows: Sequence[Row],
              f"- bogie spacing: {settings['bogie_spacing_m']:g} m",
              f"- roll gravity (pendulum term): {settings['roll_gravity']}",
              f"- C6 slow-oscillation check: {SLOW_SPEED_KMH} km/h records of "
-             f"{settings['slow_duration_s']:g} s (3 more runs, same seed and guideway)",
+             f"{settings['slow_duration_s']:g} s; C6 period check: {PERIOD_SPEED_KMH} km/h "
+             f"records of {settings['period_duration_s']:g} s (6 more runs, same seed and "
+             "guideway)",
+             f"- seeds of the pass counts: {', '.join(map(str, settings['seeds']))} "
+             f"({settings['seeds_s']:.1f} s for the other seeds and "
+             f"{settings['variants_s']:.1f} s for the variants)",
              f"- config overrides: `{json.dumps(settings['config'], default=str)}`",
-             f"- simulation wall time: {settings['simulate_s']:.2f} s (12 runs, one batched "
-             "call)", ""]
+             f"- simulation wall time of the figures' seed: {settings['simulate_s']:.2f} s "
+             "(15 runs, one batched call)", ""]
     lines += _force_section(rows)
     lines += _modes_section(mode_tab, heights, liftoff)
     lines += _runs_section(cases)
@@ -344,56 +229,76 @@ def _report(settings: Mapping[str, Any], rows: Sequence[Row],
     }
     for k, p in figures.items():
         lines += [f"![Fig. {k[3:]}: {captions[k]}]({p.name})", ""]
-    lines += _claims_section(verdicts)
+    lines += list(explanations)
+    lines += _claims_section(verdicts, counts_over_seeds, n_seeds)
     return "\n".join(lines) + "\n"
 
 
 # ---- entry point --------------------------------------------------------------------------
 
 
+@dataclass(frozen=True)
+class Runs:
+    """The runs the claims are judged on: the nine Section 6 cases and the long records.
+
+    ``cases``: ``(design, speed_kmh) -> SimResult`` (the figures' runs); ``slow``:
+    ``design -> SimResult`` at SLOW_SPEED_KMH, SLOW_RECORD_S long (C6's slow oscillation);
+    ``period``: ``design -> SimResult`` at PERIOD_SPEED_KMH, PERIOD_RECORD_S long (C6's
+    period comparison). All on one seed and guideway.
+    """
+
+    cases: dict[tuple[str, int], SimResult]
+    slow: dict[str, SimResult]
+    period: dict[str, SimResult]
+
+
 def run_cases(duration_s: float | None = None, seed: int = 0,
               irregularity: str | Mapping[str, Any] = "paper",
               config: Mapping[str, Any] | None = None,
-              slow_duration_s: float = SLOW_RECORD_S
-              ) -> tuple[dict[tuple[str, int], SimResult], dict[str, SimResult]]:
-    """The nine Section 6 runs and the three long SLOW_SPEED_KMH runs, in one batched call.
-
-    Returns
-    -------
-    (cases, slow)
-        ``(design, speed_kmh) -> SimResult`` and ``design -> SimResult``, the arguments of
-        :func:`~capsule_gym.studies.claims.evaluate_claims`.
-    """
+              slow_duration_s: float = SLOW_RECORD_S,
+              period_duration_s: float = PERIOD_RECORD_S) -> Runs:
+    """The nine Section 6 runs and the six long records, in one batched core call."""
     if duration_s is None:  # the env's run length (configs/env.yaml, arguments)
         duration_s = float(env_default("duration_s"))
     specs = [RunSpec(d, float(s), duration_s, seed, irregularity, config)
              for d in DESIGNS for s in SPEEDS_KMH]
     specs += [RunSpec(d, float(SLOW_SPEED_KMH), slow_duration_s, seed, irregularity, config)
               for d in DESIGNS]
+    specs += [RunSpec(d, float(PERIOD_SPEED_KMH), period_duration_s, seed, irregularity,
+                      config) for d in DESIGNS]
     results = simulate_many(specs)
-    n = len(DESIGNS) * len(SPEEDS_KMH)
+    n, m = len(DESIGNS) * len(SPEEDS_KMH), len(DESIGNS)
     cases = {(r.design, int(r.speed_kmh)): res
              for r, res in zip(specs[:n], results[:n], strict=True)}
-    slow = {r.design: res for r, res in zip(specs[n:], results[n:], strict=True)}
-    return cases, slow
+    slow = {r.design: res for r, res in zip(specs[n:n + m], results[n:n + m], strict=True)}
+    period = {r.design: res for r, res in zip(specs[n + m:], results[n + m:], strict=True)}
+    return Runs(cases, slow, period)
 
 
 def judge(duration_s: float | None = None, seed: int = 0,
           irregularity: str | Mapping[str, Any] = "paper",
           config: Mapping[str, Any] | None = None,
-          slow_duration_s: float = SLOW_RECORD_S) -> list[ClaimVerdict]:
+          slow_duration_s: float = SLOW_RECORD_S,
+          period_duration_s: float = PERIOD_RECORD_S) -> list[ClaimVerdict]:
     """The claims' verdicts of one guideway realisation (no files, no figures)."""
-    cases, slow = run_cases(duration_s, seed, irregularity, config, slow_duration_s)
+    runs = run_cases(duration_s, seed, irregularity, config, slow_duration_s,
+                     period_duration_s)
     spacing = load_model_config(DESIGNS[0], config).vehicle.bogie_spacing_m
-    return evaluate_claims(cases, spacing, slow)
+    return evaluate_claims(runs.cases, spacing, runs.slow, runs.period)
 
 
 def run_reproduction(out: Path, duration_s: float | None = None, seed: int = 0,
                      irregularity: str | Mapping[str, Any] = "paper",
                      config: Mapping[str, Any] | None = None,
                      progress: Progress = print,
-                     slow_duration_s: float = SLOW_RECORD_S) -> dict[str, Any]:
+                     slow_duration_s: float = SLOW_RECORD_S,
+                     period_duration_s: float = PERIOD_RECORD_S,
+                     seeds: Sequence[int] = SEEDS, variants: bool = True) -> dict[str, Any]:
     """Run the nine Section 6 cases, draw Figs. 18-25, write ``summary.json`` and ``report.md``.
+
+    The defaults (seeds 0-9 and the variants) are what ``results/reproduction/`` was made
+    with; ``seeds=(seed,)`` and ``variants=False`` give the one-seed report in a fraction of
+    the time.
 
     Parameters
     ----------
@@ -413,6 +318,16 @@ def run_reproduction(out: Path, duration_s: float | None = None, seed: int = 0,
     slow_duration_s : float
         Length of the three extra 900 km/h runs C6's slow-oscillation check is judged on
         (:data:`~capsule_gym.studies.claims.SLOW_RECORD_S`).
+    period_duration_s : float
+        Length of the three extra 300 km/h runs C6's period check is judged on
+        (:data:`~capsule_gym.studies.claims.PERIOD_RECORD_S`).
+    seeds : sequence of int
+        Seeds whose claim verdicts are counted (each check's passes over them); ``seed``
+        is judged in any case and is the one drawn and detailed.
+    variants : bool
+        Also judge the claims over ``seeds`` with the paper's reading of the secondary
+        heights and the force law (:data:`~capsule_gym.studies.explained.VARIANTS`);
+        only without ``config`` overrides.
 
     Returns
     -------
@@ -434,20 +349,58 @@ def run_reproduction(out: Path, duration_s: float | None = None, seed: int = 0,
     cfgs: dict[str, ModelConfig] = {d: load_model_config(d, config) for d in DESIGNS}
     if duration_s is None:
         duration_s = float(env_default("duration_s"))
-    say(f"reproduce: simulating 9 runs of {duration_s:g} s and 3 of {slow_duration_s:g} s "
-        f"at {SLOW_SPEED_KMH} km/h (irregularity {irregularity!r}, seed {seed})")
+    say(f"reproduce: simulating 9 runs of {duration_s:g} s, 3 of {slow_duration_s:g} s at "
+        f"{SLOW_SPEED_KMH} km/h and 3 of {period_duration_s:g} s at {PERIOD_SPEED_KMH} km/h "
+        f"(irregularity {irregularity!r}, seed {seed})")
+    if any(not isinstance(x, int) or isinstance(x, bool) or x < 0 for x in seeds):
+        raise ValueError(f"seeds: must be non-negative integers, got {list(seeds)!r}")
     t0 = time.perf_counter()
-    cases, slow = run_cases(duration_s, seed, irregularity, config, slow_duration_s)
+    runs = run_cases(duration_s, seed, irregularity, config, slow_duration_s,
+                     period_duration_s)
+    cases = runs.cases
     t_sim = time.perf_counter() - t0
     results = list(cases.values())
     say(f"reproduce: simulated in {t_sim:.2f} s; judging claims")
 
     spacing = cfgs[DESIGNS[0]].vehicle.bogie_spacing_m
-    verdicts = evaluate_claims(cases, spacing, slow)
+    verdicts = evaluate_claims(cases, spacing, runs.slow, runs.period)
+
+    def over_seeds(var: Variant) -> dict[int, list[ClaimVerdict]]:
+        irr = var.irregularity(irregularity) if isinstance(irregularity, str) else irregularity
+        return {s: judge(duration_s, s, irr, var.config, slow_duration_s, period_duration_s)
+                for s in seeds}
+
+    t0 = time.perf_counter()
+    say(f"reproduce: judging seeds {list(seeds)}")
+    per_seed: dict[int, list[ClaimVerdict]] = {seed: verdicts}
+    per_seed.update({s: judge(duration_s, s, irregularity, config, slow_duration_s,
+                              period_duration_s) for s in seeds if s != seed})
+    t_seeds = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    per_variant: dict[str, dict[int, list[ClaimVerdict]]] = {}
+    variant_modes: dict[str, dict[int, list[Mode]]] = {}
+    for var in VARIANTS:
+        if var.config is not None and (not variants or config is not None
+                                       or (var.guideway and not isinstance(irregularity, str))):
+            continue
+        say(f"reproduce: variant {var.name!r}")
+        per_variant[var.name] = (
+            {s: per_seed[s] for s in seeds} if var.config is None else over_seeds(var))
+        cfg_a = load_model_config("A", var.config if var.config is not None else config)
+        variant_modes[var.name] = {s: modes(cfg_a, s) for s in (300, 900)}
+    t_var = time.perf_counter() - t0
+    all_modes = {(d, s): modes(cfgs[d], s) for d in DESIGNS for s in SPEEDS_KMH}
+    heights0 = load_model_config("A", VARIANTS[1].config)
+    why = reasons(spec, cfgs, all_modes, {s: modes(heights0, s) for s in (300, 900)})
+    counted = {s: per_seed[s] for s in seeds} if seeds else {seed: verdicts}
+    explanations = (summary_section(counted, why) + readings_section() + seeds_section(counted)
+                    + misses_section(counted, why))
+    if per_variant and any(v.config is not None for v in VARIANTS if v.name in per_variant):
+        explanations += choices_section(variant_modes, per_variant)
 
     say("reproduce: drawing figures")
     t0 = time.perf_counter()
-    figures = _draw_figures(cases, out)
+    figures = draw_figures(cases, out)
     t_fig = time.perf_counter() - t0
 
     rows = compare_forces()
@@ -470,6 +423,8 @@ def run_reproduction(out: Path, duration_s: float | None = None, seed: int = 0,
         "bogie_spacing_m": float(spacing),
         "roll_gravity": bool(cfgs[DESIGNS[0]].simulation.roll_gravity),
         "slow_duration_s": float(slow_duration_s),
+        "period_duration_s": float(period_duration_s),
+        "seeds": [int(x) for x in counted], "seeds_s": t_seeds, "variants_s": t_var,
         "config": (None if config is None else
                    jsonable(config) if isinstance(config, Mapping) else str(config)),
         "simulate_s": t_sim, "figures_s": t_fig,
@@ -477,9 +432,11 @@ def run_reproduction(out: Path, duration_s: float | None = None, seed: int = 0,
 
     report_path = out / "report.md"
     summary_path = out / "summary.json"
+    counts_over_seeds = pass_counts(counted)
     write_atomic(report_path, _report(settings, rows, mode_tab, heights, liftoff, cases,
-                                      verdicts, figures))
-    bogie_rms, body_rms = _rms_tables(cases)
+                                      verdicts, figures, explanations, counts_over_seeds,
+                                      len(counted)))
+    bogie_rms, body_rms = rms_tables(cases)
     wall = time.perf_counter() - t_start
     data = {
         "settings": {**settings,
@@ -490,6 +447,15 @@ def run_reproduction(out: Path, duration_s: float | None = None, seed: int = 0,
         "bogie_rms_front_and_rear_mm": bogie_rms,
         "carbody_acc_rms_mm_s2": body_rms,
         "claims": [v.as_dict() for v in verdicts],
+        "check_passes_over_seeds": {"seeds": [int(x) for x in counted],
+                                    "passes": counts_over_seeds},
+        "checks_passed_per_seed": {str(k): t for k, t in seed_totals(counted).items()},
+        "variants": {nm: {"checks_passed_per_seed": {str(k): t for k, t in
+                                                     seed_totals(ps).items()},
+                          "config": next(v.config for v in VARIANTS if v.name == nm),
+                          "guideway": next(v.guideway for v in VARIANTS if v.name == nm)}
+                     for nm, ps in per_variant.items()},
+        "miss_reasons": {k: {"class": r.kind, "text": r.text} for k, r in why.items()},
         "check_counts": {k: {"passed": p, "total": n} for k, (p, n) in tally(verdicts).items()},
         "forces": [r.as_dict() for r in rows],
         f"modes_{MODES_SPEED_KMH}kmh": {d: [m.as_dict() for m in mode_tab[d]]

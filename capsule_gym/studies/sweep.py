@@ -59,7 +59,7 @@ class SweepConfig:
     cpus_per_trial: float = 1.0
 
     def __post_init__(self) -> None:
-        from ..control.registry import ALGOS
+        from ..control.algorithms import ALGOS
         from ..physics.params import check_design
 
         for d in self.designs:
@@ -217,7 +217,8 @@ def run_hpo(algo: str, design: str, out: str | Path, *, n_trials: int = 20,
     optuna = _need("optuna")
     from stable_baselines3.common.callbacks import BaseCallback
 
-    from ..control.training import load_hyperparams, train
+    from ..control.hyperparams import load_hyperparams
+    from ..control.training import train
 
     out = Path(out).resolve()
     out.mkdir(parents=True, exist_ok=True)
