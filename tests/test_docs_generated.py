@@ -1,7 +1,7 @@
 """Generated reference pages are current, and every link of the documentation resolves.
 
-docs/cli.md and docs/observation.md are written by tools/gen_docs.py from the argument
-parser and the observation structure; regenerating them must give the committed text. Every
+docs/cli.md and docs/observation.md are written by tools/regenerate/gen_docs.py from the
+argument parser and the observation structure; regenerating them must give the committed text. Every
 image and relative link in README.md and docs/*.md must name a file (or folder) in git, so
 that nothing the documentation shows is a broken image on a fresh clone.
 """
@@ -19,7 +19,8 @@ ROOT = Path(__file__).resolve().parents[1]
 
 
 def _gen():  # type: ignore[no-untyped-def]
-    spec = importlib.util.spec_from_file_location("gen_docs", ROOT / "tools" / "gen_docs.py")
+    spec = importlib.util.spec_from_file_location(
+        "gen_docs", ROOT / "tools" / "regenerate" / "gen_docs.py")
     assert spec is not None and spec.loader is not None
     mod = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(mod)
@@ -29,7 +30,8 @@ def _gen():  # type: ignore[no-untyped-def]
 @pytest.mark.parametrize("page", ["docs/cli.md", "docs/observation.md"])
 def test_generated_page_is_current(page: str) -> None:
     text = _gen().PAGES[page]()
-    assert (ROOT / page).read_text() == text, f"{page} is out of date: run python tools/gen_docs.py"
+    assert (ROOT / page).read_text() == text, \
+        f"{page} is out of date: run python tools/regenerate/gen_docs.py"
 
 
 def test_cli_page_has_every_command_and_option() -> None:
