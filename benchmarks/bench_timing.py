@@ -4,10 +4,10 @@ flaky; the suite asserts behaviour only). Measures; asserts nothing.
 Prints one JSON object:
 
 * ``synthesize_10km_s``: median wall time of one 10 km ``fra6`` guideway synthesis at
-  0.1 m (was ``tests/test_guideway.py::test_synthesis_is_fast``, bound 0.2 s; ~15 ms on
+  0.1 m (was ``tests/physics/test_guideway.py::test_synthesis_is_fast``, bound 0.2 s; ~15 ms on
   the dev box);
 * ``render_200_frames_s``: wall time of 200 pushed-and-drawn renderer frames at
-  640 x 400 (was ``tests/test_render.py::test_200_frames_fast``, bound 5 s).
+  640 x 400 (was ``tests/envs/test_render.py::test_200_frames_fast``, bound 5 s).
 
 Usage: python benchmarks/bench_timing.py
 """

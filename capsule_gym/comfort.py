@@ -20,8 +20,8 @@ comes from.
 
 Verification status
 -------------------
-The Wk and Wd magnitudes are checked in ``tests/test_comfort.py`` against the test vectors of
-the notes (which agree with the ISO 2631-1 Table 3 values). The notes mark the EN 12299
+The Wk and Wd magnitudes are checked in ``tests/physics/test_comfort.py`` against the test
+vectors of the notes (which agree with the ISO 2631-1 Table 3 values). The notes mark the EN 12299
 comfort scale and the Sperling scale "(unverified)". The Sperling weighting B_z itself is
 checked against an independent form, Sperling's classical frequency-correction factor
 
@@ -237,7 +237,7 @@ def weighting_sos(kind: Weighting, fs_hz: float) -> FloatArray:
     1 / sqrt(1 + (f / 100)^4) is above 0.97 (above 0.99 up to 37 Hz), so leaving it out
     costs less than its distorted digital version would.
 
-    Accuracy (measured in ``tests/test_comfort.py``): at fs = 1000 Hz the digital magnitude
+    Accuracy (measured in ``tests/physics/test_comfort.py``): at fs = 1000 Hz the digital magnitude
     is within 1.5 % of the analog one from 0.5 to 80 Hz. At low rates the bilinear
     compression near Nyquist dominates, and no choice of a single prewarp frequency removes
     it: where |W| falls as 1/f the digital magnitude is (pi f / fs) / tan(pi f / fs) of the

@@ -4,7 +4,7 @@
 argument parser, :func:`capsule_gym.cli.build_parser`) at a fixed width; ``docs/observation.md``
 is the observation vector of each mode, from the published observation structure
 (:mod:`capsule_gym.envs.observation`). Tests regenerate both and compare
-(tests/test_docs_generated.py), so a change of an option or a field that is not written
+(tests/repo/test_docs_generated.py), so a change of an option or a field that is not written
 here fails the suite. Run from the repository root::
 
     python tools/gen_docs.py          # write both files

@@ -60,7 +60,7 @@ class RegularisedTD3(TD3):
 
     def train(self, gradient_steps: int, batch_size: int = 100) -> None:
         # SB3 2.9's TD3.train with the actor's loss of _actor_loss, the rest unchanged;
-        # tests/test_td3.py checks it against SB3's own, bit for bit, at action_l2 = 0
+        # tests/control/test_td3.py checks it against SB3's own, bit for bit, at action_l2 = 0
         self.policy.set_training_mode(True)
         self._update_learning_rate([self.actor.optimizer, self.critic.optimizer])
         actor_losses, critic_losses = [], []

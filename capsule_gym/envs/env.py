@@ -172,7 +172,7 @@ class CapsuleEDSEnv(gym.Env[np.ndarray, np.ndarray]):
 
     **Contract: ending early never pays.** With either formulation, no policy scores more
     (discounted or not) by ending an episode than by carrying on at the worst possible cost
-    (proof: ``docs/env.md``; ``tests/test_task.py`` checks it). Per-step rewards of the
+    (proof: ``docs/env.md``; ``tests/envs/test_task.py`` checks it). Per-step rewards of the
     reference controllers are in ``docs/experiments.md``.
 
     ``info["rms_acc_vertical"]`` and ``info["rms_acc_lateral"]`` hold the episode's running

@@ -98,7 +98,7 @@ PERIOD_SPEED_KMH = 300
 #: "somewhat shorter" is a few per cent: Table 10's bounce (0.234 Hz) and sway (0.222 Hz,
 #: secondary at the body centres) differ by 0.012 Hz. Welch segments of 30 s (0.033 Hz bins,
 #: the peak placed between bins) averaged over a PERIOD_RECORD_S record order two such
-#: periods of random narrow-band responses (tests/test_claims_estimators.py); the earlier
+#: periods of random narrow-band responses (tests/studies/test_claims_estimators.py); the earlier
 #: 10 s segments on the 30 s runs (0.1 Hz bins, peak bin only) put both in one bin.
 WELCH_SEGMENT_S = 30.0
 #: Length (s) of the PERIOD_SPEED_KMH records the period check is judged on (3 more runs,

@@ -76,15 +76,15 @@ SHAPING = "capsule_gym/control/shaping.py"
 SHAPING_SB3 = "capsule_gym/control/shaping_sb3.py"
 POLICY = "capsule_gym/control/policy.py"
 
-T_INV = "tests/test_invariants.py"
-T_ENVX = "tests/test_env_exact.py"
-T_ENV = "tests/test_env.py"
-T_DYN = "tests/test_dynamics.py"
-T_W = "tests/test_weighting_vectors.py"
-T_COMF = "tests/test_comfort.py"
-T_MET = "tests/test_metrics.py"
-T_CTRLX = "tests/test_controllers_exact.py"
-T_CTRL = "tests/test_controllers.py"
+T_INV = "tests/physics/test_invariants.py"
+T_ENVX = "tests/envs/test_env.py"
+T_ENV = "tests/envs/test_env.py"
+T_DYN = "tests/physics/test_dynamics.py"
+T_W = "tests/physics/test_weighting_vectors.py"
+T_COMF = "tests/physics/test_comfort.py"
+T_MET = "tests/control/test_metrics.py"
+T_CTRLX = "tests/control/test_controllers.py"
+T_CTRL = "tests/control/test_controllers.py"
 
 MUTANTS: tuple[Mutant, ...] = (
     # ---------------------------------------------------------------- physics: core
@@ -259,7 +259,7 @@ MUTANTS: tuple[Mutant, ...] = (
     Mutant("sb3-timelimit", SB3,
            'infos[i]["TimeLimit.truncated"] = bool(trunc[i] and not term[i])',
            'infos[i]["TimeLimit.truncated"] = bool(term[i])',
-           "SB3 adapter's TimeLimit.truncated flags terminations", ("tests/test_sb3.py",)),
+           "SB3 adapter's TimeLimit.truncated flags terminations", ("tests/envs/test_sb3.py",)),
     # ---------------------------------------------------------------- controllers
     Mutant("skyhook-sign", CTRL, "f = self.c_sec * rel - self.c * v",
            "f = self.c_sec * rel + self.c * v", "anti-skyhook (sign of the sky damper)",
@@ -293,40 +293,40 @@ MUTANTS: tuple[Mutant, ...] = (
            "peak_force_kN=float(force[i] / 1e3 / 2)", "peak force halved", (T_MET,)),
     Mutant("ci95-quantile", BENCH, "stats.t.ppf(0.975, x.size - 1)",
            "stats.t.ppf(0.95, x.size - 1)", "95 % CI with the one-sided quantile",
-           ("tests/test_benchmark.py",)),
+           ("tests/studies/test_benchmark.py",)),
     Mutant("td3-penalty-on-actions", TD3, "loss = loss + self.action_l2 * pre.pow(2).mean()",
            "loss = loss + self.action_l2 * th.tanh(pre).pow(2).mean()",
            "TD3 penalty on the actions, which passes no gradient at the bounds",
-           ("tests/test_td3.py",)),
+           ("tests/control/test_td3.py",)),
     Mutant("irregularity-list-first-only", ENGINE,
            "spec = specs[0] if len(specs) == 1 else specs[int(rng.integers(len(specs)))]",
            "spec = specs[0]", "a list of guideways always runs the first",
-           ("tests/test_irregularity_choice.py",)),
+           ("tests/envs/test_irregularity_choice.py",)),
     Mutant("residual-unscaled", RESID,
            "np.asarray(base, np.float64) + scale * np.asarray(agent, np.float64)",
            "np.asarray(base, np.float64) + np.asarray(agent, np.float64)",
-           "a residual policy's network acts at full scale", ("tests/test_residual.py",)),
+           "a residual policy's network acts at full scale", ("tests/control/test_residual.py",)),
     Mutant("residual-policy-drops-its-base", POLICY,
            "        if self.base is not None:\n            a = self.base.act(raw, a)",
            "        if self.base is not None:\n            a = a",
-           "a loaded residual policy runs without its LQR", ("tests/test_residual.py",)),
+           "a loaded residual policy runs without its LQR", ("tests/control/test_residual.py",)),
     Mutant("residual-base-on-normalised-obs", POLICY, "a = self.base.act(raw, a)",
            "a = self.base.act(o, a)", "the LQR of a residual policy reads the normalised "
-           "observation", ("tests/test_residual.py",)),
+           "observation", ("tests/control/test_residual.py",)),
     Mutant("residual-training-stale-obs", RESID_SB3,
            "            self.base.reset(self.num_envs, np.asarray(dones, dtype=bool))\n"
            "        self._obs = np.asarray(obs)",
            "            self.base.reset(self.num_envs, np.asarray(dones, dtype=bool))",
            "the training env's LQR acts on the first observation forever",
-           ("tests/test_residual.py",)),
+           ("tests/control/test_residual.py",)),
     Mutant("shaping-no-reset-at-episode-end", SHAPING_SB3,
            "self._sum = np.where(done[:, None], 0.0, total)", "self._sum = total",
            "the RMS shaping carries an ended episode's running sum into the next",
-           ("tests/test_shaping.py",)),
+           ("tests/control/test_shaping.py",)),
     Mutant("shaping-interval-from-episode-start", SHAPING,
            "dt = np.maximum(time_s - prev_t, 1e-12)", "dt = np.maximum(time_s, 1e-12)",
            "the RMS shaping divides the interval's sum by the episode's time",
-           ("tests/test_shaping.py",)),
+           ("tests/control/test_shaping.py",)),
 )
 
 
@@ -380,7 +380,7 @@ _FAIL = re.compile(r"^(FAILED|ERROR) (\S+)")
 def _pytest(copy: Path, env: dict[str, str], args: list[str], timeout: float,
             stop: bool = True, deselect: tuple[str, ...] = ()) -> tuple[int, str, str]:
     cmd = [sys.executable, "-m", "pytest", "-q", "-p", "no:cacheprovider",
-           "--ignore=tests/test_lint.py", *(["-x"] if stop else []),
+           "--ignore=tests/repo/test_lint.py", *(["-x"] if stop else []),
            *(f"--deselect={d}" if "::" in d else f"--ignore={d}" for d in deselect), *args]
     try:
         r = subprocess.run(cmd, cwd=copy, env=env, capture_output=True, text=True,

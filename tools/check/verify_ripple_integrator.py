@@ -21,7 +21,7 @@ irregularity preset) both integrators run through
   (the suite's test: it must stay at rest) and ripple on with both integrators.
 
 Prints a Markdown table and, with ``--json``, the numbers as JSON. Measures; asserts nothing
-(tests/test_ripple_integrator.py checks a subset).
+(tests/physics/test_ripple_integrator.py checks a subset).
 
 Usage: python tools/check/verify_ripple_integrator.py [--json] [--duration S]
 """

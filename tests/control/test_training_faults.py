@@ -22,7 +22,7 @@ from capsule_gym.config import ConfigError  # noqa: E402
 from capsule_gym.control.checkpoints import save_checkpoint  # noqa: E402
 from capsule_gym.control.training import train  # noqa: E402
 
-ROOT = Path(__file__).resolve().parent.parent
+ROOT = Path(__file__).resolve().parents[2]
 #: a tiny PPO: 2 envs x 64 steps per rollout, 0.5 s episodes, normalisation on
 TINY = {"CapsuleEDS-v0": {
     "n_timesteps": 1_000_000, "policy": "MlpPolicy", "n_envs": 2, "normalize": True,

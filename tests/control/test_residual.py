@@ -25,7 +25,7 @@ from capsule_gym.envs.vector_env import CapsuleEDSVectorEnv
 
 pytest.importorskip("stable_baselines3")
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 CONF = ROOT / "configs" / "agents" / "td3_residual.yml"
 SCALE = 0.3  # td3_residual.yml's
 EPISODE = {"design": "A", "speed_kmh": 600.0, "duration_s": 2.0}

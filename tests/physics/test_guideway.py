@@ -21,7 +21,7 @@ from capsule_gym.physics.guideway import (
     synthesize,
 )
 
-REPO = Path(__file__).resolve().parent.parent
+REPO = Path(__file__).resolve().parents[2]
 
 
 def _profile(name: str, length_m: float = 20_000.0, seed: int = 1, dx_m: float = 0.1) -> Profile:

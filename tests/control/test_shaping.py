@@ -22,7 +22,7 @@ from capsule_gym.control.shaping import RMSShaping, parse_shaping
 
 pytest.importorskip("stable_baselines3")
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 A_REF = 2.0e-4
 unit = st.floats(0.0, 1.0)
 ms = st.floats(0.0, 1.0)

@@ -28,7 +28,7 @@ from capsule_gym.control.policy import (  # noqa: E402
 )
 from capsule_gym.envs.settings import make_settings  # noqa: E402
 
-ROOT = Path(__file__).resolve().parent.parent
+ROOT = Path(__file__).resolve().parents[2]
 TINY_ENV = {"design": "A", "speed_kmh": 600.0, "duration_s": 0.5, "coil_ripple": False}
 
 

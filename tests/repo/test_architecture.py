@@ -14,7 +14,7 @@ from pathlib import Path
 
 import pytest
 
-ROOT = Path(__file__).resolve().parent.parent
+ROOT = Path(__file__).resolve().parents[2]
 PKG = ROOT / "capsule_gym"
 
 #: layer rank: a module may import only from its own rank or below; leaves from leaves
@@ -206,7 +206,7 @@ def test_no_machine_paths_in_the_repository(pattern: str) -> None:
     hits = []
     for f in files:
         p = ROOT / f
-        if f == "tests/test_architecture.py" or p.suffix not in {
+        if f == "tests/repo/test_architecture.py" or p.suffix not in {
                 ".py", ".md", ".yaml", ".yml", ".json", ".toml", ".txt", ""}:
             continue
         if not p.is_file():

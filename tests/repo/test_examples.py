@@ -13,7 +13,7 @@ import pytest
 
 pytest.importorskip("stable_baselines3")
 
-EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
+EXAMPLES = Path(__file__).resolve().parents[2] / "examples"
 
 SHORT = {
     "sb3_native_vec_env.py": ["--timesteps", "256", "--num-envs", "2", "--duration-s", "0.5"],

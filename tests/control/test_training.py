@@ -21,7 +21,7 @@ from capsule_gym.control.policy import PolicyController  # noqa: E402
 from capsule_gym.control.training import train  # noqa: E402
 from capsule_gym.envs.settings import make_settings  # noqa: E402
 
-ROOT = Path(__file__).resolve().parent.parent
+ROOT = Path(__file__).resolve().parents[2]
 
 
 @pytest.fixture(scope="module")
@@ -68,7 +68,7 @@ def test_ppo_train_save_load_evaluate(tmp_path: Path) -> None:
 def test_sac_resume_keeps_the_replay_buffer(sac_run: Path, tmp_path: Path,
                                             capsys: pytest.CaptureFixture[str]) -> None:
     """Resume (in process) from the newest checkpoint with its replay buffer and
-    statistics; interruption and corrupt checkpoints: tests/test_training_faults.py."""
+    statistics; interruption and corrupt checkpoints: tests/control/test_training_faults.py."""
     import shutil
 
     run = tmp_path / "run"
