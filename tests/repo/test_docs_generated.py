@@ -27,7 +27,7 @@ def _gen():  # type: ignore[no-untyped-def]
     return mod
 
 
-@pytest.mark.parametrize("page", ["docs/cli.md", "docs/observation.md"])
+@pytest.mark.parametrize("page", ["docs/cli.md", "docs/observation.md", "README.md"])
 def test_generated_page_is_current(page: str) -> None:
     text = _gen().PAGES[page]()
     assert (ROOT / page).read_text() == text, \

@@ -1,4 +1,5 @@
-"""Write the generated reference pages: ``docs/cli.md`` and ``docs/observation.md``.
+"""Write the generated reference pages: ``docs/cli.md``, ``docs/observation.md`` and the
+README's generated blocks (its observation-mode and command tables).
 
 ``docs/cli.md`` is the command line's own help (``capsule-gym <command> --help`` of the
 argument parser, :func:`capsule_gym.cli.build_parser`) at a fixed width; ``docs/observation.md``
@@ -83,7 +84,50 @@ def observation_page() -> str:
     return "\n".join(lines)
 
 
-PAGES = {"docs/cli.md": cli_page, "docs/observation.md": observation_page}
+def _commands_block() -> str:
+    """The README's command table: each sub-command and its one-line help."""
+    from capsule_gym import cli
+
+    parser = cli.build_parser()
+    sub = next(a for a in parser._actions if isinstance(a, argparse._SubParsersAction))
+    rows = ["| command | what it does |", "|---|---|"]
+    rows += [f"| [`{c.dest}`](docs/cli.md#capsule-gym-{c.dest}) | {c.help} |"
+             for c in sub._choices_actions]
+    return "\n".join(rows)
+
+
+def _observation_block() -> str:
+    """The README's observation table: each mode's size and fields (name and length)."""
+    from capsule_gym.envs import observation as ob
+
+    rows = ["| mode | size | fields (length) |", "|---|---|---|"]
+    for mode in ob.OBSERVATION_MODES:
+        fields = ", ".join(f"`{f}` ({s.stop - s.start})"
+                           for f, s in ob.observation_structure(mode).items())
+        rows.append(f"| `{mode}` | {ob.observation_size(mode)} | {fields} |")
+    return "\n".join(rows)
+
+
+#: the README's generated blocks: name -> maker; each stands between
+#: ``<!-- begin generated: NAME (tools/regenerate/gen_docs.py) -->`` and ``<!-- end generated -->``
+README_BLOCKS = {"observation modes": _observation_block, "commands": _commands_block}
+
+
+def readme_page() -> str:
+    """README.md with its generated blocks rewritten (the rest of it as it stands)."""
+    text = (ROOT / "README.md").read_text()
+    for name, make in README_BLOCKS.items():
+        begin = f"<!-- begin generated: {name} (tools/regenerate/gen_docs.py) -->\n"
+        end = "<!-- end generated -->\n"
+        head, found, rest = text.partition(begin)
+        if not found or end not in rest:
+            raise SystemExit(f"README.md: no generated block {name!r} ({begin.strip()})")
+        text = head + begin + make() + "\n" + end + rest.split(end, 1)[1]
+    return text
+
+
+PAGES = {"docs/cli.md": cli_page, "docs/observation.md": observation_page,
+         "README.md": readme_page}
 
 
 def main(argv: list[str] | None = None) -> int:
