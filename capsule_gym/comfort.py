@@ -3,7 +3,8 @@
 Definitions come from the standards themselves: ISO 2631-1:1997 (frequency weightings Wk,
 Wd, Wc and the a_v total value), EN 12299:2009 (Wb, Wd and the standard-method mean comfort
 N_MV) and Sperling's ride index Wz. Each formula below is commented with the standard it
-comes from.
+comes from. Above ~500 lines as one idea, a shared leaf: the standards' comfort metrics, each
+with the independent form it is checked against.
 
 * :func:`weighting_response` -- analog frequency weightings Wk, Wd, Wc (ISO 2631-1:1997,
   Annex A) and Wb (EN 12299), as complex responses.

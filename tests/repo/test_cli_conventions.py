@@ -171,7 +171,8 @@ def test_csv_columns_carry_units_and_values_in_them(tmp_path: Path) -> None:
 
 
 def test_reduction_is_printed_as_a_negative_change() -> None:
-    from capsule_gym.studies.benchmark import Row, _table_lines, controller_label, summarize
+    from capsule_gym.studies.benchmark import Row, controller_label, summarize
+    from capsule_gym.studies.benchmark_report import _table_lines
 
     rows = [Row(c, "A", 600.0, _metrics(v, v / 2)) for c, v in  # type: ignore[arg-type]
             (("passive", 0.004), ("passive", 0.004), ("lqr", 0.0004), ("lqr", 0.0004),

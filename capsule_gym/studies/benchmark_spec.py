@@ -1,0 +1,111 @@
+"""What the benchmark runs: its held-out seeds, the controllers and their labels, the
+scenarios, the metrics and the CSV's columns (:mod:`.benchmark` runs them,
+:mod:`.benchmark_report` reports them)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+from ..control.evaluate import EpisodeMetrics
+from ..control.registry import CONTROLLERS as REGISTRY
+from ..control.registry import NAMES
+
+HELD_OUT_SEED0 = 900_000
+#: the controllers compared (:data:`capsule_gym.control.registry.CONTROLLERS`)
+CONTROLLERS: tuple[str, ...] = NAMES
+#: what ``run_benchmark`` runs by default; the sensor-based LQG and the robust rows run on
+#: request (``controllers=CONTROLLERS`` or the CLI's ``--controllers``)
+DEFAULT_CONTROLLERS: tuple[str, ...] = ("passive", "skyhook", "lqr", "preview_lqr", "policy",
+                                        "policy_preview")
+#: controllers that read the simulator's full state, which no vehicle has: "oracle" rows
+#: (a learned one reads what it was trained on: the shipped policies, ``full`` /
+#: ``full_preview``, policies/*/meta.json)
+ORACLE: frozenset[str] = frozenset(
+    c.name for c in REGISTRY if c.control != "passive"
+    and (c.observation is None or c.observation.startswith("full")))
+
+
+def controller_label(name: str) -> str:
+    """The controller's name in the benchmark's tables and plots, `` (oracle)`` appended
+    when it reads the full state (:data:`ORACLE`)."""
+    return f"{name} (oracle)" if name in ORACLE else name
+
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """A benchmark scenario: guideway preset and the speeds it runs at."""
+
+    name: str
+    irregularity: str
+    speeds_kmh: tuple[float, ...] | None  # None: the benchmark's ``speeds``
+    about: str
+    variation: str = "none"  # the vehicle variation preset (configs/variation.yaml)
+    seeds: str | None = None  # its ``seeds`` section; None: the held-out benchmark seeds
+    parts: tuple[str, ...] = ()  # a group of scenarios (:data:`SCENARIO_PARTS`), run as them
+
+
+#: ``rough``: German low interference over its full band, the roughest standard spectrum a
+#: passive capsule survives (German high interference and FRA 4 / 5 end passive runs: the
+#: magnet gaps pass their limit), where the skyhook's and the LQR's forces pass the
+#: actuators' limit (measured: docs/experiments.md, "the rough benchmark scenario").
+SCENARIOS: dict[str, Scenario] = {
+    "paper": Scenario("paper", "paper", None, "the guideway calibrated to the paper"),
+    "rough": Scenario("rough", "german-low", (600.0,),
+                      "German high-speed spectrum, low interference, full band 1.5-305 m"),
+    "robust": Scenario("robust", "paper", (600.0,), "held-out realistic vehicle draws on "
+                       "`paper` and `rough`", "realistic", "robust_benchmark",
+                       ("robust_paper", "robust_rough")),
+}
+#: the parts of a scenario group (``robust``): each a guideway with the group's vehicles
+SCENARIO_PARTS: dict[str, Scenario] = {
+    "robust_paper": Scenario("robust_paper", "paper", (600.0,), "held-out realistic "
+                             "vehicle draws, the paper's guideway", "realistic",
+                             "robust_benchmark"),
+    "robust_rough": Scenario("robust_rough", "german-low", (600.0,), "held-out realistic "
+                             "vehicle draws, German low interference", "realistic",
+                             "robust_benchmark"),
+}
+#: the scenarios of a default run (``robust`` is opt-in)
+DEFAULT_SCENARIOS: tuple[str, ...] = ("paper", "rough")
+
+
+def scenario(name: str) -> Scenario:
+    """The scenario (or scenario part) ``name``."""
+    return SCENARIOS[name] if name in SCENARIOS else SCENARIO_PARTS[name]
+METRICS: tuple[str, ...] = (
+    "rms_acc_vertical", "rms_acc_lateral", "iso_acc_vertical", "iso_acc_lateral",
+    "sperling_vertical", "sperling_lateral", "peak_force_kN", "stroke_use",
+)
+#: CSV column (unit in the name) and the factor from the metric's SI value, per metric
+CSV_UNITS: dict[str, tuple[str, float]] = {
+    "rms_acc_vertical": ("rms_vertical_mm_s2", 1e3),
+    "rms_acc_lateral": ("rms_lateral_mm_s2", 1e3),
+    "iso_acc_vertical": ("iso_wk_vertical_mm_s2", 1e3),
+    "iso_acc_lateral": ("iso_wd_lateral_mm_s2", 1e3),
+    "sperling_vertical": ("sperling_wz_vertical", 1.0),
+    "sperling_lateral": ("sperling_wz_lateral", 1.0),
+    "peak_force_kN": ("peak_force_kN", 1.0),
+    "stroke_use": ("stroke_use_of_limit", 1.0),
+}
+CSV_COLUMNS: tuple[str, ...] = ("scenario", "controller", "design", "speed_kmh", "seed",
+                                *(CSV_UNITS[m][0] for m in METRICS), "terminated",
+                                "termination_reason", "episode_reward", "steps")
+
+
+@dataclass(frozen=True)
+class Row:
+    controller: str
+    design: str
+    speed_kmh: float
+    m: EpisodeMetrics
+    scenario: str = "paper"
+
+    def as_csv(self) -> dict[str, Any]:
+        d = self.m.as_dict()
+        return {"scenario": self.scenario, "controller": self.controller,
+                "design": self.design, "speed_kmh": self.speed_kmh, "seed": d["seed"],
+                **{CSV_UNITS[k][0]: d[k] * CSV_UNITS[k][1] for k in METRICS},
+                **{k: d[k] for k in ("terminated", "termination_reason", "episode_reward",
+                                     "steps")}}
