@@ -15,7 +15,7 @@ actuator:
   lateral_force_max_kN: 0.3    # per bogie lateral actuator; same reasoning (skyhook and LQR peak at 0.07-0.17 kN on `paper`)
   bandwidth_hz: 10.0           # first-order actuator lag, tau = 1 / (2 pi f); typical of electro-hydraulic / electromagnetic secondary actuators; 0 = ideal
 reward:                        # per step: cost = w_v c(ms_v) + w_l c(ms_l) + w_f mean(min((F/F_max)^2, 1)) + w_s min(max((stroke/limit)^2), 1), 0 <= cost <= C_max; reward = 1 - cost / C_max (offset) or -cost / C_max (penalty). Env docstring: formula, proof that ending early never pays, measured per-step rewards
-  comfort_form: log            # log: c = log(1 + min(ms, a_max^2) / a_ref^2): halving the RMS acceleration gains ~1.39 per axis at every level from passive (~5-6) down to the LQR (~1-2); rms: sqrt of the same ratio; quadratic: the ratio itself (the former form, flat below ~20 % of passive)
+  comfort_form: log            # log: c = log(1 + min(ms, a_max^2) / a_ref^2): halving the RMS acceleration gains ~1.39 per axis at every level from passive (~5-6) down to the LQR (~1-2); rms: sqrt of the same ratio; quadratic: the ratio itself (the former form, flat below ~20 % of passive); mean_square: the ratio up to 1, 1 + ln(ratio) above (ranks like the RMS: docs/reward.md)
   acc_scale_m_s2: 2.0e-4       # a_ref: below it the comfort cost turns quadratic (flat): 0.2 mm/s^2 is about the best classical controller's RMS (LQR 0.2-0.9 mm/s^2 under `paper`), so a policy gains nothing by trading strokes for accelerations far below it
   acc_max_m_s2: 0.1            # a_max: the interval's mean square acceleration is capped at a_max^2 (7x uniform random actions' RMS, 3x `rough` passive), which bounds the per-step cost: c <= log(1 + 500^2) = 12.43
   vertical_weight: 1.0
@@ -24,6 +24,7 @@ reward:                        # per step: cost = w_v c(ms_v) + w_l c(ms_l) + w_
   floor_points_m: [[0.0, 0.0, 0.0], [8.35, 0.0, 0.0], [-8.35, 0.0, 0.0]]  # (x, y, z) from the carbody centre of mass: the centre and above each bogie
   force_weight: 0.5            # w_f on the mean of min((applied force / max force)^2, 1) over the 6 actuators: small against the comfort terms (the LQR's forces cost ~0.02)
   stroke_weight: 20.0          # w_s on min(max over the six strokes of (stroke / limit)^2, 1): ~0.4 for passive (largest stroke ~0.14 of the limit), 20 at a limit. Cancelling the secondary stiffness (the carbody "floating") removes most of the acceleration, up to ~11 per step, until a stroke reaches its limit: this term makes the strokes pay for it as they grow, before the episode ends
+  stroke_free_fraction: 0.0    # strokes up to this fraction of their limit cost nothing (0: the stroke term from zero; docs/reward.md)
   # measured reward per step (agents/measure_rewards.py: 600 km/h, `paper`, seeds 0-1, 30 s, design A / B / C): passive and zero action 0.752 / 0.746 / 0.748, uniform random 0.639 / 0.638 / 0.638, skyhook 0.886 / 0.878 / 0.877, LQR 0.933 / 0.927 / 0.930, preview LQR 0.995 / 0.993 / 0.993
   formulation: offset          # offset: reward = 1 - cost / C_max in [0, 1] (C_max = 2 x 12.43 + 0.5 + 20 = 45.36 by default), nothing on termination; penalty: reward = -cost / C_max, and -(steps left) on termination. Both: ending early never pays (the env docstring proves it)
 limits:

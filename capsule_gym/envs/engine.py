@@ -262,9 +262,9 @@ class CapsuleBatch:
             np.square(applied / self.force_max), 1.0).sum(1)
         z_gap, y_gap, sv, sl = self._gaps_and_strokes()
         # the largest of the six strokes: one stroke near its limit ends the episode
-        stroke_pen = -rew.stroke_weight * np.minimum(np.maximum(
+        stroke_pen = -rew.stroke_weight * rew.stroke_cost(np.maximum(
             np.square(sv / lim.stroke_vertical_m).max(1),
-            np.square(sl / lim.stroke_lateral_m).max(1)), 1.0)
+            np.square(sl / lim.stroke_lateral_m).max(1)))
         reason = np.zeros(self.n, dtype=np.int64)
         checks = [
             (np.abs(z_gap).max(axis=1) > lim.magnet_vertical_m, 1),

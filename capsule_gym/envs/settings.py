@@ -23,6 +23,7 @@ from ..config import (
     ConfigError,
     check_nonnegative,
     check_positive,
+    check_range,
     check_sections,
     config_dir,
     from_dict,
@@ -59,7 +60,7 @@ class ActuatorParams:
 
 
 #: comfort forms of the reward (``env.reward.comfort_form``) and its formulations
-COMFORT_FORMS: tuple[str, ...] = ("log", "rms", "quadratic")
+COMFORT_FORMS: tuple[str, ...] = ("log", "rms", "quadratic", "mean_square")
 REWARD_FORMULATIONS: tuple[str, ...] = ("offset", "penalty")
 
 
@@ -76,12 +77,14 @@ class RewardParams:
     floor_points_m: tuple[tuple[float, float, float], ...]
     force_weight: float
     stroke_weight: float
+    stroke_free_fraction: float
     formulation: str
 
     def __post_init__(self) -> None:
         check_positive(self, "acc_scale_m_s2", "acc_max_m_s2")
         check_nonnegative(self, "vertical_weight", "lateral_weight", "force_weight",
                           "stroke_weight")
+        check_range(self, "stroke_free_fraction", 0.0, 1.0, hi_open=True)
         if self.comfort_form not in COMFORT_FORMS:
             raise ConfigError(f"comfort_form: {self.comfort_form!r} is not allowed; allowed "
                               "values: " + ", ".join(COMFORT_FORMS))
@@ -93,14 +96,29 @@ class RewardParams:
 
     def comfort_of(self, ms: np.ndarray) -> np.ndarray:
         """Comfort cost of one axis from its mean square acceleration ``ms`` (m^2/s^4):
-        phi(x) of x = min(ms, a_max^2) / a_ref^2, phi = log1p (``log``), sqrt (``rms``) or
-        the identity (``quadratic``)."""
+        phi(x) of x = min(ms, a_max^2) / a_ref^2, phi = log1p (``log``), sqrt (``rms``),
+        the identity (``quadratic``) or, for ``mean_square``, x up to the knee x = 1 and
+        1 + ln x above it (continuous with its slope: linear in ms, so that an episode's sum
+        ranks like its mean square, for every interval below a_ref)."""
         x = np.asarray(ms, dtype=np.float64) / self.acc_scale_m_s2 ** 2
         cap = (self.acc_max_m_s2 / self.acc_scale_m_s2) ** 2
         x = np.minimum(np.maximum(x, 0.0), cap)
         if self.comfort_form == "log":
             return np.log1p(x)
+        if self.comfort_form == "mean_square":
+            return np.where(x <= 1.0, x, 1.0 + np.log(np.maximum(x, 1.0)))
         return np.sqrt(x) if self.comfort_form == "rms" else x
+
+    def stroke_cost(self, ratio_sq: np.ndarray) -> np.ndarray:
+        """Stroke cost in [0, 1] (before ``stroke_weight``) of ``ratio_sq``, the square of
+        the largest stroke over its limit: ``min(ratio_sq, 1)``, or with a free fraction
+        d = ``stroke_free_fraction`` > 0, ``min(max(r - d, 0)^2 / (1 - d)^2, 1)``, r the
+        ratio: strokes up to d of their limit cost nothing."""
+        if self.stroke_free_fraction == 0.0:
+            return np.minimum(ratio_sq, 1.0)
+        d = self.stroke_free_fraction
+        r = np.sqrt(np.maximum(ratio_sq, 0.0))
+        return np.minimum(np.square(np.maximum(r - d, 0.0) / (1.0 - d)), 1.0)
 
     @property
     def comfort_cap(self) -> float:
@@ -170,6 +188,16 @@ def load_env_params(overrides: Mapping[str, Any] | None = None) -> EnvParams:
     data = load_yaml(config_dir() / "env.yaml")
     data.pop("arguments", None)
     return from_dict(EnvParams, merge(data, overrides), "env")
+
+
+def reward_preset(name: str) -> dict[str, Any]:
+    """The reward fields of preset ``name`` of ``configs/reward_presets.yaml``, to pass as
+    ``config={"env": {"reward": reward_preset(name)}}`` (e.g. ``ranking``)."""
+    presets = load_yaml(config_dir() / "reward_presets.yaml")
+    if not isinstance(name, str) or name not in presets:
+        raise ConfigError(f"reward preset: {name!r} is not allowed; allowed values: "
+                          + ", ".join(presets))
+    return dict(presets[name])
 
 
 #: the env's arguments, in the order of its signature (``render_mode`` aside)

@@ -1,0 +1,111 @@
+"""SB3 with its library defaults on the default task, as a new user would run it.
+
+``python tools/measure/library_defaults.py --algo sac [--steps 50000] [--env '{"design": "A"}']
+[--config '{"env": {...}}'] [--env-id CapsuleEDS-v0] [--out results/library_defaults/NAME.json]``
+
+Trains ``ALGO("MlpPolicy", gym.make(env_id, **env))`` with every hyperparameter at SB3's
+default (no tuned file, seed 0), on one env, for ``--steps`` steps, then runs the deterministic
+policy and passive on the benchmark's first two held-out irregularity seeds (30 s episodes)
+and writes the RMS carbody acceleration (vertical, lateral), the episodes ended and their
+reason, the mean reward per step and the wall time to the JSON file ``--out``. Single-threaded
+(torch and the core) so that it can share the machine.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+os.environ.setdefault("CAPSULE_GYM_THREADS", "1")
+os.environ.setdefault("OMP_NUM_THREADS", "1")
+
+import gymnasium as gym  # noqa: E402
+import numpy as np  # noqa: E402
+
+import capsule_gym  # noqa: E402,F401  (registers the env ids)
+from capsule_gym.studies.benchmark import HELD_OUT_SEED0  # noqa: E402
+
+ALGOS = ("sac", "td3", "ppo", "a2c", "ddpg")
+
+
+def _episode(env_id: str, kw: dict[str, Any], seed: int, model: Any | None) -> dict[str, Any]:
+    """One held-out episode: ``model`` (deterministic) or passive (``model`` None)."""
+    kw = dict(kw)
+    if model is None:
+        kw["control"] = "passive"
+    env = gym.make(env_id, **kw)
+    obs, _ = env.reset(seed=seed)
+    total, steps, info, term = 0.0, 0, {}, False
+    while True:
+        if model is None:
+            act = np.zeros(env.action_space.shape, dtype=np.float32)
+        else:
+            act, _ = model.predict(obs, deterministic=True)
+        obs, r, term, trunc, info = env.step(act)
+        total += float(r)
+        steps += 1
+        if term or trunc:
+            break
+    env.close()
+    return {"seed": seed, "ended": bool(term), "reason": str(info.get("termination_reason", "")),
+            "steps": steps, "reward_per_step": total / steps,
+            "rms_vertical_mm_s2": 1e3 * float(info["rms_acc_vertical"]),
+            "rms_lateral_mm_s2": 1e3 * float(info["rms_acc_lateral"])}
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--algo", choices=ALGOS, required=True)
+    ap.add_argument("--steps", type=int, default=50_000)
+    ap.add_argument("--env-id", default="CapsuleEDS-v0")
+    ap.add_argument("--env", default='{"design": "A"}', help="gym.make keywords (JSON)")
+    ap.add_argument("--config", default=None, help="the env's config override (JSON)")
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--eval-seeds", type=int, default=2)
+    ap.add_argument("--out", required=True)
+    args = ap.parse_args(argv)
+    if args.steps < 1 or args.eval_seeds < 1:
+        ap.error("--steps and --eval-seeds: must be >= 1")
+
+    import stable_baselines3 as sb3
+    import torch
+
+    torch.set_num_threads(1)
+    kw: dict[str, Any] = json.loads(args.env)
+    if args.config:
+        kw["config"] = json.loads(args.config)
+    cls = getattr(sb3, args.algo.upper())
+    env = gym.make(args.env_id, **kw)
+    t0 = time.time()
+    model = cls("MlpPolicy", env, seed=args.seed, verbose=0, device="cpu")
+    model.learn(total_timesteps=args.steps)
+    train_s = time.time() - t0
+    seeds = [HELD_OUT_SEED0 + k for k in range(args.eval_seeds)]
+    out = {"command": " ".join(["python", *sys.argv]), "algo": args.algo, "steps": args.steps,
+           "env_id": args.env_id, "env": kw, "sb3": sb3.__version__,
+           "train_wall_s": round(train_s, 1),
+           "policy": [_episode(args.env_id, kw, s, model) for s in seeds],
+           "passive": [_episode(args.env_id, kw, s, None) for s in seeds]}
+    for ax in ("vertical", "lateral"):
+        p = np.mean([e[f"rms_{ax}_mm_s2"] for e in out["passive"]])
+        q = np.mean([e[f"rms_{ax}_mm_s2"] for e in out["policy"]])
+        out[f"rms_{ax}_over_passive"] = round(float(q / p), 3)
+    out["episodes_ended"] = sum(e["ended"] for e in out["policy"])
+    path = Path(args.out)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_suffix(".tmp")
+    tmp.write_text(json.dumps(out, indent=1) + "\n")
+    tmp.replace(path)
+    print(json.dumps({k: out[k] for k in ("algo", "env", "train_wall_s", "episodes_ended",
+                                          "rms_vertical_over_passive",
+                                          "rms_lateral_over_passive")}), flush=True)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,157 @@
+"""Does the env's reward rank controllers as the benchmark's RMS does?
+
+``python tools/measure/reward_ranking.py [--designs A] [--scenarios paper,rough] [--seeds 2]
+[--out results/reward_ranking.json]``
+
+Runs passive, skyhook, LQR, preview LQR and the shipped policies (``policies/``, each on its
+recorded settings, as the benchmark runs them) on the benchmark's first held-out seeds at
+600 km/h, 30 s, and records per control interval the floor-averaged mean square carbody
+acceleration (vertical, lateral) and the force and stroke terms. From these it computes the
+mean reward per step under each comfort form of ``configs/env.yaml`` (the shipped parameters
+of each form, with ``--config`` on top), beside the episode RMS at the carbody centre (the
+benchmark's metric), and the Kendall tau between each form's ranking and the RMS ranking
+(on the sum of the vertical and lateral mean squares), and the pairs in which a controller
+lower on both axes gets the lower reward. Writes the JSON file ``--out``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+from pathlib import Path
+from typing import Any
+
+os.environ.setdefault("CAPSULE_GYM_THREADS", "1")
+
+import numpy as np  # noqa: E402
+from scipy.stats import kendalltau  # noqa: E402
+
+from capsule_gym.control.factory import controller_with_env  # noqa: E402
+from capsule_gym.envs.settings import load_env_params, reward_preset  # noqa: E402
+from capsule_gym.envs.vector_env import CapsuleEDSVectorEnv  # noqa: E402
+from capsule_gym.studies.benchmark import HELD_OUT_SEED0, SCENARIOS  # noqa: E402
+
+CONTROLLERS = ("passive", "skyhook", "lqr", "preview_lqr", "policy", "policy_preview")
+ROOT = Path(__file__).resolve().parents[2]
+#: reward variants compared (fields replaced in configs/env.yaml's reward)
+VARIANTS: dict[str, dict[str, Any]] = {"env.yaml": {}, "ranking": reward_preset("ranking")}
+
+
+def record(name: str, design: str, irregularity: str, seeds: list[int]) -> dict[str, Any]:
+    """Per-interval mean squares and penalty terms of controller ``name``'s episodes."""
+    base = {"design": design, "speed_kmh": 600.0, "irregularity": irregularity,
+            "duration_s": 30.0}
+    if name == "passive":
+        ctl, kw = None, {**base, "control": "passive"}
+    else:
+        ctl, kw = controller_with_env(name, base, ROOT / "policies")
+    n = len(seeds)
+    venv = CapsuleEDSVectorEnv(num_envs=n, **kw)
+    eng = venv.batch
+    rew = eng.settings.env.reward
+    obs, _ = venv.reset(seed=seeds)
+    if ctl is not None:
+        ctl.reset(n)
+    alive = np.ones(n, dtype=bool)
+    rows: dict[str, list[np.ndarray]] = {"ms_v": [], "ms_l": [], "force": [], "stroke": []}
+    info: dict[str, Any] = {}
+    ended = np.zeros(n, dtype=bool)
+    rms = np.zeros((n, 2))
+    for _ in range(eng.steps_per_episode):
+        act = np.zeros((n, 0 if ctl is None else 6)) if ctl is None else ctl.act(obs)
+        before = eng.fleet.msq.copy()
+        obs, _r, te, tr, info = venv.step(np.asarray(act, dtype=np.float32))
+        d = eng.fleet.msq - before
+        nan = np.full(n, np.nan)
+        rows["ms_v"].append(np.where(alive, (d * eng.msq_to_vert).sum(1) / eng.interval, nan))
+        rows["ms_l"].append(np.where(alive, (d * eng.msq_to_lat).sum(1) / eng.interval, nan))
+        # the force term before its weight, and the largest (stroke / limit)^2
+        terms = info["reward_terms"]
+        f = -terms["force_penalty"] * eng.cost_bound / rew.force_weight
+        rows["force"].append(np.where(alive, f, nan))
+        lim = eng.settings.env.limits
+        s = np.asarray(info["secondary_stroke_m"])
+        ratio_sq = np.maximum(np.square(s[:, :4] / lim.stroke_vertical_m).max(1),
+                              np.square(s[:, 4:] / lim.stroke_lateral_m).max(1))
+        rows["stroke"].append(np.where(alive, ratio_sq, nan))
+        done = alive & (te | tr)
+        rms[done] = np.stack([info["rms_acc_vertical"], info["rms_acc_lateral"]], 1)[done]
+        ended |= done & te
+        alive &= ~(te | tr)
+        if not alive.any():
+            break
+    venv.close()
+    return {"rec": {k: np.array(v) for k, v in rows.items()}, "ended": ended.tolist(),
+            "rms_mm_s2": (1e3 * rms).tolist(), "reward_params": kw.get("config")}
+
+
+def reward_per_step(rec: dict[str, np.ndarray], override: dict[str, Any]) -> float:
+    """Mean offset reward per step of the recorded intervals under configs/env.yaml's
+    reward with the fields of ``override`` replaced."""
+    from dataclasses import replace
+
+    rp = replace(load_env_params().reward, **override)
+    cost = (rp.vertical_weight * rp.comfort_of(np.nan_to_num(rec["ms_v"]))
+            + rp.lateral_weight * rp.comfort_of(np.nan_to_num(rec["ms_l"]))
+            + rp.force_weight * rec["force"]
+            + rp.stroke_weight * rp.stroke_cost(np.nan_to_num(rec["stroke"])))
+    r = 1.0 - cost / rp.cost_bound
+    return float(np.nanmean(np.where(np.isnan(rec["ms_v"]), np.nan, r)))
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--designs", default="A")
+    ap.add_argument("--scenarios", default="paper,rough")
+    ap.add_argument("--seeds", type=int, default=2)
+    ap.add_argument("--variants", default=json.dumps(VARIANTS),
+                    help="JSON: name -> reward fields to replace in configs/env.yaml's")
+    ap.add_argument("--records", default=None, help="also save the raw records (npz)")
+    ap.add_argument("--out", default="results/reward_ranking.json")
+    args = ap.parse_args(argv)
+    seeds = [HELD_OUT_SEED0 + k for k in range(args.seeds)]
+    forms = json.loads(args.variants)
+    raw: dict[str, np.ndarray] = {}
+    out: dict[str, Any] = {"command": " ".join(["python", *sys.argv]), "seeds": seeds,
+                           "cases": []}
+    for sc in args.scenarios.split(","):
+        for d in args.designs.split(","):
+            rows = []
+            for name in CONTROLLERS:
+                r = record(name, d, SCENARIOS[sc].irregularity, seeds)
+                rms = np.array(r["rms_mm_s2"])
+                row = {"controller": name, "ended": r["ended"],
+                       "rms_vertical_mm_s2": round(float(rms[:, 0].mean()), 3),
+                       "rms_lateral_mm_s2": round(float(rms[:, 1].mean()), 3),
+                       "ms_sum": float(np.square(rms).sum(1).mean()),
+                       "reward_per_step": {f: round(reward_per_step(r["rec"], o), 5)
+                                           for f, o in forms.items()}}
+                raw.update({f"{sc}/{d}/{name}/{k}": v for k, v in r["rec"].items()})
+                rows.append(row)
+                print(sc, d, json.dumps(row), flush=True)
+            bad = {f: [f"{a['controller']} < {b['controller']}" for a in rows for b in rows
+                       if a["rms_vertical_mm_s2"] < b["rms_vertical_mm_s2"]
+                       and a["rms_lateral_mm_s2"] < b["rms_lateral_mm_s2"]
+                       and not a["reward_per_step"][f] > b["reward_per_step"][f]]
+                   for f in forms}
+            tau = {f: float(kendalltau([-x["ms_sum"] for x in rows],
+                                       [x["reward_per_step"][f] for x in rows]).statistic)
+                   for f in forms}
+            out["cases"].append({"scenario": sc, "design": d, "rows": rows,
+                                 "kendall_tau_reward_vs_rms": tau,
+                                 "dominated_pairs_misranked": bad})
+            print(sc, d, "kendall tau", tau, "misranked", bad, flush=True)
+    if args.records:
+        np.savez_compressed(args.records, **raw)
+    path = ROOT / args.out
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_suffix(".tmp")
+    tmp.write_text(json.dumps(out, indent=1) + "\n")
+    tmp.replace(path)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
