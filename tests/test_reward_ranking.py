@@ -130,36 +130,36 @@ def test_bounded_and_ending_early_never_pays() -> None:
 
 
 def _run(name: str, duration_s: float) -> tuple[float, float, float]:
-    """(mean reward per step with the preset, RMS vertical, RMS lateral) of one episode on
-    design A at 600 km/h on the benchmark's `rough` guideway (german-low), seed 900000 (the
-    benchmark's first held-out seed); each controller on its own observation, a shipped
-    policy on its recorded settings (as the benchmark runs them)."""
+    """(mean reward per step with the preset, RMS vertical, RMS lateral), averaged over the
+    benchmark's first two held-out seeds, on design A at 600 km/h on its `rough` guideway
+    (german-low); each controller on its own observation, a shipped policy on its recorded
+    settings (as the benchmark runs them)."""
     base = {"design": "A", "irregularity": "german-low", "duration_s": duration_s}
     if name == "passive":
         ctl, kw = None, {**base, "control": "passive"}
     else:
         ctl, kw = controller_with_env(name, base, ROOT / "policies")
     kw["config"] = merge(kw.get("config") or {}, {"env": {"reward": PRESET}})
-    venv = CapsuleEDSVectorEnv(num_envs=1, **kw)
-    obs, _ = venv.reset(seed=[900_000])
+    venv = CapsuleEDSVectorEnv(num_envs=2, **kw)
+    obs, _ = venv.reset(seed=[900_000, 900_001])
     if ctl is not None:
-        ctl.reset(1)
-    total, info = 0.0, {}
+        ctl.reset(2)
+    total, info = np.zeros(2), {}
     for _ in range(venv.batch.steps_per_episode):
-        act = np.zeros((1, 0)) if ctl is None else ctl.act(obs)
+        act = np.zeros((2, 0)) if ctl is None else ctl.act(obs)
         obs, r, te, tr, info = venv.step(np.asarray(act, dtype=np.float32))
-        total += float(r[0])
-        assert not te[0]
+        total += r
+        assert not te.any()
     venv.close()
-    return (total / venv.batch.steps_per_episode, float(info["rms_acc_vertical"][0]),
-            float(info["rms_acc_lateral"][0]))
+    return (float(total.mean()) / venv.batch.steps_per_episode,
+            float(np.mean(info["rms_acc_vertical"])), float(np.mean(info["rms_acc_lateral"])))
 
 
 @pytest.mark.long
 def test_controllers_ranked_like_their_rms() -> None:
-    """The preview LQR and the shipped preview policy on `rough` (30 s, the benchmark's
-    settings): the one lower on both axes (the core's exact RMS at the carbody centre, the
-    benchmark's metric) earns the higher reward with the preset. configs/env.yaml's log
+    """The preview LQR and the shipped preview policy on `rough` (30 s, two seeds, the
+    benchmark's settings): the one lower on both axes (the core's exact RMS at the carbody
+    centre, the benchmark's metric) earns the higher reward with the preset. configs/env.yaml's log
     reward gets this pair wrong (docs/experiments.md, 2026-12-17)."""
     res = {n: _run(n, 30.0) for n in ("preview_lqr", "policy_preview")}
     (a, (ra, va, la)), (b, (rb, vb, lb)) = sorted(res.items(), key=lambda kv: kv[1][1])
