@@ -134,7 +134,8 @@ def _run(name: str, duration_s: float) -> tuple[float, float, float]:
     benchmark's first two held-out seeds, on design A at 600 km/h on its `rough` guideway
     (german-low); each controller on its own observation, a shipped policy on its recorded
     settings (as the benchmark runs them)."""
-    base = {"design": "A", "irregularity": "german-low", "duration_s": duration_s}
+    base = {"design": "A", "speed_kmh": 600.0, "irregularity": "german-low",
+            "duration_s": duration_s}
     if name == "passive":
         ctl, kw = None, {**base, "control": "passive"}
     else:
