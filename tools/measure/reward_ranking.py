@@ -126,7 +126,7 @@ def main(argv: list[str] | None = None) -> int:
                        "rms_vertical_mm_s2": round(float(rms[:, 0].mean()), 3),
                        "rms_lateral_mm_s2": round(float(rms[:, 1].mean()), 3),
                        "ms_sum": float(np.square(rms).sum(1).mean()),
-                       "reward_per_step": {f: round(reward_per_step(r["rec"], o), 5)
+                       "reward_per_step": {f: round(reward_per_step(r["rec"], o), 8)
                                            for f, o in forms.items()}}
                 raw.update({f"{sc}/{d}/{name}/{k}": v for k, v in r["rec"].items()})
                 rows.append(row)
