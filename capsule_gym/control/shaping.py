@@ -21,7 +21,9 @@ reward >= 0). It is a training hyperparameter, like ``action_l2`` (``rms_shaping
 of ``configs/agents/``): the agent learns from it and ``EvalCallback`` ranks checkpoints by
 it, while :func:`~capsule_gym.control.training.select_best`, the benchmark and the policy
 itself use the env's own reward and metrics. The shipped residual policies on ``full`` are
-trained with it (``configs/agents/td3_residual.yml``, which lists the runs and why).
+trained with it (``configs/agents/td3_residual.yml``, which lists the runs and why). The
+env's ``ranking`` reward preset (``configs/reward_presets.yaml``, ``docs/reward.md``) puts a
+cost linear in the interval's mean square into the env's own reward instead.
 """
 
 from __future__ import annotations
