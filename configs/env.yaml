@@ -15,7 +15,7 @@ actuator:
   lateral_force_max_kN: 0.3    # per bogie lateral actuator: as the vertical ones (docs/env.md)
   bandwidth_hz: 10.0           # first-order lag, tau = 1 / (2 pi f): electro-hydraulic actuators; 0 = ideal
 reward:                        # per-step cost in [0, C_max], reward 1 - cost / C_max: formula and proof in docs/env.md
-  comfort_form: log            # log(1 + ms / a_ref^2): equal gain per halving at every level (docs/env.md)
+  comfort_form: log            # log(1 + ms / a_ref^2): equal gain per halving at every level; mean_square ranks like the RMS (docs/reward.md)
   acc_scale_m_s2: 2.0e-4       # a_ref: about the LQR's RMS under `paper`; the cost is flat below (docs/env.md)
   acc_max_m_s2: 0.1            # a_max: caps the mean square, bounding c at log(1 + 500^2) = 12.43 (docs/env.md)
   vertical_weight: 1.0
@@ -24,6 +24,7 @@ reward:                        # per-step cost in [0, C_max], reward 1 - cost / 
   floor_points_m: [[0.0, 0.0, 0.0], [8.35, 0.0, 0.0], [-8.35, 0.0, 0.0]]  # (x, y, z) from the carbody CoM: centre, above each bogie
   force_weight: 0.5            # w_f: small against the comfort terms (docs/env.md)
   stroke_weight: 20.0          # w_s: a stroke at its limit costs what floating gains (docs/env.md)
+  stroke_free_fraction: 0.0    # strokes below this fraction of their limit cost nothing; 0 = from zero (docs/reward.md)
   formulation: offset          # offset: reward in [0, 1]; penalty: -cost / C_max and -(steps left) at the end
 limits:
   magnet_vertical_m: 0.03      # below the force fold above ~300 km/h: Tables 6 and 9's stable branch
