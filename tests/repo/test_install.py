@@ -98,7 +98,7 @@ def test_benchmark_cell_from_the_installed_wheel(installed: dict[str, Path]) -> 
         assert len({r["seed"] for r in rows if r["controller"] == c}) == 2
     assert {r["design"] for r in rows} == {"A"} and {float(r["speed_kmh"]) for r in rows} == {600}
     md = (installed["cwd"] / "bench" / "benchmark.md").read_text()
-    assert "| policy | A | 600 |" in md
+    assert "| policy (oracle) | A | 600 |" in md  # the policies read the full state
 
 
 def test_ci_runs_the_readme_test_command_verbatim() -> None:
