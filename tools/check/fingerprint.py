@@ -7,12 +7,13 @@ the rows of a small benchmark run (classical controllers and the shipped policie
 each classical controller's gains and closed-loop actions, and the paper-claim verdicts
 of short runs. Run it on two trees and compare the output (``diff``)::
 
-    CAPSULE_GYM_THREADS=1 python tools/check/fingerprint.py > before.txt
+    OMP_NUM_THREADS=1 CAPSULE_GYM_THREADS=1 python tools/check/fingerprint.py > before.txt
     ... restructure ...
-    CAPSULE_GYM_THREADS=1 python tools/check/fingerprint.py > after.txt
+    OMP_NUM_THREADS=1 CAPSULE_GYM_THREADS=1 python tools/check/fingerprint.py > after.txt
     diff before.txt after.txt
 
-``--quick`` leaves out the benchmark and the claims (seconds instead of a minute).
+``--quick`` leaves out the benchmark and the claims. BLAS threads change the last bits of
+the LQR designs: pin them (``OMP_NUM_THREADS=1``) on both trees.
 """
 
 from __future__ import annotations
