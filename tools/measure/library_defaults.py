@@ -85,6 +85,10 @@ def main(argv: list[str] | None = None) -> int:
     model = cls("MlpPolicy", env, seed=args.seed, verbose=0, device="cpu")
     model.learn(total_timesteps=args.steps)
     train_s = time.time() - t0
+    # kept before the evaluation, so that a failure there does not lose the training
+    out_path = Path(args.out)
+    out_path.parent.mkdir(parents=True, exist_ok=True)
+    model.save(out_path.with_suffix(".sb3.zip"))
     seeds = [HELD_OUT_SEED0 + k for k in range(args.eval_seeds)]
     out = {"command": " ".join(["python", *sys.argv]), "algo": args.algo, "steps": args.steps,
            "env_id": args.env_id, "env": kw, "sb3": sb3.__version__,
