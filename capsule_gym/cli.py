@@ -231,7 +231,8 @@ def cmd_benchmark(args: argparse.Namespace) -> int:
     except ValueError:
         raise ConfigError(f"speeds-kmh: expected numbers in km/h, got {args.speeds!r}") from None
     designs = _list(args.designs, "designs")
-    controllers = _list(args.controllers, "controllers")
+    controllers = (list(BENCHMARK_DEFAULT_CONTROLLERS) if args.controllers == "all"
+                   else _list(args.controllers, "controllers"))
     for c in controllers:
         if c not in CONTROLLERS:
             raise ConfigError(f"controllers: {c!r} is not known; allowed values: "
@@ -431,8 +432,7 @@ class _Deprecated(argparse.Action):
 BENCHMARK_CONTROLLERS: tuple[str, ...] = (
     "passive", "skyhook", "lqr", "preview_lqr", "policy", "policy_preview", "lqg",
     "preview_lqg", "robust_lqr", "robust_lqg", "robust_preview_lqg")
-BENCHMARK_DEFAULT_CONTROLLERS: tuple[str, ...] = (
-    "passive", "skyhook", "lqr", "preview_lqr", "policy", "policy_preview")
+BENCHMARK_DEFAULT_CONTROLLERS: tuple[str, ...] = BENCHMARK_CONTROLLERS
 BENCHMARK_SCENARIOS: tuple[str, ...] = ("paper", "rough", "robust")
 BENCHMARK_DEFAULT_SCENARIOS: tuple[str, ...] = ("paper", "rough")
 #: levitation-coil designs (``capsule_gym.physics.params.DESIGNS``; a test keeps them equal)
@@ -561,8 +561,9 @@ def build_parser() -> argparse.ArgumentParser:
                     help="episodes per cell, one per held-out seed (>= 2)")
     sp.add_argument("--seeds", dest="episodes", type=_positive_int, action=_Deprecated,
                     new="--episodes")
-    sp.add_argument("--controllers", default=",".join(BENCHMARK_DEFAULT_CONTROLLERS),
-                    help="rows, comma-separated: " + ", ".join(BENCHMARK_CONTROLLERS))
+    sp.add_argument("--controllers", default="all",
+                    help="rows, comma-separated, or all (every one of them): "
+                         + ", ".join(BENCHMARK_CONTROLLERS))
     sp.add_argument("--policy", dest="policies", action="append", default=None,
                     metavar="NAME=PATH",
                     help="a further row NAME: a policy folder (meta.json), an SB3 .zip (with "

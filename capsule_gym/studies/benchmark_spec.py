@@ -14,10 +14,9 @@ from ..control.registry import NAMES
 HELD_OUT_SEED0 = 900_000
 #: the controllers compared (:data:`capsule_gym.control.registry.CONTROLLERS`)
 CONTROLLERS: tuple[str, ...] = NAMES
-#: what ``run_benchmark`` runs by default; the sensor-based LQG and the robust rows run on
-#: request (``controllers=CONTROLLERS`` or the CLI's ``--controllers``)
-DEFAULT_CONTROLLERS: tuple[str, ...] = ("passive", "skyhook", "lqr", "preview_lqr", "policy",
-                                        "policy_preview")
+#: what ``run_benchmark`` runs by default: every controller, so that the full-state (oracle)
+#: rows stand beside the sensor-based ones that a vehicle could run
+DEFAULT_CONTROLLERS: tuple[str, ...] = CONTROLLERS
 #: controllers that read the simulator's full state, which no vehicle has: "oracle" rows
 #: (a learned one reads what it was trained on: the shipped policies, ``full`` /
 #: ``full_preview``, policies/*/meta.json)
