@@ -14,7 +14,7 @@
 from __future__ import annotations
 
 import os
-from collections.abc import Generator
+from collections.abc import Callable, Generator
 from typing import Any
 
 import pytest
@@ -78,3 +78,24 @@ def cfg_any(request: pytest.FixtureRequest) -> ModelConfig:
 @pytest.fixture(scope="session")
 def cfg_a() -> ModelConfig:
     return load_model_config("A")
+
+
+@pytest.fixture
+def on_core_threads(monkeypatch: pytest.MonkeyPatch) -> Generator[Callable[[int], None], None,
+                                                                   None]:
+    """``on_core_threads(n)``: the core runs on ``n`` threads for the rest of the test, every
+    call handed to its helper threads when ``n > 1`` (the threshold set to 0); skipped where
+    fewer threads are allowed; the thread count restored afterwards."""
+    from capsule_gym.physics import core
+
+    before = core.threads()
+
+    def use(threads: int) -> None:
+        if threads > core.max_threads():
+            pytest.skip("needs NUMBA_NUM_THREADS >= 2")
+        if threads > 1:
+            monkeypatch.setattr(core, "PARALLEL_MIN_SUBSTEPS", 0)
+        core.set_threads(threads)
+
+    yield use
+    core.set_threads(before)

@@ -78,19 +78,11 @@ def _rollout_single(seed: int, actions: np.ndarray, kwargs: dict) -> list[tuple]
 
 @pytest.mark.parametrize(("observation", "threads"), [("full", 1), ("sensors", 1), ("full", 2)])
 def test_vector_env_equals_single_envs_with_autoreset(observation: str, threads: int,
-                                                      monkeypatch: pytest.MonkeyPatch) -> None:
+                                                      on_core_threads: Any) -> None:
     """threads 2: every step of the vector env is handed to the core's helper threads (the
     threshold set to 0), the single envs step alone; the bits must agree."""
-    if threads > core.max_threads():
-        pytest.skip("needs NUMBA_NUM_THREADS >= 2")
-    before = core.threads()
-    monkeypatch.setattr(core, "PARALLEL_MIN_SUBSTEPS", 0 if threads > 1 else
-                        core.PARALLEL_MIN_SUBSTEPS)
-    core.set_threads(threads)
-    try:
-        _vector_equals_single(observation)
-    finally:
-        core.set_threads(before)
+    on_core_threads(threads)
+    _vector_equals_single(observation)
 
 
 def _vector_equals_single(observation: str) -> None:

@@ -8,6 +8,7 @@ import json
 import math
 import subprocess
 import sys
+from typing import Any
 
 import gymnasium as gym
 import numpy as np
@@ -188,20 +189,12 @@ def test_draw_is_the_same_in_a_fresh_process() -> None:
 @pytest.mark.parametrize(("observation", "threads"),
                          [("sensors", 1), ("full_preview", 1), ("sensors", 2)])
 def test_single_env_equals_the_vector_env_under_variation(
-        observation: str, threads: int, monkeypatch: pytest.MonkeyPatch) -> None:
+        observation: str, threads: int, on_core_threads: Any) -> None:
     """Each sub-env of the batch its own draw, bit-identical to the single env of its seed
     (observations with the drawn noise and biases, rewards, the reported draw); threads 2:
     every vector step on the core's helper threads (threshold 0), the single envs alone."""
-    if threads > core.max_threads():
-        pytest.skip("needs NUMBA_NUM_THREADS >= 2")
-    before = core.threads()
-    monkeypatch.setattr(core, "PARALLEL_MIN_SUBSTEPS", 0 if threads > 1 else
-                        core.PARALLEL_MIN_SUBSTEPS)
-    core.set_threads(threads)
-    try:
-        _vector_equals_single(observation)
-    finally:
-        core.set_threads(before)
+    on_core_threads(threads)
+    _vector_equals_single(observation)
 
 
 def _vector_equals_single(observation: str) -> None:
