@@ -1,11 +1,11 @@
-# Written by tools/regenerate/tune_classical.py (procedure in its docstring): tuning seeds [1000, 1001, 1002], 600 km/h, 30 s, irregularity 'paper'.
-# tuned_rms_mm_s2: [vertical, lateral] mean RMS carbody acceleration at the chosen gains.
-# preview_lqr: the preview LQR's weights (optional; absent = the LQR's).
-# lqg: LQR weights of lqr, filter model noise from MODEL_NOISE by nominal comfort (tools/regenerate/tune_lqg.py).
-# preview_lqg: preview_lqr's weights, filter model noise as lqg's search (tools/regenerate/tune_lqg.py).
-# robust_lqr: force x stroke weight grid, stable at every tuning-box corner, best worst tuning vehicle (tools/regenerate/tune_lqg.py).
-# robust_lqg: the same search with disturbance-force states in the filter (tools/regenerate/tune_lqg.py).
-# robust_preview_lqg: robust_lqg's weights with the preview (tools/regenerate/tune_lqg.py).
+# Written by tools/regenerate/tune_classical.py (seeds 1000-1002, 600 km/h, 30 s, paper)
+# tuned_rms_mm_s2: mean RMS [vertical, lateral] at the chosen gains
+# preview_lqr: the preview LQR's weights (absent: the LQR's)
+# lqg: lqr's weights; filter noise by nominal comfort (tune_lqg.py)
+# preview_lqg: preview_lqr's weights; filter noise as lqg's (tune_lqg.py)
+# robust_lqr: best worst tuning vehicle, stable at every corner (tune_lqg.py)
+# robust_lqg: robust_lqr's search, disturbance-force states (tune_lqg.py)
+# robust_preview_lqg: robust_lqg's weights, with preview (tune_lqg.py)
 A:
   skyhook:
     c_vertical_N_s_m: 256000.0

@@ -15,7 +15,7 @@ actuator:
   lateral_force_max_kN: 0.3    # per bogie lateral actuator: as the vertical ones (docs/env.md)
   bandwidth_hz: 10.0           # first-order lag, tau = 1 / (2 pi f): electro-hydraulic actuators; 0 = ideal
 reward:                        # per-step cost in [0, C_max], reward 1 - cost / C_max: formula and proof in docs/env.md
-  comfort_form: log            # log(1 + ms / a_ref^2): equal gain per halving at every level; mean_square ranks like the RMS (docs/reward.md)
+  comfort_form: log            # log(1 + ms / a_ref^2): equal gain per halving; mean_square: docs/reward.md
   acc_scale_m_s2: 2.0e-4       # a_ref: about the LQR's RMS under `paper`; the cost is flat below (docs/env.md)
   acc_max_m_s2: 0.1            # a_max: caps the mean square, bounding c at log(1 + 500^2) = 12.43 (docs/env.md)
   vertical_weight: 1.0

@@ -4,16 +4,16 @@
 presets:
   none: {}                                 # the nominal vehicle (Table 10 and configs/): the paper reproduction and the default env
   realistic:                               # the vehicles a controller must run on
-    payload: [0.0, 0.30]                   # passengers and luggage, 0-30 % of the carbody mass on a small capsule (tare to full); inertias scale with it
-    secondary_vertical_stiffness: [-0.25, 0.25]  # air-spring stiffness follows pressure (levelling valves), volume and temperature: +-20-30 % design range (Fu et al. 2020 survey)
+    payload: [0.0, 0.30]                   # passengers and luggage on a small capsule, tare to full; inertias scale with it
+    secondary_vertical_stiffness: [-0.25, 0.25]  # air-spring pressure, volume and temperature (Fu et al. 2020)
     secondary_lateral_stiffness: [-0.25, 0.25]   # air-spring lateral stiffness: same causes, same range
     secondary_vertical_damping: [-0.30, 0.30]    # damper (orifice) tolerance and temperature: +-20-30 %
     secondary_lateral_damping: [-0.30, 0.30]     # lateral dampers: same
-    primary_damping_vertical: [-0.80, 1.00]      # EDS magnetic damping is weakly known (the paper gives none): ratio 0.01-0.10 about the nominal 0.05
+    primary_damping_vertical: [-0.80, 1.00]      # EDS damping is weakly known (the paper gives none): ratio 0.01-0.10
     primary_damping_lateral: [-0.80, 1.00]       # same, lateral
-    actuator_bandwidth_hz: [4.0, 20.0]     # electro-mechanical / hydraulic secondary actuators: a few Hz to ~20 Hz (Bideleh et al. 2016; nominal 10 Hz)
-    actuator_delay_s: [0.0, 0.010]         # computation and communication delay of a few ms, up to one 100 Hz control interval
-    accelerometer_noise: [-0.50, 1.00]     # 0.5-2x the nominal 1-sigma (configs/env.yaml sensors): spread of sensor grade and mounting
+    actuator_bandwidth_hz: [4.0, 20.0]     # secondary actuators: a few Hz to ~20 Hz (Bideleh et al. 2016)
+    actuator_delay_s: [0.0, 0.010]         # computation and communication: up to one 100 Hz control interval
+    accelerometer_noise: [-0.50, 1.00]     # 0.5-2x the nominal 1-sigma: sensor grade and mounting
     accelerometer_bias_m_s2: [-0.005, 0.005]     # +-0.5 mg per channel: a calibrated MEMS accelerometer's residual bias (bias stability 0.1-1 mg)
     gap_noise: [-0.50, 1.00]               # 0.5-2x the nominal gap sensor 1-sigma
     gap_bias_m: [-0.0005, 0.0005]          # +-0.5 mm per channel: calibration offset of an inductive / capacitive gap sensor

@@ -388,8 +388,10 @@ class CapsuleBatch:
             z_gap, y_gap, sv, sl = self._gaps_and_strokes()
             gaps = np.concatenate([z_gap, y_gap], axis=1)
             strokes = np.concatenate([sv, sl], axis=1)
-            if self.varied:  # each vehicle its own noise level and biases
-                dv = self._draw_arrays
+            # each vehicle's noise level and bias: its draw, or the nominal sensors (no bias)
+            dv = self._draw_arrays
+            if self.varied or sen.accelerometer_noise_m_s2 or sen.gap_noise_m \
+                    or sen.stroke_noise_m:
                 for i in range(self.n):
                     r = self.rngs[i]
                     accel[i] += (dv["accelerometer_noise_m_s2"][i]
@@ -399,12 +401,6 @@ class CapsuleBatch:
                         + dv["gap_bias_m"][i]
                     strokes[i] += (dv["stroke_noise_m"][i] * r.standard_normal(strokes.shape[1])
                                    + dv["stroke_bias_m"][i])
-            elif sen.accelerometer_noise_m_s2 or sen.gap_noise_m or sen.stroke_noise_m:
-                for i in range(self.n):
-                    r = self.rngs[i]
-                    accel[i] += sen.accelerometer_noise_m_s2 * r.standard_normal(accel.shape[1])
-                    gaps[i] += sen.gap_noise_m * r.standard_normal(gaps.shape[1])
-                    strokes[i] += sen.stroke_noise_m * r.standard_normal(strokes.shape[1])
             obs[:, st["accelerometer"]] = accel / op.acc_scale_m_s2
             nz = z_gap.shape[1]
             obs[:, st["gap_vertical"]] = gaps[:, :nz] / op.gap_scale_m
@@ -413,17 +409,12 @@ class CapsuleBatch:
         if self.preview:
             zp, yp = self.guideway_preview()
             sen = self.settings.env.sensors
-            if self.varied:  # the gap sensors' noise level of each vehicle
+            if self.varied or sen.gap_noise_m:  # each vehicle's gap-sensor noise level
                 for i in range(self.n):
                     r = self.rngs[i]
                     gn = self._draw_arrays["gap_noise_m"][i]
                     zp[i] += gn * r.standard_normal(zp.shape[1])
                     yp[i] += gn * r.standard_normal(yp.shape[1])
-            elif sen.gap_noise_m:
-                for i in range(self.n):
-                    r = self.rngs[i]
-                    zp[i] += sen.gap_noise_m * r.standard_normal(zp.shape[1])
-                    yp[i] += sen.gap_noise_m * r.standard_normal(yp.shape[1])
             obs[:, st["preview_vertical"]] = zp / op.gap_scale_m
             obs[:, st["preview_lateral"]] = yp / op.gap_scale_m
         obs = np.nan_to_num(obs, nan=0.0, posinf=op.clip, neginf=-op.clip)

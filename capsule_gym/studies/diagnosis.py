@@ -268,20 +268,15 @@ def reasons(spec: IrregularitySpec, cfgs: Mapping[str, ModelConfig],
     return out
 
 
+#: (claim, words in the check's name, family of :func:`reasons`), first match wins
+FAMILIES: tuple[tuple[str, str, str], ...] = (
+    ("C3", "over vertical", "C3_lateral"), ("C5", "B highest", "C5_B_highest"),
+    ("C6", "dominant period", "C6_period"), ("C6", "power share", "C6_slow"),
+    ("C7", "vertical", "C7_vertical"), ("C7", "A highest", "C7_A_highest"),
+    ("C7", "lateral", "C7_lateral"),
+)
+
+
 def family(claim: str, name: str) -> str | None:
     """The :func:`reasons` family of the check ``name`` of ``claim``, or None."""
-    if claim == "C3" and "over vertical" in name:
-        return "C3_lateral"
-    if claim == "C5" and "B highest" in name:
-        return "C5_B_highest"
-    if claim == "C6" and "dominant period" in name:
-        return "C6_period"
-    if claim == "C6" and "power share" in name:
-        return "C6_slow"
-    if claim == "C7" and "vertical" in name:
-        return "C7_vertical"
-    if claim == "C7" and "A highest" in name:
-        return "C7_A_highest"
-    if claim == "C7" and "lateral" in name:
-        return "C7_lateral"
-    return None
+    return next((f for c, words, f in FAMILIES if c == claim and words in name), None)

@@ -116,11 +116,10 @@ def main(argv: list[str] | None = None) -> int:
             "# preview_lqr:")
     others = "".join(ln + "\n" for ln in old.splitlines()
                      if ln.startswith("#") and not ln.startswith(ours))
-    header = ("# Written by tools/regenerate/tune_classical.py (procedure in its docstring): "
-              f"tuning seeds {list(SEEDS)}, {SPEED:g} km/h, 30 s, irregularity 'paper'.\n"
-              "# tuned_rms_mm_s2: [vertical, lateral] mean RMS carbody acceleration at the "
-              "chosen gains.\n"
-              "# preview_lqr: the preview LQR's weights (optional; absent = the LQR's).\n")
+    header = (f"# Written by tools/regenerate/tune_classical.py (seeds {SEEDS[0]}-{SEEDS[-1]}, "
+              f"{SPEED:g} km/h, 30 s, paper)\n"
+              "# tuned_rms_mm_s2: mean RMS [vertical, lateral] at the chosen gains\n"
+              "# preview_lqr: the preview LQR's weights (absent: the LQR's)\n")
     text = header + others + yaml.safe_dump(out, sort_keys=False)
     print(text)
     if not args.dry_run:

@@ -65,16 +65,11 @@ TUNING_VEHICLES = (
 )
 KEYS = ("lqg", "preview_lqg", "robust_lqr", "robust_lqg", "robust_preview_lqg")
 HEADER = {
-    "lqg": "# lqg: LQR weights of lqr, filter model noise from MODEL_NOISE by nominal comfort "
-           "(tools/regenerate/tune_lqg.py).",
-    "preview_lqg": "# preview_lqg: preview_lqr's weights, filter model noise as lqg's search "
-                   "(tools/regenerate/tune_lqg.py).",
-    "robust_lqr": "# robust_lqr: force x stroke weight grid, stable at every tuning-box corner, "
-                  "best worst tuning vehicle (tools/regenerate/tune_lqg.py).",
-    "robust_lqg": "# robust_lqg: the same search with disturbance-force states in the filter "
-                  "(tools/regenerate/tune_lqg.py).",
-    "robust_preview_lqg": "# robust_preview_lqg: robust_lqg's weights with the preview "
-                          "(tools/regenerate/tune_lqg.py).",
+    "lqg": "# lqg: lqr's weights; filter noise by nominal comfort (tune_lqg.py)",
+    "preview_lqg": "# preview_lqg: preview_lqr's weights; filter noise as lqg's (tune_lqg.py)",
+    "robust_lqr": "# robust_lqr: best worst tuning vehicle, stable at every corner (tune_lqg.py)",
+    "robust_lqg": "# robust_lqg: robust_lqr's search, disturbance-force states (tune_lqg.py)",
+    "robust_preview_lqg": "# robust_preview_lqg: robust_lqg's weights, with preview (tune_lqg.py)",
 }
 
 
