@@ -34,12 +34,20 @@ import numpy as np
 
 from ..config import ConfigError, config_dir, is_number, load_yaml
 from ..physics.params import ModelConfig
+from .observation import observation_structure
 
-#: sensor channels: 6 accelerometers (the actuator points), 16 vertical + 8 lateral magnet
-#: gaps, 6 secondary strokes (the ``sensors`` observation's order)
-N_ACCELEROMETERS = 6
-N_GAPS = 24
-N_STROKES = 6
+
+def _channels(*fields: str) -> int:
+    """Channels of the ``sensors`` observation's ``fields`` (its published structure)."""
+    structure = observation_structure("sensors")
+    return sum(structure[f].stop - structure[f].start for f in fields)
+
+
+#: sensor channels, in the ``sensors`` observation's order: the accelerometers (at the
+#: actuator points), the vertical and lateral magnet gaps, the secondary strokes
+N_ACCELEROMETERS = _channels("accelerometer")
+N_GAPS = _channels("gap_vertical", "gap_lateral")
+N_STROKES = _channels("stroke")
 
 
 @dataclass(frozen=True)
