@@ -111,6 +111,21 @@ def test_shaping_noise_is_the_fra_spectrum_random_walk() -> None:
     assert 0 < phi < 1 and 0 < a < 1
 
 
+def _guideway_part_of_c(n_out: int) -> np.ndarray:
+    """The guideway columns of the sensor model's C, written out: every vertical gap (both
+    sides of each magnet position, rows 6 on) is minus the guideway's profile there and
+    every lateral gap minus its alignment (the excitation's columns z, dz, y, dy per
+    position)."""
+    c_guide = np.zeros((n_out, 4 * core.NPOS))
+    gz = slice(6, 6 + 2 * core.NPOS)
+    gy = slice(gz.stop, gz.stop + core.NPOS)
+    for j in range(core.NPOS):
+        c_guide[gz.start + j, 4 * j] = -1.0
+        c_guide[gz.start + core.NPOS + j, 4 * j] = -1.0
+        c_guide[gy.start + j, 4 * j + 2] = -1.0
+    return c_guide
+
+
 def test_sensor_model_predicts_the_env_sensors() -> None:
     """Noise-free sensors of the nonlinear env (ripple off; its own accelerometer formula, gap /
     stroke kinematics) against the filter's C applied to the true state and guideway."""
@@ -124,14 +139,7 @@ def test_sensor_model_predicts_the_env_sensors() -> None:
     venv.reset(seed=[4])
     rng = np.random.default_rng(0)
     nz = km.n_plant
-    # the guideway part of C: gaps = ... - guideway at each magnet (columns z, y)
-    c_guide = np.zeros((km.C.shape[0], 4 * core.NPOS))
-    gz = slice(6, 6 + 2 * core.NPOS)
-    gy = slice(gz.stop, gz.stop + core.NPOS)
-    for j in range(core.NPOS):
-        c_guide[gz.start + j, 4 * j] = -1.0
-        c_guide[gz.start + core.NPOS + j, 4 * j] = -1.0
-        c_guide[gy.start + j, 4 * j + 2] = -1.0
+    c_guide = _guideway_part_of_c(km.C.shape[0])
     worst = np.zeros(km.C.shape[0])
     for _ in range(60):
         obs, *_ = venv.step(rng.uniform(-0.5, 0.5, (1, 6)).astype(np.float32))
@@ -226,13 +234,7 @@ def test_bias_states_read_the_env_sensor_biases() -> None:
                         for k in ("accelerometer_bias_m_s2", "gap_bias_m", "stroke_bias_m")])
     assert np.abs(b).max() > 1e-4
     nz = km.n_plant
-    c_guide = np.zeros((km.C.shape[0], 4 * core.NPOS))
-    gz = slice(6, 6 + 2 * core.NPOS)
-    gy = slice(gz.stop, gz.stop + core.NPOS)
-    for j in range(core.NPOS):
-        c_guide[gz.start + j, 4 * j] = -1.0
-        c_guide[gz.start + core.NPOS + j, 4 * j] = -1.0
-        c_guide[gy.start + j, 4 * j + 2] = -1.0
+    c_guide = _guideway_part_of_c(km.C.shape[0])
     rng = np.random.default_rng(0)
     for _ in range(20):
         obs, *_ = venv.step(rng.uniform(-0.5, 0.5, (1, 6)).astype(np.float32))

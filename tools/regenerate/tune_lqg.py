@@ -155,6 +155,16 @@ def _corners(design: str) -> list[Any]:
     return out
 
 
+def _corner_growth(name: str, nominal: Any, g: Any, w: LQRWeights | LQGWeights,
+                   corners: list[Any]) -> float:
+    """The largest closed-loop growth rate (1/s) over the ``corners`` of ``name`` designed
+    with the weights ``w`` on the ``nominal`` settings (negative: stable at every corner)."""
+    gains = dataclasses.replace(g, **{name: w})
+    made = nominal_design(name, nominal, gains, SPEED)
+    return max(spectral_growth(closed_loop(name, nominal, gains, p, SPEED, made),
+                               nominal.control_hz)[1] for p in corners)
+
+
 def tune_robust(design: str, noise: float) -> dict[str, Any]:
     nominal = make_settings(design=design, speed_kmh=SPEED)
     corners = _corners(design)
@@ -169,10 +179,7 @@ def tune_robust(design: str, noise: float) -> dict[str, Any]:
             else:
                 w = LQGWeights(fw, sw, model_acc_noise_m_s2=noise,
                                disturbance_force_N=ROBUST_DISTURBANCE)
-            gains = dataclasses.replace(g, **{name: w})
-            made = nominal_design(name, nominal, gains, SPEED)
-            growth = max(spectral_growth(closed_loop(name, nominal, gains, p, SPEED, made),
-                                         nominal.control_hz)[1] for p in corners)
+            growth = _corner_growth(name, nominal, g, w, corners)
             if growth >= 0:
                 _say(f"{design} {name} force {fw:g} stroke {sw:g}: unstable at a corner "
                      f"(growth {growth:+.3f} 1/s)")
@@ -264,10 +271,7 @@ def tune_bias(design: str, noise: float) -> dict[str, Any]:
     for fw, sw, dist in itertools.product(BIAS_FORCE, BIAS_STROKE, BIAS_DISTURBANCE):
         w = LQGWeights(fw, sw, model_acc_noise_m_s2=noise, disturbance_force_N=dist,
                        guideway_relative=True, **bias_priors())
-        gains = dataclasses.replace(g, **{name: w})
-        made = nominal_design(name, nominal, gains, SPEED)
-        growth = max(spectral_growth(closed_loop(name, nominal, gains, p, SPEED, made),
-                                     nominal.control_hz)[1] for p in corners)
+        growth = _corner_growth(name, nominal, g, w, corners)
         if growth >= 0:
             _say(f"{design} {name} force {fw:g} stroke {sw:g} disturbance {dist:g}: unstable "
                  f"at a corner (growth {growth:+.3f} 1/s)")
