@@ -224,14 +224,24 @@ def cmd_benchmark(args: argparse.Namespace) -> int:
         return items
 
     from .envs.settings import make_settings
-    from .studies.benchmark import CONTROLLERS
+    from .studies.benchmark import CONTROLLERS, SCENARIOS, default_controllers
 
     try:
         speeds = [float(x) for x in _list(args.speeds, "speeds-kmh")]
     except ValueError:
         raise ConfigError(f"speeds-kmh: expected numbers in km/h, got {args.speeds!r}") from None
     designs = _list(args.designs, "designs")
-    controllers = (list(BENCHMARK_DEFAULT_CONTROLLERS) if args.controllers == "all"
+    if args.full and (args.controllers is not None or args.scenarios is not None):
+        raise ConfigError("full: runs every controller on every scenario; drop --controllers "
+                          "and --scenarios, or drop --full")
+    scenarios = (list(BENCHMARK_SCENARIOS) if args.full else
+                 _list(args.scenarios or ",".join(BENCHMARK_DEFAULT_SCENARIOS), "scenarios"))
+    for sc in scenarios:
+        if sc not in SCENARIOS:
+            raise ConfigError(f"scenarios: {sc!r} is not known; allowed values: "
+                              + ", ".join(SCENARIOS))
+    controllers = (list(default_controllers(scenarios)) if args.controllers is None
+                   else list(CONTROLLERS) if args.controllers == "all"
                    else _list(args.controllers, "controllers"))
     for c in controllers:
         if c not in CONTROLLERS:
@@ -254,13 +264,6 @@ def cmd_benchmark(args: argparse.Namespace) -> int:
                              {"duration_s": args.duration_s}))
     policies = _named_paths(args.policies)
     check_out(args.out)
-    from .studies.benchmark import SCENARIOS
-
-    scenarios = _list(args.scenarios, "scenarios")
-    for sc in scenarios:
-        if sc not in SCENARIOS:
-            raise ConfigError(f"scenarios: {sc!r} is not known; allowed values: "
-                              + ", ".join(SCENARIOS))
     say = (lambda msg: print(msg, file=sys.stderr)) if args.json else print
     info = run_benchmark(args.out, designs=designs, speeds=speeds, scenarios=scenarios,
                          n_seeds=args.episodes, controllers=controllers,
@@ -433,7 +436,9 @@ BENCHMARK_CONTROLLERS: tuple[str, ...] = (
     "passive", "skyhook", "lqr", "preview_lqr", "policy", "policy_preview", "lqg",
     "preview_lqg", "robust_lqr", "robust_lqg", "robust_preview_lqg", "sensor_policy",
     "sensor_policy_preview")
-BENCHMARK_DEFAULT_CONTROLLERS: tuple[str, ...] = BENCHMARK_CONTROLLERS
+BENCHMARK_VARIATION_TUNED: tuple[str, ...] = ("robust_lqr", "robust_lqg", "robust_preview_lqg")
+BENCHMARK_DEFAULT_CONTROLLERS: tuple[str, ...] = tuple(
+    c for c in BENCHMARK_CONTROLLERS if c not in BENCHMARK_VARIATION_TUNED)
 BENCHMARK_SCENARIOS: tuple[str, ...] = ("paper", "rough", "robust")
 BENCHMARK_DEFAULT_SCENARIOS: tuple[str, ...] = ("paper", "rough")
 #: levitation-coil designs (``capsule_gym.physics.params.DESIGNS``; a test keeps them equal)
@@ -564,15 +569,21 @@ def build_parser() -> argparse.ArgumentParser:
                     help="episodes per cell, one per held-out seed (>= 2)")
     sp.add_argument("--seeds", dest="episodes", type=_positive_int, action=_Deprecated,
                     new="--episodes")
-    sp.add_argument("--controllers", default="all",
-                    help="rows, comma-separated, or all (every one of them): "
-                         + ", ".join(BENCHMARK_CONTROLLERS))
+    sp.add_argument("--controllers", default=None,
+                    help="rows, comma-separated, or all: " + ", ".join(BENCHMARK_CONTROLLERS)
+                         + " (default: all but " + ", ".join(BENCHMARK_VARIATION_TUNED)
+                         + ", which are tuned on varied vehicles, unless --scenarios has "
+                           "robust)")
+    sp.add_argument("--full", action="store_true",
+                    help="every controller on every scenario (" + ", ".join(BENCHMARK_SCENARIOS)
+                         + "), the default run's and the robust one's together")
     sp.add_argument("--policy", dest="policies", action="append", default=None,
                     metavar="NAME=PATH",
                     help="a further row NAME: a policy folder (meta.json), an SB3 .zip (with "
                          "--allow-pickle) or a folder of <design>/ policies; repeatable")
-    sp.add_argument("--scenarios", default=",".join(BENCHMARK_DEFAULT_SCENARIOS),
-                    help="comma-separated: paper (the calibrated guideway, at --speeds-kmh), "
+    sp.add_argument("--scenarios", default=None,
+                    help="comma-separated (default: " + ",".join(BENCHMARK_DEFAULT_SCENARIOS)
+                         + "): paper (the calibrated guideway, at --speeds-kmh), "
                          "rough (German low interference, full band, 600 km/h), robust "
                          "(held-out realistic vehicle draws on both at 600 km/h, "
                          "docs/variation.md)")

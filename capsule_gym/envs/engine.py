@@ -263,8 +263,10 @@ class CapsuleBatch:
             ms_v = (dmsq * self.msq_to_vert).sum(axis=1) / self.interval
             ms_l = (dmsq * self.msq_to_lat).sum(axis=1) / self.interval
         # a NaN mean square (an overflowing interval, rolled back below) costs nothing here
-        ms_v = np.nan_to_num(ms_v, nan=0.0, posinf=0.0)
-        ms_l = np.nan_to_num(ms_l, nan=0.0, posinf=0.0)
+        # (nan_to_num only when one is not finite: the same values, a tenth of the time)
+        if not (np.isfinite(ms_v).all() and np.isfinite(ms_l).all()):
+            ms_v = np.nan_to_num(ms_v, nan=0.0, posinf=0.0)
+            ms_l = np.nan_to_num(ms_l, nan=0.0, posinf=0.0)
         comfort = -(rew.vertical_weight * rew.comfort_of(ms_v)
                     + rew.lateral_weight * rew.comfort_of(ms_l))
         applied = self.applied_forces()
@@ -425,5 +427,6 @@ class CapsuleBatch:
                     yp[i] += gn * r.standard_normal(yp.shape[1])
             obs[:, st["preview_vertical"]] = zp / op.gap_scale_m
             obs[:, st["preview_lateral"]] = yp / op.gap_scale_m
-        obs = np.nan_to_num(obs, nan=0.0, posinf=op.clip, neginf=-op.clip)
+        if not np.isfinite(obs).all():
+            obs = np.nan_to_num(obs, nan=0.0, posinf=op.clip, neginf=-op.clip)
         return np.clip(obs, -op.clip, op.clip).astype(np.float32)

@@ -85,7 +85,9 @@ from .benchmark_spec import (
     SCENARIOS,
     Row,
     Scenario,
+    VARIATION_TUNED,
     controller_label,
+    default_controllers,
     scenario,
 )
 
@@ -96,6 +98,7 @@ __all__ = [
     "HELD_OUT_SEED0", "METRICS", "ORACLE", "PROCESS_MIN_STEPS", "SCENARIOS", "SCENARIO_PARTS",
     "Row", "Scenario", "Table", "ci95", "controller_label", "plot", "plot_robust",
     "policy_for_design", "reduction", "report", "robust_summary", "robust_targets",
+    "VARIATION_TUNED", "default_controllers",
     "run_benchmark", "scenario", "summarize", "summary_json", "targets", "worker_threads",
     "write_csv",
 ]
@@ -134,7 +137,7 @@ def _controller(name: str, design: str, env_kwargs: dict[str, Any], policy_dir: 
 
 def run_benchmark(out: str | Path, designs: Sequence[str] = ("A", "B", "C"),
                   speeds: Sequence[float] = (300.0, 600.0, 900.0), n_seeds: int = 5,
-                  controllers: Sequence[str] = DEFAULT_CONTROLLERS,
+                  controllers: Sequence[str] | None = None,
                   duration_s: float | None = None,
                   coil_ripple: bool = True, policy_dir: str | Path | None = None,
                   progress: Callable[[str], None] | None = None,
@@ -146,6 +149,9 @@ def run_benchmark(out: str | Path, designs: Sequence[str] = ("A", "B", "C"),
     """Run the benchmark and write its files; returns paths and the summary tables.
 
     ``speeds`` are the `paper` scenario's (a scenario with its own speeds keeps them).
+    ``controllers`` defaults to :func:`~.benchmark_spec.default_controllers` of
+    ``scenarios``: every controller but the variation-tuned ones, unless a scenario varies
+    the vehicle.
     Policies load from the safe format (``policy.json`` + ``policy.safetensors``);
     ``allow_pickle`` also accepts SB3 ``model.zip`` / ``vecnormalize.pkl`` folders, whose
     loading runs the code they carry (trusted folders only).
@@ -178,6 +184,8 @@ def run_benchmark(out: str | Path, designs: Sequence[str] = ("A", "B", "C"),
         if sc not in SCENARIOS:
             raise ConfigError(f"scenarios: {sc!r} is not known; allowed values: "
                               + ", ".join(SCENARIOS))
+    if controllers is None:
+        controllers = default_controllers(list(scenarios))
     for c in controllers:
         if c not in CONTROLLERS:
             raise ConfigError(f"controllers: {c!r} is not known; allowed values: "

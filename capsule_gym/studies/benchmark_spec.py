@@ -14,9 +14,15 @@ from ..control.registry import NAMES
 HELD_OUT_SEED0 = 900_000
 #: the controllers compared (:data:`capsule_gym.control.registry.CONTROLLERS`)
 CONTROLLERS: tuple[str, ...] = NAMES
-#: what ``run_benchmark`` runs by default: every controller, so that the full-state (oracle)
-#: rows stand beside the sensor-based ones that a vehicle could run
-DEFAULT_CONTROLLERS: tuple[str, ...] = CONTROLLERS
+#: the classical controllers whose weights were tuned against vehicle variation
+#: (``configs/controllers.yaml``): their question is the varied vehicles', which the
+#: ``robust`` scenario asks
+VARIATION_TUNED: tuple[str, ...] = ("robust_lqr", "robust_lqg", "robust_preview_lqg")
+#: what a run of the nominal-vehicle scenarios runs by default: every controller but
+#: :data:`VARIATION_TUNED`, so that the full-state (oracle) rows stand beside the
+#: sensor-based ones that a vehicle could run (:func:`default_controllers`; the CLI's
+#: ``--full`` runs everything)
+DEFAULT_CONTROLLERS: tuple[str, ...] = tuple(c for c in CONTROLLERS if c not in VARIATION_TUNED)
 #: controllers that read the simulator's full state, which no vehicle has: "oracle" rows
 #: (a learned one reads what it was trained on: the shipped policies, ``full`` /
 #: ``full_preview``, policies/*/meta.json)
@@ -68,6 +74,14 @@ SCENARIO_PARTS: dict[str, Scenario] = {
 }
 #: the scenarios of a default run (``robust`` is opt-in)
 DEFAULT_SCENARIOS: tuple[str, ...] = ("paper", "rough")
+
+
+def default_controllers(scenarios: tuple[str, ...] | list[str]) -> tuple[str, ...]:
+    """The controllers run when none are named: every one (:data:`CONTROLLERS`) when a
+    scenario of ``scenarios`` varies the vehicle (``robust``), else
+    :data:`DEFAULT_CONTROLLERS`."""
+    varied = any(scenario(sc).variation != "none" or scenario(sc).parts for sc in scenarios)
+    return CONTROLLERS if varied else DEFAULT_CONTROLLERS
 
 
 def scenario(name: str) -> Scenario:

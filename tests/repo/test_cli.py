@@ -151,6 +151,8 @@ def _bad_cli_cases(tmp: Path) -> list[tuple[list[str], str]]:
         (["benchmark", "--controllers", "pid", "--out", str(tmp / "b")],
          "controllers: 'pid' is not known; allowed values: passive, skyhook, lqr, "
          "preview_lqr, policy, policy_preview"),
+        (["benchmark", "--full", "--scenarios", "paper", "--out", str(tmp / "b")],
+         "full: runs every controller on every scenario; drop --controllers and --scenarios"),
         (["benchmark", "--speeds-kmh", "100", "--out", str(tmp / "b")], "lift-off"),
         (["benchmark", "--duration-s", "0.015", "--out", str(tmp / "b")], "duration_s"),
         (["benchmark", "--episodes", "0", "--out", str(tmp / "b")], "argument --episodes"),

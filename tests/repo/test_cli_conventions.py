@@ -91,12 +91,14 @@ def test_constants_kept_here_match_their_sources() -> None:
         DEFAULT_CONTROLLERS,
         DEFAULT_SCENARIOS,
         SCENARIOS,
+        VARIATION_TUNED,
     )
 
     assert cli.DESIGNS == DESIGNS
     assert cli.BENCHMARK_CONTROLLERS == CONTROLLERS, \
         "a benchmark controller was added: add it to capsule_gym.cli.BENCHMARK_CONTROLLERS"
     assert cli.BENCHMARK_DEFAULT_CONTROLLERS == DEFAULT_CONTROLLERS
+    assert cli.BENCHMARK_VARIATION_TUNED == VARIATION_TUNED
     assert cli.BENCHMARK_SCENARIOS == tuple(SCENARIOS)
     assert cli.BENCHMARK_DEFAULT_SCENARIOS == DEFAULT_SCENARIOS
 

@@ -100,6 +100,24 @@ def test_bad_benchmark_input(tmp_path: Path) -> None:
                       controllers=["policy"], duration_s=1.0, policy_dir=tmp_path)
 
 
+def test_the_default_rows_leave_the_variation_tuned_controllers_to_the_robust_scenario(
+        ) -> None:
+    """A run of the nominal-vehicle scenarios leaves out exactly the controllers whose
+    gains are the variation-tuned ones (the ``robust_*`` fields of the tuned gains); a run
+    with a varied-vehicle scenario runs every controller, so that the robust targets have
+    their rivals."""
+    from capsule_gym.control.registry import CONTROLLERS as REGISTRY
+    from capsule_gym.studies.benchmark import CONTROLLERS, default_controllers
+
+    nominal = default_controllers(["paper", "rough"])
+    tuned = {c.name for c in REGISTRY if any(g.startswith("robust_") for g in c.gains)}
+    assert set(CONTROLLERS) - set(nominal) == tuned == {"robust_lqr", "robust_lqg",
+                                                         "robust_preview_lqg"}
+    assert list(nominal) == [c for c in CONTROLLERS if c not in tuned]  # the table's order
+    for scenarios in (["robust"], ["paper", "robust"], ["robust_rough"]):
+        assert default_controllers(scenarios) == CONTROLLERS
+
+
 def test_rows_do_not_depend_on_the_number_of_processes(tmp_path: Path) -> None:
     """The cells spread over spawned worker processes give the very rows (bytes of the CSV)
     they give in this process, in the same order."""
