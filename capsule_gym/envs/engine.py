@@ -370,6 +370,37 @@ class CapsuleBatch:
         """Length of this batch's observation vector."""
         return observation_size(self.settings.observation)
 
+    def _sensor_noise(self) -> dict[str, np.ndarray]:
+        """This step's standard normal draws of every noisy sensor, (n, k) per group: each
+        vehicle draws from its own stream, once per step, the groups in the order
+        accelerometers, gaps, strokes (``sensors`` modes, when a noise level or the
+        variation is on), then the preview's vertical and lateral points (preview modes,
+        when the gap noise or the variation is on). One call per vehicle gives the numbers
+        one call per group gives (a Generator fills an array from its stream in order)."""
+        sen = self.settings.env.sensors
+        st = self.structure
+
+        def size(*keys: str) -> int:
+            return sum(st[k].stop - st[k].start for k in keys)
+
+        groups: list[tuple[str, int]] = []
+        if "accelerometer" in st and (self.varied or sen.accelerometer_noise_m_s2
+                                      or sen.gap_noise_m or sen.stroke_noise_m):
+            groups += [("accelerometer", size("accelerometer")),
+                       ("gaps", size("gap_vertical", "gap_lateral")),
+                       ("strokes", size("stroke"))]
+        if self.preview and (self.varied or sen.gap_noise_m):
+            groups += [("preview_vertical", size("preview_vertical")),
+                       ("preview_lateral", size("preview_lateral"))]
+        if not groups:
+            return {}
+        z = np.stack([r.standard_normal(sum(k for _, k in groups)) for r in self.rngs])
+        out, at = {}, 0
+        for name, k in groups:
+            out[name] = z[:, at:at + k]
+            at += k
+        return out
+
     def observe(self) -> np.ndarray:
         """Scaled, clipped float32 observations (n, obs_dim) of the current state."""
         op = self.settings.env.observation
@@ -378,6 +409,7 @@ class CapsuleBatch:
         force = self.applied_forces() / self.force_max
         st = self.structure
         obs = np.empty((self.n, self.observation_size()))
+        noise = self._sensor_noise()
         obs[:, st["speed"]] = (self.speed_kmh / op.speed_scale_kmh)[:, None]
         obs[:, st["actuator_force"]] = force
         if self.settings.observation in ("full", "full_preview"):
@@ -400,17 +432,12 @@ class CapsuleBatch:
             strokes = np.concatenate([sv, sl], axis=1)
             # each vehicle's noise level and bias: its draw, or the nominal sensors (no bias)
             dv = self._draw_arrays
-            if self.varied or sen.accelerometer_noise_m_s2 or sen.gap_noise_m \
-                    or sen.stroke_noise_m:
-                for i in range(self.n):
-                    r = self.rngs[i]
-                    accel[i] += (dv["accelerometer_noise_m_s2"][i]
-                                 * r.standard_normal(accel.shape[1])
-                                 + dv["accelerometer_bias_m_s2"][i])
-                    gaps[i] += dv["gap_noise_m"][i] * r.standard_normal(gaps.shape[1]) \
-                        + dv["gap_bias_m"][i]
-                    strokes[i] += (dv["stroke_noise_m"][i] * r.standard_normal(strokes.shape[1])
-                                   + dv["stroke_bias_m"][i])
+            if "accelerometer" in noise:
+                accel += (dv["accelerometer_noise_m_s2"][:, None] * noise["accelerometer"]
+                          + dv["accelerometer_bias_m_s2"])
+                gaps += dv["gap_noise_m"][:, None] * noise["gaps"] + dv["gap_bias_m"]
+                strokes += (dv["stroke_noise_m"][:, None] * noise["strokes"]
+                            + dv["stroke_bias_m"])
             obs[:, st["accelerometer"]] = accel / op.acc_scale_m_s2
             nz = z_gap.shape[1]
             obs[:, st["gap_vertical"]] = gaps[:, :nz] / op.gap_scale_m
@@ -418,13 +445,10 @@ class CapsuleBatch:
             obs[:, st["stroke"]] = strokes / op.stroke_scale_m
         if self.preview:
             zp, yp = self.guideway_preview()
-            sen = self.settings.env.sensors
-            if self.varied or sen.gap_noise_m:  # each vehicle's gap-sensor noise level
-                for i in range(self.n):
-                    r = self.rngs[i]
-                    gn = self._draw_arrays["gap_noise_m"][i]
-                    zp[i] += gn * r.standard_normal(zp.shape[1])
-                    yp[i] += gn * r.standard_normal(yp.shape[1])
+            if "preview_vertical" in noise:  # each vehicle's gap-sensor noise level
+                gn = self._draw_arrays["gap_noise_m"][:, None]
+                zp += gn * noise["preview_vertical"]
+                yp += gn * noise["preview_lateral"]
             obs[:, st["preview_vertical"]] = zp / op.gap_scale_m
             obs[:, st["preview_lateral"]] = yp / op.gap_scale_m
         if not np.isfinite(obs).all():
