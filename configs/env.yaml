@@ -8,7 +8,7 @@ arguments:                     # the defaults of gym.make("CapsuleEDS-v1"), kept
   duration_s: 30.0             # episode length: > 4 periods of the slowest mode, 0.14 Hz (docs/env.md)
   control_hz: 100.0            # 10x the actuator bandwidth, 13x the highest vehicle mode (docs/env.md)
   coil_ripple: true            # the coil-passing ripple of Eqs. 18 and 33
-  observation: full            # full state, or sensors
+  observation: full            # full, sensors, full_preview or sensors_preview (README, Observations)
   variation: none              # the nominal vehicle; a preset of variation.yaml draws one per episode
 actuator:
   vertical_force_max_kN: 0.3   # per vertical actuator: ~2x skyhook's and the LQR's need (docs/env.md)
@@ -16,16 +16,16 @@ actuator:
   bandwidth_hz: 10.0           # first-order lag, tau = 1 / (2 pi f): electro-hydraulic actuators; 0 = ideal
 reward:                        # per-step cost in [0, C_max], reward 1 - cost / C_max: formula and proof in docs/env.md
   comfort_form: mean_square    # linear in the mean square below the knee: sums rank like the RMS (docs/reward.md)
-  acc_scale_m_s2: 5.0e-3       # the knee, 5 mm/s^2: above passive's paper RMS; lower knees mis-rank rough
-  acc_max_m_s2: 0.1            # a_max: caps the mean square, bounding c at log(1 + 500^2) = 12.43 (docs/env.md)
+  acc_scale_m_s2: 5.0e-3       # the knee: above passive's 600 km/h paper RMS; lower knees mis-rank rough (docs/reward.md)
+  acc_max_m_s2: 0.1            # a_max: caps the mean square, bounding c at 1 + ln(20^2) = 6.99 (docs/env.md)
   vertical_weight: 1.0
   lateral_weight: 1.0
   iso_weighting: false         # true: ISO 2631-1 Wk (vertical) / Wd (lateral) weighted floor accelerations
   floor_points_m: [[0.0, 0.0, 0.0], [8.35, 0.0, 0.0], [-8.35, 0.0, 0.0]]  # (x, y, z) from the carbody CoM: centre, above each bogie
-  force_weight: 0.0            # w_f: the benchmark scores no force; any weight outweighs small comfort gaps
+  force_weight: 0.0            # w_f: the benchmark scores no force (docs/reward.md)
   stroke_weight: 20.0          # w_s: a stroke at its limit costs what floating gains (docs/env.md)
-  stroke_free_fraction: 0.5    # strokes below half their limit are free: comfort alone ranks safe controllers
-  gap_weight: 0.0              # w_g: the stroke cost's form on the magnet gaps; 0 = only their limit ends the episode (docs/reward.md)
+  stroke_free_fraction: 0.5    # strokes below half their limit are free: comfort ranks safe controllers (docs/reward.md)
+  gap_weight: 0.0              # w_g: the stroke cost's form on the magnet gaps; 0 = off (docs/reward.md)
   formulation: offset          # offset: reward in [0, 1]; penalty: -cost / C_max and -(steps left) at the end
 limits:
   magnet_vertical_m: 0.03      # below the force fold above ~300 km/h: Tables 6 and 9's stable branch
