@@ -1,11 +1,6 @@
-# rl_zoo3 format; see td3_residual.yml, whose settings these are, on the preview LQR: TD3 as a
-# residual on the preview LQR (configs/controllers.yaml, preview_lqr), for
-# observation="full_preview" (train_policies.py --preview-algo td3_residual_preview). The
-# preview LQR is the strongest classical baseline (0.08 mm/s^2 vertical on `paper`, 2.2 on
-# `rough`, design A, 600 km/h); the plain TD3 on full_preview (td3.yml) reaches its level on
-# `paper` and loses to it, and to the LQR without preview, on `rough`. The shipped *_preview
-# policies were trained with it on CapsuleEDS-v0 (their meta.json records its reward).
-CapsuleEDS-v1:
+# rl_zoo3 format: td3_residual.yml's settings as a residual on the preview LQR (full_preview);
+# keyed CapsuleEDS-v0, the *_preview oracle policies' env. Reasons: docs/training.md
+CapsuleEDS-v0:
   n_timesteps: !!float 2e5
   policy: 'MlpPolicy'
   n_envs: 4
