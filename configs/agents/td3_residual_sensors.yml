@@ -1,9 +1,5 @@
-# rl_zoo3 format; the settings of td3_residual.yml, on the vehicle's sensors without the
-# preview: TD3 as a residual on skyhook (configs/controllers.yaml skyhook: its complementary,
-# bias-free velocity estimate), trained on varied vehicles (variation: realistic,
-# configs/variation.yaml) and on both benchmark guideways (tools/regenerate/train_sensor_policies.py).
-# scale 0.5: the skyhook tuned for the varied vehicles leaves most of the vertical comfort to
-# gain. `residual` is capsule-gym's key, like action_l2: delete it to run the file with rl_zoo3.
+# rl_zoo3 format: TD3 as a residual on the bias-free skyhook (sensors), on varied vehicles and
+# both benchmark guideways (train_sensor_policies.py). Reasons: docs/training.md
 CapsuleEDS-v1:
   n_timesteps: !!float 2e5
   policy: 'MlpPolicy'

@@ -1,8 +1,5 @@
-# rl_zoo3 format; the settings of td3_residual.yml, on the vehicle's sensors with the guideway
-# preview: TD3 as a residual on the robust preview LQG (configs/controllers.yaml
-# robust_preview_lqg), trained on varied vehicles (variation: realistic, configs/variation.yaml)
-# and on both benchmark guideways (tools/regenerate/train_sensor_policies.py). `residual` is
-# capsule-gym's key, like action_l2: delete it to run the file with rl_zoo3.
+# rl_zoo3 format: TD3 as a residual on the robust preview LQG (sensors_preview), on varied
+# vehicles and both benchmark guideways (train_sensor_policies.py). Reasons: docs/training.md
 CapsuleEDS-v1:
   n_timesteps: !!float 2e5
   policy: 'MlpPolicy'
