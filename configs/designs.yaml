@@ -1,6 +1,6 @@
 # Equivalent EDS model of the traveling body, per levitation-coil design.
 # All numbers are the paper's ("Capsule Vehicle Dynamics Based on Levitation Coil Design...").
-# Readings (README, section "Physics"):
+# Readings (docs/model.md):
 #  - v in every exp(-d/v) is in m/s; the polynomials were fitted at v_fit = 500 km/h, so the
 #    speed factor is exp(-d/v) / exp(-d/v_fit)  (Eqs. 8 vs Table 5: 327.1e3 exp(-14.22/138.9) = 295.3e3)
 #  - polynomials are in the absolute vertical position z_abs from the coil null-flux centre

@@ -1,7 +1,6 @@
 # capsule-gym sweep: a grid of designs x training speeds x algorithms x seeds, each trial a
 # training run (configs/agents/<algo>.yml with `overrides`) plus an evaluation on the
-# benchmark's held-out seeds at `eval_speed_kmh`. One trial costs about 1 CPU for
-# `timesteps` / ~2000 steps/s (PPO, ripple off) plus the evaluation (see README).
+# benchmark's held-out seeds at `eval_speed_kmh`. A trial's cost: docs/training.md.
 designs: [A, B, C]
 speeds_kmh: [[300.0, 900.0]]   # training speed per trial: a number or a [lo, hi] range
 algos: [ppo]
