@@ -5,8 +5,9 @@
 # lqg: lqr's weights; filter noise by nominal comfort; bias states if better (tune_lqg.py)
 # preview_lqg: preview_lqr's weights; filter noise as lqg's (tune_lqg.py)
 # robust_lqr: best worst tuning vehicle, stable at every corner (tune_lqg.py)
-# robust_lqg: sensor-bias states, guideway-relative gain, realistic tuning draws (tune_lqg.py --only bias)
+# robust_lqg: bias states, guideway-relative gain, realistic draws (tune_lqg.py --only bias)
 # robust_preview_lqg: robust_lqg's weights, with preview (tune_lqg.py)
+# *_bias: realistic's sensor-bias ranges (variation.yaml) as 1-sigma, (hi - lo) / sqrt 12
 A:
   skyhook:
     c_vertical_N_s_m: 64000.0

@@ -88,9 +88,12 @@ HEADER = {
            "(tune_lqg.py)",
     "preview_lqg": "# preview_lqg: preview_lqr's weights; filter noise as lqg's (tune_lqg.py)",
     "robust_lqr": "# robust_lqr: best worst tuning vehicle, stable at every corner (tune_lqg.py)",
-    "robust_lqg": "# robust_lqg: sensor-bias states, guideway-relative gain, realistic tuning "
-                  "draws (tune_lqg.py --only bias)",
+    "robust_lqg": "# robust_lqg: bias states, guideway-relative gain, realistic draws "
+                  "(tune_lqg.py --only bias)",
     "robust_preview_lqg": "# robust_preview_lqg: robust_lqg's weights, with preview (tune_lqg.py)",
+    # not a key: the origin of the *_bias_m(_s2) priors (bias_priors)
+    "*_bias": "# *_bias: realistic's sensor-bias ranges (variation.yaml) as 1-sigma, "
+              "(hi - lo) / sqrt 12",
 }
 
 
@@ -347,8 +350,8 @@ def main(argv: list[str] | None = None) -> int:
 def _write(path: Path, old_text: str, data: dict[str, Any]) -> None:
     """Rewrite the YAML keeping its header comments (one line per key of ours)."""
     header = [ln for ln in old_text.splitlines() if ln.startswith("#")
-              and not any(ln.startswith(f"# {k}:") for k in KEYS)]
-    header += [HEADER[k] for k in KEYS]
+              and not any(ln.startswith(f"# {k}:") for k in HEADER)]
+    header += list(HEADER.values())
     write_atomic(path, "\n".join(header) + "\n" + yaml.safe_dump(data, sort_keys=False))
     _say(f"wrote {path}")
 
