@@ -14,6 +14,7 @@ import warnings
 import gymnasium as gym
 import numpy as np
 import pytest
+from _reward_formulas import mean_square_cost
 
 import capsule_gym
 from capsule_gym import ENV_ID, OLD_ENV_IDS
@@ -41,8 +42,7 @@ def _v1_cost(ms_v: float, ms_l: float, force: np.ndarray, ratio: float) -> float
     """v1: mean_square comfort with the knee a_ref = 5 mm/s^2, a_max = 0.1 m/s^2, no force
     term, w_s = 20 on the strokes above half their limit."""
     def c(ms: float) -> float:
-        x = min(ms, 0.1 ** 2) / 5e-3 ** 2
-        return x if x <= 1.0 else 1.0 + math.log(x)
+        return mean_square_cost(ms, a_ref=5e-3, a_max=0.1)
     stroke = min((max(ratio - 0.5, 0.0) / 0.5) ** 2, 1.0)
     return c(ms_v) + c(ms_l) + 20.0 * stroke
 

@@ -11,6 +11,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from _reward_formulas import mean_square_cost
 
 from capsule_gym.config import ConfigError, config_dir, load_yaml, merge
 from capsule_gym.control.factory import controller_with_env
@@ -25,12 +26,6 @@ KNEE2 = RANKING.acc_scale_m_s2 ** 2
 LOG = load_env_params({"reward": reward_preset("v0")}).reward
 
 
-def _mean_square_cost(ms: float, a_ref: float, a_max: float) -> float:
-    """The ``mean_square`` comfort cost written out (configs/env.yaml's comment)."""
-    x = min(ms, a_max ** 2) / a_ref ** 2
-    return x if x <= 1.0 else 1.0 + math.log(x)
-
-
 def _episode_reward(rp: RewardParams, ms: np.ndarray) -> float:
     """Sum of the comfort part of the offset reward over intervals ``ms`` (vertical only)."""
     return float(np.sum(1.0 - rp.vertical_weight * rp.comfort_of(ms) / rp.cost_bound))
@@ -38,7 +33,7 @@ def _episode_reward(rp: RewardParams, ms: np.ndarray) -> float:
 
 def test_mean_square_form_matches_its_formula() -> None:
     for ms in (0.0, 0.3 * KNEE2, KNEE2, 1.0000001 * KNEE2, math.e * KNEE2, 40 * KNEE2, 1.0):
-        want = _mean_square_cost(ms, RANKING.acc_scale_m_s2, RANKING.acc_max_m_s2)
+        want = mean_square_cost(ms, RANKING.acc_scale_m_s2, RANKING.acc_max_m_s2)
         assert float(RANKING.comfort_of(np.array(ms))) == pytest.approx(want, rel=1e-12)
     # bounded by its value at a_max, continuous at the knee
     assert RANKING.comfort_cap == pytest.approx(
@@ -102,7 +97,7 @@ def test_bad_values_refused() -> None:
         load_env_params({"reward": {"comfort_form": "mean"}})
     with pytest.raises(ConfigError, match="reward preset"):
         reward_preset("nope")
-    assert reward_preset("ranking") == PRESET
+    assert reward_preset("ranking") == {}  # docs/reward.md: the preset names the default
 
 
 def test_bounded_and_ending_early_never_pays() -> None:
