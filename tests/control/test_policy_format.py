@@ -251,15 +251,14 @@ def test_shipped_policies_are_in_the_safe_format(suffix: str) -> None:
 def test_the_sensor_policies_record_their_vehicle_task(suffix: str, observation: str,
                                                        base: str) -> None:
     """The policies a vehicle could run read the sensors, were trained on varied vehicles
-    under the current env id, record the base controller they need with its gains, and
-    are refused by the full-state env (one line naming the setting)."""
-    from capsule_gym import ENV_ID
+    under CapsuleEDS-v1, record the base controller they need with its gains, and are
+    refused by the full-state env (one line naming the setting)."""
     from capsule_gym.control.factory import controller_with_env
 
     for d in ("A", "B", "C"):
         run = shipped_policy_dir() / f"{d}{suffix}"
         meta = json.loads((run / "meta.json").read_text())
-        assert meta["observation"] == observation and meta["env_id"] == ENV_ID
+        assert meta["observation"] == observation and meta["env_id"] == "CapsuleEDS-v1"
         assert meta["env_kwargs"]["variation"] == "realistic"
         assert meta["residual"]["controller"] == base and meta["residual"]["weights"]
         name = "sensor_policy" + ("_preview" if "preview" in suffix else "")

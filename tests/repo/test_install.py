@@ -18,7 +18,6 @@ from pathlib import Path
 import pytest
 
 from capsule_gym import ENV_ID
-from capsule_gym.studies.benchmark import controller_label
 
 ROOT = Path(__file__).resolve().parents[2]
 
@@ -101,7 +100,7 @@ def test_benchmark_cell_from_the_installed_wheel(installed: dict[str, Path]) -> 
         assert len({r["seed"] for r in rows if r["controller"] == c}) == 2
     assert {r["design"] for r in rows} == {"A"} and {float(r["speed_kmh"]) for r in rows} == {600}
     md = (installed["cwd"] / "bench" / "benchmark.md").read_text()
-    assert f"| {controller_label('policy')} | A | 600 |" in md
+    assert "| policy (oracle) | A | 600 |" in md
 
 
 def test_ci_runs_the_readme_test_command_verbatim() -> None:
