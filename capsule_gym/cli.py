@@ -15,11 +15,11 @@ by every command that builds a model or an env (``equilibrium``, ``modes``, ``si
 
 Every user error (bad design, speed, preset, config) ends as one line on stderr naming the
 argument and the allowed values, with exit status 2; never a traceback.
-
-Above ~500 lines as one idea, the command line: one argument parser (which docs/cli.md is
-generated from) and a thin handler per command that imports its layer only when it runs, so
-that ``--help`` imports no physics.
 """
+
+# One module, above ~500 lines, for one idea, the command line: one argument parser
+# (which tools/regenerate/gen_docs.py turns into docs/cli.md) and a thin handler per command
+# that imports its layer only when it runs, so that ``--help`` imports no physics.
 
 from __future__ import annotations
 
