@@ -30,9 +30,10 @@ Gains are not picked by hand: ``tools/regenerate/tune_classical.py`` tunes them 
 from __future__ import annotations
 
 import math
+import numbers
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Literal, Protocol
+from typing import Any, Literal, Protocol
 
 import numpy as np
 from scipy.linalg import expm, solve_discrete_are
@@ -56,8 +57,8 @@ from ..physics.model import param_row
 from .estimation import LQGWeights, delay_line, sense_matrices
 
 #: acceleration scale of the (L)QR cost: its ``force_weight`` and ``stroke_weight`` are
-#: relative to (acceleration / 0.01 m/s^2)^2 (the env's reward is logarithmic, the LQR's
-#: cost quadratic: its weights are tuned, not copied from the reward)
+#: relative to (acceleration / 0.01 m/s^2)^2 (the LQR's cost is quadratic, the env's reward
+#: has its own form, knee and caps: the weights are tuned, not copied from the reward)
 LQR_ACC_REF_M_S2 = 0.01
 
 
@@ -99,6 +100,17 @@ VELOCITY_ESTIMATES: tuple[str, ...] = ("leaky", "complementary")
 COMPLEMENTARY_ORDERS: tuple[int, ...] = (2, 3)
 
 
+def _is_order(order: Any) -> bool:
+    """Whether ``order`` is one of :data:`COMPLEMENTARY_ORDERS` as an integer (not a
+    bool, not a float such as 3.0)."""
+    return (isinstance(order, numbers.Integral) and not isinstance(order, bool)
+            and int(order) in COMPLEMENTARY_ORDERS)
+
+
+#: observations that carry the full state (skyhook reads the velocities from it)
+FULL_STATE_OBSERVATIONS: tuple[str, ...] = ("full", "full_preview")
+
+
 @dataclass(frozen=True)
 class SkyhookGains:
     """Skyhook gains of one design (``configs/controllers.yaml``).
@@ -130,8 +142,7 @@ class SkyhookGains:
         if self.velocity_estimate not in VELOCITY_ESTIMATES:
             raise ConfigError(f"velocity_estimate: {self.velocity_estimate!r} is not allowed; "
                               "allowed values: " + ", ".join(map(repr, VELOCITY_ESTIMATES)))
-        if (isinstance(self.complementary_order, bool)
-                or self.complementary_order not in COMPLEMENTARY_ORDERS):
+        if not _is_order(self.complementary_order):
             raise ConfigError(f"complementary_order: {self.complementary_order!r} is not "
                               "allowed; allowed values: "
                               + ", ".join(map(str, COMPLEMENTARY_ORDERS)))
@@ -156,8 +167,26 @@ def complementary_velocity_filter(corner_hz: float, order: int
     complementary filter of baro-inertial altimeters (Widnall and Sinha, "Optimizing the
     gains of the baro-inertial vertical channel", J. Guidance and Control 3, 1980), whose
     low branch rolls off as 3 w^2 / s.
+
+    Parameters
+    ----------
+    corner_hz : float
+        The crossover frequency f of the two branches (Hz), w = 2 pi f.
+    order : int
+        The filter's order n, one of :data:`COMPLEMENTARY_ORDERS`.
+
+    Returns
+    -------
+    a, b, c, d : ndarray
+        The continuous state space, ``a`` (n, n), ``b`` (n, 2) for the inputs (a, h),
+        ``c`` (1, n), ``d`` (1, 2).
+
+    Raises
+    ------
+    ConfigError
+        If ``order`` is not allowed.
     """
-    if order not in COMPLEMENTARY_ORDERS:
+    if not _is_order(order):
         raise ConfigError(f"order: {order!r} is not allowed; allowed values: "
                           + ", ".join(map(str, COMPLEMENTARY_ORDERS)))
     w = 2.0 * math.pi * corner_hz
@@ -178,11 +207,16 @@ def complementary_velocity_filter(corner_hz: float, order: int
 class SkyhookController:
     """Skyhook damping at the actuator points (see module docstring).
 
-    With ``cancel_passive`` the actuator also supplies the passive secondary damper's
-    force with opposite sign (F = c_sec * stroke rate - c_sky * v_abs), so that the
-    carbody sees the skyhook damper instead of, not beside, the relative damper: the
-    classical full-active skyhook. Without it the passive damper keeps transmitting the
-    bogies' 3 Hz motion, which dominates the carbody acceleration here.
+    By default (``cancel_passive`` False) the actuator adds the skyhook force beside the
+    passive secondary damper, F = -c_sky * v_abs. With ``cancel_passive`` it also supplies
+    (a share ``cancel_vertical`` / ``cancel_lateral`` of) the passive damper's force with
+    opposite sign, F = c_sec * stroke rate - c_sky * v_abs, so that the carbody sees the
+    skyhook damper instead of the relative damper (the classical full-active skyhook);
+    the passive damper otherwise keeps transmitting the bogies' motion to the carbody.
+    The tuning chooses between the two (``tools/regenerate/tune_classical.py``).
+
+    On the ``full`` and ``full_preview`` observations the law reads the velocities from
+    the state; on the sensors observations it estimates them (``velocity_estimate``).
 
     The complementary estimate's height above the guideway at each actuator point is the
     weighted least-squares fit of the 15 positions to the gaps and strokes
@@ -214,7 +248,9 @@ class SkyhookController:
         self.decay = math.exp(-2 * math.pi * gains.highpass_hz * self.g.dt)
         op = settings.env.observation
         self.stroke_scale = op.stroke_scale_m
-        self.complementary = (self.g.obs_mode != "full"
+        # "full" and "full_preview" carry the state: the law reads its velocities
+        self.full_state = self.g.obs_mode in FULL_STATE_OBSERVATIONS
+        self.complementary = (not self.full_state
                               and gains.velocity_estimate == "complementary")
         if self.complementary:
             a, b, c, d = complementary_velocity_filter(gains.highpass_hz,
@@ -228,6 +264,16 @@ class SkyhookController:
                 settings)
 
     def reset(self, n: int, mask: np.ndarray | None = None) -> None:
+        """Start new episodes: the velocity estimates and filter states of all ``n``
+        vehicles, or only of those where ``mask`` (bool, (n,)) is set.
+
+        Parameters
+        ----------
+        n : int
+            Number of vehicles of the batch.
+        mask : ndarray of bool, optional
+            The vehicles whose episode starts; None: all of them (and a new batch size).
+        """
         if self.v is None or mask is None or self.v.shape[0] != n:
             self.v = np.zeros((n, 6))
             self.stroke_prev = None
@@ -253,7 +299,7 @@ class SkyhookController:
 
     def act(self, obs: np.ndarray) -> np.ndarray:
         o, single = _batched(obs)
-        if self.g.obs_mode == "full":
+        if self.full_state:
             x = self.g.state(o)
             v = self.g.point_velocity(x)
             rel = self.g.stroke_rate(x)
@@ -286,7 +332,8 @@ def _height_above_guideway(settings: EnvSettings) -> tuple[np.ndarray, np.ndarra
     (the accelerometers' points)."""
     cq, _ = sense_matrices(settings.model, settings.speed_kmh[0])
     sen, op = settings.env.sensors, settings.env.observation
-    st = ObservationDecoder(settings).fields
+    dec = ObservationDecoder(settings)
+    st = dec.fields
     fields = (("gap_vertical", sen.gap_noise_m, op.gap_scale_m),
               ("gap_lateral", sen.gap_noise_m, op.gap_scale_m),
               ("stroke", sen.stroke_noise_m, op.stroke_scale_m))
@@ -300,7 +347,7 @@ def _height_above_guideway(settings: EnvSettings) -> tuple[np.ndarray, np.ndarra
                           "sensor kinematics")
     cw = cq / sigma[:, None]
     q_fit = np.linalg.pinv(cw) / sigma[None, :]  # (15, 30): q from y
-    carbody = ObservationDecoder(settings).stroke_carbody  # carbody point positions S_c q
+    carbody = dec.stroke_carbody  # carbody point positions S_c q
     return carbody @ q_fit, index, scale
 
 

@@ -38,7 +38,7 @@ from capsule_gym.control.controllers import (
 )
 from capsule_gym.control.evaluate import run_episodes
 from capsule_gym.control.factory import make_controller
-from capsule_gym.envs.observation import observation_structure
+from capsule_gym.envs.observation import observation_size, observation_structure
 from capsule_gym.envs.settings import make_settings
 from capsule_gym.physics import core
 from capsule_gym.physics.linear import linearize
@@ -202,8 +202,11 @@ def _force_max(settings: object) -> np.ndarray:
     return np.array([act.vertical_force_max_kN] * 4 + [act.lateral_force_max_kN] * 2) * 1e3
 
 
-def test_skyhook_full_state_law() -> None:
-    s = make_settings(design="A", speed_kmh=600.0, observation="full")
+@pytest.mark.parametrize("observation", ["full", "full_preview"])
+def test_skyhook_full_state_law(observation: str) -> None:
+    """On both observations that carry the state (``full_preview`` once raised a KeyError:
+    it took the sensors' path), the law on the state's velocities."""
+    s = make_settings(design="A", speed_kmh=600.0, observation=observation)
     veh = s.model.vehicle
     gains = SkyhookGains(c_vertical_N_s_m=3.0e4, c_lateral_N_s_m=2.0e4, cancel_passive=True)
     ctl = SkyhookController(s, gains)
@@ -211,6 +214,10 @@ def test_skyhook_full_state_law() -> None:
     dq = 1e-3 * rng.standard_normal(NQ)
     dq[6:] *= 0.05  # rotation rates (rad/s) in proportion
     obs = _full_obs(s, np.zeros(NQ), dq, 600.0)
+    if observation == "full_preview":  # the state's fields first, then a preview
+        size = observation_structure(observation)["speed"].stop
+        obs = np.concatenate([obs, np.full(observation_size(observation) - size, 0.5,
+                                           dtype=np.float32)])
     # the controller reads the float32 observation: use the same rounded rates
     st = observation_structure("full")
     op = s.env.observation
@@ -343,6 +350,12 @@ def test_skyhook_bad_options_refused_in_one_line() -> None:
                        r"'leaky', 'complementary'$"),
                       ({"complementary_order": 4},
                        r"^complementary_order: 4 is not allowed; allowed values: 2, 3$"),
+                      # a float or a bool equal to an order is no order (3.0 once passed,
+                      # then np.full(3.0, ...) raised a TypeError)
+                      ({"complementary_order": 3.0},
+                       r"^complementary_order: 3\.0 is not allowed; allowed values: 2, 3$"),
+                      ({"complementary_order": True},
+                       r"^complementary_order: True is not allowed; allowed values: 2, 3$"),
                       ({"cancel_vertical": 1.5}, r"^cancel_vertical: must be in \[0, 1\]")):
         with pytest.raises(ConfigError, match=match):
             SkyhookGains(1.0, 1.0, **kw)  # type: ignore[arg-type]
