@@ -6,7 +6,8 @@ The action sent to the env is ::
 
 where ``a_base`` is a classical controller of the registry that may serve as a base
 (:data:`~capsule_gym.control.registry.RESIDUAL_BASES`: the full-state LQR and preview LQR,
-or, on the vehicle's sensors, skyhook and the (robust) LQG and preview LQG) and ``a_agent``
+or, on the vehicle's sensors, skyhook and the robust LQG and robust preview LQG) and
+``a_agent``
 the network's action in [-1, 1]. This is residual policy learning (Silver et
 al., "Residual Policy Learning", 2018; Johannink et al., "Residual Reinforcement Learning
 for Robot Control", ICRA 2019): the base controller carries what a short discount cannot
@@ -19,7 +20,7 @@ guideway the strokes stay small and a policy that lets the carbody "float" beats
 on the `rough` benchmark guideway (German low interference, wavelengths up to 305 m, ~0.5 Hz
 at 600 km/h) the carbody must follow the guideway's long waves and the LQR's infinite
 horizon wins. The agent's share is ``scale`` of the actuator range, so exploration around
-the LQR never takes the vehicle far from it.
+the base controller never takes the vehicle far from it.
 
 A residual policy records its base (``meta.json`` key ``residual``: the controller, the
 scale and the gains it was trained with), so that it runs the same base wherever it is
@@ -30,14 +31,14 @@ from __future__ import annotations
 
 from collections.abc import Mapping
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, get_args, get_type_hints
 
 import numpy as np
 
 from ..config import ConfigError, check_range, from_dict, optional_from_dict, to_dict
 from ..envs.settings import EnvSettings
-from .controllers import Controller, load_gains
-from .registry import RESIDUAL_BASES, controller_spec
+from .controllers import Controller, DesignGains, load_gains
+from .registry import RESIDUAL_BASES, ControllerSpec, controller_spec
 
 
 @dataclass(frozen=True)
@@ -99,10 +100,10 @@ class ResidualBase:
             raise ConfigError(f"residual: a residual on the {spec.controller} needs "
                               f"observation={need!r}, got {settings.observation!r}")
         base = controller_spec(spec.controller)
-        tuned = base.gains_of(load_gains(settings.design))
-        kind = type(tuned)  # the gains dataclass of this controller
-        if weights is None:
-            w = tuned
+        kind = _gains_class(base)  # the gains dataclass of this controller
+        w: Any
+        if weights is None:  # the design's tuned gains, read only when none are given
+            w = base.gains_of(load_gains(settings.design))
         elif isinstance(weights, kind):
             w = weights
         elif isinstance(weights, Mapping):
@@ -129,6 +130,14 @@ class ResidualBase:
     def act(self, obs: np.ndarray, agent: np.ndarray) -> np.ndarray:
         """The env action for raw (unnormalised) ``obs`` and the agent's action on it."""
         return compose(self.controller.act(obs), agent, self.spec.scale)
+
+
+def _gains_class(spec: ControllerSpec) -> type:
+    """The gains dataclass of a classical controller with gains (the type of its first
+    field of :class:`~.controllers.DesignGains`), without reading any tuned gains."""
+    hint = get_type_hints(DesignGains)[spec.gains[0]]
+    kinds = [a for a in get_args(hint) if a is not type(None)] or [hint]
+    return kinds[0]
 
 
 def base_from_meta(meta: Mapping[str, Any], settings: EnvSettings) -> ResidualBase | None:

@@ -261,3 +261,29 @@ def test_a_sensor_base_records_its_own_gains_and_rebuilds_them(name: str) -> Non
         obs, *_ = venv.step(a)
     with pytest.raises(ConfigError, match="residual.weights"):
         ResidualBase(ResidualSpec(controller=name), settings, weights=3.0)
+
+
+@pytest.mark.parametrize("name", ["skyhook", "lqr", "robust_lqg"])
+def test_recorded_weights_need_no_tuned_gains(name: str, monkeypatch: Any) -> None:
+    """A base built from recorded weights (a loaded policy's ``meta.json``) does not read
+    ``configs/controllers.yaml``: it loads with a gains file that cannot be read (it read
+    the design's tuned gains every time, so such a file refused a policy that needs none of
+    them); without weights the tuned gains are still read."""
+    import dataclasses
+
+    from capsule_gym.control import residual
+    from capsule_gym.control.registry import RESIDUAL_BASES, controller_spec
+
+    settings = make_settings(design="A", duration_s=1.0, observation=RESIDUAL_BASES[name])
+    tuned = controller_spec(name).gains_of(load_gains("A"))
+    rec = json.loads(json.dumps(dataclasses.asdict(tuned)))
+
+    def unreadable(design: str) -> Any:
+        raise ConfigError("controllers.yaml: unreadable")
+
+    monkeypatch.setattr(residual, "load_gains", unreadable)
+    for weights in (rec, tuned):
+        base = ResidualBase(ResidualSpec(controller=name), settings, weights)
+        assert base.weights == tuned
+    with pytest.raises(ConfigError, match="unreadable"):
+        ResidualBase(ResidualSpec(controller=name), settings)
