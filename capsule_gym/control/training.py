@@ -244,6 +244,12 @@ def _plan(algo: str, design: str, conf_file: str | Path | None, timesteps: int |
     hp = {**hp, **dict(overrides or {})}
     parts = split_hyperparams(hp)
     env_kwargs = {**parts["env_kwargs"], **dict(env_overrides or {}), "design": design}
+    if env_id != ENV_ID:
+        # an older id's defaults under every config, the one given with --config too
+        # (which replaces the file's config): the fields it sets win
+        from ..envs.versions import version_config
+
+        env_kwargs["config"] = version_config(env_id, env_kwargs.get("config"))
     settings = make_settings(**env_kwargs)
     # the residual's base controller, checked against the observation before any work
     base = ResidualBase(parts["residual"], settings) if parts["residual"] else None

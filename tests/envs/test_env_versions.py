@@ -158,6 +158,17 @@ def test_hyperparameter_file_of_the_old_id_trains_on_its_reward(tmp_path) -> Non
 
     plan = _plan("td3", "A", root / "configs" / "agents" / "td3_residual.yml", 10, None, None)
     assert plan.env_id == V0 and plan.settings.env.reward.comfort_form == "log"
+    # a config given on top (capsule-gym train --config) is merged over v0's reward, not
+    # over v1's (it replaced the file's config, v0's preset with it)
+    plan = _plan("td3", "A", root / "configs" / "agents" / "td3_residual.yml", 10, None,
+                 {"config": {"env": {"reward": {"stroke_weight": 7.0},
+                                     "sensors": {"gap_noise_m": 2e-4}}}})
+    rew = plan.settings.env.reward
+    assert plan.env_id == V0
+    assert (rew.comfort_form, rew.acc_scale_m_s2, rew.force_weight, rew.stroke_free_fraction,
+            rew.stroke_weight) == ("log", 2e-4, 0.5, 0.0, 7.0)
+    assert plan.settings.env.sensors.gap_noise_m == 2e-4
+    assert plan.env_kwargs["config"]["env"]["reward"]["comfort_form"] == "log"  # meta.json's
     f = tmp_path / "two.yml"
     f.write_text(f"{ENV_ID}: {{n_envs: 1}}\n{V0}: {{n_envs: 1}}\n")
     with pytest.raises(ConfigError, match="needs one top-level key"):
