@@ -219,18 +219,50 @@ def policy_meta(settings: EnvSettings, env_kwargs: Mapping[str, Any]) -> dict[st
 POLICY_SECTIONS: tuple[str, ...] = ("actuator", "observation")
 
 
-def policy_env_kwargs(run: str | Path, **scenario: Any) -> dict[str, Any]:
+#: sections of the env parameters that score an episode: a policy runs with the scenario's
+#: (:func:`policy_env_kwargs`), not with those its training config set
+SCENARIO_SECTIONS: tuple[str, ...] = ("reward", "limits", "sensors")
+
+
+def policy_env_kwargs(run: str | Path, *, as_trained: bool = False, **scenario: Any
+                      ) -> dict[str, Any]:
     """Env arguments to run the policy in ``run`` on ``scenario`` (speed, duration, guideway,
-    ripple, ...): the env arguments it was trained with, the scenario's on top, always its
-    own observation mode, and the actuator and observation-scaling parameters it was trained
+    ripple, ...).
+
+    The env arguments it was trained with, the scenario's on top, always its own
+    observation mode, and the actuator and observation-scaling parameters it was trained
     with (from ``env_params`` of ``meta.json``, so that a later edit of ``configs/env.yaml``
     does not change what the policy sees and does; keys the current schema no longer has are
-    left out). The reward, limits and sensors stay the scenario's (``configs/env.yaml``), so
-    that every controller of a benchmark is scored alike."""
+    left out). The reward, limits and sensors stay the scenario's (``configs/env.yaml``, or
+    the scenario's ``config``), so that every controller of a benchmark is scored alike: the
+    ``config`` recorded at training (``env_kwargs`` of ``meta.json``, e.g. an older env id's
+    reward preset) loses its ``env`` sections :data:`SCENARIO_SECTIONS`.
+
+    Parameters
+    ----------
+    run : str or Path
+        The policy folder (``meta.json``).
+    as_trained : bool, optional
+        Keep the recorded ``config`` whole (its reward, limits and sensors): the training
+        env's scoring, as :func:`~capsule_gym.control.training.select_best` validates with.
+    **scenario
+        Env arguments that replace the recorded ones (a ``config`` among them replaces the
+        recorded config).
+
+    Returns
+    -------
+    dict
+        Keyword arguments of the env (``gym.make``, ``make_settings``).
+    """
     from ..envs.settings import load_env_params
 
     meta = read_meta(run)
-    kw = {**meta.get("env_kwargs", {}), **scenario, "observation": meta.get("observation", "full")}
+    recorded = dict(meta.get("env_kwargs", {}))
+    own = recorded.get("config")
+    if not as_trained and isinstance(own, Mapping) and isinstance(own.get("env"), Mapping):
+        env = {k: v for k, v in own["env"].items() if k not in SCENARIO_SECTIONS}
+        recorded["config"] = {**own, "env": env}
+    kw = {**recorded, **scenario, "observation": meta.get("observation", "full")}
     params = meta.get("env_params")
     config = kw.get("config")
     if isinstance(params, Mapping) and (config is None or isinstance(config, Mapping)):

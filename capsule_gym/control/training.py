@@ -498,7 +498,8 @@ def select_best(run: str | Path, top: int = 5, episodes: int = 8,
     seeds = [VALID_SEED0 + k for k in range(episodes)]
     if duration_s is None:  # the benchmark's (the env's default) episode length
         duration_s = float(env_default("duration_s"))
-    kw = policy_env_kwargs(run, duration_s=duration_s)
+    # the training env's reward (an older id's preset too): what the run maximised
+    kw = policy_env_kwargs(run, as_trained=True, duration_s=duration_s)
     settings = make_settings(**kw)
     scores = []
     tmp = run / ".candidate"

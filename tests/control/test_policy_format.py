@@ -219,6 +219,39 @@ def test_policy_env_kwargs_restore_the_training_params(sb3_run: Path, tmp_path: 
         PolicyController(safe, make_settings(**TINY_ENV))
 
 
+def test_a_recorded_training_reward_is_not_the_scenarios(sb3_run: Path, tmp_path: Path
+                                                         ) -> None:
+    """A run of an older env id records that id's reward preset in ``env_kwargs.config``
+    (and a --config may record limits and sensors): the policy runs on the scenario's
+    reward, limits and sensors (they were passed on, so the benchmark scored such a row with
+    the training's reward), its other recorded config stays, and ``as_trained`` (the
+    training's validation) keeps the recorded ones."""
+    safe = convert_sb3_policy(sb3_run, tmp_path / "safe")
+    meta = json.loads((safe / "meta.json").read_text())
+    trained = {"reward": {"comfort_form": "log", "acc_scale_m_s2": 2e-4, "force_weight": 0.5},
+               "limits": {"stroke_vertical_m": 0.04},
+               "sensors": {"gap_noise_m": 3e-4},
+               "actuator": {"bandwidth_hz": 0.0}}
+    meta["env_kwargs"] = {**meta.get("env_kwargs", {}), "config": {"env": trained}}
+    meta["env_params"]["actuator"]["bandwidth_hz"] = 0.0
+    meta["env_settings"]["env.actuator.bandwidth_hz"] = 0.0
+    (safe / "meta.json").write_text(json.dumps(meta))
+    default = make_settings(**TINY_ENV).env
+    st = make_settings(**policy_env_kwargs(safe, **TINY_ENV))
+    assert st.env.reward == default.reward
+    assert st.env.reward.comfort_form == "mean_square"  # configs/env.yaml's, not the record's
+    assert (st.env.limits, st.env.sensors) == (default.limits, default.sensors)
+    assert st.env.actuator.bandwidth_hz == 0.0  # what the policy does: its own
+    PolicyController(safe, st)
+    own = make_settings(**policy_env_kwargs(safe, as_trained=True, **TINY_ENV)).env
+    assert (own.reward.comfort_form, own.reward.acc_scale_m_s2, own.reward.force_weight) == (
+        "log", 2e-4, 0.5)
+    assert own.limits.stroke_vertical_m == 0.04 and own.sensors.gap_noise_m == 3e-4
+    # a scenario's config replaces the record: its reward is the one used
+    sc = {**TINY_ENV, "config": {"env": {"reward": {"stroke_weight": 3.0}}}}
+    assert make_settings(**policy_env_kwargs(safe, **sc)).env.reward.stroke_weight == 3.0
+
+
 def test_corrupt_or_foreign_policy_files(sb3_run: Path, tmp_path: Path) -> None:
     safe = convert_sb3_policy(sb3_run, tmp_path / "safe")
     good = (safe / WEIGHTS_FILE).read_bytes()
