@@ -1,7 +1,7 @@
 """Can the secondary actuators keep a varied vehicle's magnet gaps within their limit?
 
 ``python tools/measure/magnet_gap_limit.py [--designs A,B,C] [--seeds robust_benchmark]
-[--gains 0,1e3,3e3,1e4,-1e3,-1e4] [--out results/robustness/magnet_gap_limit.json]``
+[--gains 0,1e3,3e3,1e4,-1e3,-3e3,-1e4] [--out results/robustness/magnet_gap_limit.json]``
 
 On the `robust` scenario's `rough` part (``german-low``, 600 km/h, variation `realistic`) the
 passive vehicle ends some draws on a vertical magnet gap (the draws with the weakest EDS
@@ -26,25 +26,48 @@ import numpy as np
 
 from capsule_gym.control.evaluate import run_episodes
 from capsule_gym.envs.observation import observation_structure
-from capsule_gym.envs.settings import make_settings
+from capsule_gym.envs.settings import force_limits_N, make_settings
 from capsule_gym.envs.variation import variation_seeds
 from capsule_gym.io import write_atomic
 from capsule_gym.studies.benchmark import SCENARIOS
 
 
+def bogie_side_gaps(gap_z: np.ndarray, gap_y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The mean gaps under each actuator, in the actuators' order.
+
+    Parameters
+    ----------
+    gap_z : ndarray, shape (n, 16)
+        Vertical gaps (m) as :func:`capsule_gym.physics.core.sense` orders them: index
+        ``8 side + 4 bogie + magnet`` (side 0 left, bogie 0 front).
+    gap_y : ndarray, shape (n, 8)
+        Lateral gaps (m), index ``4 bogie + magnet``.
+
+    Returns
+    -------
+    vertical : ndarray, shape (n, 4)
+        The mean of the four magnets on each bogie side: front left, front right, rear
+        left, rear right (the vertical actuators' order).
+    lateral : ndarray, shape (n, 2)
+        The mean lateral gap of each bogie: front, rear.
+    """
+    n = gap_z.shape[0]
+    # (n, side, bogie, magnet) -> (n, bogie, side): FL, FR, RL, RR
+    vertical = gap_z.reshape(n, 2, 2, 4).mean(axis=3).transpose(0, 2, 1).reshape(n, 4)
+    return vertical, gap_y.reshape(n, 2, 4).mean(axis=2)
+
+
 def bogie_damper(gain: float, settings: Any) -> Any:
-    """The act function of the gap-rate damper (sensors observation), and its reset."""
+    """The act function of the gap-rate damper (sensors observation)."""
     fields = observation_structure("sensors")
     gap_scale = settings.env.observation.gap_scale_m
-    force_max = np.array([settings.env.actuator.vertical_force_max_kN] * 4
-                         + [settings.env.actuator.lateral_force_max_kN] * 2) * 1e3
+    force_max = force_limits_N(settings.env)
     dt = 1.0 / settings.control_hz
     prev: dict[str, np.ndarray] = {}
 
     def act(obs: np.ndarray) -> np.ndarray:
-        n = obs.shape[0]
-        gz = (obs[:, fields["gap_vertical"]] * gap_scale).reshape(n, 4, 4).mean(axis=2)
-        gy = (obs[:, fields["gap_lateral"]] * gap_scale).reshape(n, 2, 4).mean(axis=2)
+        gz, gy = bogie_side_gaps(obs[:, fields["gap_vertical"]] * gap_scale,
+                                 obs[:, fields["gap_lateral"]] * gap_scale)
         x = np.concatenate([gz, gy], axis=1)
         rate = (x - prev.get("x", x)) / dt
         prev["x"] = x

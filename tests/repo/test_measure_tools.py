@@ -1,0 +1,59 @@
+"""Helpers of the measurement and tuning scripts (``tools/``) on constructed inputs.
+
+The gap damper of ``tools/measure/magnet_gap_limit.py`` must average the magnet gaps under
+each actuator in the actuators' order (front left, front right, rear left, rear right): the
+reference here is the core's secondary strokes, which are in that order (the actuators act
+on them), on bogie motions for which a bogie side's mean gap and its stroke are equal
+(heave) or proportional (roll, magnet over secondary half track).
+"""
+
+from __future__ import annotations
+
+import importlib.util
+import sys
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+
+from capsule_gym.envs.settings import make_settings
+from capsule_gym.physics import core
+from capsule_gym.physics.model import param_row
+
+ROOT = Path(__file__).resolve().parents[2]
+
+
+def _tool(rel: str) -> Any:
+    path = ROOT / rel
+    name = path.stem
+    spec = importlib.util.spec_from_file_location(name, path)
+    assert spec is not None and spec.loader is not None
+    mod = importlib.util.module_from_spec(spec)
+    sys.modules.setdefault(name, mod)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+@pytest.mark.parametrize("motion", ["heave", "roll"])
+def test_the_gap_damper_reads_the_gaps_under_each_actuator(motion: str) -> None:
+    """The bogies heave (roll) by different amounts: each bogie side's mean gap is minus its
+    stroke (times magnet / secondary half track for roll), actuator by actuator (the first
+    version swapped front right and rear left)."""
+    mgl = _tool("tools/measure/magnet_gap_limit.py")
+    p = param_row(make_settings(design="A", speed_kmh=600.0).model, 600.0, coil_ripple=False)
+    states = np.zeros((1, core.NS))
+    if motion == "heave":
+        states[0, core.ZF], states[0, core.ZR] = 1e-3, 3e-3
+        ratio = 1.0
+    else:
+        states[0, core.RF], states[0, core.RR] = 1e-3, -3e-3
+        ratio = p[core.P_BM] / p[core.P_BS]
+    exc = np.zeros((1, core.NPOS, 5))
+    gz, gy = np.zeros((1, 2 * core.NPOS)), np.zeros((1, core.NPOS))
+    sv, sl = np.zeros((1, 4)), np.zeros((1, 2))
+    core.sense(states, p[None, :], exc, gz, gy, sv, sl)
+    vertical, lateral = mgl.bogie_side_gaps(gz, gy)
+    assert np.abs(sv).min() > 1e-5  # four distinct, nonzero strokes
+    np.testing.assert_allclose(vertical, -ratio * sv, rtol=1e-9, atol=1e-12)
+    assert lateral.shape == (1, 2)
