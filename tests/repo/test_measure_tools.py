@@ -57,3 +57,24 @@ def test_the_gap_damper_reads_the_gaps_under_each_actuator(motion: str) -> None:
     assert np.abs(sv).min() > 1e-5  # four distinct, nonzero strokes
     np.testing.assert_allclose(vertical, -ratio * sv, rtol=1e-9, atol=1e-12)
     assert lateral.shape == (1, 2)
+
+
+def test_reward_ranking_recomputes_the_envs_reward() -> None:
+    """``tools/measure/reward_ranking.py`` recomputes a reward variant from its per-interval
+    record: with force and magnet-gap weights it is the reward the env itself returns under
+    that variant (the force term was recovered as 0 / 0 once the default force weight was
+    0, and the gap term was left out), and the force record has no NaN while running."""
+    rr = _tool("tools/measure/reward_ranking.py")
+    variant = {"force_weight": 0.5, "gap_weight": 20.0, "stroke_free_fraction": 0.0}
+    r = rr.record("skyhook", "A", "paper", [3, 4], duration_s=1.0,
+                  config={"env": {"reward": variant}})
+    rec = r["rec"]
+    assert not np.isnan(rec["force"][0]).any() and rec["force"].max() > 0.0
+    assert rec["gap"].max() > 0.0
+    want = float(np.nanmean(rec["reward"]))
+    assert rr.reward_per_step(rec, variant) == pytest.approx(want, rel=1e-9, abs=1e-12)
+    # configs/env.yaml's reward (force weight 0): the force term is still recorded
+    rec0 = rr.record("skyhook", "A", "paper", [3], duration_s=0.5)["rec"]
+    assert not np.isnan(rec0["force"]).any() and rec0["force"].max() > 0.0
+    assert rr.reward_per_step(rec0, {}) == pytest.approx(float(np.nanmean(rec0["reward"])),
+                                                         rel=1e-9, abs=1e-12)

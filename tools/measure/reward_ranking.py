@@ -6,7 +6,8 @@
 Runs passive, skyhook, LQR, preview LQR and the shipped policies (``policies/``, each on its
 recorded settings, as the benchmark runs them) on the benchmark's first held-out seeds at
 600 km/h, 30 s, and records per control interval the floor-averaged mean square carbody
-acceleration (vertical, lateral) and the force and stroke terms. From these it computes the
+acceleration (vertical, lateral) and the force, stroke and magnet-gap terms (before their
+weights, as ``capsule_gym.envs.engine`` computes them). From these it computes the
 mean reward per step under each reward variant (``VARIANTS``: CapsuleEDS-v0's log reward,
 preset ``v0``, and the default since CapsuleEDS-v1, preset ``ranking``; ``--config`` on
 top), beside the episode RMS at the carbody centre (the benchmark's metric), and the
@@ -32,6 +33,7 @@ from scipy.stats import kendalltau  # noqa: E402
 from capsule_gym.control.factory import controller_with_env  # noqa: E402
 from capsule_gym.envs.settings import load_env_params, reward_preset  # noqa: E402
 from capsule_gym.envs.vector_env import CapsuleEDSVectorEnv  # noqa: E402
+from capsule_gym.io import write_atomic  # noqa: E402
 from capsule_gym.studies.benchmark import HELD_OUT_SEED0, SCENARIOS  # noqa: E402
 
 CONTROLLERS = ("passive", "skyhook", "lqr", "preview_lqr", "policy", "policy_preview")
@@ -41,10 +43,32 @@ VARIANTS: dict[str, dict[str, Any]] = {"v0": reward_preset("v0"),
                                        "ranking": reward_preset("ranking")}
 
 
-def record(name: str, design: str, irregularity: str, seeds: list[int]) -> dict[str, Any]:
-    """Per-interval mean squares and penalty terms of controller ``name``'s episodes."""
+def record(name: str, design: str, irregularity: str, seeds: list[int],
+           duration_s: float = 30.0, config: dict[str, Any] | None = None) -> dict[str, Any]:
+    """Per-interval mean squares and penalty terms of controller ``name``'s episodes.
+
+    Parameters
+    ----------
+    name : str
+        ``passive`` or a controller of :data:`CONTROLLERS`.
+    design, irregularity : str
+        The env's design and guideway preset.
+    seeds : list of int
+        One episode per seed, at 600 km/h.
+    duration_s : float, optional
+        Episode length (s).
+    config : dict, optional
+        The env's ``config`` (its reward gives the recorded ``reward`` row only).
+
+    Returns
+    -------
+    dict
+        ``rec``: per interval and episode (NaN after its end) ``ms_v`` and ``ms_l``
+        (m^2/s^4), ``force``, ``stroke`` and ``gap`` (the terms before their weights) and
+        ``reward`` (the env's own); ``ended``, ``rms_mm_s2`` and ``reward_params``.
+    """
     base = {"design": design, "speed_kmh": 600.0, "irregularity": irregularity,
-            "duration_s": 30.0}
+            "duration_s": duration_s, **({"config": config} if config is not None else {})}
     if name == "passive":
         ctl, kw = None, {**base, "control": "passive"}
     else:
@@ -52,32 +76,38 @@ def record(name: str, design: str, irregularity: str, seeds: list[int]) -> dict[
     n = len(seeds)
     venv = CapsuleEDSVectorEnv(num_envs=n, **kw)
     eng = venv.batch
-    rew = eng.settings.env.reward
     obs, _ = venv.reset(seed=seeds)
     if ctl is not None:
         ctl.reset(n)
     alive = np.ones(n, dtype=bool)
-    rows: dict[str, list[np.ndarray]] = {"ms_v": [], "ms_l": [], "force": [], "stroke": []}
+    rows: dict[str, list[np.ndarray]] = {"ms_v": [], "ms_l": [], "force": [], "stroke": [],
+                                         "gap": [], "reward": []}
+    lim = eng.settings.env.limits
     info: dict[str, Any] = {}
     ended = np.zeros(n, dtype=bool)
     rms = np.zeros((n, 2))
     for _ in range(eng.steps_per_episode):
         act = np.zeros((n, 0 if ctl is None else 6)) if ctl is None else ctl.act(obs)
         before = eng.fleet.msq.copy()
-        obs, _r, te, tr, info = venv.step(np.asarray(act, dtype=np.float32))
+        obs, reward, te, tr, info = venv.step(np.asarray(act, dtype=np.float32))
         d = eng.fleet.msq - before
         nan = np.full(n, np.nan)
         rows["ms_v"].append(np.where(alive, (d * eng.msq_to_vert).sum(1) / eng.interval, nan))
         rows["ms_l"].append(np.where(alive, (d * eng.msq_to_lat).sum(1) / eng.interval, nan))
-        # the force term before its weight, and the largest (stroke / limit)^2
-        terms = info["reward_terms"]
-        f = -terms["force_penalty"] * eng.cost_bound / rew.force_weight
+        # the terms before their weights (the engine's evaluate()): the mean over the
+        # actuators of min((F / F_max)^2, 1), the largest (stroke / limit)^2 and the
+        # largest (magnet gap / limit)^2 (the engine's gaps of the state just evaluated)
+        f = np.minimum(np.square(np.asarray(info["actuator_force_N"]) / eng.force_max),
+                       1.0).mean(axis=1)
         rows["force"].append(np.where(alive, f, nan))
-        lim = eng.settings.env.limits
         s = np.asarray(info["secondary_stroke_m"])
         ratio_sq = np.maximum(np.square(s[:, :4] / lim.stroke_vertical_m).max(1),
                               np.square(s[:, 4:] / lim.stroke_lateral_m).max(1))
         rows["stroke"].append(np.where(alive, ratio_sq, nan))
+        gap_sq = np.maximum(np.square(eng.gap_z / lim.magnet_vertical_m).max(1),
+                            np.square(eng.gap_y / lim.magnet_lateral_m).max(1))
+        rows["gap"].append(np.where(alive, gap_sq, nan))
+        rows["reward"].append(np.where(alive, reward, nan))
         done = alive & (te | tr)
         rms[done] = np.stack([info["rms_acc_vertical"], info["rms_acc_lateral"]], 1)[done]
         ended |= done & te
@@ -98,7 +128,8 @@ def reward_per_step(rec: dict[str, np.ndarray], override: dict[str, Any]) -> flo
     cost = (rp.vertical_weight * rp.comfort_of(np.nan_to_num(rec["ms_v"]))
             + rp.lateral_weight * rp.comfort_of(np.nan_to_num(rec["ms_l"]))
             + rp.force_weight * rec["force"]
-            + rp.stroke_weight * rp.stroke_cost(np.nan_to_num(rec["stroke"])))
+            + rp.stroke_weight * rp.stroke_cost(np.nan_to_num(rec["stroke"]))
+            + rp.gap_weight * rp.stroke_cost(np.nan_to_num(rec["gap"])))
     r = 1.0 - cost / rp.cost_bound
     return float(np.nanmean(np.where(np.isnan(rec["ms_v"]), np.nan, r)))
 
@@ -147,11 +178,7 @@ def main(argv: list[str] | None = None) -> int:
             print(sc, d, "kendall tau", tau, "misranked", bad, flush=True)
     if args.records:
         np.savez_compressed(args.records, **raw)
-    path = ROOT / args.out
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_suffix(".tmp")
-    tmp.write_text(json.dumps(out, indent=1) + "\n")
-    tmp.replace(path)
+    write_atomic(ROOT / args.out, json.dumps(out, indent=1) + "\n")
     return 0
 
 
