@@ -6,7 +6,7 @@
 # preview_lqg: preview_lqr's weights; filter noise as lqg's (tune_lqg.py)
 # robust_lqr: best worst tuning vehicle, stable at every corner (tune_lqg.py)
 # robust_lqg: sensor-bias states, guideway-relative gain, realistic tuning draws (tune_lqg.py --only bias)
-# robust_preview_lqg: robust_lqg's weights, with preview (tune_lqg.py)
+# robust_preview_lqg: the robust search's robust_lqg weights, no bias states, with preview (tune_lqg.py)
 A:
   skyhook:
     c_vertical_N_s_m: 64000.0

@@ -12,18 +12,24 @@ A coarse, small search (2 cores shared; the numbers below are all of it):
   every corner of the tuning box (``TUNING_BOX``: secondary stiffness and damping, carbody
   mass, actuator bandwidth); of those, the one with the lowest worst-vehicle comfort cost on
   ``TUNING_VEHICLES`` (nonlinear simulation), no episode ended, wins;
-* ``robust_preview_lqg``: the robust LQG's weights with the preview (its stability is in
-  the stability report, ``python -m capsule_gym.studies.robustness stability``);
-* ``--only bias``: ``robust_lqg`` with sensor-bias states (priors: the 1-sigma of the
-  ``realistic`` variation's uniform bias ranges) and the guideway-relative gain, against the
-  variation itself: a grid of force, stroke and disturbance-force weights (``BIAS_FORCE`` x
-  ``BIAS_STROKE`` x ``BIAS_DISTURBANCE``), each stable at every corner of ``TUNING_BOX``,
-  run on the ``realistic`` tuning draws (``variation_seeds("tuning")``, 30 s) on ``paper``
-  and ``german-low``; the fewest episodes ended that the passive vehicle runs to the end,
-  then the lowest worst-draw comfort cost (vertical^2 + lateral^2) over the passive
-  vehicle's, the mean of the two guideways', wins; ``lqg`` keeps its weights and takes the
-  same bias states and guideway-relative gain if they score better on those draws than
-  without.
+* ``robust_preview_lqg``: the weights this robust search chose for ``robust_lqg``, with the
+  preview (its stability is in the stability report, ``python -m capsule_gym.studies.robustness
+  stability``); the bias step below does not change it;
+* bias (the last step of a full run; alone: ``--only bias``): ``robust_lqg`` with sensor-bias
+  states (priors: the 1-sigma of the ``realistic`` variation's uniform bias ranges) and the
+  guideway-relative gain, against the variation itself: a grid of force, stroke and
+  disturbance-force weights (``BIAS_FORCE`` x ``BIAS_STROKE`` x ``BIAS_DISTURBANCE``), each
+  stable at every corner of ``TUNING_BOX``, run on the ``realistic`` tuning draws
+  (``variation_seeds("tuning")``, 30 s) on ``paper`` and ``german-low``; the fewest episodes
+  ended that the passive vehicle runs to the end, then the lowest worst-draw comfort cost
+  (vertical^2 + lateral^2) over the passive vehicle's, the mean of the two guideways', wins;
+  ``lqg`` keeps its weights and takes the same bias states and guideway-relative gain if
+  they score better on those draws than without (else it is written without them).
+
+``--only nominal`` and ``--only robust`` rewrite ``lqg`` and ``robust_lqg`` without the bias
+states: run ``--only bias`` after them. Each step reads the other controllers' gains from
+``configs/controllers.yaml`` as the previous steps wrote them (with ``--dry-run``, as they
+were).
 
 Tuning runs: 600 km/h, ``paper``, coil ripple on, ``DURATION_S`` episodes, seeds ``SEEDS``
 (disjoint from the benchmark's held-out seeds 900000+ and the training seeds).
@@ -44,7 +50,7 @@ from typing import Any
 import numpy as np
 import yaml
 
-from capsule_gym.config import config_dir, load_yaml
+from capsule_gym.config import config_dir, from_dict, load_yaml
 from capsule_gym.control.controllers import LQRWeights, load_gains
 from capsule_gym.control.estimation import LQGWeights
 from capsule_gym.control.evaluate import EpisodeMetrics, run_episodes
@@ -77,8 +83,8 @@ TUNING_VEHICLES = (
 )
 BIAS_FORCE = (0.001, 0.003, 0.01, 0.03, 0.1)
 BIAS_STROKE = (30.0, 50.0, 100.0)
-#: without disturbance states no weight of this grid was stable at every corner (growth
-#: +0.1 to +180 1/s: docs/experiments.md, 2026-12-18)
+#: without disturbance states no weight of this grid was stable at every corner
+#: (docs/experiments.md, 2026-12-18)
 BIAS_DISTURBANCE = (1.0,)
 BIAS_VARIATION = "realistic"
 BIAS_GUIDEWAYS = ("paper", "german-low")
@@ -90,7 +96,8 @@ HEADER = {
     "robust_lqr": "# robust_lqr: best worst tuning vehicle, stable at every corner (tune_lqg.py)",
     "robust_lqg": "# robust_lqg: sensor-bias states, guideway-relative gain, realistic tuning "
                   "draws (tune_lqg.py --only bias)",
-    "robust_preview_lqg": "# robust_preview_lqg: robust_lqg's weights, with preview (tune_lqg.py)",
+    "robust_preview_lqg": "# robust_preview_lqg: the robust search's robust_lqg weights, no "
+                          "bias states, with preview (tune_lqg.py)",
 }
 
 
@@ -131,6 +138,19 @@ def _entry(w: LQRWeights | LQGWeights, rms: tuple[float, float]) -> dict[str, An
 
 
 def tune_nominal(design: str) -> dict[str, Any]:
+    """The ``lqg`` and ``preview_lqg`` entries of ``design`` (module docstring).
+
+    Parameters
+    ----------
+    design : str
+        The design (A, B, C); its ``lqr`` / ``preview_lqr`` weights are read from
+        ``configs/controllers.yaml``.
+
+    Returns
+    -------
+    dict
+        Controller name to its ``configs/controllers.yaml`` entry.
+    """
     g = load_gains(design)
     out: dict[str, Any] = {}
     for name, base, obs in (("lqg", g.lqr, "sensors"),
@@ -156,6 +176,22 @@ def _corners(design: str) -> list[Any]:
 
 
 def tune_robust(design: str, noise: float) -> dict[str, Any]:
+    """The ``robust_lqr``, ``robust_lqg`` and ``robust_preview_lqg`` entries of ``design``
+    (module docstring); a controller none of whose candidates is stable at every corner of
+    ``TUNING_BOX`` is left out.
+
+    Parameters
+    ----------
+    design : str
+        The design (A, B, C).
+    noise : float
+        The filter's model noise (m/s^2), the nominal LQG's.
+
+    Returns
+    -------
+    dict
+        Controller name to its ``configs/controllers.yaml`` entry.
+    """
     nominal = make_settings(design=design, speed_kmh=SPEED)
     corners = _corners(design)
     g = load_gains(design)
@@ -252,8 +288,25 @@ def _draw_summary(runs: dict[str, list[EpisodeMetrics]]) -> str:
     return "; ".join(parts)
 
 
-def tune_bias(design: str, noise: float) -> dict[str, Any]:
-    """The ``robust_lqg`` entry with sensor-bias states (module docstring)."""
+def tune_bias(design: str, noise: float, lqg: dict[str, Any] | None = None) -> dict[str, Any]:
+    """The ``robust_lqg`` entry with sensor-bias states, and the ``lqg`` entry with or
+    without them (module docstring).
+
+    Parameters
+    ----------
+    design : str
+        The design (A, B, C).
+    noise : float
+        The filter's model noise (m/s^2), the nominal LQG's.
+    lqg : dict, optional
+        The nominal LQG's entry as tuned (``configs/controllers.yaml``'s form); default:
+        the file's.
+
+    Returns
+    -------
+    dict
+        Controller name to its entry (empty if no candidate is stable at every corner).
+    """
     name = "robust_lqg"
     nominal = make_settings(design=design, speed_kmh=SPEED)
     corners = _corners(design)
@@ -284,16 +337,20 @@ def tune_bias(design: str, noise: float) -> dict[str, Any]:
         return {}
     _, w, runs = best
     paper = [m for m in runs["paper"] if not m.terminated]
-    d = _entry(w, (max(m.rms_acc_vertical for m in paper),
-                   max(m.rms_acc_lateral for m in paper)))
+    # the record: the worst paper draw that ran (NaN if none ran: none to record)
+    d = _entry(w, (max((m.rms_acc_vertical for m in paper), default=float("nan")),
+                   max((m.rms_acc_lateral for m in paper), default=float("nan"))))
     rms = d.pop("tuned_rms_mm_s2")
     d.update(guideway_relative=True, **bias_priors(), tuned_rms_mm_s2=rms)
     out: dict[str, Any] = {name: d}
     # the nominal LQG: its weights, with and without the bias states and relative gain
-    if g.lqg is not None:
+    if lqg is None and g.lqg is not None:
+        lqg = load_yaml(Path(config_dir()) / "controllers.yaml")[design]["lqg"]
+    if lqg is not None:
         off = {"guideway_relative": False, "accelerometer_bias_m_s2": 0.0, "gap_bias_m": 0.0,
                "stroke_bias_m": 0.0}
-        plain = dataclasses.replace(g.lqg, **off)
+        plain = dataclasses.replace(from_dict(LQGWeights, lqg, f"controllers.{design}.lqg"),
+                                    **off)
         with_bias = dataclasses.replace(plain, guideway_relative=True, **bias_priors())
         scores = {}
         for label, lw in (("without", plain), ("with", with_bias)):
@@ -302,16 +359,17 @@ def tune_bias(design: str, noise: float) -> dict[str, Any]:
             _say(f"{design} lqg {label} bias states and relative gain: {scores[label][0]} "
                  f"ended beyond passive, score {scores[label][1]:.3f}; "
                  f"{_draw_summary(lruns)}")
-        if scores["with"] < scores["without"]:
-            entry = {k: v for k, v in
-                     load_yaml(Path(config_dir()) / "controllers.yaml")[design]["lqg"].items()
-                     if k not in off}
-            entry.pop("tuned_rms_mm_s2", None)
-            # its record: the nominal comfort, measured as tune_nominal measures it
-            nom = _score("lqg", design, "sensors", with_bias, (Vehicle("nominal"),))
-            entry.update(guideway_relative=True, **bias_priors(),
-                         tuned_rms_mm_s2=[round(nom[1] * 1e3, 4), round(nom[2] * 1e3, 4)])
-            out["lqg"] = entry
+        # the entry with the bias keys if they score better, else without them (a former
+        # bias run's keys are dropped); its record: the nominal comfort, measured as
+        # tune_nominal measures it
+        biased = scores["with"] < scores["without"]
+        entry = {k: v for k, v in lqg.items() if k not in off and k != "tuned_rms_mm_s2"}
+        nom = _score("lqg", design, "sensors", with_bias if biased else plain,
+                     (Vehicle("nominal"),))
+        if biased:
+            entry.update(guideway_relative=True, **bias_priors())
+        entry["tuned_rms_mm_s2"] = [round(nom[1] * 1e3, 4), round(nom[2] * 1e3, 4)]
+        out["lqg"] = entry
     return out
 
 
@@ -324,22 +382,21 @@ def main(argv: list[str] | None = None) -> int:
     path = Path(config_dir()) / "controllers.yaml"
     text = path.read_text()
     data = load_yaml(path)
+    # the steps of a full run, in order: the header's lines describe what all of them write
+    steps = [args.only] if args.only else ["nominal", "robust", "bias"]
     for d in args.designs.split(","):
-        if args.only == "bias":
-            noise = data[d].get("lqg", {}).get("model_acc_noise_m_s2", 1e-4)
-            data[d].update(tune_bias(d, float(noise)))
+        for step in steps:
+            noise = float(data[d].get("lqg", {}).get("model_acc_noise_m_s2", 1e-4))
+            if step == "nominal":
+                data[d].update(tune_nominal(d))
+            elif step == "robust":
+                data[d].update(tune_robust(d, noise))
+            else:
+                data[d].update(tune_bias(d, noise, data[d].get("lqg")))
             if not args.dry_run:
                 _write(path, text, data)
-            continue
-        if args.only != "robust":
-            data[d].update(tune_nominal(d))
-            if not args.dry_run:
-                _write(path, text, data)
-        if args.only != "nominal":
-            noise = data[d].get("lqg", {}).get("model_acc_noise_m_s2", 1e-4)
-            data[d].update(tune_robust(d, float(noise)))
-        if not args.dry_run:
-            _write(path, text, data)
+    if args.only in ("nominal", "robust"):
+        _say("lqg and robust_lqg were written without the bias states: run --only bias")
     print(yaml.safe_dump(data, sort_keys=False))
     return 0
 
