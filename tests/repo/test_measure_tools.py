@@ -78,3 +78,52 @@ def test_reward_ranking_recomputes_the_envs_reward() -> None:
     assert not np.isnan(rec0["force"]).any() and rec0["force"].max() > 0.0
     assert rr.reward_per_step(rec0, {}) == pytest.approx(float(np.nanmean(rec0["reward"])),
                                                          rel=1e-9, abs=1e-12)
+
+
+def _regenerate(name: str) -> Any:
+    """A script of tools/regenerate/ (its folder on sys.path, as when it runs)."""
+    folder = str(ROOT / "tools" / "regenerate")
+    if folder not in sys.path:
+        sys.path.insert(0, folder)
+    return _tool(f"tools/regenerate/{name}.py")
+
+
+def _ep(seed: int, ended: bool, v: float = 1e-3, lat: float = 1e-3) -> Any:
+    from types import SimpleNamespace
+
+    return SimpleNamespace(seed=seed, terminated=ended, rms_acc_vertical=v,
+                           rms_acc_lateral=lat)
+
+
+def test_tuning_scores_when_every_episode_of_a_guideway_ends() -> None:
+    """The tuning scores and summaries of tune_classical.py and tune_lqg.py on a guideway
+    where every episode ends (they raised on max() of nothing, or scored inf / inf = NaN,
+    which no comparison orders): a guideway without a passive reference is left out, a
+    candidate that ends what passive runs scores inf."""
+    td = _regenerate("tuning_draws")
+    tc, tl = _regenerate("tune_classical"), _regenerate("tune_lqg")
+    ref = {"paper": [_ep(1, False, 2e-3, 4e-3), _ep(2, False, 1e-3, 1e-3)],
+           "german-low": [_ep(1, True), _ep(2, True)]}
+    runs = {"paper": [_ep(1, False, 1e-3, 1e-3), _ep(2, False, 0.5e-3, 2e-3)],
+            "german-low": [_ep(1, True), _ep(2, True)]}
+    assert tc._sky_score(runs, ref, "vertical") == pytest.approx(0.5)
+    assert tc._sky_score(runs, ref, "lateral") == pytest.approx(0.5)
+    extra, ratio = tl._draw_score(runs, ref)
+    assert extra == 0 and ratio == pytest.approx((0.25e-6 + 4e-6) / (4e-6 + 16e-6))
+    assert "german-low: all 2 ended" in td.draw_summary(runs)
+    # the candidate ends a paper draw passive runs: inf (not NaN), and counted
+    worse = {**runs, "paper": [_ep(1, True), _ep(2, True)]}
+    assert tc._sky_score(worse, ref, "vertical") == float("inf")
+    assert tl._draw_score(worse, ref) == (2, float("inf"))
+    # no guideway with a passive reference: no comparison (as passive), never NaN
+    none = {"paper": ref["german-low"], "german-low": ref["german-low"]}
+    assert tl._draw_score(none, none) == (0, 1.0)
+    assert td.draw_summary(none) == "paper: all 2 ended; german-low: all 2 ended"
+
+
+def test_tune_lqg_header_is_the_files() -> None:
+    """configs/controllers.yaml's header lines of the LQG entries are tune_lqg.py's."""
+    tl = _regenerate("tune_lqg")
+    lines = (ROOT / "configs" / "controllers.yaml").read_text().splitlines()
+    for key in tl.KEYS:
+        assert tl.HEADER[key] in lines, key

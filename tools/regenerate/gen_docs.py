@@ -4,12 +4,12 @@ README's generated blocks (its observation-mode and command tables).
 ``docs/cli.md`` is the command line's own help (``capsule-gym <command> --help`` of the
 argument parser, :func:`capsule_gym.cli.build_parser`) at a fixed width; ``docs/observation.md``
 is the observation vector of each mode, from the published observation structure
-(:mod:`capsule_gym.envs.observation`). Tests regenerate both and compare
+(:mod:`capsule_gym.envs.observation`). Tests regenerate them and compare
 (tests/repo/test_docs_generated.py), so a change of an option or a field that is not written
 here fails the suite. Run from the repository root::
 
-    python tools/regenerate/gen_docs.py          # write both files
-    python tools/regenerate/gen_docs.py --check  # exit 1 if either is out of date
+    python tools/regenerate/gen_docs.py          # write the three files
+    python tools/regenerate/gen_docs.py --check  # exit 1 if any is out of date
 """
 
 from __future__ import annotations

@@ -35,6 +35,9 @@ from typing import Any
 import numpy as np
 import yaml
 
+# tools/regenerate/tuning_draws.py: this script's folder is first on sys.path
+from tuning_draws import Runs, draw_runs, draw_summary, extra_ended, worst_ratio
+
 from capsule_gym.config import config_dir, load_yaml
 from capsule_gym.control.controllers import (
     LQRController,
@@ -45,7 +48,6 @@ from capsule_gym.control.controllers import (
 )
 from capsule_gym.control.evaluate import EpisodeMetrics, run_episodes
 from capsule_gym.envs.settings import env_default, make_settings
-from capsule_gym.envs.variation import variation_seeds
 from capsule_gym.io import write_atomic
 
 SEEDS = (1000, 1001, 1002)
@@ -72,53 +74,19 @@ def tune(design: str) -> dict:
     return {"lqr": _weights(best), "preview_lqr": _weights(best_p)}
 
 
-def _sky_kw(design: str, irregularity: str) -> dict[str, Any]:
-    return {"design": design, "speed_kmh": SPEED, "irregularity": irregularity,
-            "observation": "sensors", "variation": SKY_VARIATION}
-
-
-def _sky_runs(design: str, gains: SkyhookGains | None) -> dict[str, list[EpisodeMetrics]]:
+def _sky_runs(design: str, gains: SkyhookGains | None) -> Runs:
     """The tuning episodes of a skyhook (``None``: the passive vehicle) on each guideway."""
-    out = {}
-    for irr in SKY_GUIDEWAYS:
-        kw = _sky_kw(design, irr)
-        if gains is None:
-            def act(o: np.ndarray) -> np.ndarray:
-                return np.zeros((o.shape[0], 6), dtype=np.float32)
-            out[irr] = run_episodes(act, variation_seeds("tuning"), kw)
-        else:
-            st = make_settings(**{k: v for k, v in kw.items() if k != "variation"})
-            ctl = SkyhookController(st, gains)
-            out[irr] = run_episodes(ctl.act, variation_seeds("tuning"), kw, reset=ctl.reset)
-    return out
+    return draw_runs(design, SKY_GUIDEWAYS, SKY_VARIATION, SPEED,
+                     None if gains is None else (lambda st: SkyhookController(st, gains)))
 
 
-def _worst(ms: list[EpisodeMetrics], direction: str) -> float:
-    return max(getattr(m, f"rms_acc_{direction}") for m in ms if not m.terminated)
-
-
-def _sky_score(runs: dict[str, list[EpisodeMetrics]], ref: dict[str, list[EpisodeMetrics]],
-               direction: str) -> float:
-    """Worst draw's RMS over the passive vehicle's, the mean of the guideways'; inf if an
-    episode ended that the passive vehicle runs to the end."""
-    ratios = []
-    for irr, ms in runs.items():
-        passive_ended = {m.seed for m in ref[irr] if m.terminated}
-        if any(m.terminated and m.seed not in passive_ended for m in ms):
-            return float("inf")
-        ratios.append(_worst(ms, direction) / _worst(ref[irr], direction))
-    return float(np.mean(ratios))
-
-
-def _summary(runs: dict[str, list[EpisodeMetrics]]) -> str:
-    parts = []
-    for irr, ms in runs.items():
-        ran = [m for m in ms if not m.terminated]
-        v = [m.rms_acc_vertical * 1e3 for m in ran]
-        lat = [m.rms_acc_lateral * 1e3 for m in ran]
-        parts.append(f"{irr}: ended {len(ms) - len(ran)}, mean {np.mean(v):.2f} / "
-                     f"{np.mean(lat):.2f}, worst {max(v):.2f} / {max(lat):.2f}")
-    return "; ".join(parts)
+def _sky_score(runs: Runs, ref: Runs, direction: str) -> float:
+    """Worst draw's RMS over the passive vehicle's, the mean of the guideways'
+    (:func:`tuning_draws.worst_ratio`); inf if an episode ended that the passive vehicle
+    runs to the end."""
+    if extra_ended(runs, ref):
+        return float("inf")
+    return worst_ratio(runs, ref, lambda m: getattr(m, f"rms_acc_{direction}"))
 
 
 def _sky_gains(cv: float, cl: float, corner: float, cancel_v: float, cancel_l: float
@@ -132,7 +100,7 @@ def tune_skyhook(designs: list[str]) -> dict[str, dict[str, Any]]:
     """The skyhook entries of ``designs`` (module docstring)."""
     ref = {d: _sky_runs(d, None) for d in designs}
     for d in designs:
-        print(f"{d} passive: {_summary(ref[d])}", file=sys.stderr, flush=True)
+        print(f"{d} passive: {draw_summary(ref[d])}", file=sys.stderr, flush=True)
     # score[(direction, corner, cancel)][design] = [(score, c), ...]
     score: dict[tuple[str, float, float], dict[str, list[tuple[float, float]]]] = {}
     for d, corner, cancel, c in itertools.product(designs, SKY_CORNERS_HZ, SKY_CANCEL,
@@ -145,7 +113,7 @@ def tune_skyhook(designs: list[str]) -> dict[str, dict[str, Any]]:
             score.setdefault((direction, corner, cancel), {}).setdefault(d, []).append(
                 (sc, c))
             print(f"{d} skyhook {direction} c={c:g} corner {corner:g} Hz cancel {cancel:g}: "
-                  f"score {sc:.3f}; {_summary(runs)}", file=sys.stderr, flush=True)
+                  f"score {sc:.3f}; {draw_summary(runs)}", file=sys.stderr, flush=True)
     chosen: dict[str, Any] = {}
     for direction in ("vertical", "lateral"):
         def total(key: tuple[str, float, float], direction: str = direction) -> float:
@@ -170,7 +138,7 @@ def tune_skyhook(designs: list[str]) -> dict[str, dict[str, Any]]:
             ok = all(_sky_score(runs, ref[d], dr) < float("inf")
                      for dr in ("vertical", "lateral"))
             print(f"{d} skyhook together c = {cv:g} / {cl:g}: {'ok' if ok else 'ends'}; "
-                  f"{_summary(runs)}", file=sys.stderr, flush=True)
+                  f"{draw_summary(runs)}", file=sys.stderr, flush=True)
             if ok:
                 pick = (g, runs)
                 break
@@ -179,6 +147,11 @@ def tune_skyhook(designs: list[str]) -> dict[str, dict[str, Any]]:
         g, runs = pick
         paper = [m for m in runs["paper"] if not m.terminated]
         cancel = g.cancel_vertical > 0 or g.cancel_lateral > 0
+
+        def mean_mm(ax: str, paper: list[EpisodeMetrics] = paper) -> float:
+            # the record: the mean over the paper draws that ran (NaN if none ran)
+            vals = [getattr(m, f"rms_acc_{ax}") for m in paper]
+            return round(float(np.mean(vals)) * 1e3, 4) if vals else float("nan")
         entry: dict[str, Any] = {
             "c_vertical_N_s_m": g.c_vertical_N_s_m, "c_lateral_N_s_m": g.c_lateral_N_s_m,
             "highpass_hz": g.highpass_hz, "cancel_passive": cancel}
@@ -186,9 +159,7 @@ def tune_skyhook(designs: list[str]) -> dict[str, dict[str, Any]]:
             entry.update(cancel_vertical=g.cancel_vertical, cancel_lateral=g.cancel_lateral)
         entry.update(velocity_estimate=g.velocity_estimate,
                      complementary_order=g.complementary_order,
-                     tuned_rms_mm_s2=[
-                         round(float(np.mean([m.rms_acc_vertical for m in paper])) * 1e3, 4),
-                         round(float(np.mean([m.rms_acc_lateral for m in paper])) * 1e3, 4)])
+                     tuned_rms_mm_s2=[mean_mm("vertical"), mean_mm("lateral")])
         out[d] = {"skyhook": entry}
     return out
 

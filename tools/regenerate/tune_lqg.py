@@ -50,13 +50,15 @@ from typing import Any
 import numpy as np
 import yaml
 
+# tools/regenerate/tuning_draws.py: this script's folder is first on sys.path
+from tuning_draws import Runs, draw_runs, draw_summary, extra_ended, worst_ratio
+
 from capsule_gym.config import config_dir, from_dict, load_yaml
 from capsule_gym.control.controllers import LQRWeights, load_gains
 from capsule_gym.control.estimation import LQGWeights
 from capsule_gym.control.evaluate import EpisodeMetrics, run_episodes
 from capsule_gym.control.factory import make_controller
 from capsule_gym.envs.settings import make_settings
-from capsule_gym.envs.variation import variation_seeds
 from capsule_gym.io import write_atomic
 from capsule_gym.studies.robustness import (
     Vehicle,
@@ -240,52 +242,21 @@ def bias_priors() -> dict[str, float]:
     return out
 
 
-def _draw_runs(design: str, name: str, w: LQGWeights | None) -> dict[str, list[EpisodeMetrics]]:
+def _draw_runs(design: str, name: str, w: LQGWeights | None) -> Runs:
     """The tuning draws' episodes of ``name`` with weights ``w`` (None: passive)."""
-    out = {}
-    for irr in BIAS_GUIDEWAYS:
-        kw = {"design": design, "speed_kmh": SPEED, "irregularity": irr,
-              "observation": "sensors"}
-        vkw = {**kw, "variation": BIAS_VARIATION}
-        if w is None:
-            def act(o: np.ndarray) -> np.ndarray:
-                return np.zeros((o.shape[0], 6), dtype=np.float32)
-            out[irr] = run_episodes(act, variation_seeds("tuning"), vkw)
-        else:
-            ctl = make_controller(name, make_settings(**kw),
-                                  dataclasses.replace(load_gains(design), **{name: w}))
-            out[irr] = run_episodes(ctl.act, variation_seeds("tuning"), vkw, reset=ctl.reset)
-    return out
+    if w is None:
+        return draw_runs(design, BIAS_GUIDEWAYS, BIAS_VARIATION, SPEED, None)
+    gains = dataclasses.replace(load_gains(design), **{name: w})
+    return draw_runs(design, BIAS_GUIDEWAYS, BIAS_VARIATION, SPEED,
+                     lambda st: make_controller(name, st, gains))
 
 
-def _draw_score(runs: dict[str, list[EpisodeMetrics]], ref: dict[str, list[EpisodeMetrics]]
-                ) -> tuple[int, float]:
+def _draw_score(runs: Runs, ref: Runs) -> tuple[int, float]:
     """(episodes ended that the passive vehicle runs to the end, the worst draw's comfort
-    cost over the passive vehicle's, the mean of the guideways')."""
-    extra, ratios = 0, []
-    for irr, ms in runs.items():
-        ended = {m.seed for m in ref[irr] if m.terminated}
-        extra += sum(m.terminated and m.seed not in ended for m in ms)
-
-        def worst(xs: list[EpisodeMetrics]) -> float:
-            return max((m.rms_acc_vertical ** 2 + m.rms_acc_lateral ** 2 for m in xs
-                        if not m.terminated), default=float("inf"))
-        ratios.append(worst(ms) / worst(ref[irr]))
-    return extra, float(np.mean(ratios))
-
-
-def _draw_summary(runs: dict[str, list[EpisodeMetrics]]) -> str:
-    parts = []
-    for irr, ms in runs.items():
-        ran = [m for m in ms if not m.terminated]
-        if not ran:
-            parts.append(f"{irr}: all {len(ms)} ended")
-            continue
-        v = [m.rms_acc_vertical * 1e3 for m in ran]
-        lat = [m.rms_acc_lateral * 1e3 for m in ran]
-        parts.append(f"{irr}: ended {len(ms) - len(ran)}, mean {np.mean(v):.2f} / "
-                     f"{np.mean(lat):.2f}, worst {max(v):.2f} / {max(lat):.2f}")
-    return "; ".join(parts)
+    cost over the passive vehicle's, the mean of the guideways':
+    :func:`tuning_draws.worst_ratio`)."""
+    return extra_ended(runs, ref), worst_ratio(
+        runs, ref, lambda m: m.rms_acc_vertical ** 2 + m.rms_acc_lateral ** 2)
 
 
 def tune_bias(design: str, noise: float, lqg: dict[str, Any] | None = None) -> dict[str, Any]:
@@ -312,7 +283,7 @@ def tune_bias(design: str, noise: float, lqg: dict[str, Any] | None = None) -> d
     corners = _corners(design)
     g = load_gains(design)
     ref = _draw_runs(design, name, None)
-    _say(f"{design} passive: {_draw_summary(ref)}")
+    _say(f"{design} passive: {draw_summary(ref)}")
     best: tuple[tuple[int, float], LQGWeights, dict[str, list[EpisodeMetrics]]] | None = None
     for fw, sw, dist in itertools.product(BIAS_FORCE, BIAS_STROKE, BIAS_DISTURBANCE):
         w = LQGWeights(fw, sw, model_acc_noise_m_s2=noise, disturbance_force_N=dist,
@@ -329,7 +300,7 @@ def tune_bias(design: str, noise: float, lqg: dict[str, Any] | None = None) -> d
         sc = _draw_score(runs, ref)
         _say(f"{design} {name} force {fw:g} stroke {sw:g} disturbance {dist:g}: {sc[0]} ended "
              f"beyond passive, score {sc[1]:.3f} (growth {growth:+.4f} 1/s); "
-             f"{_draw_summary(runs)}")
+             f"{draw_summary(runs)}")
         if best is None or sc < best[0]:
             best = (sc, w, runs)
     if best is None:
@@ -358,7 +329,7 @@ def tune_bias(design: str, noise: float, lqg: dict[str, Any] | None = None) -> d
             scores[label] = _draw_score(lruns, ref)
             _say(f"{design} lqg {label} bias states and relative gain: {scores[label][0]} "
                  f"ended beyond passive, score {scores[label][1]:.3f}; "
-                 f"{_draw_summary(lruns)}")
+                 f"{draw_summary(lruns)}")
         # the entry with the bias keys if they score better, else without them (a former
         # bias run's keys are dropped); its record: the nominal comfort, measured as
         # tune_nominal measures it
