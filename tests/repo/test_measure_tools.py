@@ -127,3 +127,36 @@ def test_tune_lqg_header_is_the_files() -> None:
     lines = (ROOT / "configs" / "controllers.yaml").read_text().splitlines()
     for key in tl.KEYS:
         assert tl.HEADER[key] in lines, key
+
+
+def test_sensor_policy_evaluation_runs_the_recorded_base(tmp_path: Path,
+                                                         monkeypatch: Any) -> None:
+    """train_sensor_policies.py's evaluation runs the policy's base with the gains its
+    meta.json records (it built the base from the current configs/controllers.yaml): a
+    shipped sensor policy whose record has other gains than the file's."""
+    import json
+    import shutil
+
+    from capsule_gym.control import evaluate as ev
+    from capsule_gym.control.controllers import load_gains
+
+    tsp = _regenerate("train_sensor_policies")
+    best = tmp_path / "best"
+    shutil.copytree(ROOT / "policies" / "A_sensors", best)
+    meta = json.loads((best / "meta.json").read_text())
+    assert meta["residual"]["controller"] == "skyhook"
+    c_file = load_gains("A").skyhook.c_vertical_N_s_m
+    meta["residual"]["weights"]["c_vertical_N_s_m"] = 3.0 * c_file
+    (best / "meta.json").write_text(json.dumps(meta))
+    seen: list[float] = []
+
+    def fake_run_episodes(act: Any, seeds: Any, kw: Any, reset: Any = None) -> list[Any]:
+        owner = getattr(act, "__self__", None)
+        if getattr(owner, "name", None) == "skyhook":
+            seen.append(owner.gains.c_vertical_N_s_m)
+        return []
+
+    monkeypatch.setattr(ev, "run_episodes", fake_run_episodes)
+    out = tsp.evaluate(best, "A")
+    assert out["base"] == "skyhook"
+    assert seen and all(c == 3.0 * c_file for c in seen), seen

@@ -68,11 +68,13 @@ def _stats(ms: list[Any]) -> dict[str, Any]:
 
 
 def evaluate(best: Path, design: str) -> dict[str, Any]:
-    """The selected policy and its base on the tuning draws and the nominal vehicle."""
+    """The selected policy and its base (the controller and gains its ``meta.json``
+    records, not the current ``configs/controllers.yaml``'s) on the tuning draws and the
+    nominal vehicle."""
     from capsule_gym.control.evaluate import run_episodes
-    from capsule_gym.control.factory import make_controller
     from capsule_gym.control.policy import PolicyController, policy_env_kwargs
     from capsule_gym.control.registry import controller_spec
+    from capsule_gym.control.residual import base_from_meta
     from capsule_gym.envs.settings import make_settings
     from capsule_gym.envs.variation import variation_seeds
     from capsule_gym.studies.benchmark import SCENARIOS as BENCH
@@ -88,7 +90,9 @@ def evaluate(best: Path, design: str) -> dict[str, Any]:
         pkw = policy_env_kwargs(best, **scen)
         pol = PolicyController(best, make_settings(**{**pkw, "variation": "none"}))
         bkw = controller_spec(base).env_kwargs(scen)
-        ctl = make_controller(base, make_settings(**bkw))
+        recorded = base_from_meta(meta, make_settings(**bkw))
+        assert recorded is not None
+        ctl = recorded.controller
         for who, act, kw, reset in (("policy", pol.act, pkw, pol.reset),
                                     ("base", ctl.act, bkw, ctl.reset)):
             for vehicles, seeds, var in (("varied", tuning, "realistic"),
@@ -131,11 +135,29 @@ def _cell(s: dict[str, Any]) -> str:
 
 
 def summarise(results: list[dict[str, Any]], res_dir: Path) -> str:
+    """Write the runs' results to ``res_dir``: ``summary.json`` and the table
+    ``summary.md``.
+
+    Parameters
+    ----------
+    results : list of dict
+        One per run, as :func:`_job` returns them (kind, design, wall time, evaluation).
+    res_dir : Path
+        The results folder (created if missing).
+
+    Returns
+    -------
+    str
+        The text of ``summary.md``.
+    """
+    from capsule_gym.envs.variation import variation_seeds
+
+    n_tuning = len(variation_seeds("tuning"))
     lines = ["# Sensor-based policies: training and tuning-draw evaluation", "",
              "Written by `python tools/regenerate/train_sensor_policies.py`. Each policy is a "
              "TD3 residual on its base controller (same sensors), trained with "
              "`variation: realistic`. RMS carbody acceleration vertical / lateral in mm/s^2 "
-             f"at {SPEED_KMH:g} km/h: mean (worst) over the 20 tuning draws of `realistic` "
+             f"at {SPEED_KMH:g} km/h: mean (worst) over the {n_tuning} tuning draws of `realistic` "
              "(not the benchmark's held-out draws) that ran to the end, ended episodes "
              "counted; nominal: the nominal vehicle, seeds 70000-70001. Wall time: the "
              "training run on one core, with the choice of the policy (`select_best`).", "",
