@@ -178,8 +178,9 @@ def report(tables: Mapping[str, Table] | Table, rows: Sequence[Row], seeds: Sequ
         "RMS change vs passive: negative = lower than passive (-90 % = a tenth of it)",
         "- observations: " + ", ".join(f"{c.name} `{c.observation}`" for c in REGISTRY
                                        if c.observation is not None)
-        + " (`sensors`: what a vehicle measures), policies as trained (see "
-        "policies/<design>/meta.json and policies/<design>_preview/meta.json)",
+        + " (`sensors`: what a vehicle measures), policies as trained (see the meta.json "
+        "of policies/<design>/, <design>_preview/, <design>_sensors/ and "
+        "<design>_sensors_preview/)",
         "- robust_*: weights tuned against vehicle variation (configs/controllers.yaml)",
         "- (oracle): the controller reads the simulator's full state, which no vehicle has",
         f"- {len(rows)} episodes in {wall:.0f} s wall time, in {processes} "
@@ -235,12 +236,56 @@ def summary_json(tables: Mapping[str, Table], seeds: Sequence[int], duration_s: 
     return out
 
 
+def controller_colors(n: int) -> list[Any]:
+    """One distinct colour per controller of a figure: matplotlib's ten-colour cycle
+    (``C0``-``C9``) for up to ten, else the twenty of ``tab20`` (the cycle would repeat).
+
+    Parameters
+    ----------
+    n : int
+        Number of controllers.
+
+    Returns
+    -------
+    list
+        ``n`` matplotlib colours, in the controllers' order.
+    """
+    import matplotlib
+
+    tab20 = matplotlib.colormaps["tab20"]
+    return [f"C{k}" if n <= 10 else tab20(k % 20) for k in range(n)]
+
+
 def plot(table: dict[tuple[str, str, float], dict[str, Any]], out: Path,
          designs: Sequence[str], speeds: Sequence[float], controllers: Sequence[str],
          suffix: str = "", title: str = "") -> dict[str, Path]:
+    """Bar charts of the RMS and ISO-weighted RMS carbody acceleration (mean and 95 % CI
+    over the seeds), vertical and lateral, per speed and design.
+
+    Parameters
+    ----------
+    table : dict
+        (controller, design, speed) to its aggregated metrics (each a (mean, ci95) pair).
+    out : Path
+        The folder the figures are written to.
+    designs, speeds, controllers : sequence
+        What the figures show, in order (one colour per controller,
+        :func:`controller_colors`).
+    suffix : str, optional
+        Appended to the file names (the scenario's, e.g. ``_rough``).
+    title : str, optional
+        Put before the figures' title.
+
+    Returns
+    -------
+    dict
+        File name to the path written (``benchmark_rms<suffix>.png``,
+        ``benchmark_iso<suffix>.png``).
+    """
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
 
+    colors = controller_colors(len(controllers))
     figs = {}
     for name, prefix, label in ((f"benchmark_rms{suffix}.png", "rms_acc", "RMS"),
                                 (f"benchmark_iso{suffix}.png", "iso_acc",
@@ -262,7 +307,8 @@ def plot(table: dict[tuple[str, str, float], dict[str, Any]], out: Path,
                         xs.append(i + (k - (len(controllers) - 1) / 2) * width)
                         ms.append(m * 1e3)
                         cs.append(0.0 if math.isnan(ci) else ci * 1e3)
-                    ax.bar(xs, ms, width, yerr=cs, capsize=2, label=controller_label(c))
+                    ax.bar(xs, ms, width, yerr=cs, capsize=2, color=colors[k],
+                           label=controller_label(c))
                 ax.set_xticks(range(len(designs)), [f"design {d}" for d in designs])
                 ax.set_title(f"{ax_name}, {v:g} km/h", fontsize=10)
                 ax.set_ylabel(f"{label} (mm/s²)")
@@ -332,7 +378,6 @@ def plot_robust(summary: Mapping[tuple[str, str, float], Mapping[str, Any]], out
     """Bars of the mean RMS over the vehicle draws, a marker at the worst draw, and the
     number of episodes ended written at the foot of the bar (vertical and lateral, per
     design)."""
-    import matplotlib
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
     from matplotlib.patches import Patch
@@ -341,9 +386,7 @@ def plot_robust(summary: Mapping[tuple[str, str, float], Mapping[str, Any]], out
     FigureCanvasAgg(fig)
     axes = fig.subplots(2, 1, squeeze=False)
     width = 0.8 / max(1, len(controllers))
-    tab20 = matplotlib.colormaps["tab20"]
-    colors = [f"C{k}" if len(controllers) <= 10 else tab20(k % 20)
-              for k in range(len(controllers))]
+    colors = controller_colors(len(controllers))
     for row, ax_name in enumerate(("vertical", "lateral")):
         ax = axes[row][0]
         for k, c in enumerate(controllers):

@@ -117,3 +117,27 @@ def test_jobs_must_be_a_positive_integer(tmp_path: Path) -> None:
         with pytest.raises(ConfigError, match="jobs: must be a positive integer"):
             run_benchmark(tmp_path, designs=["A"], speeds=[600.0], n_seeds=2,
                           controllers=["passive"], duration_s=0.5, jobs=bad)
+
+
+def test_every_controller_of_a_figure_has_its_own_colour(tmp_path: Path,
+                                                         monkeypatch: pytest.MonkeyPatch
+                                                         ) -> None:
+    """The benchmark's bar charts with all 13 controllers: 13 distinct bar colours (the
+    RMS and ISO figures took matplotlib's 10-colour cycle, which repeats)."""
+    from matplotlib.colors import to_rgba
+
+    from capsule_gym.control.registry import NAMES
+    from capsule_gym.studies import benchmark_report as br
+
+    assert len(NAMES) == 13
+    figs: list = []
+    monkeypatch.setattr(br, "save_figure", lambda fig, path: figs.append(fig))
+    entry = {f"{p}_{ax}": (1e-3, 1e-4) for p in ("rms_acc", "iso_acc")
+             for ax in ("vertical", "lateral")}
+    table = {(c, "A", 600.0): entry for c in NAMES}
+    br.plot(table, tmp_path, ["A"], [600.0], list(NAMES))
+    assert len(figs) == 2
+    for fig in figs:
+        for ax in fig.axes:
+            colours = {to_rgba(p.get_facecolor()) for p in ax.patches}
+            assert len(colours) == 13, len(colours)
