@@ -234,13 +234,14 @@ class CapsuleBatch:
     def evaluate(self) -> dict[str, Any]:
         """Reward, termination and info for the state after a step (or at reset).
 
-        Per step, cost = w_v c(ms_v) + w_l c(ms_l) + w_f mean((F / F_max)^2)
-        + w_s stroke_cost(max_i (s_i / l_i)^2) over the six strokes, with the comfort
-        cost c(ms) = phi(min(ms, a_max^2) / a_ref^2)
+        Per step, cost = w_v c(ms_v) + w_l c(ms_l) + w_f mean(min((F / F_max)^2, 1))
+        + w_s stroke_cost(max_i (s_i / l_i)^2) over the six strokes
+        + w_g stroke_cost(max_j (g_j / L_j)^2) over the magnet gap deviations (vertical and
+        lateral, over their limits), with the comfort cost c(ms) = phi(min(ms, a_max^2) / a_ref^2)
         (:meth:`~capsule_gym.envs.settings.RewardParams.comfort_of`,
         :meth:`~capsule_gym.envs.settings.RewardParams.stroke_cost`). Every term is at least 0
         and at most its bound, so
-        0 <= cost <= C_max = (w_v + w_l) c(a_max^2) + w_f + w_s
+        0 <= cost <= C_max = (w_v + w_l) c(a_max^2) + w_f + w_s + w_g
         (:attr:`~capsule_gym.envs.settings.RewardParams.cost_bound`). The reward is
         normalised by C_max: the ``offset`` formulation returns 1 - cost / C_max (in
         [0, 1]) and nothing on termination; the ``penalty`` formulation returns
