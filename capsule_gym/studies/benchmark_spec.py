@@ -11,6 +11,9 @@ from ..control.evaluate import EpisodeMetrics
 from ..control.registry import CONTROLLERS as REGISTRY
 from ..control.registry import NAMES
 
+#: the first of the benchmark's held-out irregularity seeds (seed k of a run is
+#: ``HELD_OUT_SEED0 + k``); the seeds that tune, train and validate controllers are chosen
+#: apart from them
 HELD_OUT_SEED0 = 900_000
 #: the controllers compared (:data:`capsule_gym.control.registry.CONTROLLERS`)
 CONTROLLERS: tuple[str, ...] = NAMES
@@ -95,6 +98,23 @@ CSV_COLUMNS: tuple[str, ...] = ("scenario", "controller", "design", "speed_kmh",
 
 @dataclass(frozen=True)
 class Row:
+    """One benchmark episode: the controller, design, speed and scenario it ran in, and
+    its metrics.
+
+    Attributes
+    ----------
+    controller : str
+        The controller's name (:data:`CONTROLLERS`).
+    design : str
+        The design (A, B, C).
+    speed_kmh : float
+        The speed (km/h).
+    m : EpisodeMetrics
+        The episode's metrics (SI).
+    scenario : str
+        The benchmark scenario's name.
+    """
+
     controller: str
     design: str
     speed_kmh: float
@@ -102,6 +122,14 @@ class Row:
     scenario: str = "paper"
 
     def as_csv(self) -> dict[str, Any]:
+        """The episode as one row of the benchmark's CSV.
+
+        Returns
+        -------
+        dict
+            Column (:data:`CSV_COLUMNS`) to value, the metrics in the CSV's units
+            (:data:`CSV_UNITS`: mm/s^2 for the accelerations).
+        """
         d = self.m.as_dict()
         return {"scenario": self.scenario, "controller": self.controller,
                 "design": self.design, "speed_kmh": self.speed_kmh, "seed": d["seed"],
