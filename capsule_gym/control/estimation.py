@@ -173,7 +173,23 @@ def guideway_shaping(spec: IrregularitySpec, direction: Direction, step_m: float
 
 def sense_matrices(cfg: ModelConfig, speed_kmh: float) -> tuple[np.ndarray, np.ndarray]:
     """(Cq, Ce): gaps (16 vertical, 8 lateral) and strokes (4, 2) = Cq q + Ce e, e the 32
-    guideway inputs (position-major z, dz/dt, y, dy/dt), from :func:`core.sense`."""
+    guideway inputs (position-major z, dz/dt, y, dy/dt), from :func:`core.sense`.
+
+    Parameters
+    ----------
+    cfg : ModelConfig
+        The vehicle model.
+    speed_kmh : float
+        The speed (km/h) of the parameter row (coil ripple off).
+
+    Returns
+    -------
+    cq : ndarray, shape (30, 15)
+        The sensors' (m) dependence on the 15 positions q (m, rad), rows in
+        :func:`core.sense`'s order: vertical gaps, lateral gaps, vertical and lateral strokes.
+    ce : ndarray, shape (30, 32)
+        Their dependence on the guideway inputs e.
+    """
     p = param_row(cfg, speed_kmh, coil_ripple=False)[None, :]
     gz, gy = np.zeros((1, 2 * core.NPOS)), np.zeros((1, core.NPOS))
     sv, sl = np.zeros((1, 4)), np.zeros((1, 2))

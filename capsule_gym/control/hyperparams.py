@@ -57,7 +57,28 @@ def load_hyperparams(algo: str, conf_file: str | Path | None = None) -> dict[str
 def load_hyperparams_with_id(algo: str, conf_file: str | Path | None = None
                              ) -> tuple[str, dict[str, Any]]:
     """(the file's env id, its entry) of an rl_zoo3 hyperparameter file; see
-    :func:`load_hyperparams`."""
+    :func:`load_hyperparams`.
+
+    Parameters
+    ----------
+    algo : str
+        The algorithm (``ppo``, ``sac``, ``td3``).
+    conf_file : str or Path, optional
+        The file; default ``configs/agents/<algo>.yml``.
+
+    Returns
+    -------
+    env_id : str
+        The file's one top-level key: the current env id or an older one.
+    hp : dict
+        Its entry; for an older id, ``env_kwargs.config`` carries that id's reward preset
+        under the file's own config (:func:`~capsule_gym.envs.versions.version_config`).
+
+    Raises
+    ------
+    ConfigError
+        A missing or malformed file, a tag not allowed, or not exactly one env id.
+    """
     algo_class(algo)
     path = Path(conf_file) if conf_file else config_dir() / "agents" / f"{algo}.yml"
     if not path.is_file():

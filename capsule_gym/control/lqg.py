@@ -75,8 +75,25 @@ def guideway_relative_map(model: KalmanModel, cfg: ModelConfig, speed_kmh: float
     lateral guideway offset at the 8 magnet positions read off the delay line
     (:func:`~capsule_gym.control.estimation.delay_line`'s G); e_z, e_y: a common vertical
     (lateral) shift of the bogies, the carbody and the delay line, which leaves every gap
-    and stroke, and so every force, unchanged."""
-    ns, nz = model.A.shape[0], model.n_plant
+    and stroke, and so every force, unchanged.
+
+    Parameters
+    ----------
+    model : KalmanModel
+        The filter's model (its state size and where its delay line sits).
+    cfg : ModelConfig
+        The vehicle model (the magnet positions).
+    speed_kmh : float
+        The design speed (km/h): the delay line's spacing.
+    control_hz : float
+        The control rate (Hz).
+
+    Returns
+    -------
+    ndarray, shape (ns, ns)
+        T, applied to the filter state before the gain.
+    """
+    ns = model.A.shape[0]
     _, g = delay_line(cfg, speed_kmh, control_hz)
     t = np.eye(ns)
     line = model.line
@@ -89,7 +106,6 @@ def guideway_relative_map(model: KalmanModel, cfg: ModelConfig, speed_kmh: float
         shift[list(dofs)] = 1.0
         shift[line.start + block.start:line.start + block.stop] = 1.0
         t -= np.outer(shift, mean_row)
-    assert nz <= ns
     return t
 
 

@@ -195,7 +195,23 @@ def load_env_params(overrides: Mapping[str, Any] | None = None) -> EnvParams:
 
 def reward_preset(name: str) -> dict[str, Any]:
     """The reward fields of preset ``name`` of ``configs/reward_presets.yaml``, to pass as
-    ``config={"env": {"reward": reward_preset(name)}}`` (e.g. ``ranking``)."""
+    ``config={"env": {"reward": reward_preset(name)}}`` (e.g. ``ranking``).
+
+    Parameters
+    ----------
+    name : str
+        A preset of ``configs/reward_presets.yaml`` (``v0``, ``ranking``).
+
+    Returns
+    -------
+    dict
+        The fields that replace ``configs/env.yaml``'s reward (empty: its own).
+
+    Raises
+    ------
+    ConfigError
+        If ``name`` is not a preset (one line naming the allowed values).
+    """
     presets = load_yaml(config_dir() / "reward_presets.yaml")
     if not isinstance(name, str) or name not in presets:
         raise ConfigError(f"reward preset: {name!r} is not allowed; allowed values: "

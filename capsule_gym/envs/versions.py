@@ -23,7 +23,26 @@ from .vector_env import CapsuleEDSVectorEnv
 def version_config(env_id: str, config: Any) -> Any:
     """``config`` (an env ``config`` argument: None, a mapping or a YAML path) with the
     reward preset of the older id ``env_id`` under its ``env.reward``: the fields the config
-    sets win. A config of another type is returned as is (the env refuses it in one line)."""
+    sets win. A config of another type is returned as is (the env refuses it in one line).
+
+    Parameters
+    ----------
+    env_id : str
+        An older env id (:data:`capsule_gym.OLD_ENV_IDS`).
+    config : None, mapping or path
+        The env's ``config`` argument.
+
+    Returns
+    -------
+    dict or object
+        The config with the preset under its reward (a mapping), or ``config`` unchanged if
+        it is of another type.
+
+    Raises
+    ------
+    ConfigError
+        If ``env_id`` is not an older id.
+    """
     if env_id not in OLD_ENV_IDS:
         raise ConfigError(f"env id: {env_id!r} is not an older id; allowed values: "
                           + ", ".join(OLD_ENV_IDS))
