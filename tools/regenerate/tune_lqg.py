@@ -12,18 +12,24 @@ A coarse, small search (2 cores shared; the numbers below are all of it):
   every corner of the tuning box (``TUNING_BOX``: secondary stiffness and damping, carbody
   mass, actuator bandwidth); of those, the one with the lowest worst-vehicle comfort cost on
   ``TUNING_VEHICLES`` (nonlinear simulation), no episode ended, wins;
-* ``robust_preview_lqg``: the robust LQG's weights with the preview (its stability is in
-  the stability report, ``python -m capsule_gym.studies.robustness stability``);
-* ``--only bias``: ``robust_lqg`` with sensor-bias states (priors: the 1-sigma of the
-  ``realistic`` variation's uniform bias ranges) and the guideway-relative gain, against the
-  variation itself: a grid of force, stroke and disturbance-force weights (``BIAS_FORCE`` x
-  ``BIAS_STROKE`` x ``BIAS_DISTURBANCE``), each stable at every corner of ``TUNING_BOX``,
-  run on the ``realistic`` tuning draws (``variation_seeds("tuning")``, 30 s) on ``paper``
-  and ``german-low``; the fewest episodes ended that the passive vehicle runs to the end,
-  then the lowest worst-draw comfort cost (vertical^2 + lateral^2) over the passive
-  vehicle's, the mean of the two guideways', wins; ``lqg`` keeps its weights and takes the
-  same bias states and guideway-relative gain if they score better on those draws than
-  without.
+* ``robust_preview_lqg``: the weights this robust search chose for ``robust_lqg``, with the
+  preview (its stability is in the stability report, ``python -m capsule_gym.studies.robustness
+  stability``); the bias step below does not change it;
+* bias (the last step of a full run; alone: ``--only bias``): ``robust_lqg`` with sensor-bias
+  states (priors: the 1-sigma of the ``realistic`` variation's uniform bias ranges) and the
+  guideway-relative gain, against the variation itself: a grid of force, stroke and
+  disturbance-force weights (``BIAS_FORCE`` x ``BIAS_STROKE`` x ``BIAS_DISTURBANCE``), each
+  stable at every corner of ``TUNING_BOX``, run on the ``realistic`` tuning draws
+  (``variation_seeds("tuning")``, 30 s) on ``paper`` and ``german-low``; the fewest episodes
+  ended that the passive vehicle runs to the end, then the lowest worst-draw comfort cost
+  (vertical^2 + lateral^2) over the passive vehicle's, the mean of the two guideways', wins;
+  ``lqg`` keeps its weights and takes the same bias states and guideway-relative gain if
+  they score better on those draws than without (else it is written without them).
+
+``--only nominal`` and ``--only robust`` rewrite ``lqg`` and ``robust_lqg`` without the bias
+states: run ``--only bias`` after them. Each step reads the other controllers' gains from
+``configs/controllers.yaml`` as the previous steps wrote them (with ``--dry-run``, as they
+were).
 
 Tuning runs: 600 km/h, ``paper``, coil ripple on, ``DURATION_S`` episodes, seeds ``SEEDS``
 (disjoint from the benchmark's held-out seeds 900000+ and the training seeds).
@@ -44,13 +50,15 @@ from typing import Any
 import numpy as np
 import yaml
 
-from capsule_gym.config import config_dir, load_yaml
+# tools/regenerate/tuning_draws.py: this script's folder is first on sys.path
+from tuning_draws import Runs, draw_runs, draw_summary, extra_ended, worst_ratio
+
+from capsule_gym.config import config_dir, from_dict, load_yaml
 from capsule_gym.control.controllers import LQRWeights, load_gains
 from capsule_gym.control.estimation import LQGWeights
 from capsule_gym.control.evaluate import EpisodeMetrics, run_episodes
 from capsule_gym.control.factory import make_controller
 from capsule_gym.envs.settings import make_settings
-from capsule_gym.envs.variation import variation_seeds
 from capsule_gym.io import write_atomic
 from capsule_gym.studies.robustness import (
     Vehicle,
@@ -77,8 +85,8 @@ TUNING_VEHICLES = (
 )
 BIAS_FORCE = (0.001, 0.003, 0.01, 0.03, 0.1)
 BIAS_STROKE = (30.0, 50.0, 100.0)
-#: without disturbance states no weight of this grid was stable at every corner (growth
-#: +0.1 to +180 1/s: docs/experiments.md, 2026-12-18)
+#: without disturbance states no weight of this grid was stable at every corner
+#: (docs/experiments.md, 2026-12-18)
 BIAS_DISTURBANCE = (1.0,)
 BIAS_VARIATION = "realistic"
 BIAS_GUIDEWAYS = ("paper", "german-low")
@@ -90,7 +98,8 @@ HEADER = {
     "robust_lqr": "# robust_lqr: best worst tuning vehicle, stable at every corner (tune_lqg.py)",
     "robust_lqg": "# robust_lqg: bias states, guideway-relative gain, realistic draws "
                   "(tune_lqg.py --only bias)",
-    "robust_preview_lqg": "# robust_preview_lqg: robust_lqg's weights, with preview (tune_lqg.py)",
+    "robust_preview_lqg": "# robust_preview_lqg: the robust search's weights, no bias states, "
+                          "with preview (tune_lqg.py)",
     # not a key: the origin of the *_bias_m(_s2) priors (bias_priors)
     "*_bias": "# *_bias: realistic's sensor-bias ranges (variation.yaml) as 1-sigma, "
               "(hi - lo) / sqrt 12",
@@ -134,6 +143,19 @@ def _entry(w: LQRWeights | LQGWeights, rms: tuple[float, float]) -> dict[str, An
 
 
 def tune_nominal(design: str) -> dict[str, Any]:
+    """The ``lqg`` and ``preview_lqg`` entries of ``design`` (module docstring).
+
+    Parameters
+    ----------
+    design : str
+        The design (A, B, C); its ``lqr`` / ``preview_lqr`` weights are read from
+        ``configs/controllers.yaml``.
+
+    Returns
+    -------
+    dict
+        Controller name to its ``configs/controllers.yaml`` entry.
+    """
     g = load_gains(design)
     out: dict[str, Any] = {}
     for name, base, obs in (("lqg", g.lqr, "sensors"),
@@ -169,6 +191,22 @@ def _corner_growth(name: str, nominal: Any, g: Any, w: LQRWeights | LQGWeights,
 
 
 def tune_robust(design: str, noise: float) -> dict[str, Any]:
+    """The ``robust_lqr``, ``robust_lqg`` and ``robust_preview_lqg`` entries of ``design``
+    (module docstring); a controller none of whose candidates is stable at every corner of
+    ``TUNING_BOX`` is left out.
+
+    Parameters
+    ----------
+    design : str
+        The design (A, B, C).
+    noise : float
+        The filter's model noise (m/s^2), the nominal LQG's.
+
+    Returns
+    -------
+    dict
+        Controller name to its ``configs/controllers.yaml`` entry.
+    """
     nominal = make_settings(design=design, speed_kmh=SPEED)
     corners = _corners(design)
     g = load_gains(design)
@@ -214,62 +252,48 @@ def bias_priors() -> dict[str, float]:
     return out
 
 
-def _draw_runs(design: str, name: str, w: LQGWeights | None) -> dict[str, list[EpisodeMetrics]]:
+def _draw_runs(design: str, name: str, w: LQGWeights | None) -> Runs:
     """The tuning draws' episodes of ``name`` with weights ``w`` (None: passive)."""
-    out = {}
-    for irr in BIAS_GUIDEWAYS:
-        kw = {"design": design, "speed_kmh": SPEED, "irregularity": irr,
-              "observation": "sensors"}
-        vkw = {**kw, "variation": BIAS_VARIATION}
-        if w is None:
-            def act(o: np.ndarray) -> np.ndarray:
-                return np.zeros((o.shape[0], 6), dtype=np.float32)
-            out[irr] = run_episodes(act, variation_seeds("tuning"), vkw)
-        else:
-            ctl = make_controller(name, make_settings(**kw),
-                                  dataclasses.replace(load_gains(design), **{name: w}))
-            out[irr] = run_episodes(ctl.act, variation_seeds("tuning"), vkw, reset=ctl.reset)
-    return out
+    if w is None:
+        return draw_runs(design, BIAS_GUIDEWAYS, BIAS_VARIATION, SPEED, None)
+    gains = dataclasses.replace(load_gains(design), **{name: w})
+    return draw_runs(design, BIAS_GUIDEWAYS, BIAS_VARIATION, SPEED,
+                     lambda st: make_controller(name, st, gains))
 
 
-def _draw_score(runs: dict[str, list[EpisodeMetrics]], ref: dict[str, list[EpisodeMetrics]]
-                ) -> tuple[int, float]:
+def _draw_score(runs: Runs, ref: Runs) -> tuple[int, float]:
     """(episodes ended that the passive vehicle runs to the end, the worst draw's comfort
-    cost over the passive vehicle's, the mean of the guideways')."""
-    extra, ratios = 0, []
-    for irr, ms in runs.items():
-        ended = {m.seed for m in ref[irr] if m.terminated}
-        extra += sum(m.terminated and m.seed not in ended for m in ms)
-
-        def worst(xs: list[EpisodeMetrics]) -> float:
-            return max((m.rms_acc_vertical ** 2 + m.rms_acc_lateral ** 2 for m in xs
-                        if not m.terminated), default=float("inf"))
-        ratios.append(worst(ms) / worst(ref[irr]))
-    return extra, float(np.mean(ratios))
+    cost over the passive vehicle's, the mean of the guideways':
+    :func:`tuning_draws.worst_ratio`)."""
+    return extra_ended(runs, ref), worst_ratio(
+        runs, ref, lambda m: m.rms_acc_vertical ** 2 + m.rms_acc_lateral ** 2)
 
 
-def _draw_summary(runs: dict[str, list[EpisodeMetrics]]) -> str:
-    parts = []
-    for irr, ms in runs.items():
-        ran = [m for m in ms if not m.terminated]
-        if not ran:
-            parts.append(f"{irr}: all {len(ms)} ended")
-            continue
-        v = [m.rms_acc_vertical * 1e3 for m in ran]
-        lat = [m.rms_acc_lateral * 1e3 for m in ran]
-        parts.append(f"{irr}: ended {len(ms) - len(ran)}, mean {np.mean(v):.2f} / "
-                     f"{np.mean(lat):.2f}, worst {max(v):.2f} / {max(lat):.2f}")
-    return "; ".join(parts)
+def tune_bias(design: str, noise: float, lqg: dict[str, Any] | None = None) -> dict[str, Any]:
+    """The ``robust_lqg`` entry with sensor-bias states, and the ``lqg`` entry with or
+    without them (module docstring).
 
+    Parameters
+    ----------
+    design : str
+        The design (A, B, C).
+    noise : float
+        The filter's model noise (m/s^2), the nominal LQG's.
+    lqg : dict, optional
+        The nominal LQG's entry as tuned (``configs/controllers.yaml``'s form); default:
+        the file's.
 
-def tune_bias(design: str, noise: float) -> dict[str, Any]:
-    """The ``robust_lqg`` entry with sensor-bias states (module docstring)."""
+    Returns
+    -------
+    dict
+        Controller name to its entry (empty if no candidate is stable at every corner).
+    """
     name = "robust_lqg"
     nominal = make_settings(design=design, speed_kmh=SPEED)
     corners = _corners(design)
     g = load_gains(design)
     ref = _draw_runs(design, name, None)
-    _say(f"{design} passive: {_draw_summary(ref)}")
+    _say(f"{design} passive: {draw_summary(ref)}")
     best: tuple[tuple[int, float], LQGWeights, dict[str, list[EpisodeMetrics]]] | None = None
     for fw, sw, dist in itertools.product(BIAS_FORCE, BIAS_STROKE, BIAS_DISTURBANCE):
         w = LQGWeights(fw, sw, model_acc_noise_m_s2=noise, disturbance_force_N=dist,
@@ -283,7 +307,7 @@ def tune_bias(design: str, noise: float) -> dict[str, Any]:
         sc = _draw_score(runs, ref)
         _say(f"{design} {name} force {fw:g} stroke {sw:g} disturbance {dist:g}: {sc[0]} ended "
              f"beyond passive, score {sc[1]:.3f} (growth {growth:+.4f} 1/s); "
-             f"{_draw_summary(runs)}")
+             f"{draw_summary(runs)}")
         if best is None or sc < best[0]:
             best = (sc, w, runs)
     if best is None:
@@ -291,16 +315,20 @@ def tune_bias(design: str, noise: float) -> dict[str, Any]:
         return {}
     _, w, runs = best
     paper = [m for m in runs["paper"] if not m.terminated]
-    d = _entry(w, (max(m.rms_acc_vertical for m in paper),
-                   max(m.rms_acc_lateral for m in paper)))
+    # the record: the worst paper draw that ran (NaN if none ran: none to record)
+    d = _entry(w, (max((m.rms_acc_vertical for m in paper), default=float("nan")),
+                   max((m.rms_acc_lateral for m in paper), default=float("nan"))))
     rms = d.pop("tuned_rms_mm_s2")
     d.update(guideway_relative=True, **bias_priors(), tuned_rms_mm_s2=rms)
     out: dict[str, Any] = {name: d}
     # the nominal LQG: its weights, with and without the bias states and relative gain
-    if g.lqg is not None:
+    if lqg is None and g.lqg is not None:
+        lqg = load_yaml(Path(config_dir()) / "controllers.yaml")[design]["lqg"]
+    if lqg is not None:
         off = {"guideway_relative": False, "accelerometer_bias_m_s2": 0.0, "gap_bias_m": 0.0,
                "stroke_bias_m": 0.0}
-        plain = dataclasses.replace(g.lqg, **off)
+        plain = dataclasses.replace(from_dict(LQGWeights, lqg, f"controllers.{design}.lqg"),
+                                    **off)
         with_bias = dataclasses.replace(plain, guideway_relative=True, **bias_priors())
         scores = {}
         for label, lw in (("without", plain), ("with", with_bias)):
@@ -308,17 +336,18 @@ def tune_bias(design: str, noise: float) -> dict[str, Any]:
             scores[label] = _draw_score(lruns, ref)
             _say(f"{design} lqg {label} bias states and relative gain: {scores[label][0]} "
                  f"ended beyond passive, score {scores[label][1]:.3f}; "
-                 f"{_draw_summary(lruns)}")
-        if scores["with"] < scores["without"]:
-            entry = {k: v for k, v in
-                     load_yaml(Path(config_dir()) / "controllers.yaml")[design]["lqg"].items()
-                     if k not in off}
-            entry.pop("tuned_rms_mm_s2", None)
-            # its record: the nominal comfort, measured as tune_nominal measures it
-            nom = _score("lqg", design, "sensors", with_bias, (Vehicle("nominal"),))
-            entry.update(guideway_relative=True, **bias_priors(),
-                         tuned_rms_mm_s2=[round(nom[1] * 1e3, 4), round(nom[2] * 1e3, 4)])
-            out["lqg"] = entry
+                 f"{draw_summary(lruns)}")
+        # the entry with the bias keys if they score better, else without them (a former
+        # bias run's keys are dropped); its record: the nominal comfort, measured as
+        # tune_nominal measures it
+        biased = scores["with"] < scores["without"]
+        entry = {k: v for k, v in lqg.items() if k not in off and k != "tuned_rms_mm_s2"}
+        nom = _score("lqg", design, "sensors", with_bias if biased else plain,
+                     (Vehicle("nominal"),))
+        if biased:
+            entry.update(guideway_relative=True, **bias_priors())
+        entry["tuned_rms_mm_s2"] = [round(nom[1] * 1e3, 4), round(nom[2] * 1e3, 4)]
+        out["lqg"] = entry
     return out
 
 
@@ -331,22 +360,21 @@ def main(argv: list[str] | None = None) -> int:
     path = Path(config_dir()) / "controllers.yaml"
     text = path.read_text()
     data = load_yaml(path)
+    # the steps of a full run, in order: the header's lines describe what all of them write
+    steps = [args.only] if args.only else ["nominal", "robust", "bias"]
     for d in args.designs.split(","):
-        if args.only == "bias":
-            noise = data[d].get("lqg", {}).get("model_acc_noise_m_s2", 1e-4)
-            data[d].update(tune_bias(d, float(noise)))
+        for step in steps:
+            noise = float(data[d].get("lqg", {}).get("model_acc_noise_m_s2", 1e-4))
+            if step == "nominal":
+                data[d].update(tune_nominal(d))
+            elif step == "robust":
+                data[d].update(tune_robust(d, noise))
+            else:
+                data[d].update(tune_bias(d, noise, data[d].get("lqg")))
             if not args.dry_run:
                 _write(path, text, data)
-            continue
-        if args.only != "robust":
-            data[d].update(tune_nominal(d))
-            if not args.dry_run:
-                _write(path, text, data)
-        if args.only != "nominal":
-            noise = data[d].get("lqg", {}).get("model_acc_noise_m_s2", 1e-4)
-            data[d].update(tune_robust(d, float(noise)))
-        if not args.dry_run:
-            _write(path, text, data)
+    if args.only in ("nominal", "robust"):
+        _say("lqg and robust_lqg were written without the bias states: run --only bias")
     print(yaml.safe_dump(data, sort_keys=False))
     return 0
 
