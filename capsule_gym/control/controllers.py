@@ -440,6 +440,27 @@ def _lqr_problem(settings: EnvSettings, speed_kmh: float, weights: LQRWeights
     return ad, bd, q * dt, r_mat * dt, n_mat * dt, ed
 
 
+def _dare(ad: np.ndarray, bd: np.ndarray, q: np.ndarray, r_mat: np.ndarray,
+          n_mat: np.ndarray) -> np.ndarray:
+    """The stabilising solution of the discrete Riccati equation of the LQR problem.
+
+    scipy's balancing can leave the QZ reordering too far from Schur form (a slow actuator
+    lag, e.g. 4 Hz, beside the fast EDS modes); the unbalanced pencil solves the same
+    equation. Neither succeeding is reported as a one-line :class:`ConfigError`.
+    """
+    try:
+        return np.asarray(solve_discrete_are(ad, bd, q, r_mat, s=n_mat))
+    except (ValueError, np.linalg.LinAlgError):
+        pass
+    try:
+        return np.asarray(solve_discrete_are(ad, bd, q, r_mat, s=n_mat, balanced=False))
+    except (ValueError, np.linalg.LinAlgError) as e:
+        raise ConfigError(f"lqr: the Riccati equation of these settings has no solution "
+                          f"scipy can find ({e}); allowed: settings whose linear model is "
+                          "stabilisable, e.g. the actuator's bandwidth_hz of configs/env.yaml"
+                          ) from None
+
+
 def lqr_gain(settings: EnvSettings, speed_kmh: float, weights: LQRWeights) -> np.ndarray:
     """K (6 x 30, or 6 x 36 with the actuator lag) minimising a quadratic comfort cost plus
     ``weights`` at ``speed_kmh``.
@@ -450,7 +471,7 @@ def lqr_gain(settings: EnvSettings, speed_kmh: float, weights: LQRWeights) -> np
     term N = C' D enters the Riccati equation) and the strokes s = S x.
     """
     ad, bd, q, r_mat, n_mat, _ = _lqr_problem(settings, speed_kmh, weights)
-    p = solve_discrete_are(ad, bd, q, r_mat, s=n_mat)
+    p = _dare(ad, bd, q, r_mat, n_mat)
     return np.linalg.solve(r_mat + bd.T @ p @ bd, bd.T @ p @ ad + n_mat.T)
 
 
@@ -486,7 +507,7 @@ def preview_lqr_gain(settings: EnvSettings, speed_kmh: float, weights: LQRWeight
     # not controllable, Pxx is the plain LQR's, and the xw block solves
     # Pxw = Ac' (Pxx F + Pxw S), Ac = Ad - Bd Kx; S is nilpotent (S^n = 0), so n sweeps of
     # this recursion from 0 give it exactly (QZ-based solvers fail on the singular S).
-    pxx = solve_discrete_are(ad, bd, q, r_mat, s=n_mat)
+    pxx = _dare(ad, bd, q, r_mat, n_mat)
     m = r_mat + bd.T @ pxx @ bd
     kx = np.linalg.solve(m, bd.T @ pxx @ ad + n_mat.T)
     ac_t = (ad - bd @ kx).T

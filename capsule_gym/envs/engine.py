@@ -420,7 +420,6 @@ class CapsuleBatch:
             scaled = slice(st["q"].start, st["carbody_acc"].stop)
             obs[:, scaled] *= self.obs_inv_scale
         else:
-            sen = self.settings.env.sensors
             a5 = acc[:, CARBODY_IDX]
             vert = []
             for b in range(2):

@@ -166,6 +166,7 @@ def report(tables: Mapping[str, Table] | Table, rows: Sequence[Row], seeds: Sequ
     if tables and isinstance(next(iter(tables)), tuple):
         tables = {"paper": cast(Table, tables)}
     by_scenario = cast(Mapping[str, Table], tables)
+    ran = {r.controller for r in rows}
     lines = [
         "# capsule-gym benchmark: passive against active secondary suspension", "",
         f"- held-out irregularity seeds: {list(seeds)} (vehicle-draw scenarios: their own, "
@@ -177,11 +178,12 @@ def report(tables: Mapping[str, Table] | Table, rows: Sequence[Row], seeds: Sequ
         "weighted RMS; Wz = Sperling ride index; stroke use = max |stroke| / limit; "
         "RMS change vs passive: negative = lower than passive (-90 % = a tenth of it)",
         "- observations: " + ", ".join(f"{c.name} `{c.observation}`" for c in REGISTRY
-                                       if c.observation is not None)
+                                       if c.observation is not None and c.name in ran)
         + " (`sensors`: what a vehicle measures), policies as trained (see the meta.json "
         "of policies/<design>/, <design>_preview/, <design>_sensors/ and "
         "<design>_sensors_preview/)",
-        "- robust_*: weights tuned against vehicle variation (configs/controllers.yaml)",
+        *(["- robust_*: weights tuned against vehicle variation (configs/controllers.yaml)"]
+          if any(c.startswith("robust_") for c in ran) else []),
         "- (oracle): the controller reads the simulator's full state, which no vehicle has",
         f"- {len(rows)} episodes in {wall:.0f} s wall time, in {processes} "
         f"process{'es' if processes > 1 else ''}",

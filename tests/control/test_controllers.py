@@ -434,3 +434,18 @@ def test_sensors_accelerometers_equal_the_point_kinematics(observation: str) -> 
         np.testing.assert_allclose(got, want, rtol=1e-4, atol=1e-6 * np.abs(want).max())
     else:
         np.testing.assert_array_equal(of, os_)
+
+
+def test_lqr_designs_for_a_slow_actuator() -> None:
+    """A 4 Hz actuator lag beside the fast EDS modes made scipy's balanced QZ reordering fail
+    (a raw ValueError from inside scipy); the LQR and the preview LQR are designed, and the
+    closed loop they give is stable (every eigenvalue of Ad - Bd K inside the unit circle)."""
+    from capsule_gym.control.controllers import _lqr_problem, lqr_gain, preview_lqr_gain
+
+    st = make_settings(design="A", config={"env": {"actuator": {"bandwidth_hz": 4.0}}})
+    w = load_gains("A").lqr
+    k = lqr_gain(st, 600.0, w)
+    ad, bd, *_ = _lqr_problem(st, 600.0, w)
+    assert np.abs(np.linalg.eigvals(ad - bd @ k)).max() < 1.0
+    kx, kw, _ = preview_lqr_gain(st, 600.0, w)
+    assert np.allclose(kx, k) and np.isfinite(kw).all()

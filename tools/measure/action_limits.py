@@ -1,7 +1,8 @@
 """Could a limit on the action keep SB3's library defaults from ending episodes? The
 forces the controllers use against the forces that end episodes.
 
-``python tools/measure/action_limits.py [--design A] [--out results/library_defaults/action_limits.json]``
+``python tools/measure/action_limits.py [--design A]
+[--out results/library_defaults/action_limits.json]``
 
 Two measurements on design A at 600 km/h (seed 11, coil ripple off, 10 s, the env's
 defaults otherwise), written to ``--out`` (JSON) and printed as a table:

@@ -7,8 +7,8 @@ The controller (a registry entry that reads ``sensors``) plus, on every actuator
 of :mod:`magnet_gap_limit` (``F = c d/dt`` of the mean gap of the actuator's bogie side, on
 the gap sensors), weighted by ``w = clip((r - t) / (1 - t), 0, 1)``, ``r`` the largest gap
 over its limit (``env.limits.magnet_*_m``), for a threshold ``t`` > 0: it acts only as a gap
-nears its limit, so that it costs no comfort elsewhere (``t = 0``: ``w = 1``, always on). For each gain ``c`` (N s/m) and
-threshold of :data:`GUARDS`, it runs the variation's draws ``--seeds``
+nears its limit, so that it costs no comfort elsewhere (``t = 0``: ``w = 1``, always on).
+For each gain ``c`` (N s/m) and threshold of :data:`GUARDS`, it runs the draws ``--seeds``
 (``configs/variation.yaml``; ``tuning`` by default, not the benchmark's held-out draws) at
 600 km/h with variation ``realistic`` on ``german-low`` and ``paper``, and writes per design
 and guideway the episodes ended (and which draws), the mean and the worst-draw RMS of those
