@@ -7,6 +7,7 @@ line naming the field (as a dotted path) and what is allowed.
 
 from __future__ import annotations
 
+import copy
 import dataclasses
 import math
 import os
@@ -74,14 +75,28 @@ def redact_url(text: str) -> str:
     return _URL_PASSWORD.sub(lambda m: f"{m.group('head')}***@", str(text))
 
 
+#: libyaml's parser where PyYAML was built with it (the same safe constructor: the same
+#: values, no code run), else PyYAML's pure-Python one
+_SAFE_LOADER: Any = getattr(yaml, "CSafeLoader", yaml.SafeLoader)
+#: parsed files by (path, mtime, size): every env and controller reads the same few files
+_PARSED: dict[tuple[str, int, int], Any] = {}
+
+
 def load_yaml(path: str | os.PathLike[str]) -> dict[str, Any]:
-    """Read a YAML mapping, turning parse errors into a one-line :class:`ConfigError`."""
+    """Read a YAML mapping, turning parse errors into a one-line :class:`ConfigError`.
+
+    Each file is parsed once while it is unchanged (its path, modification time and size);
+    every call returns its own copy, so a caller may change what it gets."""
     p = Path(path)
     if not p.is_file():
         raise ConfigError(f"config file not found: {p}")
+    st = p.stat()
+    key = (str(p.resolve()), st.st_mtime_ns, st.st_size)
+    if key in _PARSED:
+        return copy.deepcopy(_PARSED[key])
     try:
         with p.open() as fh:
-            data = yaml.safe_load(fh)
+            data = yaml.load(fh, Loader=_SAFE_LOADER)  # noqa: S506 (a safe loader)
     except yaml.YAMLError as exc:
         mark = getattr(exc, "problem_mark", None)
         where = f" at line {mark.line + 1}" if mark is not None else ""
@@ -90,7 +105,8 @@ def load_yaml(path: str | os.PathLike[str]) -> dict[str, Any]:
         return {}
     if not isinstance(data, dict):
         raise ConfigError(f"{p}: top level must be a mapping, got {type(data).__name__}")
-    return data
+    _PARSED[key] = data
+    return copy.deepcopy(data)
 
 
 def merge(base: Mapping[str, Any], override: Mapping[str, Any] | None) -> dict[str, Any]:

@@ -3,6 +3,7 @@ before any work; numpy scalars accepted; episode length exact; the work bounded.
 
 from __future__ import annotations
 
+from pathlib import Path
 from typing import Any
 
 import gymnasium as gym
@@ -200,3 +201,21 @@ def test_no_dataclass_default_contradicts_the_shipped_yaml() -> None:
             assert got == data[f.name], (where, f.name, f.default, data[f.name])
             checked += 1
     assert checked >= 6  # the skyhook's highpass_hz and cancel_passive in each design
+
+
+def test_load_yaml_parses_a_file_once_and_hands_out_copies(tmp_path: Path) -> None:
+    """A file is read again when it changes, every caller gets its own copy (a caller that
+    edits what it got does not change the next caller's), and bad YAML is one line."""
+    import time
+
+    f = tmp_path / "x.yaml"
+    f.write_text("a: {b: 1.0e-3, c: [1, 2]}\n")
+    first = load_yaml(f)
+    first["a"]["c"].append(3)
+    assert load_yaml(f) == {"a": {"b": 0.001, "c": [1, 2]}}
+    time.sleep(0.01)
+    f.write_text("a: {b: 2, c: []}\n")  # another content (and mtime)
+    assert load_yaml(f) == {"a": {"b": 2, "c": []}}
+    f.write_text("a: [1, 2\n")
+    with pytest.raises(ConfigError, match=r"x.yaml: malformed YAML at line \d+$"):
+        load_yaml(f)
