@@ -45,6 +45,21 @@ def _adversaries(n_steps: int, hz: float) -> list[tuple[str, str, np.ndarray, np
     return out
 
 
+def _adversary_actions(advs: list[tuple[str, str, np.ndarray, np.ndarray]], k: int,
+                       rate: np.ndarray) -> np.ndarray:
+    """Step ``k``'s actions (1 + len(advs), 6): row 0 passive, then each adversary, the
+    pumping ones from the last step's stroke change ``rate``."""
+    a = np.zeros((1 + len(advs), 6))
+    for i, (_, kind, vec, ramp) in enumerate(advs, start=1):
+        if kind == "ramp":
+            a[i] = vec * ramp[k]
+        elif kind == "bias":
+            a[i] = vec
+        else:  # the pattern's stroke rate, projected: push along it
+            a[i] = vec * (np.sign(vec @ rate[i]) if k > 1 else 1.0)
+    return a
+
+
 def _run(design: str, speed: float, duration: float, formulation: str = "offset"
          ) -> tuple[list[str], np.ndarray, np.ndarray, np.ndarray, list[np.ndarray], int]:
     """Passive (row 0) and every adversary on the same guideway; returns names, returns,
@@ -63,15 +78,7 @@ def _run(design: str, speed: float, duration: float, formulation: str = "offset"
     per_step: list[np.ndarray] = []
     strokes = [np.zeros((n, 6)), np.zeros((n, 6))]
     for k in range(steps):
-        a = np.zeros((n, 6))
-        rate = strokes[-1] - strokes[-2]
-        for i, (_, kind, vec, ramp) in enumerate(advs, start=1):
-            if kind == "ramp":
-                a[i] = vec * ramp[k]
-            elif kind == "bias":
-                a[i] = vec
-            else:  # the pattern's stroke rate, projected: push along it
-                a[i] = vec * (np.sign(vec @ rate[i]) if k > 1 else 1.0)
+        a = _adversary_actions(advs, k, strokes[-1] - strokes[-2])
         _, r, te, tr, info = venv.step(a.astype(np.float32))
         strokes = [strokes[-1], np.asarray(info["secondary_stroke_m"]).copy()]
         per_step.append(np.where(alive, r, np.nan))

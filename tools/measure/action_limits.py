@@ -38,7 +38,7 @@ import numpy as np  # noqa: E402
 ROOT = Path(__file__).resolve().parents[2]
 sys.path.insert(0, str(ROOT / "tests" / "envs"))
 
-from test_task import _adversaries  # noqa: E402
+from test_task import _adversaries, _adversary_actions  # noqa: E402
 
 from capsule_gym.envs.settings import force_limits_N  # noqa: E402
 from capsule_gym.envs.vector_env import CapsuleEDSVectorEnv  # noqa: E402
@@ -66,15 +66,7 @@ def adversaries(design: str, slew_kN_s: float | None, fmax_kN: float | None,
     strokes = [np.zeros((n, 6)), np.zeros((n, 6))]
     ended: dict[int, tuple[float, str]] = {}
     for k in range(venv.batch.steps_per_episode):
-        a = np.zeros((n, 6))
-        rate = strokes[-1] - strokes[-2]
-        for i, (_, kind, vec, ramp) in enumerate(advs, start=1):
-            if kind == "ramp":
-                a[i] = vec * ramp[k]
-            elif kind == "bias":
-                a[i] = vec
-            else:
-                a[i] = vec * (np.sign(vec @ rate[i]) if k > 1 else 1.0)
+        a = _adversary_actions(advs, k, strokes[-1] - strokes[-2])
         cmd = cmd + np.clip(a - cmd, -step_max, step_max)
         _, _, te, tr, info = venv.step(cmd.astype(np.float32))
         strokes = [strokes[-1], np.asarray(info["secondary_stroke_m"]).copy()]
