@@ -6,10 +6,10 @@ points_per_ripple_period: 16  # RK4 steps per ripple period tau_l / v (Eq. 3): 0
 ripple_integration: smooth  # "smooth": ripple-averaged RK4 plus its particular solution; "resolved" (docs/parameters.md)
 max_step_s: 0.001           # RK4 step cap with ripple off: the fastest body mode is below 10 Hz (see `capsule-gym modes`)
 output_hz: 100.0            # sample rate of recorded histories (and the environment's default control rate)
-profile_dx_m: 0.1           # irregularity sampling step; cubic Hermite in between (shortest FRA wavelength 1.524 m -> 15 points per wavelength)
+profile_dx_m: 0.1           # irregularity sampling step: 15 points per shortest FRA wavelength (docs/parameters.md)
 irregularity_fade_in_m: 50.0  # raised-cosine fade-in: the capsule runs onto the irregularity from rest (docs/parameters.md)
 speed_kmh_max: 1000.0       # the fits' validity: the system targets 1000 km/h (Introduction)
-# Work bounds: each run or episode states its cost before any allocation; beyond these a one-line error names the field (raise them here for a bigger machine)
+# Work bounds, checked before any allocation (docs/parameters.md):
 max_substeps_per_interval: 100000  # ~600x the default's worst case (165); catches absurd rates and steps (docs/parameters.md)
 max_substeps_per_run: 200000000    # ~400x a default 30 s episode (~5e5 substeps)
 max_track_samples: 5000000         # 160 MB per vehicle: 30 min at 1000 km/h; catches duration_s 1e9

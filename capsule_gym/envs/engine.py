@@ -106,6 +106,7 @@ class CapsuleBatch:
         self._draw_arrays = {k: np.array([np.asarray(v, dtype=np.float64)] * n)
                              for k, v in self.nominal.as_dict().items()}
         self._draw_snapshot: dict[str, np.ndarray] | None = None
+        self._noise_groups = self._noise_layout()
         # a placeholder vehicle fills every slot until its first reset; the guideway arrays
         # are sized for the longest episode track (the top speed)
         slot, capacity = placeholder_slot(cfg, settings.speed_kmh, self.interval,
@@ -371,13 +372,11 @@ class CapsuleBatch:
         """Length of this batch's observation vector."""
         return observation_size(self.settings.observation)
 
-    def _sensor_noise(self) -> dict[str, np.ndarray]:
-        """This step's standard normal draws of every noisy sensor, (n, k) per group: each
-        vehicle draws from its own stream, once per step, the groups in the order
-        accelerometers, gaps, strokes (``sensors`` modes, when a noise level or the
-        variation is on), then the preview's vertical and lateral points (preview modes,
-        when the gap noise or the variation is on). One call per vehicle gives the numbers
-        one call per group gives (a Generator fills an array from its stream in order)."""
+    def _noise_layout(self) -> list[tuple[str, int]]:
+        """The noisy sensor groups of this batch and their widths, in the order each
+        vehicle draws them: accelerometers, gaps, strokes (``sensors`` modes, when a noise
+        level or the variation is on), then the preview's vertical and lateral points
+        (preview modes, when the gap noise or the variation is on)."""
         sen = self.settings.env.sensors
         st = self.structure
 
@@ -393,6 +392,14 @@ class CapsuleBatch:
         if self.preview and (self.varied or sen.gap_noise_m):
             groups += [("preview_vertical", size("preview_vertical")),
                        ("preview_lateral", size("preview_lateral"))]
+        return groups
+
+    def _sensor_noise(self) -> dict[str, np.ndarray]:
+        """This step's standard normal draws of every noisy sensor group
+        (:meth:`_noise_layout`), (n, k) each: each vehicle draws from its own stream, once
+        per step. One call per vehicle gives the numbers one call per group gives (a
+        Generator fills an array from its stream in order)."""
+        groups = self._noise_groups
         if not groups:
             return {}
         z = np.stack([r.standard_normal(sum(k for _, k in groups)) for r in self.rngs])

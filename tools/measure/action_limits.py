@@ -13,8 +13,9 @@ defaults otherwise), written to ``--out`` (JSON) and printed as a table:
 * **what ends an episode**: the adversaries of ``tests/envs/test_task.py`` (constant
   full-scale biases, 4 s ramps and stroke pumping on every actuator pattern) run through a
   rate limit (the action a force target that the command follows at at most R kN/s:
-  ``library_defaults.SlewLimit``'s rule) for several R, and with a smaller force limit
-  (``actuator.*_force_max_kN``) for several F_max: which of them end their episode, when.
+  ``library_defaults.slew_step``, the rule of its ``SlewLimit``) for several R, and with a
+  smaller force limit (``actuator.*_force_max_kN``) for several F_max: which of them end
+  their episode, when.
 
 A limit that kept the defaults' exploration and their bound-seeking actors from ending
 episodes, while the task kept its controllers, would have to stop the adversaries at a
@@ -37,10 +38,11 @@ import numpy as np  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[2]
 sys.path.insert(0, str(ROOT / "tests" / "envs"))
+sys.path.insert(0, str(Path(__file__).resolve().parent))
 
+from library_defaults import slew_step  # noqa: E402
 from test_task import _adversaries, _adversary_actions  # noqa: E402
 
-from capsule_gym.envs.settings import force_limits_N  # noqa: E402
 from capsule_gym.envs.vector_env import CapsuleEDSVectorEnv  # noqa: E402
 
 SLEWS_KN_S = (None, 10.0, 2.5, 1.0)
@@ -60,8 +62,7 @@ def adversaries(design: str, slew_kN_s: float | None, fmax_kN: float | None,
                                duration_s=duration_s, coil_ripple=False, config=cfg)
     venv.reset(seed=[11] * n)
     hz = venv.settings.control_hz
-    step_max = (np.full(6, 2.0) if slew_kN_s is None else
-                slew_kN_s * 1e3 / hz / force_limits_N(venv.settings.env))
+    step_max = np.full(6, 2.0) if slew_kN_s is None else slew_step(slew_kN_s, venv.settings)
     cmd = np.zeros((n, 6))
     strokes = [np.zeros((n, 6)), np.zeros((n, 6))]
     ended: dict[int, tuple[float, str]] = {}

@@ -39,6 +39,15 @@ from capsule_gym.studies.benchmark import HELD_OUT_SEED0  # noqa: E402
 ALGOS = ("sac", "td3", "ppo", "a2c", "ddpg")
 
 
+def slew_step(rate_kN_s: float, settings: Any) -> np.ndarray:
+    """The largest change per control interval of each actuator's normalised command at
+    ``rate_kN_s`` (kN/s): ``rate * dt / F_max``, F_max of
+    :func:`~capsule_gym.envs.settings.force_limits_N`."""
+    from capsule_gym.envs.settings import force_limits_N
+
+    return np.asarray(rate_kN_s * 1e3 / settings.control_hz / force_limits_N(settings.env))
+
+
 class SlewLimit(gym.Wrapper):  # type: ignore[type-arg]
     """The action as a force target, followed at a limited rate: each step the normalised
     command moves toward the action by at most ``rate_kN_s * dt / F_max`` (each actuator's
@@ -46,10 +55,7 @@ class SlewLimit(gym.Wrapper):  # type: ignore[type-arg]
 
     def __init__(self, env: gym.Env, rate_kN_s: float) -> None:  # type: ignore[type-arg]
         super().__init__(env)
-        from capsule_gym.envs.settings import force_limits_N
-
-        st = env.unwrapped.settings  # type: ignore[attr-defined]
-        self.step_max = rate_kN_s * 1e3 / st.control_hz / force_limits_N(st.env)
+        self.step_max = slew_step(rate_kN_s, env.unwrapped.settings)  # type: ignore[attr-defined]
         self.cmd = np.zeros_like(self.step_max)
 
     def reset(self, **kw: Any) -> Any:
