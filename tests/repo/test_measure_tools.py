@@ -160,3 +160,28 @@ def test_sensor_policy_evaluation_runs_the_recorded_base(tmp_path: Path,
     out = tsp.evaluate(best, "A")
     assert out["base"] == "skyhook"
     assert seen and all(c == 3.0 * c_file for c in seen), seen
+
+
+def test_the_pilot_window_holds_the_last_frames_in_order() -> None:
+    """``tools/measure/adaptive_pilot.py``'s history: after each push the features are the
+    last ``window`` frames, oldest first, each its observation and the action that led to
+    it, then the base's action; a reset restarts only the vehicles it names, with their
+    first frame and no past action (written out here frame by frame)."""
+    ap = _tool("tools/measure/adaptive_pilot.py")
+    h = ap.History(n=2, window=3, obs_dim=2, act_dim=1)
+    obs = [np.array([[10.0 * t, 1.0], [10.0 * t + 5, 2.0]]) for t in range(5)]
+    act = [np.array([[100.0 + t], [200.0 + t]]) for t in range(5)]
+    h.reset(obs[0])
+    for t in range(1, 5):
+        h.push(obs[t], act[t - 1])
+    base = np.array([[-1.0], [-2.0]])
+    for i in range(2):
+        want = np.concatenate([obs[2][i], act[1][i], obs[3][i], act[2][i], obs[4][i],
+                               act[3][i], base[i]])
+        np.testing.assert_array_equal(h.features(base)[i], want)
+    assert h.size == 3 * 3 + 1
+    h.reset(obs[0], np.array([False, True]))
+    np.testing.assert_array_equal(h.features(base)[1],
+                                  np.concatenate([obs[0][1], [0.0]] * 3 + [base[1]]))
+    np.testing.assert_array_equal(h.features(base)[0][:3], np.concatenate([obs[2][0],
+                                                                            act[1][0]]))
