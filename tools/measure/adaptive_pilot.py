@@ -31,7 +31,8 @@ then drives the first ``--draws`` validation draws (``configs/variation.yaml``
 coil ripple, as the benchmark runs them. Results: ``results/adaptive_pilot/<variant>.json``
 and ``baselines.json`` (written atomically). A variant whose results file exists is skipped
 (an interrupted pilot resumes at the next variant; a variant interrupted mid-training starts
-again). Run it with one torch thread and ``NUMBA_NUM_THREADS=1`` (set here by default).
+again); a training seed other than 0 adds ``_seed<N>`` to the file's name. Run it with one
+torch thread and ``NUMBA_NUM_THREADS=1`` (set here by default).
 """
 
 from __future__ import annotations
@@ -263,8 +264,10 @@ def run_baselines(n_draws: int) -> dict[str, Any]:
     return out
 
 
-def train_variant(name: str, variant: Variant, args: argparse.Namespace) -> dict[str, Any]:
-    """Train one variant (wall-time capped) and evaluate its final policy."""
+def train_variant(name: str, variant: Variant, args: argparse.Namespace, tag: str
+                  ) -> dict[str, Any]:
+    """Train one variant (wall-time capped) into ``--out``/``tag`` and evaluate its final
+    policy."""
     import torch
     from stable_baselines3.common.callbacks import BaseCallback
     from stable_baselines3.common.noise import NormalActionNoise
@@ -296,7 +299,7 @@ def train_variant(name: str, variant: Variant, args: argparse.Namespace) -> dict
     t0 = time.perf_counter()
     model.learn(total_timesteps=args.timesteps, callback=Budget(), progress_bar=False)
     wall = time.perf_counter() - t0
-    run = Path(args.out) / name
+    run = Path(args.out) / tag
     run.mkdir(parents=True, exist_ok=True)
     model.save(str(run / "model.zip"))
     venv.save(str(run / "vecnormalize.pkl"))
@@ -363,11 +366,12 @@ def main(argv: list[str] | None = None) -> int:
                "nominal_seeds": list(NOMINAL_SEEDS), "rows": run_baselines(args.draws)}
         write_atomic(res / "baselines.json", json.dumps(out, indent=1) + "\n")
     for name in names:
-        path = res / f"{name}.json"
+        tag = name if args.seed == 0 else f"{name}_seed{args.seed}"
+        path = res / f"{tag}.json"
         if path.is_file():
             print(f"{name}: {path} exists, skipped", flush=True)
             continue
-        result = train_variant(name, VARIANTS[name], args)
+        result = train_variant(name, VARIANTS[name], args, tag)
         result["command"] = command
         write_atomic(path, json.dumps(result, indent=1) + "\n")
     return 0
