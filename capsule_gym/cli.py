@@ -434,11 +434,13 @@ class _Deprecated(argparse.Action):
 #: kept here so that ``--help`` does not import the physics; a test keeps them equal
 BENCHMARK_CONTROLLERS: tuple[str, ...] = (
     "passive", "skyhook", "lqr", "preview_lqr", "policy", "policy_preview", "lqg",
-    "preview_lqg", "robust_lqr", "robust_lqg", "robust_preview_lqg", "sensor_policy",
-    "sensor_policy_preview")
+    "preview_lqg", "robust_lqr", "robust_lqg", "robust_preview_lqg", "known_lqg",
+    "known_preview_lqg", "sensor_policy", "sensor_policy_preview")
 BENCHMARK_VARIATION_TUNED: tuple[str, ...] = ("robust_lqr", "robust_lqg", "robust_preview_lqg")
+BENCHMARK_PRIVILEGED: tuple[str, ...] = ("known_lqg", "known_preview_lqg")
 BENCHMARK_DEFAULT_CONTROLLERS: tuple[str, ...] = tuple(
-    c for c in BENCHMARK_CONTROLLERS if c not in BENCHMARK_VARIATION_TUNED)
+    c for c in BENCHMARK_CONTROLLERS
+    if c not in BENCHMARK_VARIATION_TUNED + BENCHMARK_PRIVILEGED)
 BENCHMARK_SCENARIOS: tuple[str, ...] = ("paper", "rough", "robust")
 BENCHMARK_DEFAULT_SCENARIOS: tuple[str, ...] = ("paper", "rough")
 #: levitation-coil designs (``capsule_gym.physics.params.DESIGNS``; a test keeps them equal)
@@ -572,8 +574,9 @@ def build_parser() -> argparse.ArgumentParser:
     sp.add_argument("--controllers", default=None,
                     help="rows, comma-separated, or all: " + ", ".join(BENCHMARK_CONTROLLERS)
                          + " (default: all but " + ", ".join(BENCHMARK_VARIATION_TUNED)
-                         + ", which are tuned on varied vehicles, unless --scenarios has "
-                           "robust)")
+                         + ", which are tuned on varied vehicles, and "
+                         + ", ".join(BENCHMARK_PRIVILEGED) + ", which are told each "
+                           "vehicle's draw, unless --scenarios has robust)")
     sp.add_argument("--full", action="store_true",
                     help="every controller on every scenario (" + ", ".join(BENCHMARK_SCENARIOS)
                          + "), the default run's and the robust one's together")

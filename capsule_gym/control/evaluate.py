@@ -15,6 +15,7 @@ import numpy as np
 from .. import comfort
 from ..envs.settings import stroke_limits_m
 from ..envs.vector_env import CapsuleEDSVectorEnv
+from .privileged import ContextFn, vehicle_draws
 
 ActFn = Callable[[np.ndarray], np.ndarray]
 
@@ -43,13 +44,22 @@ class EpisodeMetrics:
 
 
 def run_episodes(act: ActFn, seeds: Sequence[int], env_kwargs: dict[str, Any],
-                 reset: Callable[[int], None] | None = None) -> list[EpisodeMetrics]:
-    """One episode per seed, in one batch; ``act`` maps observations (n, d) to actions."""
+                 reset: Callable[[int], None] | None = None,
+                 context: ContextFn | None = None) -> list[EpisodeMetrics]:
+    """One episode per seed, in one batch; ``act`` maps observations (n, d) to actions.
+
+    ``reset(n)`` is called at the start; ``context`` (a privileged controller's channel,
+    :func:`~capsule_gym.control.privileged.context_channel`) is then called with every
+    vehicle's draw (:func:`~capsule_gym.control.privileged.vehicle_draws` of the reset's
+    ``info["variation"]``) and mask None.
+    """
     n = len(seeds)
     venv = CapsuleEDSVectorEnv(num_envs=n, **env_kwargs)
     obs, info = venv.reset(seed=[int(s) for s in seeds])
     if reset is not None:
         reset(n)
+    if context is not None:
+        context(vehicle_draws(info["variation"]), None)
     steps = venv.batch.steps_per_episode
     acc = np.zeros((steps, n, 2))
     force = np.zeros(n)

@@ -20,12 +20,14 @@ then the prediction under the command the env will apply (clipped to the force l
 from __future__ import annotations
 
 import dataclasses
+from collections.abc import Sequence
 
 import numpy as np
 
 from ..config import ConfigError
 from ..envs.observation import observation_structure
 from ..envs.settings import EnvSettings, force_limits_N
+from ..envs.variation import VehicleDraw, apply_to_model
 from ..physics import core
 from ..physics.params import ModelConfig
 from .controllers import LQRController, LQRWeights, lqr_gain, preview_lqr_gain
@@ -126,14 +128,24 @@ class LQGController:
         lo, hi = settings.speed_kmh
         self.speeds = np.array(sorted({min(max(v, lo), hi) for v in weights.speeds_kmh}
                                       | {lo, hi}))
-        self.designs = [LQGDesign(settings, float(v), weights, self.preview)
-                        for v in self.speeds]
+        self.settings, self.weights = settings, weights
+        self.designs = self._design_grid()
         st = observation_structure(settings.observation)
         self.speed_index = st["speed"].start
         self.speed_scale = settings.env.observation.speed_scale_kmh
         self.force_max = force_limits_N(settings.env)
         self.prior: list[np.ndarray | None] = []
         self.which: np.ndarray = np.zeros(0, dtype=np.int64)
+
+    def _design_grid(self) -> list[LQGDesign]:
+        """The designs on the nominal model, one per speed of :attr:`speeds`."""
+        return [LQGDesign(self.settings, float(v), self.weights, self.preview)
+                for v in self.speeds]
+
+    def design_of(self, i: int) -> LQGDesign:
+        """The design vehicle ``i`` runs with in its episode (the one of the speed grid
+        nearest its speed, chosen at its episode's first observation)."""
+        return self.designs[int(self.which[i])]
 
     @classmethod
     def robust(cls, settings: EnvSettings, weights: LQGWeights) -> LQGController:
@@ -168,7 +180,7 @@ class LQGController:
         for i in range(n):
             if self.prior[i] is None:
                 self.which[i] = int(np.abs(self.speeds - speed[i]).argmin())
-            d = self.designs[int(self.which[i])]
+            d = self.design_of(i)
             m = d.model
             prior = self.prior[i]
             if prior is None:
@@ -187,6 +199,136 @@ class PreviewLQGController(LQGController):
     samples as measurements, u = -K_x z_hat - K_w w_hat (module docstring)."""
 
     name = "preview_lqg"
+    preview = True
+
+
+#: how many known-vehicle designs (one per vehicle and grid speed) a controller keeps: the
+#: benchmark's 20 draws per cell fit; a longer run designs the oldest vehicles again
+KNOWN_DESIGN_CACHE = 64
+
+
+def vehicle_settings(settings: EnvSettings, draw: VehicleDraw) -> EnvSettings:
+    """``settings`` with the model parameters and the actuator bandwidth of the vehicle
+    ``draw``: what the known-vehicle LQG is designed on.
+
+    Known (through :func:`~capsule_gym.envs.variation.apply_to_model`, the function the env
+    builds the drawn vehicle's model with): the carbody mass and inertias (payload), the
+    secondary vertical and lateral stiffness and damping of each bogie, the EDS primary
+    damping ratios; and the actuator bandwidth (its first-order lag). Not known, left
+    nominal: the actuator delay, the sensor noise levels (the filter's ``R``) and the sensor
+    biases (the filter estimates them as :class:`LQGWeights` says, as ``lqg`` does).
+
+    Parameters
+    ----------
+    settings : EnvSettings
+        The nominal settings (the env's, the controller's observation).
+    draw : VehicleDraw
+        The vehicle (``info["variation"]``, :func:`~capsule_gym.control.privileged.
+        vehicle_draws`).
+
+    Returns
+    -------
+    EnvSettings
+        The same settings on the drawn vehicle's model and actuator bandwidth.
+    """
+    envp = settings.env
+    actuator = dataclasses.replace(envp.actuator, bandwidth_hz=float(draw.actuator_bandwidth_hz))
+    return dataclasses.replace(settings, model=apply_to_model(settings.model, draw),
+                               env=dataclasses.replace(envp, actuator=actuator))
+
+
+class KnownLQGController(LQGController):
+    """The known-vehicle LQG (``known_lqg``), a privileged reference: the LQG of ``lqg``
+    (its weights) designed, per episode, on the drawn vehicle's own model parameters and
+    actuator bandwidth (:func:`vehicle_settings` says which it knows; the delay, sensor noise
+    and sensor biases it does not). No vehicle measures those parameters: it is told them
+    through the privileged channel (:mod:`capsule_gym.control.privileged`):
+    :meth:`set_context` with each vehicle's draw at its episode start, after :meth:`reset`.
+    On the nominal vehicle it is ``lqg``. :class:`KnownPreviewLQGController` adds the
+    preview.
+
+    Designs are made when a vehicle's first observation picks its grid speed, one Riccati
+    pair (filter and gain) per vehicle and speed, and kept (:data:`KNOWN_DESIGN_CACHE`,
+    keyed by the known parameters: two draws that differ only in what it does not know
+    share one); :attr:`designs_made` counts them.
+    """
+
+    name = "known_lqg"
+    preview = False
+    #: reads what no vehicle measures (the registry's ``privileged``)
+    privileged = True
+
+    def __init__(self, settings: EnvSettings, weights: LQGWeights) -> None:
+        super().__init__(settings, weights)
+        #: per vehicle: its known parameters (the cache key) and its design settings
+        self.vehicles: list[tuple[tuple[ModelConfig, float], EnvSettings] | None] = []
+        self._cache: dict[tuple[tuple[ModelConfig, float], int], LQGDesign] = {}
+        #: known-vehicle designs made so far (one per new vehicle and grid speed)
+        self.designs_made = 0
+
+    def _design_grid(self) -> list[LQGDesign]:
+        return []  # every design is a vehicle's (design_of)
+
+    def reset(self, n: int, mask: np.ndarray | None = None) -> None:
+        """As :meth:`LQGController.reset`; the vehicles of the new episodes are unknown
+        until :meth:`set_context` tells them."""
+        full = mask is None or len(self.prior) != n
+        super().reset(n, mask)
+        if full:
+            self.vehicles = [None] * n
+        else:
+            for i in np.nonzero(mask)[0]:
+                self.vehicles[int(i)] = None
+
+    def set_context(self, draws: Sequence[VehicleDraw], mask: np.ndarray | None = None
+                    ) -> None:
+        """The privileged channel: the draw of each of the ``n = len(draws)`` vehicles (the
+        env's ``info["variation"]``, :func:`~capsule_gym.control.privileged.vehicle_draws`),
+        for those in ``mask`` (None: all), whose episode starts: their filters restart
+        from the equilibrium, on the design of their vehicle."""
+        if isinstance(draws, VehicleDraw) or not isinstance(draws, Sequence) \
+                or not draws or not all(isinstance(d, VehicleDraw) for d in draws):
+            raise ConfigError(f"draws: controller {self.name} takes a non-empty sequence of "
+                              "VehicleDraw, one per vehicle (vehicle_draws(info['variation'])"
+                              f"), got {type(draws).__name__}")
+        n = len(draws)
+        rows = np.ones(n, dtype=bool) if mask is None else np.asarray(mask, dtype=bool)
+        if rows.shape != (n,):
+            raise ConfigError(f"mask: expected {n} booleans (one per draw), got shape "
+                              f"{rows.shape}")
+        if len(self.prior) != n:
+            self.reset(n)
+        for i in map(int, np.nonzero(rows)[0]):
+            plant = vehicle_settings(self.settings, draws[i])
+            self.vehicles[i] = ((plant.model, plant.env.actuator.bandwidth_hz), plant)
+            self.prior[i] = None
+
+    def design_of(self, i: int) -> LQGDesign:
+        """The design on vehicle ``i``'s own parameters at its grid speed (made on first
+        use, then kept)."""
+        vehicle = self.vehicles[i] if i < len(self.vehicles) else None
+        if vehicle is None:
+            raise ConfigError(f"controller {self.name}: vehicle {i} was not told its draw "
+                              "for this episode; a privileged controller needs "
+                              "tell_vehicles(controller, vehicle_draws(info['variation']), "
+                              "mask) after each reset (capsule_gym.control.privileged)")
+        known, plant = vehicle
+        key = (known, int(self.which[i]))
+        design = self._cache.get(key)
+        if design is None:
+            design = LQGDesign(plant, float(self.speeds[key[1]]), self.weights, self.preview)
+            if len(self._cache) >= KNOWN_DESIGN_CACHE:
+                del self._cache[next(iter(self._cache))]  # the oldest
+            self._cache[key] = design
+            self.designs_made += 1
+        return design
+
+
+class KnownPreviewLQGController(KnownLQGController):
+    """The known-vehicle preview LQG (``known_preview_lqg``): ``preview_lqg`` designed on
+    each drawn vehicle (:class:`KnownLQGController`), privileged."""
+
+    name = "known_preview_lqg"
     preview = True
 
 

@@ -9,7 +9,9 @@ Each :class:`ControllerSpec` says how one controller is made and run:
   ``meta.json``);
 * where its gains come from: the fields of :class:`~.controllers.DesignGains`
   (``configs/controllers.yaml``), the first that is set;
-* whether a residual policy may build on it (:data:`RESIDUAL_BASES`).
+* whether a residual policy may build on it (:data:`RESIDUAL_BASES`);
+* whether it is privileged: told each vehicle's draw, which no vehicle measures
+  (:mod:`capsule_gym.control.privileged`; the known-vehicle LQG).
 
 :func:`~capsule_gym.control.factory.make_controller`, the benchmark, residual policies and
 the command line read this table. Adding a controller is one entry here (with its class
@@ -32,7 +34,13 @@ from .controllers import (
     PreviewLQRController,
     SkyhookController,
 )
-from .lqg import LQGController, PreviewLQGController, RobustLQRController
+from .lqg import (
+    KnownLQGController,
+    KnownPreviewLQGController,
+    LQGController,
+    PreviewLQGController,
+    RobustLQRController,
+)
 
 
 @dataclass(frozen=True)
@@ -60,6 +68,11 @@ class ControllerSpec:
         replaced by the design.
     residual_base : bool
         Whether a residual policy may build on it (it then needs ``observation``).
+    privileged : bool
+        Whether it reads what no vehicle measures beyond its observation: the vehicle's
+        draw, told at each episode start (:mod:`capsule_gym.control.privileged`); its class
+        says the same (``privileged = True``). A reference, not a controller a vehicle
+        could run.
     """
 
     name: str
@@ -69,6 +82,7 @@ class ControllerSpec:
     control: str = "active"
     policy_folder: str | None = None
     residual_base: bool = False
+    privileged: bool = False
 
     @property
     def learned(self) -> bool:
@@ -122,6 +136,12 @@ CONTROLLERS: tuple[ControllerSpec, ...] = (
                    residual_base=True),
     ControllerSpec("robust_preview_lqg", PreviewLQGController.robust, "sensors_preview",
                    gains=("robust_preview_lqg",), residual_base=True),
+    # privileged references: the LQG (preview LQG) designed on each vehicle draw's own
+    # model parameters and actuator bandwidth, told them at each episode start
+    ControllerSpec("known_lqg", KnownLQGController, "sensors", gains=("lqg",),
+                   privileged=True),
+    ControllerSpec("known_preview_lqg", KnownPreviewLQGController, "sensors_preview",
+                   gains=("preview_lqg",), privileged=True),
     # learned on the vehicle's sensors, trained on varied vehicles
     # (tools/regenerate/train_sensor_policies.py)
     ControllerSpec("sensor_policy", None, "sensors", policy_folder="{design}_sensors"),

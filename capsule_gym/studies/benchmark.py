@@ -53,6 +53,7 @@ from ..control.policy import (
     read_meta,
     shipped_policy_dir,
 )
+from ..control.privileged import context_channel
 from ..control.registry import controller_spec
 from ..envs.settings import env_default, make_settings
 from ..envs.variation import variation_seeds
@@ -81,6 +82,7 @@ from .benchmark_spec import (
     HELD_OUT_SEED0,
     METRICS,
     ORACLE,
+    PRIVILEGED,
     SCENARIO_PARTS,
     SCENARIOS,
     VARIATION_TUNED,
@@ -95,7 +97,8 @@ from .benchmark_spec import (
 #: :mod:`.benchmark_report` (its report) and used from here by the command line and scripts
 __all__ = [
     "CONTROLLERS", "CSV_COLUMNS", "CSV_UNITS", "DEFAULT_CONTROLLERS", "DEFAULT_SCENARIOS",
-    "HELD_OUT_SEED0", "METRICS", "ORACLE", "PROCESS_MIN_STEPS", "SCENARIOS", "SCENARIO_PARTS",
+    "HELD_OUT_SEED0", "METRICS", "ORACLE", "PRIVILEGED", "PROCESS_MIN_STEPS", "SCENARIOS",
+    "SCENARIO_PARTS",
     "Row", "Scenario", "Table", "ci95", "controller_label", "plot", "plot_robust",
     "policy_for_design", "reduction", "report", "robust_summary", "robust_targets",
     "VARIATION_TUNED", "default_controllers",
@@ -299,7 +302,8 @@ def _run_cell(cell: _Cell) -> tuple[list[EpisodeMetrics], float]:
     t0 = time.perf_counter()
     ctl, kw = _controller(cell.controller, cell.design, cell.env_kwargs, cell.policy_dir,
                           cell.allow_pickle, cell.policy_path)
-    ms = run_episodes(ctl.act, cell.seeds, kw, reset=ctl.reset)
+    # a privileged row (known_lqg) is told each episode's vehicle draws
+    ms = run_episodes(ctl.act, cell.seeds, kw, reset=ctl.reset, context=context_channel(ctl))
     return ms, time.perf_counter() - t0
 
 

@@ -21,11 +21,16 @@ CONTROLLERS: tuple[str, ...] = NAMES
 #: (``configs/controllers.yaml``): their question is the varied vehicles', which the
 #: ``robust`` scenario asks
 VARIATION_TUNED: tuple[str, ...] = ("robust_lqr", "robust_lqg", "robust_preview_lqg")
+#: the privileged references (the registry's ``privileged``: told each vehicle's draw,
+#: the known-vehicle LQG): their question is the varied vehicles' too, and on the nominal
+#: vehicle they are the nominal design (``known_lqg`` is ``lqg``)
+PRIVILEGED: tuple[str, ...] = tuple(c.name for c in REGISTRY if c.privileged)
 #: what a run of the nominal-vehicle scenarios runs by default: every controller but
-#: :data:`VARIATION_TUNED`, so that the full-state (oracle) rows stand beside the
-#: sensor-based ones that a vehicle could run (:func:`default_controllers`; the CLI's
-#: ``--full`` runs everything)
-DEFAULT_CONTROLLERS: tuple[str, ...] = tuple(c for c in CONTROLLERS if c not in VARIATION_TUNED)
+#: :data:`VARIATION_TUNED` and :data:`PRIVILEGED`, so that the full-state (oracle) rows
+#: stand beside the sensor-based ones that a vehicle could run
+#: (:func:`default_controllers`; the CLI's ``--full`` runs everything)
+DEFAULT_CONTROLLERS: tuple[str, ...] = tuple(c for c in CONTROLLERS
+                                             if c not in VARIATION_TUNED + PRIVILEGED)
 #: controllers that read the simulator's full state, which no vehicle has: "oracle" rows
 #: (a learned one reads what it was trained on: the shipped policies, ``full`` /
 #: ``full_preview``, policies/*/meta.json)
@@ -36,7 +41,10 @@ ORACLE: frozenset[str] = frozenset(
 
 def controller_label(name: str) -> str:
     """The controller's name in the benchmark's tables and plots, `` (oracle)`` appended
-    when it reads the full state (:data:`ORACLE`)."""
+    when it reads the full state (:data:`ORACLE`), `` (privileged)`` when it is told the
+    vehicle's draw (:data:`PRIVILEGED`)."""
+    if name in PRIVILEGED:
+        return f"{name} (privileged)"
     return f"{name} (oracle)" if name in ORACLE else name
 
 

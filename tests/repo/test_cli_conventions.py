@@ -90,6 +90,7 @@ def test_constants_kept_here_match_their_sources() -> None:
         CONTROLLERS,
         DEFAULT_CONTROLLERS,
         DEFAULT_SCENARIOS,
+        PRIVILEGED,
         SCENARIOS,
         VARIATION_TUNED,
     )
@@ -99,6 +100,7 @@ def test_constants_kept_here_match_their_sources() -> None:
         "a benchmark controller was added: add it to capsule_gym.cli.BENCHMARK_CONTROLLERS"
     assert cli.BENCHMARK_DEFAULT_CONTROLLERS == DEFAULT_CONTROLLERS
     assert cli.BENCHMARK_VARIATION_TUNED == VARIATION_TUNED
+    assert cli.BENCHMARK_PRIVILEGED == PRIVILEGED
     assert cli.BENCHMARK_SCENARIOS == tuple(SCENARIOS)
     assert cli.BENCHMARK_DEFAULT_SCENARIOS == DEFAULT_SCENARIOS
 
