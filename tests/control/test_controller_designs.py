@@ -12,7 +12,9 @@ from capsule_gym.control.registry import CONTROLLERS
 from capsule_gym.envs.observation import observation_size, observation_structure
 from capsule_gym.studies.benchmark import SCENARIOS
 
-CLASSICAL = [c.name for c in CONTROLLERS if not c.learned]
+#: the privileged ones (known_lqg, known_preview_lqg) design on each vehicle as it comes:
+#: on the nominal vehicle lqg's and preview_lqg's designs (tests/control/test_known_lqg.py)
+CLASSICAL = [c.name for c in CONTROLLERS if not c.learned and not c.privileged]
 CELLS = [(s.irregularity, v) for s in SCENARIOS.values()
          for v in (s.speeds_kmh or (300.0, 600.0, 900.0))]
 

@@ -12,6 +12,7 @@ from capsule_gym.config import ConfigError
 from capsule_gym.control import registry
 from capsule_gym.control.controllers import DesignGains, LQRWeights, SkyhookGains, load_gains
 from capsule_gym.control.factory import controller_with_env, make_controller
+from capsule_gym.control.privileged import tell_vehicles, vehicle_draws
 from capsule_gym.control.residual import ResidualBase, ResidualSpec
 from capsule_gym.envs.settings import make_settings
 from capsule_gym.envs.vector_env import CapsuleEDSVectorEnv
@@ -29,8 +30,10 @@ def test_each_classical_entry_runs_on_the_env_it_names(spec: registry.Controller
     ctl = make_controller(spec.name, make_settings(**kw))
     assert ctl.name == spec.name
     venv = CapsuleEDSVectorEnv(num_envs=2, **kw)
-    obs, _ = venv.reset(seed=3)
+    obs, info = venv.reset(seed=3)
     ctl.reset(2)
+    if spec.privileged:  # told the vehicles (capsule_gym.control.privileged)
+        tell_vehicles(ctl, vehicle_draws(info["variation"]))
     act = ctl.act(obs)
     assert act.shape == (2, venv.single_action_space.shape[0])
     assert np.all(np.abs(act) <= 1.0)

@@ -103,7 +103,8 @@ def test_bad_benchmark_input(tmp_path: Path) -> None:
 def test_the_default_rows_leave_the_variation_tuned_controllers_to_the_robust_scenario(
         ) -> None:
     """A run of the nominal-vehicle scenarios leaves out exactly the controllers whose
-    gains are the variation-tuned ones (the ``robust_*`` fields of the tuned gains); a run
+    gains are the variation-tuned ones (the ``robust_*`` fields of the tuned gains) and the
+    privileged ones (told the vehicle's draw); a run
     with a varied-vehicle scenario runs every controller, so that the robust targets have
     their rivals."""
     from capsule_gym.control.registry import CONTROLLERS as REGISTRY
@@ -111,9 +112,13 @@ def test_the_default_rows_leave_the_variation_tuned_controllers_to_the_robust_sc
 
     nominal = default_controllers(["paper", "rough"])
     tuned = {c.name for c in REGISTRY if any(g.startswith("robust_") for g in c.gains)}
-    assert set(CONTROLLERS) - set(nominal) == tuned == {"robust_lqr", "robust_lqg",
-                                                         "robust_preview_lqg"}
-    assert list(nominal) == [c for c in CONTROLLERS if c not in tuned]  # the table's order
+    assert tuned == {"robust_lqr", "robust_lqg", "robust_preview_lqg"}
+    # and the privileged references, which on the nominal vehicle are its designs
+    privileged = {c.name for c in REGISTRY if c.privileged}
+    assert privileged == {"known_lqg", "known_preview_lqg"}
+    assert set(CONTROLLERS) - set(nominal) == tuned | privileged
+    assert list(nominal) == [c for c in CONTROLLERS
+                             if c not in tuned | privileged]  # the table's order
     for scenarios in (["robust"], ["paper", "robust"], ["robust_rough"]):
         assert default_controllers(scenarios) == CONTROLLERS
 
@@ -140,14 +145,14 @@ def test_jobs_must_be_a_positive_integer(tmp_path: Path) -> None:
 def test_every_controller_of_a_figure_has_its_own_colour(tmp_path: Path,
                                                          monkeypatch: pytest.MonkeyPatch
                                                          ) -> None:
-    """The benchmark's bar charts with all 13 controllers: 13 distinct bar colours (the
+    """The benchmark's bar charts with all 15 controllers: 15 distinct bar colours (the
     RMS and ISO figures took matplotlib's 10-colour cycle, which repeats)."""
     from matplotlib.colors import to_rgba
 
     from capsule_gym.control.registry import NAMES
     from capsule_gym.studies import benchmark_report as br
 
-    assert len(NAMES) == 13
+    assert len(NAMES) == 15
     figs: list = []
     monkeypatch.setattr(br, "save_figure", lambda fig, path: figs.append(fig))
     entry = {f"{p}_{ax}": (1e-3, 1e-4) for p in ("rms_acc", "iso_acc")
@@ -158,4 +163,4 @@ def test_every_controller_of_a_figure_has_its_own_colour(tmp_path: Path,
     for fig in figs:
         for ax in fig.axes:
             colours = {to_rgba(p.get_facecolor()) for p in ax.patches}
-            assert len(colours) == 13, len(colours)
+            assert len(colours) == len(NAMES), len(colours)
