@@ -263,6 +263,8 @@ class KnownLQGController(LQGController):
         #: per vehicle: its known parameters (the cache key) and its design settings
         self.vehicles: list[tuple[tuple[ModelConfig, float], EnvSettings] | None] = []
         self._cache: dict[tuple[tuple[ModelConfig, float], int], LQGDesign] = {}
+        #: per vehicle: (grid speed index, design) of its episode, once looked up
+        self._current: list[tuple[int, LQGDesign] | None] = []
         #: known-vehicle designs made so far (one per new vehicle and grid speed)
         self.designs_made = 0
 
@@ -274,11 +276,13 @@ class KnownLQGController(LQGController):
         until :meth:`set_context` tells them."""
         full = mask is None or len(self.prior) != n
         super().reset(n, mask)
-        if full:
+        if mask is None or full:
             self.vehicles = [None] * n
+            self._current = [None] * n
         else:
             for i in np.nonzero(mask)[0]:
                 self.vehicles[int(i)] = None
+                self._current[int(i)] = None
 
     def set_context(self, draws: Sequence[VehicleDraw], mask: np.ndarray | None = None
                     ) -> None:
@@ -301,6 +305,7 @@ class KnownLQGController(LQGController):
         for i in map(int, np.nonzero(rows)[0]):
             plant = vehicle_settings(self.settings, draws[i])
             self.vehicles[i] = ((plant.model, plant.env.actuator.bandwidth_hz), plant)
+            self._current[i] = None
             self.prior[i] = None
 
     def design_of(self, i: int) -> LQGDesign:
@@ -312,8 +317,12 @@ class KnownLQGController(LQGController):
                               "for this episode; a privileged controller needs "
                               "tell_vehicles(controller, vehicle_draws(info['variation']), "
                               "mask) after each reset (capsule_gym.control.privileged)")
+        which = int(self.which[i])
+        current = self._current[i]
+        if current is not None and current[0] == which:
+            return current[1]
         known, plant = vehicle
-        key = (known, int(self.which[i]))
+        key = (known, which)
         design = self._cache.get(key)
         if design is None:
             design = LQGDesign(plant, float(self.speeds[key[1]]), self.weights, self.preview)
@@ -321,6 +330,7 @@ class KnownLQGController(LQGController):
                 del self._cache[next(iter(self._cache))]  # the oldest
             self._cache[key] = design
             self.designs_made += 1
+        self._current[i] = (which, design)
         return design
 
 

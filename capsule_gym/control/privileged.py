@@ -130,12 +130,12 @@ def vehicle_draws(variation: Mapping[str, Any]) -> list[VehicleDraw]:
                           "['variation'] of a CapsuleEDS env (keys: " + ", ".join(fields) + ")")
     batched = all(isinstance(variation[f], np.ndarray) for f in fields)
     if not batched:
-        return [VehicleDraw(**{f: _value(variation[f]) for f in fields})]
+        return [VehicleDraw(**{f: _value(variation[f]) for f in fields})]  # type: ignore[arg-type]
     n = {int(np.shape(variation[f])[0]) for f in fields}
     if len(n) != 1:
         raise ConfigError("variation: its arrays differ in their number of vehicles "
                           f"({sorted(n)}); expected a vector env's info['variation']")
-    return [VehicleDraw(**{f: _value(variation[f][i]) for f in fields})
+    return [VehicleDraw(**{f: _value(variation[f][i]) for f in fields})  # type: ignore[arg-type]
             for i in range(n.pop())]
 
 

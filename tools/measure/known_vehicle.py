@@ -95,6 +95,7 @@ def main(argv: list[str] | None = None) -> int:
             for c in names:
                 base = {"design": design, "speed_kmh": args.speed,
                         "irregularity": args.irregularity}
+                ctl: Any
                 ctl, kw = _controller(c, design, base, shipped_policy_dir())
                 cost = _timed_designs(ctl) if getattr(ctl, "privileged", False) else None
                 t0 = time.perf_counter()
@@ -114,14 +115,15 @@ def main(argv: list[str] | None = None) -> int:
                 print(f"{design} {section:16s} {c:12s} "
                       f"{s['mean_vertical_mm_s2']} / {s['mean_lateral_mm_s2']}, "
                       f"ended {s['ended']}", file=sys.stderr, flush=True)
-            # paired: the draws every controller ran to the end; and the first 10
-            for label, keep in (("paired", lambda k: True), ("first_10", lambda k: k < 10)):
-                ok = [k for k in range(len(seeds)) if keep(k)
-                      and not any(per[c][k].terminated for c in names)]
-                cell[label] = {"draws": [seeds[k] for k in ok], **{
-                    c: {f"mean_{ax}_mm_s2": float(1e3 * np.mean(
-                        [getattr(per[c][k], f"rms_acc_{ax}") for k in ok])) if ok else None
-                        for ax in ("vertical", "lateral")} for c in names}}
+            # paired: the draws every controller ran to the end
+            ok = [k for k in range(len(seeds))
+                  if not any(per[c][k].terminated for c in names)]
+            cell["paired"] = {"draws": [seeds[k] for k in ok], **{
+                c: {f"mean_{ax}_mm_s2": float(1e3 * np.mean(
+                    [getattr(per[c][k], f"rms_acc_{ax}") for k in ok])) if ok else None
+                    for ax in ("vertical", "lateral")} for c in names}}
+            # the earlier measurement: the first 10 draws, each controller's own
+            cell["first_10"] = {c: _stats(per[c][:10]) for c in names}
             summary[f"{design}/{section}"] = cell
     print("| design | draws | " + " | ".join(names) + " |")
     print("|---|---|" + "---|" * len(names))
