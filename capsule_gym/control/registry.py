@@ -69,10 +69,9 @@ class ControllerSpec:
     residual_base : bool
         Whether a residual policy may build on it (it then needs ``observation``).
     privileged : bool
-        Whether it reads what no vehicle measures beyond its observation: the vehicle's
-        draw, told at each episode start (:mod:`capsule_gym.control.privileged`); its class
-        says the same (``privileged = True``). A reference, not a controller a vehicle
-        could run.
+        Whether it knows what no vehicle measures although its observation is a vehicle's
+        (e.g. a design on each vehicle draw's true model): the benchmark then classes it
+        ``privileged`` (:func:`capsule_gym.studies.benchmark_spec.row_class`).
     """
 
     name: str
