@@ -12,7 +12,11 @@
 
 Both are designed on the nominal model of their ``settings`` and read nothing but the
 observation: the vehicle they run on may differ (the benchmark's variation), they are not
-told how. One design per speed on the weights' grid (as the LQR), chosen per vehicle from
+told how. The privileged references ``known_lqg`` and ``known_preview_lqg``
+(:class:`KnownLQGController`) are the same controllers designed on each vehicle draw's own
+model parameters and actuator bandwidth (:func:`vehicle_settings`), which they are told at
+each episode start (:mod:`capsule_gym.control.privileged`): what not knowing the vehicle
+costs. One design per speed on the weights' grid (as the LQR), chosen per vehicle from
 the observed speed. Each step: the filter's update with the new measurement, the command,
 then the prediction under the command the env will apply (clipped to the force limits).
 """
