@@ -14,12 +14,18 @@
 from __future__ import annotations
 
 import os
-from collections.abc import Callable, Generator
-from typing import Any
 
-import pytest
+# two pytest-xdist workers share the 2 cores: one BLAS thread each (set before numpy loads),
+# else the LQG tests' Riccati solves oversubscribe the cores (measured 15x slower under load)
+for _var in ("OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ.setdefault(_var, "1")
 
-from capsule_gym.physics.params import ModelConfig, load_model_config
+from collections.abc import Callable, Generator  # noqa: E402
+from typing import Any  # noqa: E402
+
+import pytest  # noqa: E402
+
+from capsule_gym.physics.params import ModelConfig, load_model_config  # noqa: E402
 
 
 def in_ci() -> bool:
