@@ -2,9 +2,11 @@
 trained on varied vehicles, ride better than ``robust_lqg`` on the validation draws?
 
 ``python tools/measure/adaptive_pilot.py --variants window12,frame1 [--timesteps 200000]
-[--max-wall-min 18] [--draws 10] [--out runs/adaptive_pilot]
+[--max-wall-min 18] [--draws 10] [--seed 0] [--out runs/adaptive_pilot]
 [--results results/adaptive_pilot]``; ``--baselines`` (alone or with variants) drives the
-classical rows and the shipped ``sensor_policy`` on the same episodes.
+classical rows and the shipped ``sensor_policy`` on the same episodes; ``--summarise``
+writes ``summary.md`` / ``summary.json`` from the results files (paired ratios to
+``robust_lqg``, the gap to the known-vehicle LQG closed).
 
 What a variant is (all: design A, ``observation: sensors``, ``variation: realistic``, the
 ``paper`` guideway, 600 km/h, 4 envs, TD3 with the pre-activation penalty of
@@ -331,6 +333,94 @@ def _cell(s: dict[str, Any]) -> str:
             f"{s['n']} ended")
 
 
+def _known_reference(seeds: list[int]) -> dict[str, float] | None:
+    """Mean RMS (mm/s^2) of ``known_lqg`` (privileged: the LQG designed on each draw's own
+    model) on ``seeds``, design A, from ``results/robustness/known_vehicle.json`` (None if
+    that file lacks them)."""
+    path = ROOT / "results" / "robustness" / "known_vehicle.json"
+    if not path.is_file():
+        return None
+    eps = [e for e in json.loads(path.read_text())["episodes"]
+           if e["design"] == DESIGN and e["controller"] == "known_lqg"
+           and e["seed"] in seeds and not e["terminated"]]
+    if sorted(e["seed"] for e in eps) != sorted(seeds):
+        return None
+    return {ax: float(np.mean([1e3 * e[f"rms_acc_{ax}"] for e in eps]))
+            for ax in ("vertical", "lateral")}
+
+
+def paired_ratio(rows: list[dict[str, Any]], ref: list[dict[str, Any]], ax: str
+                 ) -> dict[str, Any]:
+    """Geometric-mean ratio of ``rows`` to ``ref`` (per-seed dicts) on ``ax`` over the
+    seeds both ran to the end, with a 95 % percentile bootstrap interval (2000 resamples of
+    the draws, fixed generator) and the number of draws on which ``rows`` is lower."""
+    by_seed = {r["seed"]: r for r in ref}
+    pairs = [(r[ax], by_seed[r["seed"]][ax]) for r in rows
+             if not r["ended"] and not by_seed[r["seed"]]["ended"]]
+    logs = np.log([a / b for a, b in pairs])
+    rng = np.random.default_rng(0)
+    boot = logs[rng.integers(0, len(logs), (2000, len(logs)))].mean(axis=1)
+    return {"ratio": float(np.exp(logs.mean())),
+            "ci95": [float(np.exp(np.quantile(boot, 0.025))),
+                     float(np.exp(np.quantile(boot, 0.975)))],
+            "lower_on": int((logs < 0).sum()), "pairs": len(pairs)}
+
+
+def summarise(res: Path) -> str:
+    """``summary.md`` (and ``summary.json``) of the results folder ``res``: every variant
+    and baseline on the varied draws and the nominal vehicle, its paired ratio to
+    ``robust_lqg`` and the share of the gap to ``known_lqg`` it closes (vertical)."""
+    from capsule_gym.io import write_atomic
+
+    base = json.loads((res / "baselines.json").read_text())
+    seeds = base["draws"]
+    ref = base["rows"]["robust_lqg"]["varied"]
+    known = _known_reference(seeds)
+    rows: list[tuple[str, dict[str, Any], dict[str, Any] | None]] = [
+        (name, row, None) for name, row in base["rows"].items()]
+    for f in sorted(res.glob("*.json")):
+        if f.stem not in ("baselines", "summary"):
+            r = json.loads(f.read_text())
+            rows.append((f.stem, {"varied": r["varied"], "nominal": r["nominal"]}, r))
+    lines = ["# Adaptive sensor policies: pilot (issue 31)", "",
+             "Written by `python tools/measure/adaptive_pilot.py --summarise`. Design A, "
+             f"`paper`, {SPEED_KMH:g} km/h; varied: the validation draws {seeds[0]}-"
+             f"{seeds[-1]} (`realistic`); nominal: seeds {NOMINAL_SEEDS[0]}-"
+             f"{NOMINAL_SEEDS[-1]}. RMS carbody acceleration vertical / lateral, mm/s^2: "
+             "mean (worst) over the draws run to the end. Ratio: paired geometric mean "
+             "against `robust_lqg` on the same draws, 95 % bootstrap interval, draws "
+             "lower. Gap closed: (robust_lqg - row) / (robust_lqg - known_lqg), vertical "
+             "mean, for rows that end no draw" + (f"; known_lqg (privileged) {known['vertical']:.2f} / "
+                       f"{known['lateral']:.2f} on these draws "
+                       "(`results/robustness/known_vehicle.json`)." if known else "."),
+             "", "| row | steps | train wall (min) | varied | ended | ratio vertical | "
+             "ratio lateral | gap closed | nominal |", "|---|---|---|---|---|---|---|---|---|"]
+    out: dict[str, Any] = {"draws": seeds, "known_lqg": known, "rows": {}}
+    for name, row, r in rows:
+        v = row["varied"]
+        rat = {ax: paired_ratio(v["per_seed"], ref["per_seed"], ax)
+               for ax in ("vertical", "lateral")}
+        gap = (None if known is None or v["ended"] else
+               (ref["vertical_mean"] - v["vertical_mean"])
+               / (ref["vertical_mean"] - known["vertical"]))
+        out["rows"][name] = {"ratio": rat, "gap_closed_vertical": gap}
+        cells = [f"{x['ratio']:.2f} [{x['ci95'][0]:.2f}, {x['ci95'][1]:.2f}], "
+                 f"{x['lower_on']} of {x['pairs']}" for x in rat.values()]
+        vm = (f"{v['vertical_mean']:.2f} / {v['lateral_mean']:.2f} "
+              f"({v['vertical_worst']:.2f} / {v['lateral_worst']:.2f})")
+        nm = row["nominal"]
+        steps = f"{r['timesteps']:,}" if r else "-"
+        wall = f"{r['train_wall_s'] / 60:.1f}" if r else "-"
+        lines.append(f"| {name} | {steps} | {wall} | {vm} | {v['ended']} of {v['n']} | "
+                     f"{cells[0]} | {cells[1]} | "
+                     + ("-" if gap is None else f"{100 * gap:.0f} %")
+                     + f" | {nm['vertical_mean']:.2f} / {nm['lateral_mean']:.2f} |")
+    text = "\n".join(lines) + "\n"
+    write_atomic(res / "summary.md", text)
+    write_atomic(res / "summary.json", json.dumps(out, indent=1) + "\n")
+    return text
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=(__doc__ or "").split("\n")[0])
     ap.add_argument("--variants", default="", help="comma-separated: " + ", ".join(VARIANTS))
@@ -343,7 +433,12 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--out", default=str(ROOT / "runs" / "adaptive_pilot"))
     ap.add_argument("--results", default=str(ROOT / "results" / "adaptive_pilot"))
+    ap.add_argument("--summarise", action="store_true",
+                    help="only write summary.md / summary.json of the results folder")
     args = ap.parse_args(argv)
+    if args.summarise:
+        print(summarise(Path(args.results)), end="")
+        return 0
     names = [v for v in args.variants.split(",") if v]
     for v in names:
         if v not in VARIANTS:
