@@ -390,9 +390,10 @@ def summarise(res: Path) -> str:
              "mean (worst) over the draws run to the end. Ratio: paired geometric mean "
              "against `robust_lqg` on the same draws, 95 % bootstrap interval, draws "
              "lower. Gap closed: (robust_lqg - row) / (robust_lqg - known_lqg), vertical "
-             "mean, for rows that end no draw" + (f"; known_lqg (privileged) {known['vertical']:.2f} / "
-                       f"{known['lateral']:.2f} on these draws "
-                       "(`results/robustness/known_vehicle.json`)." if known else "."),
+             "mean, for rows that end no draw"
+             + (f"; known_lqg (privileged) {known['vertical']:.2f} / "
+                f"{known['lateral']:.2f} on these draws "
+                "(`results/robustness/known_vehicle.json`)." if known else "."),
              "", "| row | steps | train wall (min) | varied | ended | ratio vertical | "
              "ratio lateral | gap closed | nominal |", "|---|---|---|---|---|---|---|---|---|"]
     out: dict[str, Any] = {"draws": seeds, "known_lqg": known, "rows": {}}
