@@ -185,3 +185,18 @@ def test_the_pilot_window_holds_the_last_frames_in_order() -> None:
                                   np.concatenate([obs[0][1], [0.0]] * 3 + [base[1]]))
     np.testing.assert_array_equal(h.features(base)[0][:3], np.concatenate([obs[2][0],
                                                                             act[1][0]]))
+
+
+def test_the_pilot_paired_ratio_is_the_geometric_mean_over_draws_both_ran() -> None:
+    """``paired_ratio``: a row at 2x and 0.5x its reference on two draws has geometric mean
+    ratio 1 (an arithmetic mean would say 1.25); a draw either row ended is left out."""
+    ap = _tool("tools/measure/adaptive_pilot.py")
+    ref = [{"seed": s, "ended": e, "vertical": 1.0} for s, e in ((1, False), (2, False),
+                                                                  (3, True))]
+    row = [{"seed": 1, "ended": False, "vertical": 2.0},
+           {"seed": 2, "ended": False, "vertical": 0.5},
+           {"seed": 3, "ended": False, "vertical": 9.0}]
+    out = ap.paired_ratio(row, ref, "vertical")
+    assert out["pairs"] == 2 and out["lower_on"] == 1
+    assert abs(out["ratio"] - 1.0) < 1e-12
+    assert 0.5 - 1e-12 <= out["ci95"][0] <= 1.0 <= out["ci95"][1] <= 2.0 + 1e-12
