@@ -435,10 +435,12 @@ class _Deprecated(argparse.Action):
 BENCHMARK_CONTROLLERS: tuple[str, ...] = (
     "passive", "skyhook", "lqr", "preview_lqr", "policy", "policy_preview", "lqg",
     "preview_lqg", "robust_lqr", "robust_lqg", "robust_preview_lqg", "sensor_policy",
-    "sensor_policy_preview")
+    "sensor_policy_preview", "mpc", "robust_mpc", "preview_mpc", "robust_preview_mpc")
 BENCHMARK_VARIATION_TUNED: tuple[str, ...] = ("robust_lqr", "robust_lqg", "robust_preview_lqg")
+BENCHMARK_OPT_IN: tuple[str, ...] = ("mpc", "robust_mpc", "preview_mpc", "robust_preview_mpc")
 BENCHMARK_DEFAULT_CONTROLLERS: tuple[str, ...] = tuple(
-    c for c in BENCHMARK_CONTROLLERS if c not in BENCHMARK_VARIATION_TUNED)
+    c for c in BENCHMARK_CONTROLLERS
+    if c not in BENCHMARK_VARIATION_TUNED and c not in BENCHMARK_OPT_IN)
 BENCHMARK_SCENARIOS: tuple[str, ...] = ("paper", "rough", "robust")
 BENCHMARK_DEFAULT_SCENARIOS: tuple[str, ...] = ("paper", "rough")
 #: levitation-coil designs (``capsule_gym.physics.params.DESIGNS``; a test keeps them equal)
@@ -573,7 +575,8 @@ def build_parser() -> argparse.ArgumentParser:
                     help="rows, comma-separated, or all: " + ", ".join(BENCHMARK_CONTROLLERS)
                          + " (default: all but " + ", ".join(BENCHMARK_VARIATION_TUNED)
                          + ", which are tuned on varied vehicles, unless --scenarios has "
-                           "robust)")
+                           "robust; never " + ", ".join(BENCHMARK_OPT_IN) + ", slow: "
+                           "name them)")
     sp.add_argument("--full", action="store_true",
                     help="every controller on every scenario (" + ", ".join(BENCHMARK_SCENARIOS)
                          + "), the default run's and the robust one's together")

@@ -485,6 +485,16 @@ def preview_line(settings: EnvSettings, speed_kmh: float) -> tuple[np.ndarray, n
     return delay_line(settings.model, speed_kmh, settings.control_hz)
 
 
+def lqr_problem(settings: EnvSettings, speed_kmh: float, weights: LQRWeights
+                ) -> tuple[np.ndarray, ...]:
+    """The LQR's discrete LQ problem at ``speed_kmh``: (Ad, Bd, Qd, Rd, Nd, Ed), the cost
+    per control step sum z' Qd z + u' Rd u + 2 z' Nd u (the cost of :func:`lqr_gain`) on
+    z+ = Ad z + Bd u + Ed e (z: the 30 mechanical states and, with the actuator lag, the
+    6 applied forces in N; e the guideway input held over the step). The MPC
+    (:mod:`capsule_gym.control.mpc`) minimises the same cost."""
+    return _lqr_problem(settings, speed_kmh, weights)
+
+
 def preview_lqr_gain(settings: EnvSettings, speed_kmh: float, weights: LQRWeights
                      ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Preview LQR at ``speed_kmh``: (K_x, K_w, line offsets) with u = -K_x z - K_w w.
@@ -496,17 +506,25 @@ def preview_lqr_gain(settings: EnvSettings, speed_kmh: float, weights: LQRWeight
     Riccati equation of the augmented system (cost on z only) gives both gains, the
     standard LQ preview controller.
     """
+    kx, kw, x, _, _ = preview_lqr_solution(settings, speed_kmh, weights)
+    return kx, kw, x
+
+
+def preview_lqr_solution(settings: EnvSettings, speed_kmh: float, weights: LQRWeights
+                         ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray,
+                                    np.ndarray]:
+    """:func:`preview_lqr_gain`'s (K_x, K_w, line offsets) and the Riccati solution's
+    blocks (P_xx, P_xw): the cost to go of (z, w) is z' P_xx z + 2 z' P_xw w + w' P_ww w
+    (the MPC's terminal cost, :mod:`capsule_gym.control.mpc`)."""
     ad, bd, q, r_mat, n_mat, ed = _lqr_problem(settings, speed_kmh, weights)
     x, g = preview_line(settings, speed_kmh)
-    n = x.size
-    shift = np.zeros((n, n))
-    shift[np.arange(1, n), np.arange(n - 1)] = 1.0  # sample k moves to k + 1
-    sw = np.kron(np.eye(2), shift)
+    sw = line_shift(x.size)
     f = ed @ g
     # The augmented Riccati solution P = [[Pxx, Pxw], [Pwx, Pww]]: with no cost on w and w
     # not controllable, Pxx is the plain LQR's, and the xw block solves
     # Pxw = Ac' (Pxx F + Pxw S), Ac = Ad - Bd Kx; S is nilpotent (S^n = 0), so n sweeps of
     # this recursion from 0 give it exactly (QZ-based solvers fail on the singular S).
+    n = x.size
     pxx = _dare(ad, bd, q, r_mat, n_mat)
     m = r_mat + bd.T @ pxx @ bd
     kx = np.linalg.solve(m, bd.T @ pxx @ ad + n_mat.T)
@@ -515,7 +533,15 @@ def preview_lqr_gain(settings: EnvSettings, speed_kmh: float, weights: LQRWeight
     for _ in range(n + 1):
         pxw = ac_t @ (pxx @ f + pxw @ sw)
     kw = np.linalg.solve(m, bd.T @ (pxx @ f + pxw @ sw))
-    return kx, kw, x
+    return kx, kw, x, pxx, pxw
+
+
+def line_shift(n: int) -> np.ndarray:
+    """S (2n x 2n): one step of travel of the guideway delay line (vertical samples, then
+    lateral), each sample moved one place towards the rear, zero entering at the front."""
+    shift = np.zeros((n, n))
+    shift[np.arange(1, n), np.arange(n - 1)] = 1.0  # sample k moves to k + 1
+    return np.kron(np.eye(2), shift)
 
 
 def _zoh(a: np.ndarray, b: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:

@@ -175,11 +175,18 @@ class LQGController:
                 prior = np.zeros(m.A.shape[0])
             y = o[i, m.obs_index] * m.obs_scale
             post = d.kf.update(prior[None, :], y[None, :])[0]
-            ui = np.clip(-d.K @ post, -self.force_max, self.force_max)
+            ui = np.clip(self._command(i, post), -self.force_max, self.force_max)
             self.prior[i] = d.kf.predict(post[None, :], ui[None, :])[0]
             u[i] = ui
         a = (u / self.force_max).astype(np.float32)
         return a[0] if single else a
+
+
+    def _command(self, i: int, post: np.ndarray) -> np.ndarray:
+        """The command (N, 6) of vehicle ``i`` from its filter's posterior ``post``:
+        u = -K s_post (:class:`~capsule_gym.control.mpc.MPCController` solves its QP
+        instead)."""
+        return -self.designs[int(self.which[i])].K @ post
 
 
 class PreviewLQGController(LQGController):

@@ -33,6 +33,7 @@ from .controllers import (
     SkyhookController,
 )
 from .lqg import LQGController, PreviewLQGController, RobustLQRController
+from .mpc import MPCController, PreviewMPCController
 
 
 @dataclass(frozen=True)
@@ -127,6 +128,14 @@ CONTROLLERS: tuple[ControllerSpec, ...] = (
     ControllerSpec("sensor_policy", None, "sensors", policy_folder="{design}_sensors"),
     ControllerSpec("sensor_policy_preview", None, "sensors_preview",
                    policy_folder="{design}_sensors_preview"),
+    # model predictive control under the force, stroke and gap limits on the LQG's filter,
+    # with the LQG's weights (configs/mpc.yaml: horizon and solver)
+    ControllerSpec("mpc", MPCController, "sensors", gains=("lqg",)),
+    ControllerSpec("robust_mpc", MPCController.robust, "sensors", gains=("robust_lqg",)),
+    ControllerSpec("preview_mpc", PreviewMPCController, "sensors_preview",
+                   gains=("preview_lqg",)),
+    ControllerSpec("robust_preview_mpc", PreviewMPCController.robust, "sensors_preview",
+                   gains=("robust_preview_lqg",)),
 )
 BY_NAME: dict[str, ControllerSpec] = {c.name: c for c in CONTROLLERS}
 NAMES: tuple[str, ...] = tuple(BY_NAME)

@@ -21,11 +21,16 @@ CONTROLLERS: tuple[str, ...] = NAMES
 #: (``configs/controllers.yaml``): their question is the varied vehicles', which the
 #: ``robust`` scenario asks
 VARIATION_TUNED: tuple[str, ...] = ("robust_lqr", "robust_lqg", "robust_preview_lqg")
+#: the slow rows, opt-in (named with ``--controllers``, or ``--controllers all``): the MPC
+#: solves a QP per vehicle per step, some 30 times the LQG's time (docs/experiments.md,
+#: "MPC under the limits"); in a default run they would take the 3 minutes alone
+OPT_IN: tuple[str, ...] = ("mpc", "robust_mpc", "preview_mpc", "robust_preview_mpc")
 #: what a run of the nominal-vehicle scenarios runs by default: every controller but
-#: :data:`VARIATION_TUNED`, so that the full-state (oracle) rows stand beside the
-#: sensor-based ones that a vehicle could run (:func:`default_controllers`; the CLI's
-#: ``--full`` runs everything)
-DEFAULT_CONTROLLERS: tuple[str, ...] = tuple(c for c in CONTROLLERS if c not in VARIATION_TUNED)
+#: :data:`VARIATION_TUNED` and :data:`OPT_IN`, so that the full-state (oracle) rows stand
+#: beside the sensor-based ones that a vehicle could run (:func:`default_controllers`; the
+#: CLI's ``--full`` runs everything)
+DEFAULT_CONTROLLERS: tuple[str, ...] = tuple(c for c in CONTROLLERS
+                                             if c not in VARIATION_TUNED and c not in OPT_IN)
 #: controllers that read the simulator's full state, which no vehicle has: "oracle" rows
 #: (a learned one reads what it was trained on: the shipped policies, ``full`` /
 #: ``full_preview``, policies/*/meta.json)
@@ -80,11 +85,12 @@ DEFAULT_SCENARIOS: tuple[str, ...] = ("paper", "rough")
 
 
 def default_controllers(scenarios: tuple[str, ...] | list[str]) -> tuple[str, ...]:
-    """The controllers run when none are named: every one (:data:`CONTROLLERS`) when a
+    """The controllers run when none are named: every one but :data:`OPT_IN` when a
     scenario of ``scenarios`` varies the vehicle (``robust``), else
     :data:`DEFAULT_CONTROLLERS`."""
     varied = any(scenario(sc).variation != "none" or scenario(sc).parts for sc in scenarios)
-    return CONTROLLERS if varied else DEFAULT_CONTROLLERS
+    return (tuple(c for c in CONTROLLERS if c not in OPT_IN) if varied
+            else DEFAULT_CONTROLLERS)
 
 
 def scenario(name: str) -> Scenario:

@@ -99,6 +99,9 @@ def test_constants_kept_here_match_their_sources() -> None:
         "a benchmark controller was added: add it to capsule_gym.cli.BENCHMARK_CONTROLLERS"
     assert cli.BENCHMARK_DEFAULT_CONTROLLERS == DEFAULT_CONTROLLERS
     assert cli.BENCHMARK_VARIATION_TUNED == VARIATION_TUNED
+    from capsule_gym.studies.benchmark_spec import OPT_IN
+
+    assert cli.BENCHMARK_OPT_IN == OPT_IN
     assert cli.BENCHMARK_SCENARIOS == tuple(SCENARIOS)
     assert cli.BENCHMARK_DEFAULT_SCENARIOS == DEFAULT_SCENARIOS
 

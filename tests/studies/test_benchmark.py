@@ -105,17 +105,27 @@ def test_the_default_rows_leave_the_variation_tuned_controllers_to_the_robust_sc
     """A run of the nominal-vehicle scenarios leaves out exactly the controllers whose
     gains are the variation-tuned ones (the ``robust_*`` fields of the tuned gains); a run
     with a varied-vehicle scenario runs every controller, so that the robust targets have
-    their rivals."""
+    their rivals; the MPC rows are opt-in in both (a QP per vehicle per step)."""
+    from capsule_gym.control.mpc import MPCController
     from capsule_gym.control.registry import CONTROLLERS as REGISTRY
     from capsule_gym.studies.benchmark import CONTROLLERS, default_controllers
 
     nominal = default_controllers(["paper", "rough"])
-    tuned = {c.name for c in REGISTRY if any(g.startswith("robust_") for g in c.gains)}
-    assert set(CONTROLLERS) - set(nominal) == tuned == {"robust_lqr", "robust_lqg",
-                                                         "robust_preview_lqg"}
-    assert list(nominal) == [c for c in CONTROLLERS if c not in tuned]  # the table's order
+    # the MPC rows (a QP per step, their class or its ``robust`` constructor) are opt-in
+    # in every scenario
+    made_by = {c.name: getattr(c.make, "__self__", c.make) for c in REGISTRY}
+    slow = {n for n, k in made_by.items() if isinstance(k, type)
+            and issubclass(k, MPCController)}
+    assert slow == {"mpc", "robust_mpc", "preview_mpc", "robust_preview_mpc"}
+    tuned = {c.name for c in REGISTRY if any(g.startswith("robust_") for g in c.gains)} - slow
+    assert set(CONTROLLERS) - set(nominal) - slow == tuned == {"robust_lqr", "robust_lqg",
+                                                                "robust_preview_lqg"}
+    assert not slow & set(nominal)
+    # the table's order
+    assert list(nominal) == [c for c in CONTROLLERS if c not in tuned | slow]
     for scenarios in (["robust"], ["paper", "robust"], ["robust_rough"]):
-        assert default_controllers(scenarios) == CONTROLLERS
+        assert default_controllers(scenarios) == tuple(c for c in CONTROLLERS
+                                                       if c not in slow)
 
 
 def test_rows_do_not_depend_on_the_number_of_processes(tmp_path: Path) -> None:
@@ -140,14 +150,14 @@ def test_jobs_must_be_a_positive_integer(tmp_path: Path) -> None:
 def test_every_controller_of_a_figure_has_its_own_colour(tmp_path: Path,
                                                          monkeypatch: pytest.MonkeyPatch
                                                          ) -> None:
-    """The benchmark's bar charts with all 13 controllers: 13 distinct bar colours (the
+    """The benchmark's bar charts with all 17 controllers: 17 distinct bar colours (the
     RMS and ISO figures took matplotlib's 10-colour cycle, which repeats)."""
     from matplotlib.colors import to_rgba
 
     from capsule_gym.control.registry import NAMES
     from capsule_gym.studies import benchmark_report as br
 
-    assert len(NAMES) == 13
+    assert len(NAMES) == 17
     figs: list = []
     monkeypatch.setattr(br, "save_figure", lambda fig, path: figs.append(fig))
     entry = {f"{p}_{ax}": (1e-3, 1e-4) for p in ("rms_acc", "iso_acc")
@@ -158,4 +168,4 @@ def test_every_controller_of_a_figure_has_its_own_colour(tmp_path: Path,
     for fig in figs:
         for ax in fig.axes:
             colours = {to_rgba(p.get_facecolor()) for p in ax.patches}
-            assert len(colours) == 13, len(colours)
+            assert len(colours) == 17, len(colours)
