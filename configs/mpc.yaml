@@ -8,7 +8,7 @@ gap_margin: 0.1               # magnet gaps at 90 % of their limit, for the same
 slack_linear_weight: 1.0      # exact-penalty weight per unit slack (LQR cost units): 1 % over costs 1 s at 1 mm/s^2 (docs/mpc.md)
 slack_quadratic_weight: 10.0  # the slack's Hessian for OSQP; 100x larger weights left 1/3 of the rough steps unsolved at max_iter
 hessian_floor: 0.01           # eigenvalue floor of the QP's Hessian (share of its largest): bounds its condition, c = 0 still optimal
-max_iter: 100                 # OSQP's iteration cap: a bounded step time (the rough 600 km/h steps took at most 95, docs/mpc.md)
+max_iter: 200                 # OSQP's iteration cap: a bounded step time, 6 ms of one core at most (results/mpc/timing.json)
 eps_abs: 1.0e-3               # OSQP tolerances on the whitened problem (unit: the LQR cost's square root); 1e-4 doubled the iterations
 eps_rel: 1.0e-3
 rho: 1.0                      # OSQP's ADMM step, fixed (no refactorising in a step, a solve depends on its warm start only); 0.1 took 2x the iterations

@@ -106,7 +106,7 @@ class MPCSettings:
     slack_linear_weight: float = 1.0
     slack_quadratic_weight: float = 10.0
     hessian_floor: float = 0.01
-    max_iter: int = 100
+    max_iter: int = 200
     eps_abs: float = 1.0e-3
     eps_rel: float = 1.0e-3
     rho: float = 1.0
@@ -279,6 +279,9 @@ class MPCProblem:
         self.upper = np.concatenate([np.full(m, 1.0), np.full(m, np.inf),
                                      np.full(nc, 1.0), np.full(n_soft, np.inf)])
         self.m_soft, self.fmax = m, fmax
+        #: the duals of that optimum (OSQP's P x + q + A' y = 0): -rho_1 on e >= 0
+        self.cold_y = np.zeros(a_mat.shape[0])
+        self.cold_y[-n_soft:] = -mpc.slack_linear_weight
         self.n_var = nc + n_soft
         self.n_con = a_mat.shape[0]
         self.solver = osqp.OSQP()
@@ -323,8 +326,8 @@ class MPCProblem:
         lo[2 * m:2 * m + nc] = -1.0 - u_off
         hi[2 * m:2 * m + nc] = 1.0 - u_off
         self.solver.update(q=np.concatenate([self.q_zeta @ zeta0, self.q_slack]), l=lo, u=hi)
-        if warm is None:
-            self.solver.warm_start(x=np.zeros(self.n_var), y=np.zeros(self.n_con))
+        if warm is None:  # the optimum where nothing is active: x = 0, e >= 0 at rho_1
+            self.solver.warm_start(x=np.zeros(self.n_var), y=self.cold_y)
         else:
             self.solver.warm_start(x=warm[0], y=warm[1])
         res = self.solver.solve(raise_error=False)
