@@ -12,7 +12,8 @@ hyperparameter files :mod:`.hyperparams` and checkpoints :mod:`.checkpoints`; th
 regularised TD3 of :mod:`.td3` and the training reward's RMS shaping of :mod:`.shaping` and
 :mod:`.shaping_sb3`), the episode metrics that evaluate any controller (:mod:`.evaluate`),
 and output feedback from the vehicle's sensors: the Kalman filter (:mod:`.estimation`) and
-the LQG controllers on it (:mod:`.lqg`).
+the LQG controllers on it (:mod:`.lqg`), and model predictive control under the limits on
+the same filter (:mod:`.mpc`).
 
 May import: :mod:`capsule_gym.envs`, :mod:`capsule_gym.physics` and the shared leaves.
 Never studies.
