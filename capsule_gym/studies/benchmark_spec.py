@@ -22,8 +22,9 @@ CONTROLLERS: tuple[str, ...] = NAMES
 #: ``robust`` scenario asks
 VARIATION_TUNED: tuple[str, ...] = ("robust_lqr", "robust_lqg", "robust_preview_lqg")
 #: the slow rows, opt-in (named with ``--controllers``, or ``--controllers all``): the MPC
-#: solves a QP per vehicle per step, some 30 times the LQG's time (docs/experiments.md,
-#: "MPC under the limits"); in a default run they would take the 3 minutes alone
+#: solves a QP per vehicle per step, and a cell of it takes 4-22 times its LQG's CPU
+#: (docs/experiments.md, "MPC under the limits"): the four would take a default run past
+#: its 3 minutes
 OPT_IN: tuple[str, ...] = ("mpc", "robust_mpc", "preview_mpc", "robust_preview_mpc")
 #: what a run of the nominal-vehicle scenarios runs by default: every controller but
 #: :data:`VARIATION_TUNED` and :data:`OPT_IN`, so that the full-state (oracle) rows stand
