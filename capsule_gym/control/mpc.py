@@ -28,15 +28,18 @@ Theory, Computation, and Design*, 2nd ed., 2017, ch. 1-2; Borrelli, Bemporad and
   input, as its LQR does, but reads its magnet gaps against the guideway under the
   magnets that the filter has estimated, shifted along the horizon in the same way.
 * the strokes and gaps of :func:`~capsule_gym.control.estimation.sense_matrices` (the
-  env's own kinematics), each normalised by its limit less the margin, at steps 1..N
-  (step 0 is the estimate: no move changes it); one slack e_j >= 0 per sensor channel over
+  env's own kinematics), each normalised by its limit less the margin, at every
+  ``constraint_stride``-th step and the last (step 0 is the estimate: no move changes
+  it); one slack e_j >= 0 per sensor channel over
   the horizon (fraction of the limit), so the problem is always feasible (an exact penalty:
   a large enough rho_1 keeps a feasible problem's solution the hard one's; Kerrigan and
   Maciejowski, "Soft constraints and exact penalty functions in model predictive control",
   UKACC Control 2000).
 
 Condensed form (inputs and slacks are the only variables): the states are eliminated with
-the prediction matrices, so a problem of 6 N + 30 variables is solved with OSQP (Stellato,
+the prediction matrices, the inputs written as perturbations of the LQR's own command along
+the predicted closed loop (:class:`MPCProblem`), so a problem of 6 M + 30 variables (M the
+free moves; 6 more slacks when M < N) is solved with OSQP (Stellato,
 Banjac, Goulart, Bemporad and Boyd, "OSQP: an operator splitting solver for quadratic
 programs", Math. Prog. Comp. 12, 2020), its matrices fixed per design speed (factorised
 once), only the linear cost and the bounds changing each step, warm-started from the
@@ -346,7 +349,6 @@ class MPCController(LQGController):
         if not isinstance(self.mpc, MPCSettings):
             raise ConfigError(f"mpc: expected MPCSettings, got {type(mpc).__name__}")
         super().__init__(settings, weights)
-        self.settings, self.weights = settings, weights
         self.feedforward = self.preview or weights.guideway_feedforward
         self.problems: dict[int, MPCProblem] = {}
         self.relative = [guideway_relative_map(d.model, settings.model, float(v),
@@ -354,8 +356,8 @@ class MPCController(LQGController):
                          if weights.guideway_relative else None
                          for d, v in zip(self.designs, self.speeds, strict=True)]
         self.warm: list[tuple[np.ndarray, np.ndarray] | None] = []
-        #: OSQP outcomes since construction: "solved", "inaccurate or max_iter" (acted on
-        #: its last iterate), "fallback" (non-finite: the LQG's command)
+        #: OSQP outcomes since construction: "solved", "not_solved" (inaccurate or at
+        #: max_iter: acted on its last iterate), "fallback" (non-finite: the LQG's command)
         self.status_counts = {"solved": 0, "not_solved": 0, "fallback": 0}
         #: the last solve of each vehicle: (zeta0, x), for checks of its prediction
         self.last: list[tuple[np.ndarray, np.ndarray] | None] = []
