@@ -13,8 +13,10 @@ robust_mpc and their preview versions) on four sets of the validation role:
   which the LQGs' ``rough`` episodes end.
 
 Written per row and set: each episode's RMS (vertical, lateral, mm/s^2), peak force (kN),
-stroke use and how it ended, and for the MPC rows OSQP's outcome counts. A cell already in
-``--out`` is kept (an interrupted run resumes); the file is rewritten after each cell.
+stroke use and how it ended, and for the MPC rows OSQP's outcome counts, with the MPC
+settings (``configs/mpc.yaml``) they ran with. A cell already in ``--out`` (of the same
+settings and duration) is kept: an interrupted run resumes; the file is rewritten after
+each cell.
 """
 
 from __future__ import annotations
@@ -33,6 +35,7 @@ for _v in ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "OPENBLAS_NUM_THREADS", "NUMBA_
 
 from capsule_gym.control.evaluate import run_episodes  # noqa: E402
 from capsule_gym.control.factory import controller_with_env  # noqa: E402
+from capsule_gym.control.mpc import load_mpc_settings  # noqa: E402
 from capsule_gym.envs.variation import variation_seeds  # noqa: E402
 from capsule_gym.io import write_json  # noqa: E402
 from capsule_gym.studies.benchmark_spec import HELD_OUT_SEED0  # noqa: E402
@@ -80,8 +83,11 @@ def main(argv: list[str] | None = None) -> int:
     doc: dict[str, Any] = json.loads(out.read_text()) if out.is_file() else {}
     if doc.get("duration_s", args.duration_s) != args.duration_s:
         doc = {}
+    settings = load_mpc_settings().__dict__
+    if doc.get("mpc_settings", settings) != settings:
+        doc = {}  # cells of other MPC settings: measure again
     doc.update(command="python tools/measure/mpc_comfort.py", design="A", speed_kmh=600.0,
-               duration_s=args.duration_s,
+               duration_s=args.duration_s, mpc_settings=settings,
                sets={k: {"irregularity": g, "variation": v, "seeds": s}
                      for k, (g, v, s) in sets().items()})
     cells = doc.setdefault("cells", {})
@@ -97,6 +103,7 @@ def main(argv: list[str] | None = None) -> int:
                 + (f" [{e['terminated']} @{e['steps']}]" if e["terminated"] else "")
                 for e in eps) + f"  ({cells[key]['cpu_s']:.0f} s)", flush=True)
             write_json(out, doc)
+    write_json(out, doc)
     return 0
 
 
