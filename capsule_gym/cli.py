@@ -278,20 +278,29 @@ def cmd_benchmark(args: argparse.Namespace) -> int:
     return 0
 
 
+def _policy_path(text: str, where: str = "policy") -> Path:
+    """``--policy``'s value as a path, a shipped policy's name resolved (one-line error),
+    before the commands import torch or build an env."""
+    from .control.policy_format import resolve_policy
+
+    return resolve_policy(text, where)
+
+
 def cmd_evaluate(args: argparse.Namespace) -> int:
+    _policy_path(args.policy)  # a missing policy fails here, before torch and the envs
+    if args.variation is not None:
+        from .envs.variation import resolve_variation
+
+        resolve_variation(args.variation)
     from .studies.policy_eval import evaluate, format_summary
 
     if args.video is not None:
         check_out(args.video, "--video")
-    scenario: dict[str, Any] = {"speed_kmh": args.speed_kmh, "irregularity": args.irregularity,
-                                "coil_ripple": True}
-    if args.duration_s is not None:
-        scenario["duration_s"] = args.duration_s
-    config = _env_config(args.config)
-    if config is not None:
-        scenario["config"] = config
     result = evaluate(args.policy, episodes=args.episodes, seed=args.seed, design=args.design,
-                      allow_pickle=args.allow_pickle, video=args.video, **scenario)
+                      allow_pickle=args.allow_pickle, video=args.video,
+                      speed_kmh=args.speed_kmh, irregularity=args.irregularity,
+                      variation=args.variation or "none", duration_s=args.duration_s,
+                      config=_env_config(args.config))
     if args.json:
         _print_json(result)
     else:
@@ -579,8 +588,9 @@ def build_parser() -> argparse.ArgumentParser:
                          + "), the default run's and the robust one's together")
     sp.add_argument("--policy", dest="policies", action="append", default=None,
                     metavar="NAME=PATH",
-                    help="a further row NAME: a policy folder (meta.json), an SB3 .zip (with "
-                         "--allow-pickle) or a folder of <design>/ policies; repeatable")
+                    help="a further row NAME: a policy folder (meta.json), a shipped policy's "
+                         "name (e.g. mine=A_sensors), an SB3 .zip (with --allow-pickle) or a "
+                         "folder of <design>/ policies; repeatable")
     sp.add_argument("--scenarios", default=None,
                     help="comma-separated (default: " + ",".join(BENCHMARK_DEFAULT_SCENARIOS)
                          + "): paper (the calibrated guideway, at --speeds-kmh), "
@@ -601,18 +611,30 @@ def build_parser() -> argparse.ArgumentParser:
     sp.set_defaults(func=cmd_benchmark)
 
     sp = command("evaluate", "run one policy; print the benchmark's metrics; record a video",
-                 "Run a policy (a shipped policy folder, a training run folder or its best/, "
-                 "or with\n--allow-pickle an SB3 .zip) with the settings it was trained with, "
-                 "one episode per\nseed, and print the benchmark's metrics (mean and 95 % "
-                 "confidence half-width).")
-    sp.add_argument("--policy", required=True, metavar="PATH",
-                    help="policy folder (e.g. policies/A, runs/sac_A_seed0/best) or SB3 .zip")
+                 "Run a policy (a shipped policy's name, a training run folder or its best/, "
+                 "or with\n--allow-pickle an SB3 .zip) with the observation and actuator "
+                 "settings it was trained\nwith on the benchmark's cell (nominal vehicle, "
+                 "held-out seeds, env episode length),\none episode per seed, and print the "
+                 "benchmark's metrics (mean and 95 % confidence\nhalf-width) beside passive's "
+                 "on the same seeds and the change against it.")
+    sp.add_argument("--policy", required=True, metavar="NAME|PATH",
+                    help="a shipped policy's name (A, A_sensors, A_sensors_preview, A_preview, "
+                         "B, ...; found from any folder), a policy folder (e.g. "
+                         "runs/sac_A_seed0/best) or an SB3 .zip")
     sp.add_argument("--episodes", type=_positive_int, default=5, help="episodes (seeds)")
-    seed(sp, 900_000, "first seed (900000: the benchmark's first held-out seed)")
+    sp.add_argument("--seed", type=_seed, default=None,
+                    help="first seed (default: the benchmark row's: 900000 on the nominal "
+                         "vehicle, the robust scenario's first vehicle draw, 910000, with "
+                         "--variation)")
     sp.add_argument("--design", default=None, choices=DESIGNS,
                     help="check that the policy is this design's (default: the policy's own)")
     speed(sp, 600.0)
     irregularity(sp)
+    sp.add_argument("--variation", default=None, metavar="PRESET",
+                    help="vehicle variation drawn per episode, a preset of "
+                         "configs/variation.yaml (none, realistic, model); default: none, the "
+                         "nominal vehicle, as the benchmark's paper and rough rows, whatever "
+                         "the policy was trained on")
     duration(sp)
     sp.add_argument("--video", default=None, metavar="DIR",
                     help="also record the first episode as a video in DIR (needs moviepy)")

@@ -35,8 +35,10 @@ from .policy_format import (
     policy_meta,
     read_meta,
     read_spec,
+    resolve_policy,
     settings_of,
     shipped_policy_dir,
+    shipped_policy_names,
 )
 from .residual import base_from_meta
 from .sb3_export import algo_class, convert_sb3_policy, export_policy, load_sb3
@@ -46,7 +48,7 @@ __all__ = [
     "POLICY_FORMAT_VERSION", "POLICY_SECTIONS", "WEIGHTS_FILE", "PolicyController",
     "algo_class", "check_env_settings", "convert_sb3_policy", "env_settings_record",
     "export_policy", "is_sb3_zip", "load_sb3", "policy_env_kwargs", "policy_meta", "read_meta",
-    "read_spec", "settings_of", "shipped_policy_dir",
+    "read_spec", "resolve_policy", "settings_of", "shipped_policy_dir", "shipped_policy_names",
 ]
 
 

@@ -55,6 +55,30 @@ def shipped_policy_dir() -> Path:
     return resource_dir("capsule_gym._policies")
 
 
+def shipped_policy_names() -> tuple[str, ...]:
+    """The shipped policies' names (``A``, ``A_sensors``, ...): the folders of
+    :func:`shipped_policy_dir` that hold a ``meta.json``."""
+    root = shipped_policy_dir()
+    return tuple(sorted(p.name for p in root.iterdir() if (p / "meta.json").is_file()))
+
+
+def resolve_policy(policy: str | Path, where: str = "policy") -> Path:
+    """The policy ``policy`` names: a file or folder that exists (a policy folder, a run, an
+    SB3 ``.zip``), else a shipped policy's name (:func:`shipped_policy_names`, e.g.
+    ``A_sensors``), found in the installed package from any folder. Anything else is a
+    one-line error naming ``where`` and the shipped names. Reads only the folder listing."""
+    path = Path(policy)
+    if path.exists():
+        return path
+    names = shipped_policy_names()
+    if str(policy) in names:
+        return shipped_policy_dir() / str(policy)
+    raise ConfigError(f"{where}: {str(policy)!r} is neither a file or folder here nor a "
+                      "shipped policy; allowed: the path of a policy folder (a training run "
+                      "or its best/), of an SB3 .zip (with --allow-pickle), or a shipped "
+                      "policy's name: " + ", ".join(names))
+
+
 def read_meta(run: str | Path) -> dict[str, Any]:
     """``meta.json`` of a policy folder, with one-line errors; for an SB3 ``.zip`` file, the
     same keys as far as its files tell them (:func:`sb3_zip_meta`)."""

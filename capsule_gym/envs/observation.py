@@ -74,6 +74,22 @@ FIELD_UNITS: dict[str, str] = {
 }
 
 
+#: what a controller reads, by class: ``sensors`` (what a vehicle measures),
+#: ``sensors_preview`` (the same and the guideway its front gap sensors measured ahead) and
+#: ``privileged`` (the simulator's state, which no vehicle has); a controller is compared
+#: with the rivals of its own class (:func:`information_class`)
+INFORMATION_CLASSES: tuple[str, ...] = ("sensors", "sensors_preview", "privileged")
+
+
+def information_class(observation: str) -> str:
+    """The information class (:data:`INFORMATION_CLASSES`) of observation mode
+    ``observation``: ``sensors`` and ``sensors_preview`` are their own class; ``full``,
+    ``full_preview`` and any mode reading the simulator's state are ``privileged``.
+    A one-line error names ``observation`` and the modes for anything else."""
+    _check_mode(observation)
+    return observation if observation in ("sensors", "sensors_preview") else "privileged"
+
+
 def has_preview(mode: str) -> bool:
     """Whether observation ``mode`` carries the guideway preview."""
     _check_mode(mode)

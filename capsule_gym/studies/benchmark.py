@@ -51,6 +51,7 @@ from ..control.policy import (
     is_sb3_zip,
     policy_env_kwargs,
     read_meta,
+    resolve_policy,
     shipped_policy_dir,
 )
 from ..control.registry import controller_spec
@@ -79,6 +80,7 @@ from .benchmark_spec import (
     DEFAULT_CONTROLLERS,
     DEFAULT_SCENARIOS,
     HELD_OUT_SEED0,
+    INFORMATION_CLASSES,
     METRICS,
     ORACLE,
     SCENARIO_PARTS,
@@ -86,8 +88,10 @@ from .benchmark_spec import (
     VARIATION_TUNED,
     Row,
     Scenario,
+    cell_env_kwargs,
     controller_label,
     default_controllers,
+    information_class,
     scenario,
 )
 
@@ -95,10 +99,11 @@ from .benchmark_spec import (
 #: :mod:`.benchmark_report` (its report) and used from here by the command line and scripts
 __all__ = [
     "CONTROLLERS", "CSV_COLUMNS", "CSV_UNITS", "DEFAULT_CONTROLLERS", "DEFAULT_SCENARIOS",
-    "HELD_OUT_SEED0", "METRICS", "ORACLE", "PROCESS_MIN_STEPS", "SCENARIOS", "SCENARIO_PARTS",
+    "HELD_OUT_SEED0", "INFORMATION_CLASSES", "METRICS", "ORACLE", "PROCESS_MIN_STEPS",
+    "SCENARIOS", "SCENARIO_PARTS",
     "Row", "Scenario", "Table", "ci95", "controller_label", "plot", "plot_robust",
     "policy_for_design", "reduction", "report", "robust_summary", "robust_targets",
-    "VARIATION_TUNED", "default_controllers",
+    "VARIATION_TUNED", "default_controllers", "information_class",
     "run_benchmark", "scenario", "summarize", "summary_json", "targets", "worker_threads",
     "write_csv",
 ]
@@ -195,6 +200,7 @@ def run_benchmark(out: str | Path, designs: Sequence[str] = ("A", "B", "C"),
                           f"got {n_seeds}")
     pdir = Path(policy_dir) if policy_dir else shipped_policy_dir()
     custom = _custom_policies(policies or {}, designs)
+    reads = {name: _reads(paths) for name, paths in custom.items()}  # their information
     seeds = [HELD_OUT_SEED0 + k for k in range(n_seeds)]
     scenarios = [p for sc in scenarios for p in (SCENARIOS[sc].parts or (sc,))]
     keys = [(sc, c, d, float(v)) for sc in scenarios
@@ -202,10 +208,8 @@ def run_benchmark(out: str | Path, designs: Sequence[str] = ("A", "B", "C"),
             for c in (*controllers, *custom) if c not in custom or d in custom[c]]
 
     def env_kwargs(sc: str, d: str, v: float) -> dict[str, Any]:
-        return {"design": d, "speed_kmh": v, "duration_s": duration_s,
-                "coil_ripple": coil_ripple, "irregularity": scenario(sc).irregularity,
-                "variation": scenario(sc).variation,
-                **({} if config is None else {"config": dict(config)})}
+        return cell_env_kwargs(d, v, scenario(sc).irregularity, scenario(sc).variation,
+                               duration_s, coil_ripple, config)
 
     def seeds_of(sc: str) -> list[int]:
         name = scenario(sc).seeds
@@ -233,7 +237,7 @@ def run_benchmark(out: str | Path, designs: Sequence[str] = ("A", "B", "C"),
     out.mkdir(parents=True, exist_ok=True)
     write_csv(rows, out / "benchmark.csv")
     tables = {sc: summarize([r for r in rows if r.scenario == sc]) for sc in scenarios}
-    md = report(tables, rows, seeds, duration_s, coil_ripple, wall, processes)
+    md = report(tables, rows, seeds, duration_s, coil_ripple, wall, processes, reads)
     write_atomic(out / "benchmark.md", md)
     summary = summary_json(tables, seeds, duration_s, coil_ripple, wall, processes)
     summary["cell_wall_s"] = [{"scenario": sc, "controller": c, "design": d, "speed_kmh": v,
@@ -243,10 +247,11 @@ def run_benchmark(out: str | Path, designs: Sequence[str] = ("A", "B", "C"),
     for sc in scenarios:
         if scenario(sc).seeds:  # vehicle draws: the robust summary's plot
             figs.update(plot_robust(robust_summary([r for r in rows if r.scenario == sc]),
-                                    out, designs, [*controllers, *custom], sc))
+                                    out, designs, [*controllers, *custom], sc, reads))
             continue
         figs.update(plot(tables[sc], out, designs, scenario(sc).speeds_kmh or speeds,
-                         [*controllers, *custom], suffix=f"_{sc}", title=sc))
+                         [*controllers, *custom], suffix=f"_{sc}", title=sc,
+                         observations=reads))
     if progress:
         learned = sum(sec for (_, c, _, _), sec in cell_s.items()
                       if c in custom or controller_spec(c).learned)
@@ -283,8 +288,7 @@ def _custom_policies(policies: Mapping[str, str | Path], designs: Sequence[str]
         if not name.isidentifier() or name in CONTROLLERS:
             raise ConfigError(f"policy: {name!r} cannot name a policy row; allowed: a new "
                               "identifier (not " + ", ".join(CONTROLLERS) + ")")
-        if not Path(path).exists():
-            raise ConfigError(f"policy: {name}={path}: no such file or folder")
+        path = resolve_policy(path, f"policy {name}")  # a path, or a shipped policy's name
         found = {d: p for d in designs if (p := policy_for_design(path, d)) is not None}
         if not found:
             raise ConfigError(f"policy: {name}={path} holds no policy for the designs run ("
@@ -292,6 +296,16 @@ def _custom_policies(policies: Mapping[str, str | Path], designs: Sequence[str]
                               "meta.json, an SB3 .zip, or a folder of <design>/ policies")
         out[name] = found
     return out
+
+
+def _reads(paths: Mapping[str, Path]) -> str:
+    """What a user's policy row reads: the observation recorded in its ``meta.json``
+    (``full`` when none is), the most informed of its designs' policies when they differ
+    (:func:`~.benchmark_spec.information_class`: privileged before sensors_preview before
+    sensors)."""
+    modes = [str(read_meta(p).get("observation", "full")) for p in paths.values()]
+    rank = {c: k for k, c in enumerate(INFORMATION_CLASSES)}
+    return max(modes, key=lambda m: rank[information_class(m)])
 
 
 def _run_cell(cell: _Cell) -> tuple[list[EpisodeMetrics], float]:

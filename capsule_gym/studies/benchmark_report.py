@@ -135,7 +135,7 @@ def targets(tables: Mapping[str, Table]) -> list[tuple[str, bool, str]]:
     return out
 
 
-def _table_lines(table: Table) -> list[str]:
+def _table_lines(table: Table, observations: Mapping[str, str] | None = None) -> list[str]:
     lines = [
         "| controller | design | km/h | RMS vert | RMS lat | ISO vert | ISO lat | Wz vert | "
         "Wz lat | peak force kN | stroke use | RMS change vs passive (vert / lat) | "
@@ -151,7 +151,8 @@ def _table_lines(table: Table) -> list[str]:
             red = (f"{-100 * reduction(table, c, d, v, 'rms_acc_vertical'):+.0f} % / "
                    f"{-100 * reduction(table, c, d, v, 'rms_acc_lateral'):+.0f} %")
         lines.append(
-            f"| {controller_label(c)} | {d} | {v:g} | {_fmt(e['rms_acc_vertical'], 1e3)} | "
+            f"| {controller_label(c, (observations or {}).get(c))} | {d} | {v:g} | "
+            f"{_fmt(e['rms_acc_vertical'], 1e3)} | "
             f"{_fmt(e['rms_acc_lateral'], 1e3)} | {_fmt(e['iso_acc_vertical'], 1e3)} | "
             f"{_fmt(e['iso_acc_lateral'], 1e3)} | {_fmt(e['sperling_vertical'], 1, 2)} | "
             f"{_fmt(e['sperling_lateral'], 1, 2)} | {_fmt(e['peak_force_kN'], 1, 3)} | "
@@ -160,9 +161,13 @@ def _table_lines(table: Table) -> list[str]:
 
 
 def report(tables: Mapping[str, Table] | Table, rows: Sequence[Row], seeds: Sequence[int],
-           duration_s: float, coil_ripple: bool, wall: float, processes: int = 1) -> str:
+           duration_s: float, coil_ripple: bool, wall: float, processes: int = 1,
+           observations: Mapping[str, str] | None = None) -> str:
     """The benchmark's markdown: one table per scenario (``tables``: scenario -> table, or
-    one table, taken as `paper`'s), then the targets."""
+    one table, taken as `paper`'s), then the targets. ``observations``: what each row the
+    registry does not know reads (a user's policy: its ``meta.json``'s observation), which
+    classes and marks it as the registry's rows are (:func:`~.benchmark_spec.controller_label`)."""
+    observations = dict(observations or {})
     if tables and isinstance(next(iter(tables)), tuple):
         tables = {"paper": cast(Table, tables)}
     by_scenario = cast(Mapping[str, Table], tables)
@@ -179,6 +184,7 @@ def report(tables: Mapping[str, Table] | Table, rows: Sequence[Row], seeds: Sequ
         "RMS change vs passive: negative = lower than passive (-90 % = a tenth of it)",
         "- observations: " + ", ".join(f"{c.name} `{c.observation}`" for c in REGISTRY
                                        if c.observation is not None and c.name in ran)
+        + "".join(f", {c} `{o}`" for c, o in observations.items() if c in ran)
         + " (`sensors`: what a vehicle measures), policies as trained (see the meta.json "
         "of policies/<design>/, <design>_preview/, <design>_sensors/ and "
         "<design>_sensors_preview/)",
@@ -193,10 +199,10 @@ def report(tables: Mapping[str, Table] | Table, rows: Sequence[Row], seeds: Sequ
         lines += ["", f"## Scenario `{sc}`: {scen.about} (preset `{scen.irregularity}`)", ""]
         if scen.seeds:  # vehicle draws: mean and worst draw, episodes ended
             lines += _robust_lines(robust_summary([r for r in rows if r.scenario == sc]),
-                                   scen)
+                                   scen, observations)
             lines += ["", f"Figure: [RMS, mean and worst draw](benchmark_{sc}.png)"]
             continue
-        lines += _table_lines(table)
+        lines += _table_lines(table, observations)
         lines += ["", f"Figures: [RMS](benchmark_rms_{sc}.png), "
                   f"[ISO weighted](benchmark_iso_{sc}.png)"]
     tg = targets(by_scenario) + robust_targets(rows)
@@ -260,7 +266,8 @@ def controller_colors(n: int) -> list[Any]:
 
 def plot(table: dict[tuple[str, str, float], dict[str, Any]], out: Path,
          designs: Sequence[str], speeds: Sequence[float], controllers: Sequence[str],
-         suffix: str = "", title: str = "") -> dict[str, Path]:
+         suffix: str = "", title: str = "",
+         observations: Mapping[str, str] | None = None) -> dict[str, Path]:
     """Bar charts of the RMS and ISO-weighted RMS carbody acceleration (mean and 95 % CI
     over the seeds), vertical and lateral, per speed and design.
 
@@ -277,6 +284,9 @@ def plot(table: dict[tuple[str, str, float], dict[str, Any]], out: Path,
         Appended to the file names (the scenario's, e.g. ``_rough``).
     title : str, optional
         Put before the figures' title.
+    observations : mapping, optional
+        What each row the registry does not know reads (its label's mark,
+        :func:`~.benchmark_spec.controller_label`).
 
     Returns
     -------
@@ -310,7 +320,7 @@ def plot(table: dict[tuple[str, str, float], dict[str, Any]], out: Path,
                         ms.append(m * 1e3)
                         cs.append(0.0 if math.isnan(ci) else ci * 1e3)
                     ax.bar(xs, ms, width, yerr=cs, capsize=2, color=colors[k],
-                           label=controller_label(c))
+                           label=controller_label(c, (observations or {}).get(c)))
                 ax.set_xticks(range(len(designs)), [f"design {d}" for d in designs])
                 ax.set_title(f"{ax_name}, {v:g} km/h", fontsize=10)
                 ax.set_ylabel(f"{label} (mm/s²)")
@@ -349,7 +359,7 @@ def robust_summary(rows: Sequence[Row]) -> dict[tuple[str, str, float], dict[str
 
 
 def _robust_lines(summary: Mapping[tuple[str, str, float], Mapping[str, Any]],
-                  scen: Scenario) -> list[str]:
+                  scen: Scenario, observations: Mapping[str, str] | None = None) -> list[str]:
     seeds = variation_seeds(scen.seeds) if scen.seeds else []
     lines = [f"Vehicles: variation `{scen.variation}`, one draw per seed "
              f"{seeds[0]}-{seeds[-1]} (configs/variation.yaml); the controllers are "
@@ -367,7 +377,8 @@ def _robust_lines(summary: Mapping[tuple[str, str, float], Mapping[str, Any]],
     for (c, d, v), e in sorted(summary.items(),
                                key=lambda kv: (kv[0][1], kv[0][2], order.get(kv[0][0], 99))):
         lines.append(
-            f"| {controller_label(c)} | {d} | {v:g} | {mm(e['rms_vertical_mean'])} | "
+            f"| {controller_label(c, (observations or {}).get(c))} | {d} | {v:g} | "
+            f"{mm(e['rms_vertical_mean'])} | "
             f"{mm(e['rms_vertical_worst'])} | {mm(e['rms_lateral_mean'])} | "
             f"{mm(e['rms_lateral_worst'])} | {e['ended']}/{e['n']} | "
             f"{e['stroke_use_max']:.3f} | {e['peak_force_kN_max']:.3f} |")
@@ -375,11 +386,11 @@ def _robust_lines(summary: Mapping[tuple[str, str, float], Mapping[str, Any]],
 
 
 def plot_robust(summary: Mapping[tuple[str, str, float], Mapping[str, Any]], out: Path,
-                designs: Sequence[str], controllers: Sequence[str], name: str
-                ) -> dict[str, Path]:
+                designs: Sequence[str], controllers: Sequence[str], name: str,
+                observations: Mapping[str, str] | None = None) -> dict[str, Path]:
     """Bars of the mean RMS over the vehicle draws, a marker at the worst draw, and the
     number of episodes ended written at the foot of the bar (vertical and lateral, per
-    design)."""
+    design); ``observations`` as :func:`plot`'s."""
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
     from matplotlib.patches import Patch
@@ -411,7 +422,8 @@ def plot_robust(summary: Mapping[tuple[str, str, float], Mapping[str, Any]], out
         ax.set_ylabel(f"RMS {ax_name} (mm/s²)")
         ax.grid(axis="y", alpha=0.3)
     # every controller in the legend, also one whose episodes all ended (no bar)
-    axes[0][0].legend(handles=[Patch(color=colors[k], label=controller_label(c))
+    axes[0][0].legend(handles=[Patch(color=colors[k],
+                                     label=controller_label(c, (observations or {}).get(c)))
                                for k, c in enumerate(controllers)],
                       fontsize=7, ncol=3, loc="upper right")
     fig.suptitle(f"{name}: carbody RMS over vehicle draws: mean (bar), worst draw (▼), "

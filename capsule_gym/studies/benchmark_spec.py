@@ -4,12 +4,17 @@ scenarios, the metrics and the CSV's columns (:mod:`.benchmark` runs them,
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any
 
 from ..control.evaluate import EpisodeMetrics
 from ..control.registry import CONTROLLERS as REGISTRY
 from ..control.registry import NAMES
+
+# the benchmark's information classes, defined beside the observation modes they class
+from ..envs.observation import INFORMATION_CLASSES as INFORMATION_CLASSES
+from ..envs.observation import information_class as information_class
 
 #: the first of the benchmark's held-out irregularity seeds (seed k of a run is
 #: ``HELD_OUT_SEED0 + k``); the seeds that tune, train and validate controllers are chosen
@@ -28,17 +33,22 @@ VARIATION_TUNED: tuple[str, ...] = ("robust_lqr", "robust_lqg", "robust_preview_
 DEFAULT_CONTROLLERS: tuple[str, ...] = tuple(c for c in CONTROLLERS if c not in VARIATION_TUNED)
 #: controllers that read the simulator's full state, which no vehicle has: "oracle" rows
 #: (a learned one reads what it was trained on: the shipped policies, ``full`` /
-#: ``full_preview``, policies/*/meta.json)
+#: ``full_preview``, policies/*/meta.json); :func:`information_class` classes them
 ORACLE: frozenset[str] = frozenset(
-    c.name for c in REGISTRY if c.control != "passive"
-    and (c.observation is None or c.observation.startswith("full")))
+    c.name for c in REGISTRY if c.control != "passive" and c.observation is not None
+    and information_class(c.observation) == "privileged")
 
 
-def controller_label(name: str) -> str:
+def controller_label(name: str, observation: str | None = None) -> str:
     """The controller's name in the benchmark's tables and plots, `` (oracle)`` appended
-    when it reads the full state (:data:`ORACLE`)."""
-    return f"{name} (oracle)" if name in ORACLE else name
+    when it reads the simulator's state (:func:`information_class` ``privileged``).
 
+    ``observation``: what the row reads, for a row the registry does not know (a user's
+    policy, ``--policy NAME=PATH``: its ``meta.json``'s observation); None: the registry's
+    :data:`ORACLE`."""
+    if observation is not None:
+        return f"{name} (oracle)" if information_class(observation) == "privileged" else name
+    return f"{name} (oracle)" if name in ORACLE else name
 
 
 @dataclass(frozen=True)
@@ -90,6 +100,24 @@ def default_controllers(scenarios: tuple[str, ...] | list[str]) -> tuple[str, ..
 def scenario(name: str) -> Scenario:
     """The scenario (or scenario part) ``name``."""
     return SCENARIOS[name] if name in SCENARIOS else SCENARIO_PARTS[name]
+
+
+def cell_env_kwargs(design: str, speed_kmh: float, irregularity: str = "paper",
+                    variation: str = "none", duration_s: float | None = None,
+                    coil_ripple: bool = True, config: Mapping[str, Any] | None = None
+                    ) -> dict[str, Any]:
+    """The env arguments of a benchmark cell, on which every controller of the cell runs
+    (a policy with its own observation and actuator settings on top): the design, speed
+    (km/h), guideway preset, vehicle variation preset (``none``: the nominal vehicle),
+    episode length in s (None: the env's, ``configs/env.yaml``), coil ripple and config
+    overrides. ``capsule-gym evaluate`` runs on the same arguments, so its numbers are the
+    benchmark row's for the same seeds."""
+    from ..envs.settings import env_default
+
+    return {"design": design, "speed_kmh": float(speed_kmh),
+            "duration_s": float(env_default("duration_s")) if duration_s is None
+            else duration_s, "coil_ripple": coil_ripple, "irregularity": irregularity,
+            "variation": variation, **({} if config is None else {"config": dict(config)})}
 METRICS: tuple[str, ...] = (
     "rms_acc_vertical", "rms_acc_lateral", "iso_acc_vertical", "iso_acc_lateral",
     "sperling_vertical", "sperling_lateral", "peak_force_kN", "stroke_use",

@@ -1,13 +1,18 @@
-"""``capsule-gym evaluate``: run one policy, print the benchmark's metrics, record videos.
+"""``capsule-gym evaluate``: run one policy, print the benchmark's metrics beside passive's,
+record videos.
 
-The policy is a shipped policy folder, a training run folder (or its ``best/``), or, with
-``allow_pickle``, an SB3 ``.zip`` (:class:`~capsule_gym.control.policy.PolicyController`).
-It runs with the settings it was trained with (:func:`~capsule_gym.control.policy.
-policy_env_kwargs`) on the scenario given (speed, guideway, duration, config), one episode
-per seed, all in one batch, and is scored with the metrics of ``capsule-gym benchmark``
+The policy is a shipped policy's name (``A_sensors``) or folder, a training run folder (or
+its ``best/``), or, with ``allow_pickle``, an SB3 ``.zip``
+(:class:`~capsule_gym.control.policy.PolicyController`). It runs with the observation and
+actuator settings it was trained with (:func:`~capsule_gym.control.policy.
+policy_env_kwargs`) on the benchmark's cell (:func:`~.benchmark_spec.cell_env_kwargs`): by
+default the nominal vehicle (``variation: none``, whatever the policy was trained on), the
+``paper`` guideway at 600 km/h, the env's episode length, the coil ripple on, and the
+benchmark's held-out seeds, so that its numbers are the benchmark row's for the same seeds.
+One episode per seed, all in one batch, scored with the metrics of ``capsule-gym benchmark``
 (:data:`~capsule_gym.studies.benchmark.METRICS`: mean and 95 % confidence half-width over
-the episodes, in the benchmark CSV's units). The default seeds are the benchmark's held-out
-ones, so that the numbers compare with its table.
+the episodes, in the benchmark CSV's units), beside passive's on the same seeds and the
+change against it.
 """
 
 from __future__ import annotations
@@ -19,43 +24,101 @@ from typing import Any
 
 from ..config import ConfigError
 from ..control.evaluate import EpisodeMetrics, run_episodes
-from ..control.policy import PolicyController, policy_env_kwargs, read_meta
+from ..control.factory import controller_with_env
+from ..control.policy import (
+    PolicyController,
+    policy_env_kwargs,
+    read_meta,
+    resolve_policy,
+    shipped_policy_dir,
+)
 from ..envs.settings import make_settings
+from ..envs.variation import variation_seeds
 from .benchmark import CSV_UNITS, HELD_OUT_SEED0, METRICS, ci95
+from .benchmark_spec import SCENARIOS, cell_env_kwargs, information_class
 
 
-def evaluate(policy: str | Path, *, episodes: int = 5, seed: int = HELD_OUT_SEED0,
+def default_seed(variation: str = "none") -> int:
+    """The first seed of the benchmark's row for ``variation``: the held-out irregularity
+    seeds (:data:`~.benchmark_spec.HELD_OUT_SEED0`) on the nominal vehicle, the ``robust``
+    scenario's held-out vehicle draws (``configs/variation.yaml``) on a varied one."""
+    if variation == "none":
+        return HELD_OUT_SEED0
+    name = SCENARIOS["robust"].seeds
+    return variation_seeds(name)[0] if name else HELD_OUT_SEED0
+
+
+def evaluate(policy: str | Path, *, episodes: int = 5, seed: int | None = None,
              design: str | None = None, allow_pickle: bool = False,
-             video: str | Path | None = None, **scenario: Any) -> dict[str, Any]:
-    """Evaluate ``policy`` on ``episodes`` seeds (``seed``, ``seed + 1``, ...).
+             video: str | Path | None = None, speed_kmh: float = 600.0,
+             irregularity: str = "paper", variation: str = "none",
+             duration_s: float | None = None, coil_ripple: bool = True,
+             config: Mapping[str, Any] | None = None, baseline: bool = True
+             ) -> dict[str, Any]:
+    """Evaluate ``policy`` on ``episodes`` seeds (``seed``, ``seed + 1``, ...) of the
+    benchmark's cell (:func:`~.benchmark_spec.cell_env_kwargs`), beside passive.
 
-    ``scenario``: env arguments on top of the policy's own (``speed_kmh``, ``irregularity``,
-    ``duration_s``, ``coil_ripple``, ``config``). ``design`` must be the policy's own if
-    given. ``video``: a folder; the first episode is also run in a single env with
-    ``render_mode="rgb_array"`` and written there by Gymnasium's ``RecordVideo`` (needs
-    moviepy). Returns ``{"policy", "design", "env_kwargs", "episodes": [per-episode
-    metrics], "summary": {column: {"mean", "ci95"}}, "duration_s", "video": path or None}``.
+    Parameters
+    ----------
+    policy : str or Path
+        A path (policy folder, run, SB3 ``.zip``) or a shipped policy's name
+        (:func:`~capsule_gym.control.policy.resolve_policy`).
+    episodes : int
+        Episodes, one per seed.
+    seed : int, optional
+        The first seed; None: the benchmark's (:func:`default_seed` of ``variation``).
+    design : str, optional
+        Must be the policy's own if given.
+    speed_kmh, irregularity, variation, duration_s, coil_ripple, config
+        The cell: speed (km/h), guideway preset, vehicle variation preset (``none``: the
+        nominal vehicle, as the benchmark's ``paper`` and ``rough`` rows), episode length
+        in s (None: the env's), coil ripple, config overrides.
+    baseline : bool
+        Also run passive on the same seeds and cell (``passive``, ``change_vs_passive``).
+    video : str or Path, optional
+        A folder; the first episode is also run in a single env with
+        ``render_mode="rgb_array"`` and written there by Gymnasium's ``RecordVideo`` (needs
+        moviepy).
+
+    Returns
+    -------
+    dict
+        ``{"policy", "design", "algo", "observation", "information", "env_kwargs",
+        "episodes": [per-episode metrics], "summary": {column: {"mean", "ci95"}},
+        "passive": the same summary of passive or None, "change_vs_passive": {column:
+        relative change of the mean, negative = lower than passive} or None, "duration_s",
+        "video": path or None}``.
     """
     if isinstance(episodes, bool) or not isinstance(episodes, int) or episodes < 1:
         raise ConfigError(f"episodes: expected a positive integer, got {episodes!r}")
-    path = Path(policy)
-    if not path.exists():
-        raise ConfigError(f"policy: {path}: no such file or folder; allowed: a policy folder "
-                          "(policies/A, a training run) or an SB3 .zip (with --allow-pickle)")
+    path = resolve_policy(policy)
     meta = read_meta(path)
     own = meta.get("design")
     if design is not None and design != own:
         raise ConfigError(f"design: {path} was trained for design {own!r}, not {design!r}")
-    kw = policy_env_kwargs(path, **scenario)
+    cell = cell_env_kwargs(str(own), speed_kmh, irregularity, variation, duration_s,
+                           coil_ripple, config)
+    kw = policy_env_kwargs(path, **cell)
     settings = make_settings(**kw)
     ctl = PolicyController(path, settings, allow_pickle=allow_pickle)
-    seeds = [seed + k for k in range(episodes)]
+    first = default_seed(variation) if seed is None else seed
+    seeds = [first + k for k in range(episodes)]
     ms = run_episodes(ctl.act, seeds, kw, reset=ctl.reset)
-    out: dict[str, Any] = {"policy": str(path), "design": own, "algo": meta.get("algo"),
+    observation = str(kw["observation"])
+    out: dict[str, Any] = {"policy": str(policy), "path": str(path), "design": own,
+                           "algo": meta.get("algo"), "observation": observation,
+                           "information": information_class(observation),
                            "env_kwargs": {k: v for k, v in kw.items() if k != "config"},
                            "duration_s": settings.duration_s,
                            "episodes": [_row(m) for m in ms], "summary": summary(ms),
-                           "video": None}
+                           "passive": None, "change_vs_passive": None, "video": None}
+    if baseline:  # the benchmark's passive row: the same cell and seeds
+        passive, pkw = controller_with_env("passive", cell, shipped_policy_dir())
+        base = summary(run_episodes(passive.act, seeds, pkw, reset=passive.reset))
+        out["passive"] = base
+        out["change_vs_passive"] = {
+            col: (v["mean"] / ref - 1.0 if (ref := base[col]["mean"]) else None)
+            for col, v in out["summary"].items()}
     if video is not None:
         out["video"] = str(record_video(ctl, kw, seeds[0], Path(video)))
     return out
@@ -82,13 +145,16 @@ def summary(ms: Sequence[EpisodeMetrics]) -> dict[str, dict[str, float | None]]:
 def record_video(ctl: PolicyController, env_kwargs: Mapping[str, Any], seed: int,
                  folder: Path) -> Path:
     """Run one episode of ``ctl`` in ``gym.make("CapsuleEDS-v1", render_mode="rgb_array")``
-    wrapped in Gymnasium's ``RecordVideo``; returns the folder the video is in."""
+    wrapped in Gymnasium's ``RecordVideo``; returns the folder the video is in. An empty
+    ``folder`` is taken as new (Gymnasium's overwrite warning is for one holding videos)."""
     import gymnasium as gym
     from gymnasium.wrappers import RecordVideo
 
     from .. import ENV_ID
 
     env = gym.make(ENV_ID, render_mode="rgb_array", **dict(env_kwargs))
+    if folder.is_dir() and not any(folder.iterdir()):
+        folder.rmdir()  # RecordVideo warns of "Overwriting existing videos" on any folder
     env = RecordVideo(env, str(folder), episode_trigger=lambda k: k == 0,
                       name_prefix="evaluate", disable_logger=True)
     obs, _ = env.reset(seed=seed)
@@ -102,19 +168,34 @@ def record_video(ctl: PolicyController, env_kwargs: Mapping[str, Any], seed: int
 
 
 def format_summary(result: Mapping[str, Any]) -> str:
-    """The text ``capsule-gym evaluate`` prints: the run, then one line per metric."""
+    """The text ``capsule-gym evaluate`` prints: the run (policy, what it reads, cell,
+    vehicle, guideway, seeds), then one line per metric with passive's beside it."""
     n = len(result["episodes"])
     ended = sum(e["terminated"] for e in result["episodes"])
     kw = result["env_kwargs"]
-    lines = [f"policy {result['policy']} ({result['algo']}, design {result['design']}), "
+    variation = kw.get("variation", "none")
+    vehicle = ("the nominal vehicle (variation none)" if variation == "none"
+               else f"vehicles drawn per seed from variation {variation}")
+    lines = [f"policy {result['policy']} ({result['algo']}, design {result['design']}, "
+             f"reads {result['observation']}"
+             + (", privileged: the simulator's state, which no vehicle has)"
+                if result["information"] == "privileged" else ")"),
              f"{n} episode{'s' if n > 1 else ''} of {result['duration_s']:g} s at "
-             f"{kw.get('speed_kmh', 'the default')} km/h, guideway "
-             f"{kw.get('irregularity', 'default')}; seeds "
-             f"{result['episodes'][0]['seed']}-{result['episodes'][-1]['seed']}",
-             f"{'metric':24} {'mean':>10} {'± 95 % CI':>10}"]
+             f"{kw.get('speed_kmh')} km/h on guideway {kw.get('irregularity')}, "
+             f"{vehicle}; seeds {result['episodes'][0]['seed']}-"
+             f"{result['episodes'][-1]['seed']}",
+             f"{'metric':24} {'mean':>10} {'± 95 % CI':>10}"
+             + (f" {'passive':>10} {'change':>8}" if result.get("passive") else "")]
+    base = result.get("passive") or {}
+    change = result.get("change_vs_passive") or {}
     for col, v in result["summary"].items():
         ci = "" if v["ci95"] is None else f"{v['ci95']:10.4g}"
-        lines.append(f"{col:24} {v['mean']:10.4g} {ci:>10}")
+        line = f"{col:24} {v['mean']:10.4g} {ci:>10}"
+        if col in base:
+            rel = change.get(col)
+            line += f" {base[col]['mean']:10.4g} " + (
+                f"{100 * rel:+7.0f}%" if rel is not None else f"{'-':>8}")
+        lines.append(line)
     lines.append(f"terminated early: {ended}/{n}")
     if result["video"]:
         lines.append(f"wrote the first episode's video to {result['video']}")

@@ -4,9 +4,11 @@
 from __future__ import annotations
 
 import json
+import os
 import subprocess
 import sys
 from pathlib import Path
+from typing import Any
 
 import gymnasium as gym
 import numpy as np
@@ -47,15 +49,22 @@ def _loop(policy: PolicyController, kw: dict[str, object], seed: int
 def test_evaluate_policy_runs_a_shipped_policy() -> None:
     """SB3's evaluate_policy on the SB3 vector env gives the episode rewards of a plain
     single-env loop on the same seeds (two code paths: batched adapter vs gym.make)."""
+    import warnings
+
     from stable_baselines3.common.evaluation import evaluate_policy
+    from stable_baselines3.common.vec_env import VecMonitor
 
     from capsule_gym.envs.sb3 import make_sb3_vec_env
 
     kw = policy_env_kwargs(SHIPPED, speed_kmh=600.0, duration_s=1.0)
     policy = PolicyController(SHIPPED)
-    venv = make_sb3_vec_env(num_envs=2, **kw)
+    venv = VecMonitor(make_sb3_vec_env(num_envs=2, **kw))  # docs/policies.md's recipe
     venv.seed(123)
-    rewards, _ = evaluate_policy(policy, venv, n_eval_episodes=2, return_episode_rewards=True)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        rewards, _ = evaluate_policy(policy, venv, n_eval_episodes=2,
+                                     return_episode_rewards=True)
+    assert not [w for w in caught if "Monitor" in str(w.message)]  # SB3's Monitor warning
     venv.close()
     loop = sorted(_loop(PolicyController(SHIPPED), kw, s)[0] for s in (123, 124))
     assert sorted(rewards) == pytest.approx(loop, rel=1e-5)
@@ -99,8 +108,33 @@ def test_evaluate_refuses_a_wrong_design_and_a_missing_path(tmp_path: Path) -> N
 
     with pytest.raises(ConfigError, match="trained for design 'A', not 'B'"):
         evaluate(SHIPPED, design="B", episodes=1, duration_s=0.1)
-    with pytest.raises(ConfigError, match="no such file or folder"):
+    with pytest.raises(ConfigError, match="neither a file or folder here nor a shipped"):
         evaluate(tmp_path / "nothing", episodes=1)
+
+
+def test_a_shipped_policy_by_name_from_another_folder(
+        tmp_path: Path, monkeypatch: pytest.MonkeyPatch,
+        capsys: pytest.CaptureFixture[str]) -> None:
+    """``--policy A_sensors`` from a folder without ``policies/`` runs the installed
+    package's policy; a name that is neither a path nor shipped fails in one line that lists
+    the shipped folders' names (read here from the package's folder listing) and does not
+    offer the rejected value."""
+    names = sorted(p.name for p in shipped_policy_dir().iterdir()
+                   if (p / "meta.json").is_file())
+    from capsule_gym.cli import main
+
+    monkeypatch.chdir(tmp_path)
+    assert main(["evaluate", "--policy", "A_sensors", "--episodes", "1", "--duration-s",
+                 "0.2", "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert Path(out["path"]).resolve() == (shipped_policy_dir() / "A_sensors").resolve()
+    assert out["observation"] == "sensors"
+    assert main(["evaluate", "--policy", "policies/A"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1, err
+    allowed = err.split("allowed:", 1)[1]
+    assert "policies/A" not in allowed
+    assert allowed.rstrip().endswith(", ".join(names))
 
 
 def test_evaluate_records_a_video(tmp_path: Path) -> None:
@@ -112,14 +146,33 @@ def test_evaluate_records_a_video(tmp_path: Path) -> None:
     assert res["video"] == str(tmp_path / "video")
 
 
-def test_benchmark_takes_named_policies_of_one_design(tmp_path: Path) -> None:
+@pytest.fixture(scope="module")
+def named_benchmark(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, dict[str, Any]]:
+    """A short benchmark with three user rows (``--policy NAME=...``), run from a folder
+    without ``policies/``: the shipped A by name (``full``), the shipped folder of
+    ``<design>/`` policies, and A_sensors by name (``sensors``)."""
+    from capsule_gym.studies.benchmark import run_benchmark
+
+    out = tmp_path_factory.mktemp("named")
+    cwd = os.getcwd()
+    os.chdir(out)
+    try:
+        info = run_benchmark(out / "b", designs=["A", "B"], speeds=[600.0], n_seeds=2,
+                             controllers=["passive"], duration_s=0.5, scenarios=["paper"],
+                             policies={"mine": "A", "all": shipped_policy_dir(),
+                                       "sens": "A_sensors"})
+    finally:
+        os.chdir(cwd)
+    return out / "b", info
+
+
+def test_benchmark_takes_named_policies_of_one_design(
+        tmp_path: Path, named_benchmark: tuple[Path, dict[str, Any]]) -> None:
     """A single-design policy runs on its own design's cells only; a folder of <design>/
     policies on every design; both beside the built-in rows."""
     from capsule_gym.studies.benchmark import run_benchmark
 
-    info = run_benchmark(tmp_path, designs=["A", "B"], speeds=[600.0], n_seeds=2,
-                         controllers=["passive"], duration_s=0.5, scenarios=["paper"],
-                         policies={"mine": SHIPPED, "all": shipped_policy_dir()})
+    out, info = named_benchmark
     keys = set(info["tables"]["paper"])
     assert ("mine", "A", 600.0) in keys and ("mine", "B", 600.0) not in keys
     assert {("all", "A", 600.0), ("all", "B", 600.0)} <= keys
@@ -128,12 +181,75 @@ def test_benchmark_takes_named_policies_of_one_design(tmp_path: Path) -> None:
                         controllers=["passive", "policy"], duration_s=0.5, scenarios=["paper"])
     assert info["tables"]["paper"][("mine", "A", 600.0)]["rms_acc_vertical"] == \
         ref["tables"]["paper"][("policy", "A", 600.0)]["rms_acc_vertical"]
-    js = json.loads((tmp_path / "benchmark.json").read_text())
-    assert {e["controller"] for e in js["scenarios"]["paper"]} == {"passive", "mine", "all"}
+    js = json.loads((out / "benchmark.json").read_text())
+    assert {e["controller"] for e in js["scenarios"]["paper"]} == \
+        {"passive", "mine", "all", "sens"}
     with pytest.raises(ConfigError, match="cannot name a policy row"):
         run_benchmark(tmp_path, designs=["A"], policies={"lqr": SHIPPED})
     with pytest.raises(ConfigError, match="holds no policy for the designs run"):
         run_benchmark(tmp_path, designs=["B"], policies={"mine": SHIPPED})
+    with pytest.raises(ConfigError, match="shipped policy's name: A, "):
+        run_benchmark(tmp_path, designs=["A"], policies={"mine": "no_such_policy"})
+
+
+def test_user_policies_are_classed_by_what_they_read(
+        named_benchmark: tuple[Path, dict[str, Any]]) -> None:
+    """A user's row is marked (oracle) exactly when the observation recorded in its
+    meta.json holds the simulator's state (the ``q`` field of the full modes), as the
+    built-in rows are: the shipped A (``full``) is, A_sensors (``sensors``) is not."""
+    from capsule_gym.envs.observation import observation_structure
+    from capsule_gym.studies.benchmark_spec import information_class
+
+    out, _ = named_benchmark
+    md = (out / "benchmark.md").read_text()
+    for name, folder in (("mine", "A"), ("all", "A"), ("sens", "A_sensors")):
+        obs = json.loads((shipped_policy_dir() / folder / "meta.json").read_text())[
+            "observation"]
+        reads_state = "q" in observation_structure(obs)
+        assert (f"| {name} (oracle) | A |" in md) is reads_state, (name, obs)
+        assert (f"| {name} | A |" in md) is not reads_state, (name, obs)
+        assert (information_class(obs) == "privileged") is reads_state
+
+
+def test_information_classes_follow_what_the_mode_reads() -> None:
+    """Every observation mode's class: privileged iff it holds the simulator's state
+    (``q``, ``dq``), else sensors with or without the preview as the mode has it; a bad
+    mode is one line naming ``observation``."""
+    from capsule_gym.envs.observation import OBSERVATION_MODES, observation_structure
+    from capsule_gym.studies.benchmark_spec import INFORMATION_CLASSES, information_class
+
+    assert set(OBSERVATION_MODES) == {"full", "full_preview", "sensors", "sensors_preview"}
+    for mode in OBSERVATION_MODES:
+        fields = observation_structure(mode)
+        want = ("privileged" if "q" in fields or "dq" in fields
+                else "sensors_preview" if "preview_vertical" in fields else "sensors")
+        assert information_class(mode) == want and want in INFORMATION_CLASSES
+    with pytest.raises(ValueError, match="observation: 'oracle'"):
+        information_class("oracle")
+
+
+def test_evaluate_defaults_give_the_benchmark_row(
+        named_benchmark: tuple[Path, dict[str, Any]]) -> None:
+    """``evaluate`` with its defaults (only the short duration given) gives the benchmark's
+    row of the same policy on the same seeds, and passive's row as its baseline, although
+    A_sensors was trained on varied vehicles (``variation: realistic``)."""
+    from capsule_gym.studies.policy_eval import evaluate
+
+    _, info = named_benchmark
+    assert json.loads((shipped_policy_dir() / "A_sensors" / "meta.json").read_text())[
+        "env_kwargs"]["variation"] == "realistic"
+    res = evaluate("A_sensors", episodes=2, duration_s=0.5)
+    table = info["tables"]["paper"]
+    assert [e["seed"] for e in res["episodes"]] == [900_000, 900_001]
+    assert res["env_kwargs"]["variation"] == "none"
+    for ax in ("vertical", "lateral"):
+        got = res["summary"][f"rms_{ax}_mm_s2"]["mean"]
+        assert got == pytest.approx(1e3 * table[("sens", "A", 600.0)][f"rms_acc_{ax}"][0],
+                                    rel=1e-9)
+        base = res["passive"][f"rms_{ax}_mm_s2"]["mean"]
+        assert base == pytest.approx(1e3 * table[("passive", "A", 600.0)][f"rms_acc_{ax}"][0],
+                                     rel=1e-9)
+        assert res["change_vs_passive"][f"rms_{ax}_mm_s2"] == pytest.approx(got / base - 1)
 
 
 @pytest.mark.parametrize("bad", ["noequals", "=x", "a="])
