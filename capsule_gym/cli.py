@@ -117,11 +117,28 @@ def cmd_forces(args: argparse.Namespace) -> int:
     return 0
 
 
+def _model_overrides(path: str | None) -> dict[str, Any] | None:
+    """The ``--config`` file of a command that builds the passive model (``equilibrium``,
+    ``modes``, ``simulate``): its sections design, vehicle and simulation; an ``env``
+    section (the same file as for ``train`` or ``benchmark``) is checked and left out, as it
+    does not change the passive model (one-line errors)."""
+    if path is None:
+        return None
+    from .config import check_sections, load_yaml
+    from .envs.settings import load_env_params
+
+    data = check_sections(load_yaml(path), ("design", "vehicle", "simulation", "env"))
+    env = data.pop("env", None)
+    if env:
+        load_env_params(env)  # its fields checked like an env's
+    return data
+
+
 def cmd_equilibrium(args: argparse.Namespace) -> int:
     from .physics.model import equilibrium
     from .physics.params import load_model_config
 
-    cfg = load_model_config(args.design, args.config)
+    cfg = load_model_config(args.design, _model_overrides(args.config))
     eq = equilibrium(cfg, args.speed_kmh)
     out = {
         "design": args.design, "speed_kmh": eq.speed_kmh, "force_law": cfg.simulation.force_law,
@@ -149,7 +166,7 @@ def cmd_modes(args: argparse.Namespace) -> int:
     from .physics.linear import modes
     from .physics.params import load_model_config
 
-    cfg = load_model_config(args.design, args.config)
+    cfg = load_model_config(args.design, _model_overrides(args.config))
     ms = modes(cfg, args.speed_kmh)
     if args.json:
         _print_json([m.as_dict() for m in ms])
@@ -167,7 +184,7 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     if args.out:
         check_out(args.out)
     res = simulate(args.design, args.speed_kmh, args.duration_s, args.seed, args.irregularity,
-                   args.config, coil_ripple=args.coil_ripple)
+                   _model_overrides(args.config), coil_ripple=args.coil_ripple)
     if args.out:
         write_result(res, Path(args.out))
     if args.json:
@@ -344,22 +361,36 @@ def cmd_hpo(args: argparse.Namespace) -> int:
 
 
 def cmd_train(args: argparse.Namespace) -> int:
-    from .control.training import train
     from .physics.params import check_design
 
     check_design(args.design)
-    out = args.out or f"runs/{args.algo}_{args.design}_seed{args.seed}"
+    # checked before the run folder exists and before torch and the envs load
+    init_policy = (None if args.init_policy is None
+                   else _policy_path(args.init_policy, "init-policy"))
+    if args.variation:
+        from .envs.variation import resolve_variation
+
+        resolve_variation(args.variation)
+    out = Path(args.out or f"runs/{args.algo}_{args.design}_seed{args.seed}")
     config = _env_config(args.config)
+    new = not out.exists()
     check_out(out)
     env_overrides = {**({} if config is None else {"config": config}),
                      **({"variation": args.variation} if args.variation else {})}
-    run = train(args.algo, args.design, out, seed=args.seed, timesteps=args.timesteps,
-                env_overrides=env_overrides or None,
-                conf_file=args.conf_file, progress_bar=not args.no_progress,
-                eval_freq=args.eval_freq, checkpoint_freq=args.eval_freq,
-                n_eval_episodes=args.eval_episodes,
-                command=["capsule-gym", *sys.argv[1:]], select=not args.no_select,
-                init_policy=args.init_policy)
+    from .control.training import train
+
+    try:
+        run = train(args.algo, args.design, out, seed=args.seed, timesteps=args.timesteps,
+                    env_overrides=env_overrides or None,
+                    conf_file=args.conf_file, progress_bar=not args.no_progress,
+                    eval_freq=args.eval_freq, checkpoint_freq=args.eval_freq,
+                    n_eval_episodes=args.eval_episodes,
+                    command=["capsule-gym", *sys.argv[1:]], select=not args.no_select,
+                    init_policy=init_policy)
+    except ConfigError:
+        if new and out.is_dir() and not any(out.iterdir()):
+            out.rmdir()  # refused before any work: no empty run folder left behind
+        raise
     print(f"wrote {run / 'policy.safetensors'}" + ("" if args.no_select else
                                           f" and the selected policy {run / 'best'}"))
     return 0

@@ -15,7 +15,7 @@ import argparse
 import torch
 from stable_baselines3 import SAC
 from stable_baselines3.common.evaluation import evaluate_policy
-from stable_baselines3.common.vec_env import VecNormalize
+from stable_baselines3.common.vec_env import VecMonitor, VecNormalize
 
 from capsule_gym.envs.sb3 import make_sb3_vec_env
 
@@ -39,7 +39,8 @@ def main(argv: list[str] | None = None) -> float:
     model.learn(args.timesteps)
 
     # evaluation: held-out seeds, the training statistics frozen, the raw reward
-    eval_env = VecNormalize(make_sb3_vec_env(num_envs=2, **{**env_kwargs, "speed_kmh": 600.0}),
+    eval_env = VecNormalize(VecMonitor(make_sb3_vec_env(num_envs=2,
+                                                        **{**env_kwargs, "speed_kmh": 600.0})),
                             training=False, norm_reward=False)
     eval_env.obs_rms = venv.obs_rms
     eval_env.seed(900_000)

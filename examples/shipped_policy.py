@@ -25,6 +25,7 @@ import tempfile
 import gymnasium as gym
 import numpy as np
 from stable_baselines3.common.evaluation import evaluate_policy
+from stable_baselines3.common.vec_env import VecMonitor
 
 import capsule_gym  # registers capsule_gym.ENV_ID, CapsuleEDS-v1
 from capsule_gym.control.policy import PolicyController, policy_env_kwargs, shipped_policy_dir
@@ -54,12 +55,12 @@ def main(argv: list[str] | None = None) -> dict[str, float]:
         total += float(r)
         done = term or trunc
     env.close()
-    rms = 1e3 * np.array([info["rms_acc_vertical"], info["rms_acc_lateral"]])
+    rms = 1e3 * np.array([info["rms_acc_vertical_m_s2"], info["rms_acc_lateral_m_s2"]])
     print(f"policy {run.name}: episode reward {total:.1f}, carbody RMS vertical / lateral "
           f"{rms[0]:.3f} / {rms[1]:.3f} mm/s^2")
 
     # 2. SB3's evaluate_policy on the native vector env (the policy has predict())
-    venv = make_sb3_vec_env(num_envs=2, **kw)
+    venv = VecMonitor(make_sb3_vec_env(num_envs=2, **kw))  # episode stats for evaluate_policy
     venv.seed(900_000)
     mean, std = evaluate_policy(policy, venv, n_eval_episodes=2, deterministic=True)
     print(f"evaluate_policy: episode reward {mean:.1f} +- {std:.1f}")

@@ -149,10 +149,22 @@ class TrainingInterrupted(KeyboardInterrupt):
         self.exit_code = exit_code
 
 
+#: steps between two progress lines of a run whose stdout is not a terminal
+#: (:func:`train`'s ``log_every``)
+LOG_EVERY = 10_000
+
+
 def _callbacks(ckpt_dir: Path, save_every: int, vecnorm: Any, eval_env: Any,
                eval_dir: Path, keep_evals_until: int, n_eval_episodes: int,
-               eval_every: int, stop: dict[str, Any]) -> list[Any]:
+               eval_every: int, stop: dict[str, Any], log_every: int = 0) -> list[Any]:
+    import time
+
     from stable_baselines3.common.callbacks import BaseCallback, EvalCallback
+
+    last: dict[str, Any] = {"rms": None}  # the last evaluation's carbody RMS (mm/s^2)
+
+    def say(msg: str) -> None:
+        print(f"train: {msg}", flush=True)
 
     class AtomicCheckpoint(BaseCallback):
         """SB3's CheckpointCallback, with every file written atomically (model last)."""
@@ -190,11 +202,27 @@ def _callbacks(ckpt_dir: Path, save_every: int, vecnorm: Any, eval_env: Any,
                 self.evaluations_results = [list(map(float, x)) for x in r[keep]]
                 self.evaluations_length = [list(map(int, x)) for x in n[keep]]
 
+        def _log_success_callback(self, locals_: dict[str, Any], globals_: dict[str, Any]
+                                  ) -> None:
+            super()._log_success_callback(locals_, globals_)
+            info = locals_.get("info") or {}
+            if locals_.get("done") and "rms_acc_vertical" in info:  # the episode's RMS
+                self._rms.append((float(info["rms_acc_vertical"]),
+                                  float(info["rms_acc_lateral"])))
+
         def _on_step(self) -> bool:
+            self._rms: list[tuple[float, float]] = []
             ok = super()._on_step()
             tmp = Path(f"{self.log_path}.npz")
             if tmp.is_file():
                 os.replace(tmp, self.final)
+                if self._rms:
+                    v, lat = (1e3 * float(np.mean(x)) for x in zip(*self._rms, strict=True))
+                    last["rms"] = (v, lat)
+                    if log_every:
+                        say(f"evaluation at {self.num_timesteps:,} steps: mean reward "
+                            f"{self.last_mean_reward:.1f}, carbody RMS vertical / lateral "
+                            f"{v:.3f} / {lat:.3f} mm/s^2 ({len(self._rms)} episodes)")
             return ok
 
     class StopOnSignal(BaseCallback):
@@ -203,7 +231,28 @@ def _callbacks(ckpt_dir: Path, save_every: int, vecnorm: Any, eval_env: Any,
         def _on_step(self) -> bool:
             return stop["signum"] is None
 
-    return [AtomicCheckpoint(), MergingEval(), StopOnSignal()]
+    class ProgressLog(BaseCallback):
+        """A line every ``log_every`` steps: steps done, steps per second since the last
+        line, the last evaluation's carbody RMS (for a run whose output goes to a file)."""
+
+        def _on_training_start(self) -> None:
+            self._t, self._n = time.perf_counter(), int(self.num_timesteps)
+            self._next = (self._n // log_every + 1) * log_every
+
+        def _on_step(self) -> bool:
+            if self.num_timesteps >= self._next:
+                now = time.perf_counter()
+                fps = (self.num_timesteps - self._n) / max(now - self._t, 1e-9)
+                rms = last["rms"]
+                say(f"{self.num_timesteps:,} steps, {fps:,.0f} steps/s, last evaluation's "
+                    "carbody RMS vertical / lateral "
+                    + ("(none yet)" if rms is None else f"{rms[0]:.3f} / {rms[1]:.3f} mm/s^2"))
+                self._t, self._n = now, int(self.num_timesteps)
+                self._next = (self.num_timesteps // log_every + 1) * log_every
+            return True
+
+    return [AtomicCheckpoint(), MergingEval(), StopOnSignal(),
+            *([ProgressLog()] if log_every else [])]
 
 
 # ------------------------------------------------------------------ training
@@ -383,7 +432,7 @@ def train(algo: str, design: str, out: str | Path, *, seed: int = 0,
           overrides: Mapping[str, Any] | None = None,
           env_overrides: Mapping[str, Any] | None = None,
           extra_callbacks: Sequence[Any] = (), select: bool = True,
-          init_policy: str | Path | None = None) -> Path:
+          init_policy: str | Path | None = None, log_every: int | None = None) -> Path:
     """Train ``algo`` for ``design`` on the hyperparameter file's env id (CapsuleEDS-v1, or an
     older id's defaults, recorded as ``env_id`` in ``meta.json``); resume from
     ``out/checkpoints``.
@@ -396,6 +445,12 @@ def train(algo: str, design: str, out: str | Path, *, seed: int = 0,
     ``init_policy``: a policy folder (a shipped one, a run's ``best/``) whose actor weights
     and observation statistics a new run starts from, to fine-tune it
     (:func:`~capsule_gym.control.sb3_export.load_policy_weights`; ignored on resume).
+
+    Evaluations (``eval_freq`` steps apart) run at least once, at the end, when the run is
+    shorter than ``eval_freq``; a line on stderr says so and how ``best/`` is chosen.
+    ``log_every``: steps between progress lines on stdout (steps, steps per second, the last
+    evaluation's carbody RMS), with a line per evaluation; None: :data:`LOG_EVERY` when
+    stdout is not a terminal (output to a file or a pipe), else none (0).
     """
     import torch
     from stable_baselines3.common.callbacks import CallbackList
@@ -427,18 +482,39 @@ def train(algo: str, design: str, out: str | Path, *, seed: int = 0,
     write_atomic(run / "config.yml", yaml.safe_dump({plan.env_id: plain(plan.hp)},
                                                     sort_keys=False))
     stop: dict[str, Any] = {"signum": None}
+    remaining = whole_rollouts(model, plan.total - model.num_timesteps, algo)
+    if 0 < remaining < eval_freq:  # at least one evaluation (and checkpoint), at the end
+        eval_freq = checkpoint_freq = remaining
+    if remaining > 0:
+        print(f"train: {_selection_note(remaining, eval_freq, select)}", file=sys.stderr)
+    if log_every is None:
+        log_every = 0 if sys.stdout.isatty() else LOG_EVERY
     callbacks = CallbackList([
         *_callbacks(ckpt_dir, max(1, checkpoint_freq // n_envs), vecnorm, eval_env,
                     run / "eval", int(model.num_timesteps) if latest is not None else -1,
-                    n_eval_episodes, max(1, eval_freq // n_envs), stop),
+                    n_eval_episodes, max(1, eval_freq // n_envs), stop, log_every),
         *extra_callbacks,
     ])
-    _learn(model, whole_rollouts(model, plan.total - model.num_timesteps, algo), callbacks,
-           stop, ckpt_dir, vecnorm, progress_bar, latest is None, algo)
+    _learn(model, remaining, callbacks, stop, ckpt_dir, vecnorm, progress_bar, latest is None,
+           algo)
     _write_run(run, model, vecnorm, meta)
     if select:
         select_best(run)
     return run
+
+
+def _selection_note(steps: int, eval_freq: int, select: bool) -> str:
+    """The one line saying when a run of ``steps`` steps evaluates and what ``best/`` is."""
+    n = steps // eval_freq
+    when = ("one evaluation, at the end" if n == 1 and eval_freq == steps
+            else f"an evaluation every {eval_freq:,} steps ({n} in all)")
+    if not select:
+        return f"{steps:,} steps, {when}; no best/ (select off)"
+    if eval_freq == steps:  # its only checkpoint is the final model
+        return (f"{steps:,} steps, {when}; best/ is the final model, checked on the "
+                "validation seeds")
+    return (f"{steps:,} steps, {when}; best/ is chosen on the validation seeds among the "
+            "final model and the checkpoints of the best evaluations")
 
 
 def whole_rollouts(model: Any, steps: int, algo: str = "") -> int:

@@ -312,13 +312,18 @@ class CapsuleBatch:
         truncated = ~terminated & (self.step_count >= self.steps_per_episode)
         reward = offset + comfort + force_pen + stroke_pen + gap_pen + term_pen
         t = np.maximum(self.fleet.times, 1e-12)
+        rms_v = np.sqrt(self.fleet.msq[:, core.MSQ_VV] / t)
+        rms_l = np.sqrt(self.fleet.msq[:, core.MSQ_LL] / t)
         return {
             "reward": reward, "terminated": terminated, "truncated": truncated,
             "reward_terms": {"offset": offset, "comfort": comfort, "force_penalty": force_pen,
                              "stroke_penalty": stroke_pen, "gap_penalty": gap_pen,
                              "termination_penalty": term_pen},
-            "rms_acc_vertical": np.sqrt(self.fleet.msq[:, core.MSQ_VV] / t),
-            "rms_acc_lateral": np.sqrt(self.fleet.msq[:, core.MSQ_LL] / t),
+            "rms_acc_vertical_m_s2": rms_v,
+            "rms_acc_lateral_m_s2": rms_l,
+            # the names before units were in the keys, kept for compatibility (m/s^2)
+            "rms_acc_vertical": rms_v.copy(),
+            "rms_acc_lateral": rms_l.copy(),
             "actuator_force_N": applied,
             "action_clipped": self.clipped.copy(),
             "termination_reason": _REASONS_ARR[reason],

@@ -183,9 +183,10 @@ class CapsuleEDSEnv(gym.Env[np.ndarray, np.ndarray]):
     (proof: ``docs/env.md``; ``tests/envs/test_task.py`` checks it). Per-step rewards of the
     reference controllers are in ``docs/experiments.md``.
 
-    ``info["rms_acc_vertical"]`` and ``info["rms_acc_lateral"]`` hold the episode's running
-    RMS carbody acceleration at the centre (m/s^2). ``info["actuator_force_N"]`` holds the
-    applied forces.
+    ``info["rms_acc_vertical_m_s2"]`` and ``info["rms_acc_lateral_m_s2"]`` hold the
+    episode's running RMS carbody acceleration at the centre (m/s^2; ``rms_acc_vertical``
+    and ``rms_acc_lateral``, the same values, are kept for compatibility).
+    ``info["actuator_force_N"]`` holds the applied forces.
 
     ## Starting State
 

@@ -163,3 +163,49 @@ def test_select_best_picks_the_highest_validation_reward(sac_run: Path) -> None:
     assert (best / "policy.json").is_file() and (best / "policy.safetensors").is_file()
     assert not (best / "model.zip").exists() and not (best / "vecnormalize.pkl").exists()
     PolicyController(best)  # loadable as shipped, without pickles
+
+
+def test_a_short_run_evaluates_at_the_end_and_logs_when_not_on_a_terminal(
+        tmp_path: Path, monkeypatch: pytest.MonkeyPatch,
+        capsys: pytest.CaptureFixture[str]) -> None:
+    """A run shorter than its eval_freq still evaluates once, at its last step, and says
+    what best/ is; with stdout not a terminal (captured here) it prints a line per
+    evaluation, with the carbody RMS, and a line every LOG_EVERY steps with the steps per
+    second."""
+    import capsule_gym.control.training as training
+
+    assert not sys.stdout.isatty()
+    monkeypatch.setattr(training, "LOG_EVERY", 32)
+    run = train("ppo", "A", tmp_path / "run", timesteps=64, progress_bar=False, select=False,
+                overrides={"n_envs": 2, "n_steps": 32, "batch_size": 32},
+                env_overrides={"duration_s": 0.3}, n_eval_episodes=1, eval_freq=10**9,
+                checkpoint_freq=10**9)
+    cap = capsys.readouterr()
+    with np.load(run / "eval" / "evaluations.npz") as ev:
+        assert [int(t) for t in ev["timesteps"]] == [64]  # one evaluation, at the end
+    assert "64 steps, one evaluation, at the end" in cap.err
+    lines = cap.out.splitlines()
+    ev_line = [x for x in lines if x.startswith("train: evaluation at 64 steps")]
+    assert len(ev_line) == 1 and "carbody RMS vertical / lateral" in ev_line[0], lines
+    v, lat = (float(x) for x in ev_line[0].split("lateral ")[1].split(" mm/s^2")[0]
+              .split(" / "))
+    assert v > 0 and lat > 0
+    steps = [x for x in lines if "steps/s" in x]
+    assert [x.split(" steps,")[0] for x in steps] == ["train: 32", "train: 64"], lines
+
+
+def test_train_refusals_leave_no_folder_and_come_before_torch(tmp_path: Path) -> None:
+    """A bad --variation leaves no run folder; a missing --init-policy or evaluate --policy
+    fails in one line before torch is imported (checked in a fresh interpreter)."""
+    code = ("import sys; from capsule_gym.cli import main; "
+            f"a = main(['train', '--variation', 'bogus', '--out', {str(tmp_path / 'r1')!r}]); "
+            f"b = main(['train', '--init-policy', 'nope', '--out', {str(tmp_path / 'r2')!r}]); "
+            "c = main(['evaluate', '--policy', 'nope']); "
+            "print(a, b, c, 'torch' in sys.modules)")
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                       timeout=120, cwd=tmp_path)
+    assert r.stdout.split() == ["2", "2", "2", "False"], (r.stdout, r.stderr)
+    assert not (tmp_path / "r1").exists() and not (tmp_path / "r2").exists()
+    err = r.stderr.splitlines()
+    assert len(err) == 3 and "variation: 'bogus'" in err[0], err
+    assert "init-policy: 'nope'" in err[1] and "policy: 'nope'" in err[2], err

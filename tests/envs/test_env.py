@@ -140,8 +140,12 @@ def test_passive_env_equals_simulate() -> None:
     res = simulate("B", 450.0, 3.0, 9, "paper")
     ref = res.acc[:, [core.ZC, core.YC]]
     assert np.max(np.abs(np.array(acc) - ref)) < 1e-12
-    assert info["rms_acc_vertical"] == pytest.approx(
-        res.summary["rms"]["carbody_vertical_acc_mm_s2"] / 1e3, rel=0.02)
+    for key in ("rms_acc_vertical_m_s2", "rms_acc_vertical"):  # unit-named and the old name
+        assert info[key] == pytest.approx(
+            res.summary["rms"]["carbody_vertical_acc_mm_s2"] / 1e3, rel=0.02)
+    for key in ("rms_acc_lateral_m_s2", "rms_acc_lateral"):
+        assert info[key] == pytest.approx(
+            res.summary["rms"]["carbody_lateral_acc_mm_s2"] / 1e3, rel=0.02)
 
 
 def test_zero_action_equals_passive() -> None:

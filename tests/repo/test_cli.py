@@ -230,3 +230,27 @@ def test_benchmark_policy_alone_adds_the_passive_reference(
     assert code == 0, err
     assert seen["controllers"] == ["passive", "skyhook"]
     assert "added passive" in err
+
+
+def test_model_commands_take_a_config_with_an_env_section(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    """``modes --config`` (as ``--help`` lists its sections) takes a file with an ``env:``
+    section, the one ``train`` and ``benchmark`` take: the vehicle override changes the
+    modes exactly as the same override alone does, and a bad env field is still one line
+    naming it."""
+    from capsule_gym.cli import main
+
+    vehicle = "vehicle:\n  carbody_mass_kg: 20000.0\n"
+    both = tmp_path / "both.yaml"
+    both.write_text("env:\n  actuator:\n    vertical_force_max_kN: 0.5\n" + vehicle)
+    alone = tmp_path / "alone.yaml"
+    alone.write_text(vehicle)
+    got = []
+    for args in (["--config", str(both)], ["--config", str(alone)], []):
+        assert main(["modes", "--json", *args]) == 0
+        got.append(json.loads(capsys.readouterr().out))
+    assert got[0] == got[1] != got[2]
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("env:\n  actuator:\n    bogus: 1\n")
+    assert main(["modes", "--config", str(bad)]) == 2
+    assert "env.actuator.bogus: unknown key" in capsys.readouterr().err

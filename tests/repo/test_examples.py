@@ -38,8 +38,15 @@ def test_every_example_has_a_short_form() -> None:
 
 @pytest.mark.parametrize("name", sorted(SHORT))
 def test_example_runs(name: str) -> None:
-    out = _run(name)
+    """Each example runs, without SB3's warning that evaluate_policy's env lacks a Monitor
+    (the recipes wrap it in VecMonitor)."""
+    import warnings
+
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        out = _run(name)
     assert out is not None
+    assert not [str(w.message) for w in caught if "Monitor" in str(w.message)]
 
 
 def test_custom_reward_reaches_the_env() -> None:
