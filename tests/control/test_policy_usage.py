@@ -139,9 +139,16 @@ def test_a_shipped_policy_by_name_from_another_folder(
 
 def test_evaluate_records_a_video(tmp_path: Path) -> None:
     pytest.importorskip("moviepy")
+    import warnings
+
     from capsule_gym.studies.policy_eval import evaluate
 
-    res = evaluate(SHIPPED, episodes=1, duration_s=0.2, video=tmp_path / "video")
+    (tmp_path / "video").mkdir()  # as the CLI's --video check leaves it: new and empty
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        res = evaluate(SHIPPED, episodes=1, duration_s=0.2, video=tmp_path / "video",
+                       baseline=False)
+    assert not [w for w in caught if "Overwriting" in str(w.message)]
     assert [p.suffix for p in (tmp_path / "video").iterdir()] == [".mp4"]
     assert res["video"] == str(tmp_path / "video")
 

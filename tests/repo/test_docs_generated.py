@@ -109,3 +109,21 @@ def test_every_relative_link_is_in_git(page: str) -> None:
     tracked = _tracked()
     missing = [t for t in relative_links(ROOT / page) if t not in tracked]
     assert not missing, f"{page} links to files not in git: {missing}"
+
+
+def test_readme_counts_the_claims_that_hold() -> None:
+    """The README's "N of its 8 claims hold (...) and M do not (...)" is the count of
+    results/reproduction/summary.json, the file `capsule-gym reproduce` writes."""
+    import json
+    import re
+
+    claims = json.loads((ROOT / "results" / "reproduction" / "summary.json").read_text())[
+        "claims"]
+    held = [c["claim"] for c in claims if c["holds"]]
+    missed = [c["claim"] for c in claims if not c["holds"]]
+    text = " ".join((ROOT / "README.md").read_text().split())
+    m = re.search(r"(\d+) of its (\d+) claims hold \(([^)]*)\) and (\d+) do not \(([^)]*)\)",
+                  text)
+    assert m is not None
+    assert (int(m[1]), int(m[2]), int(m[4])) == (len(held), len(claims), len(missed))
+    assert m[5] == ", ".join(missed)
