@@ -35,8 +35,8 @@ DEFAULT_CONTROLLERS: tuple[str, ...] = tuple(c for c in CONTROLLERS if c not in 
 #: (a learned one reads what it was trained on: the shipped policies, ``full`` /
 #: ``full_preview``, policies/*/meta.json); :func:`information_class` classes them
 ORACLE: frozenset[str] = frozenset(
-    c.name for c in REGISTRY if c.control != "passive" and c.observation is not None
-    and information_class(c.observation) == "privileged")
+    c.name for c in REGISTRY if c.control != "passive"
+    and (c.observation is None or information_class(c.observation) == "privileged"))
 
 
 def controller_label(name: str, observation: str | None = None) -> str:
