@@ -86,17 +86,19 @@ def test_gym_make_from_the_installed_wheel(installed: dict[str, Path]) -> None:
 
 
 def test_benchmark_cell_from_the_installed_wheel(installed: dict[str, Path]) -> None:
-    """One benchmark cell (design A, 600 km/h, 2 seeds, passive and the shipped policy)."""
+    """One benchmark cell (design A, 600 km/h, 2 seeds, passive, the shipped policy and a
+    shipped policy by name, found in the installed wheel from a folder without policies/)."""
     r = _run(installed, "-m", "capsule_gym", "benchmark", "--designs", "A", "--speeds-kmh",
-             "600", "--episodes", "2", "--controllers", "passive,policy", "--out", "bench")
+             "600", "--episodes", "2", "--controllers", "passive,policy", "--policy",
+             "sens=A_sensors", "--out", "bench")
     assert r.returncode == 0, r.stderr[-3000:]
     print(r.stdout.splitlines()[-2:])
     import csv
 
     with (installed["cwd"] / "bench" / "benchmark.csv").open() as fh:
         rows = list(csv.DictReader(fh))
-    assert {r["controller"] for r in rows} == {"passive", "policy"}
-    for c in ("passive", "policy"):  # both held-out seeds of the cell
+    assert {r["controller"] for r in rows} == {"passive", "policy", "sens"}
+    for c in ("passive", "policy", "sens"):  # both held-out seeds of the cell
         assert len({r["seed"] for r in rows if r["controller"] == c}) == 2
     assert {r["design"] for r in rows} == {"A"} and {float(r["speed_kmh"]) for r in rows} == {600}
     md = (installed["cwd"] / "bench" / "benchmark.md").read_text()
