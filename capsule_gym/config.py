@@ -7,8 +7,10 @@ line naming the field (as a dotted path) and what is allowed.
 
 from __future__ import annotations
 
+import collections
 import copy
 import dataclasses
+import hashlib
 import math
 import os
 import re
@@ -78,25 +80,40 @@ def redact_url(text: str) -> str:
 #: libyaml's parser where PyYAML was built with it (the same safe constructor: the same
 #: values, no code run), else PyYAML's pure-Python one
 _SAFE_LOADER: Any = getattr(yaml, "CSafeLoader", yaml.SafeLoader)
-#: parsed files by (path, mtime, size): every env and controller reads the same few files
-_PARSED: dict[tuple[str, int, int], Any] = {}
+#: parsed files by the BLAKE2b digest of their bytes (hashing is far cheaper than parsing,
+#: and, unlike a file's modification time and size, cannot miss a rewrite): every env and
+#: controller reads the same few files; the least recently used entry goes beyond
+#: :data:`PARSED_CACHE_SIZE`
+_PARSED: collections.OrderedDict[bytes, Any] = collections.OrderedDict()
+#: entries of the parsed-YAML cache (the shipped configs are about ten files)
+PARSED_CACHE_SIZE = 64
+
+
+def content_digest(data: bytes) -> bytes:
+    """The cache key of a file's content: the BLAKE2b digest (16 bytes) of its bytes."""
+    return hashlib.blake2b(data, digest_size=16).digest()
 
 
 def load_yaml(path: str | os.PathLike[str]) -> dict[str, Any]:
     """Read a YAML mapping, turning parse errors into a one-line :class:`ConfigError`.
 
-    Each file is parsed once while it is unchanged (its path, modification time and size);
-    every call returns its own copy, so a caller may change what it gets."""
+    Each content is parsed once: the file's bytes are read and hashed on every call, and a
+    file whose bytes were parsed before (under any name, at any time) is not parsed again;
+    the cache keeps the :data:`PARSED_CACHE_SIZE` most recently used contents. Every call
+    returns its own copy, so a caller may change what it gets."""
     p = Path(path)
     if not p.is_file():
         raise ConfigError(f"config file not found: {p}")
-    st = p.stat()
-    key = (str(p.resolve()), st.st_mtime_ns, st.st_size)
+    try:
+        raw = p.read_bytes()
+    except OSError as exc:
+        raise ConfigError(f"{p}: cannot be read ({exc.strerror or exc})") from None
+    key = content_digest(raw)
     if key in _PARSED:
+        _PARSED.move_to_end(key)
         return copy.deepcopy(_PARSED[key])
     try:
-        with p.open() as fh:
-            data = yaml.load(fh, Loader=_SAFE_LOADER)  # noqa: S506 (a safe loader)
+        data = yaml.load(raw, Loader=_SAFE_LOADER)  # noqa: S506 (a safe loader)
     except yaml.YAMLError as exc:
         mark = getattr(exc, "problem_mark", None)
         where = f" at line {mark.line + 1}" if mark is not None else ""
@@ -106,6 +123,8 @@ def load_yaml(path: str | os.PathLike[str]) -> dict[str, Any]:
     if not isinstance(data, dict):
         raise ConfigError(f"{p}: top level must be a mapping, got {type(data).__name__}")
     _PARSED[key] = data
+    while len(_PARSED) > PARSED_CACHE_SIZE:
+        _PARSED.popitem(last=False)
     return copy.deepcopy(data)
 
 

@@ -40,6 +40,7 @@ from scipy import integrate
 
 from ..config import (
     ConfigError,
+    content_digest,
     check_nonnegative,
     config_dir,
     from_dict,
@@ -217,7 +218,8 @@ _DEFAULT_PRESET_NAMES: tuple[str, ...] = (
     "german-high",
     "paper",
 )
-_PRESET_CACHE: dict[tuple[str, int, int], dict[str, IrregularitySpec]] = {}
+#: the last presets file read, by the digest of its bytes (one entry)
+_PRESET_CACHE: dict[bytes, dict[str, IrregularitySpec]] = {}
 
 
 def _presets_path(path: str | os.PathLike[str] | None) -> Path:
@@ -236,8 +238,8 @@ def load_presets(path: str | os.PathLike[str] | None = None) -> dict[str, Irregu
     Returns
     -------
     dict
-        Preset name -> validated spec, in file order. The file is re-read when it changes
-        (the calibration script rewrites the ``paper`` entry).
+        Preset name -> validated spec, in file order. The file is parsed again when its
+        bytes change (the calibration script rewrites the ``paper`` entry).
 
     Raises
     ------
@@ -246,8 +248,7 @@ def load_presets(path: str | os.PathLike[str] | None = None) -> dict[str, Irregu
     """
     p = _presets_path(path)
     try:
-        st = p.stat()
-        key = (str(p.resolve()), st.st_mtime_ns, st.st_size)
+        key: bytes | None = content_digest(p.read_bytes())
     except OSError:
         key = None
     if key is not None and key in _PRESET_CACHE:

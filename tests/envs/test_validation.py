@@ -219,3 +219,32 @@ def test_load_yaml_parses_a_file_once_and_hands_out_copies(tmp_path: Path) -> No
     f.write_text("a: [1, 2\n")
     with pytest.raises(ConfigError, match=r"x.yaml: malformed YAML at line \d+$"):
         load_yaml(f)
+
+
+def test_load_yaml_sees_a_same_size_rewrite_that_keeps_the_timestamp(tmp_path: Path) -> None:
+    """The cache follows the bytes, not (path, mtime, size): a rewrite of the same length
+    whose modification time is put back (``touch -r``, ``cp -p``, ``rsync -t``, or any
+    rewrite within a 1-second timestamp resolution) gives the new values."""
+    import os
+
+    f = tmp_path / "vehicle.yaml"
+    f.write_text("vehicle: {carbody_mass_kg: 17000.0}\n")
+    assert load_yaml(f)["vehicle"]["carbody_mass_kg"] == 17000.0
+    st = f.stat()
+    f.write_text("vehicle: {carbody_mass_kg: 19000.0}\n")  # the same size
+    os.utime(f, ns=(st.st_atime_ns, st.st_mtime_ns))
+    assert f.stat().st_size == st.st_size and f.stat().st_mtime_ns == st.st_mtime_ns
+    assert load_yaml(f)["vehicle"]["carbody_mass_kg"] == 19000.0
+
+
+def test_load_yaml_cache_is_bounded(tmp_path: Path) -> None:
+    """2000 rewrites of one file (2000 contents) leave at most PARSED_CACHE_SIZE parses in
+    the cache, and the newest content is the one read."""
+    from capsule_gym import config
+
+    f = tmp_path / "x.yaml"
+    for k in range(2000):
+        f.write_text(f"a: {k}\n")
+        assert load_yaml(f) == {"a": k}
+    assert 0 < len(config._PARSED) <= 64
+    assert config.PARSED_CACHE_SIZE == 64
