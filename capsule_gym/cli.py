@@ -36,18 +36,22 @@ from .control.algorithms import ALGOS  # the training algorithms (no heavy impor
 
 
 def _print_json(obj: Any) -> None:
-    print(json.dumps(obj, indent=2))
+    """``obj`` as indented JSON; a NaN (a metric not computed) as null, as in the files."""
+    from .io import jsonable
+
+    print(json.dumps(jsonable(obj), indent=2))
 
 
 def check_out(path: str | Path, name: str = "--out") -> Path:
     """Make sure ``path`` can be the output folder, before any work: not an existing file,
     and writable (the folder is created and probed with a temporary file, named the way
     :mod:`capsule_gym.io` names its temporaries, so a killed probe is removed by a rerun).
-    Stale temporaries of an earlier killed run are removed. One-line error otherwise."""
+    Temporaries that killed processes left are removed (only those:
+    :func:`capsule_gym.io.is_stale_temporary`). One-line error otherwise."""
     import os
     import tempfile
 
-    from .io import remove_stale_temporaries
+    from .io import TMP_SUFFIX, remove_stale_temporaries, temp_prefix
 
     out = Path(path)
     if out.exists() and not out.is_dir():
@@ -59,7 +63,8 @@ def check_out(path: str | Path, name: str = "--out") -> Path:
                               "a folder")
     try:
         out.mkdir(parents=True, exist_ok=True)
-        fd, probe = tempfile.mkstemp(prefix=".write-probe.", suffix=".tmp", dir=out)
+        fd, probe = tempfile.mkstemp(prefix=temp_prefix("write-probe"), suffix=TMP_SUFFIX,
+                                     dir=out)
         os.close(fd)
         os.unlink(probe)
     except OSError as exc:
@@ -275,7 +280,10 @@ def cmd_benchmark(args: argparse.Namespace) -> int:
     else:
         print(f"wrote {info['md']} (and benchmark.csv, benchmark.json and the plots beside "
               "it)")
-    return 0
+    failed = info.get("failed", [])
+    for line in failed:  # the cells that finished are written; these are not
+        print(f"capsule-gym benchmark: error: cell {line}", file=sys.stderr)
+    return 1 if failed else 0
 
 
 def cmd_evaluate(args: argparse.Namespace) -> int:
@@ -350,7 +358,7 @@ def cmd_train(args: argparse.Namespace) -> int:
                 eval_freq=args.eval_freq, checkpoint_freq=args.eval_freq,
                 n_eval_episodes=args.eval_episodes,
                 command=["capsule-gym", *sys.argv[1:]], select=not args.no_select,
-                init_policy=args.init_policy)
+                init_policy=args.init_policy, restart=args.restart)
     print(f"wrote {run / 'policy.safetensors'}" + ("" if args.no_select else
                                           f" and the selected policy {run / 'best'}"))
     return 0
@@ -644,6 +652,11 @@ def build_parser() -> argparse.ArgumentParser:
                     help="episodes of each evaluation")
     sp.add_argument("--no-select", dest="no_select", action="store_true",
                     help="skip choosing the policy to ship (run/best) after training")
+    sp.add_argument("--restart", action="store_true",
+                    help="train from 0 in --out even where it holds checkpoints or a "
+                         "finished run (its checkpoints are deleted first); without it, "
+                         "training resumes from the newest checkpoint, and a finished run "
+                         "without checkpoints is refused")
     sp.add_argument("--init-policy", dest="init_policy", default=None, metavar="PATH",
                     help="fine-tune: start from this policy folder's actor weights and "
                          "observation statistics (e.g. policies/A with --conf-file "

@@ -16,7 +16,9 @@ policy exported by :mod:`.policy`. A run writes into its folder:
   restarts), ``tb/`` (TensorBoard); ``best/`` (the selected policy, safe format only).
 
 SIGINT and SIGTERM stop training at the next step, save a checkpoint and raise
-:class:`TrainingInterrupted` (the CLI prints its one line and exits with 130 / 143).
+:class:`TrainingInterrupted` (the CLI prints its one line and exits with 130 / 143); a
+second signal stops it at once and says how many steps since the last checkpoint are lost.
+One run holds its folder at a time (:func:`capsule_gym.io.lock_folder`).
 """
 
 from __future__ import annotations
@@ -24,6 +26,7 @@ from __future__ import annotations
 import json
 import os
 import pickle
+import re
 import shlex
 import signal
 import sys
@@ -41,7 +44,7 @@ import yaml
 from .. import ENV_ID
 from ..config import ConfigError
 from ..envs.settings import EnvSettings
-from ..io import remove_stale_temporaries, write_atomic, write_bytes
+from ..io import lock_folder, remove_stale_temporaries, write_atomic, write_bytes
 from .checkpoints import (
     find_resume_checkpoint,
     model_bytes,
@@ -160,6 +163,7 @@ def _callbacks(ckpt_dir: Path, save_every: int, vecnorm: Any, eval_env: Any,
         def _on_step(self) -> bool:
             if self.n_calls % save_every == 0:
                 save_checkpoint(self.model, ckpt_dir, vecnorm)
+                stop["saved"] = int(self.model.num_timesteps)  # what a second signal keeps
             return True
 
     class MergingEval(EvalCallback):
@@ -334,16 +338,35 @@ def _make_model(plan: _Plan, venv: Any, seed: int, run: Path, ckpt_dir: Path,
     return model
 
 
+def lost_steps_message(signum: int, steps: int, saved: int | None) -> str:
+    """The line a second SIGINT / SIGTERM ends training with: it stops at once, without the
+    checkpoint the first one asked for, so the steps since the last checkpoint (``saved``
+    steps, None: none yet) are lost."""
+    name = signal.Signals(signum).name
+    if saved is None:
+        lost = (f"no checkpoint was saved, so all {steps} steps of this run are lost; run the "
+                "same command again to start over")
+    else:
+        lost = (f"the {steps - saved} steps since the last checkpoint "
+                f"(checkpoints/model_{saved}_steps.zip) are lost; run the same command again "
+                "to resume from it")
+    return f"stopped at once by a second {name} at {steps} steps: {lost}"
+
+
 def _learn(model: Any, remaining: int, callbacks: Any, stop: dict[str, Any],
            ckpt_dir: Path, vecnorm: Any, progress_bar: bool, fresh: bool, algo: str) -> None:
     """``model.learn`` for ``remaining`` steps; SIGINT (Ctrl-C) and SIGTERM (a scheduler
     stopping the job) end it at the next step with a checkpoint and
-    :class:`TrainingInterrupted`. Only the main thread may set handlers (Ray Tune uses
-    threads)."""
+    :class:`TrainingInterrupted`; a second one ends it at once, with no checkpoint, and a
+    :class:`TrainingInterrupted` saying how many steps are lost
+    (:func:`lost_steps_message`; ``stop["saved"]``: the last checkpoint's steps). Only
+    the main thread may set handlers (Ray Tune uses threads)."""
 
     def _on_signal(signum: int, frame: FrameType | None) -> None:
-        if stop["signum"] is not None:  # a second signal: stop now
-            raise KeyboardInterrupt
+        if stop["signum"] is not None:  # a second signal: stop now, saving nothing
+            raise TrainingInterrupted(lost_steps_message(signum, int(model.num_timesteps),
+                                                         stop.get("saved")),
+                                      128 + int(signum))
         stop["signum"] = signum
 
     main = threading.current_thread() is threading.main_thread()
@@ -383,7 +406,7 @@ def train(algo: str, design: str, out: str | Path, *, seed: int = 0,
           overrides: Mapping[str, Any] | None = None,
           env_overrides: Mapping[str, Any] | None = None,
           extra_callbacks: Sequence[Any] = (), select: bool = True,
-          init_policy: str | Path | None = None) -> Path:
+          init_policy: str | Path | None = None, restart: bool = False) -> Path:
     """Train ``algo`` for ``design`` on the hyperparameter file's env id (CapsuleEDS-v1, or an
     older id's defaults, recorded as ``env_id`` in ``meta.json``); resume from
     ``out/checkpoints``.
@@ -396,19 +419,59 @@ def train(algo: str, design: str, out: str | Path, *, seed: int = 0,
     ``init_policy``: a policy folder (a shipped one, a run's ``best/``) whose actor weights
     and observation statistics a new run starts from, to fine-tune it
     (:func:`~capsule_gym.control.sb3_export.load_policy_weights`; ignored on resume).
+
+    The run holds ``out`` for itself (:func:`capsule_gym.io.lock_folder`): a second
+    training into the same folder, while this one runs, raises
+    :class:`~capsule_gym.io.FolderLocked` before any work. A folder with a finished run
+    (``policy.safetensors`` or ``model.zip``) but no checkpoint to resume from is refused
+    (:class:`ConfigError`: training would start from 0 and overwrite it) unless
+    ``restart``; ``restart`` starts from 0 in any case, deleting the folder's checkpoints
+    first (``resume=False`` starts from 0 and keeps them).
     """
     import torch
-    from stable_baselines3.common.callbacks import CallbackList
 
     torch.set_num_threads(1)  # small MLPs: one thread is fastest and keeps runs reproducible
     plan = _plan(algo, design, conf_file, timesteps, overrides, env_overrides)
     run = Path(out)
+    with lock_folder(run, "capsule-gym train"):  # one run per folder (FolderLocked)
+        return _train_in(plan, run, seed=seed, conf_file=conf_file,
+                         n_eval_episodes=n_eval_episodes, eval_freq=eval_freq,
+                         checkpoint_freq=checkpoint_freq, progress_bar=progress_bar,
+                         resume=resume, restart=restart, command=command,
+                         extra_callbacks=extra_callbacks, select=select,
+                         init_policy=init_policy)
+
+
+#: the files of a checkpoint (:mod:`.checkpoints`)
+_CHECKPOINT_FILE = re.compile(r"model_(?:replay_buffer_|vecnormalize_)?\d+_steps\.(?:zip|pkl)")
+#: the files a finished run leaves in its folder (:func:`_write_run`)
+_FINISHED_FILES = ("policy.safetensors", "model.zip")
+
+
+def _train_in(plan: _Plan, run: Path, *, seed: int, conf_file: str | Path | None,
+              n_eval_episodes: int, eval_freq: int, checkpoint_freq: int,
+              progress_bar: bool, resume: bool, restart: bool,
+              command: Sequence[str] | None, extra_callbacks: Sequence[Any], select: bool,
+              init_policy: str | Path | None) -> Path:
+    """:func:`train`'s work, in the run folder it holds."""
+    from stable_baselines3.common.callbacks import CallbackList
+
+    algo, design = plan.algo, plan.env_kwargs["design"]
     ckpt_dir = run / "checkpoints"
-    run.mkdir(parents=True, exist_ok=True)
     for folder in (run, ckpt_dir, run / "eval"):
         remove_stale_temporaries(folder)  # left by a process killed mid-write
+    if restart and ckpt_dir.is_dir():
+        for p in ckpt_dir.iterdir():
+            if _CHECKPOINT_FILE.fullmatch(p.name) and p.is_file():
+                p.unlink()
     n_envs = plan.parts["n_envs"]
-    latest = find_resume_checkpoint(ckpt_dir, plan.norm is not None) if resume else None
+    latest = (find_resume_checkpoint(ckpt_dir, plan.norm is not None)
+              if resume and not restart else None)
+    finished = [f for f in _FINISHED_FILES if (run / f).is_file()]
+    if latest is None and resume and not restart and finished:
+        raise ConfigError(f"resume: {run} holds a finished run ({finished[0]}) but no "
+                          "checkpoint to resume from; training would start from 0 and "
+                          "overwrite it: add --restart to do that, or choose another --out")
     venv, eval_env = _make_envs(plan, seed, ckpt_dir, latest)
     vecnorm = venv if plan.norm is not None else None
     model = _make_model(plan, venv, seed, run, ckpt_dir, latest)
@@ -426,7 +489,7 @@ def train(algo: str, design: str, out: str | Path, *, seed: int = 0,
     }
     write_atomic(run / "config.yml", yaml.safe_dump({plan.env_id: plain(plan.hp)},
                                                     sort_keys=False))
-    stop: dict[str, Any] = {"signum": None}
+    stop: dict[str, Any] = {"signum": None, "saved": None if latest is None else latest[0]}
     callbacks = CallbackList([
         *_callbacks(ckpt_dir, max(1, checkpoint_freq // n_envs), vecnorm, eval_env,
                     run / "eval", int(model.num_timesteps) if latest is not None else -1,

@@ -40,9 +40,9 @@ from scipy import integrate
 
 from ..config import (
     ConfigError,
-    content_digest,
     check_nonnegative,
     config_dir,
+    content_digest,
     from_dict,
     load_yaml,
     merge,

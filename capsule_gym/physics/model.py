@@ -38,13 +38,42 @@ def liftoff_speed_kmh(cfg: ModelConfig) -> float:
     return d.d_lev / denom / KMH
 
 
+def max_bogie_lift_N(cfg: ModelConfig) -> float:
+    """The most the magnets of one bogie can lift at any speed (N): the fold-height peak of
+    the ripple-averaged force, F_max(v) = F_max(v_fit) exp(d/v_fit - d/v), in its limit
+    v -> infinity, on both sides (``2 force_factor_per_side``). A bogie load at or above it
+    never lifts off (:func:`liftoff_speed_kmh` is infinite)."""
+    d = cfg.design
+    fmax_fit = TravelingBody(d).max_lift(d.fit_speed_kmh)
+    return 2 * cfg.vehicle.force_factor_per_side * fmax_fit * math.exp(
+        d.d_lev / (d.fit_speed_kmh * KMH))
+
+
+def _cannot_lift_off(cfg: ModelConfig) -> str:
+    """The one line for a vehicle too heavy to lift off: its masses, the load and the most
+    the magnets lift, and the largest carbody mass that would."""
+    veh = cfg.vehicle
+    lift = max_bogie_lift_N(cfg)
+    carbody_max = 2 * (lift / veh.gravity_m_s2 - veh.bogie_mass_kg)
+    fits = (f"carbody_mass_kg < {carbody_max:.0f} with this bogie_mass_kg" if carbody_max > 0
+            else f"bogie_mass_kg < {lift / veh.gravity_m_s2:.0f}")
+    return (f"vehicle: design {cfg.design.name} cannot lift off at any speed: the bogie load "
+            f"{veh.bogie_load_N / 1e3:.1f} kN (carbody_mass_kg {veh.carbody_mass_kg:g}, "
+            f"bogie_mass_kg {veh.bogie_mass_kg:g}) is at or above the most its magnets lift, "
+            f"{lift / 1e3:.1f} kN per bogie (the limit as the speed grows); allowed: {fits}")
+
+
 def check_speed(cfg: ModelConfig, speed_kmh: object) -> float:
-    """Return ``speed_kmh`` as float if the model is valid there, else a one-line error."""
+    """Return ``speed_kmh`` as float if the model is valid there, else a one-line error
+    (a vehicle too heavy to lift off at any speed says so, with its masses and the most
+    the magnets lift)."""
     if isinstance(speed_kmh, bool) or not isinstance(speed_kmh, int | float):
         raise SpeedError(f"speed_kmh: expected a number in km/h, got {speed_kmh!r}")
     v = float(speed_kmh)
     vmax = cfg.simulation.speed_kmh_max
     vlo = liftoff_speed_kmh(cfg)
+    if math.isinf(vlo):
+        raise SpeedError(_cannot_lift_off(cfg))
     allowed = f"allowed: {vlo:.1f} < speed_kmh <= {vmax:.0f} km/h for design {cfg.design.name}"
     if not math.isfinite(v) or v <= 0:
         raise SpeedError(f"speed_kmh: {speed_kmh!r} is not a positive finite speed; {allowed}")

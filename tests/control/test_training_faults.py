@@ -4,6 +4,7 @@ kept across restarts, statistics required, SIGTERM / SIGINT saved with the usual
 from __future__ import annotations
 
 import json
+import os
 import shutil
 import signal
 import subprocess
@@ -181,3 +182,118 @@ def test_signal_saves_a_checkpoint_and_exits(conf: Path, tmp_path: Path,
     r = subprocess.run(cmd, capture_output=True, text=True, timeout=300)
     assert r.returncode == 0, r.stderr[-2000:]
     assert f"resuming from {ckpt.name} ({steps} steps)" in r.stderr
+
+
+def test_a_second_training_on_a_held_folder_is_refused(conf: Path, tmp_path: Path,
+                                                       capsys: pytest.CaptureFixture[str]
+                                                       ) -> None:
+    """Two ``capsule-gym train --out R`` at once both ran, into the same checkpoints. Now,
+    while a training runs (here: from its first step, through a callback), a second
+    ``capsule-gym train`` on its folder refuses before any work, in one line naming the
+    folder and the holder (pid, host, start time); the first then finishes."""
+    from stable_baselines3.common.callbacks import BaseCallback
+
+    from capsule_gym.cli import main
+
+    run = tmp_path / "run"
+    second: dict[str, object] = {}
+
+    class SecondCommand(BaseCallback):
+        def _on_step(self) -> bool:
+            capsys.readouterr()
+            second["status"] = main(["train", "--algo", "ppo", "--conf-file", str(conf),
+                                     "--out", str(run), "--timesteps", "128",
+                                     "--no-progress", "--no-select"])
+            second["err"] = capsys.readouterr().err.strip()
+            second["files"] = sorted(p.name for p in (run / "checkpoints").glob("*"))
+            return False  # the first run ends here
+
+    train("ppo", "A", run, timesteps=128, conf_file=conf, eval_freq=10_000,
+          checkpoint_freq=10_000, n_eval_episodes=2, progress_bar=False, select=False,
+          extra_callbacks=[SecondCommand()])
+    err = str(second["err"])
+    assert second["status"] == 2 and err.count("\n") == 0, err
+    assert err.startswith(f"capsule-gym train: error: out: {run} is in use by "
+                          f"capsule-gym train (pid {os.getpid()} on host "), err
+    assert ", started 20" in err and err.endswith("UTC); wait for it to end, or choose "
+                                                  "another folder")
+    assert second["files"] == []  # the second wrote nothing
+    assert json.loads((run / "meta.json").read_text())["algo"] == "ppo"  # the first ended
+
+
+def test_a_killed_holder_leaves_no_stale_lock(tmp_path: Path) -> None:
+    """The folder lock is the OS's (flock): a holder killed with -9 releases it, and its
+    lock file is no checkpoint."""
+    from capsule_gym.control.checkpoints import find_resume_checkpoint
+    from capsule_gym.io import FolderLocked, lock_folder
+
+    run = tmp_path / "run"
+    holder = subprocess.Popen(
+        [sys.executable, "-c", "import sys; from capsule_gym.io import lock_folder\n"
+         "with lock_folder(sys.argv[1], 'capsule-gym train'):\n"
+         "    print('ready', flush=True); sys.stdin.readline()\n", str(run)],
+        stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True)
+    try:
+        assert holder.stdout is not None and holder.stdout.readline().strip() == "ready"
+        with pytest.raises(FolderLocked, match=f"pid {holder.pid} on host"), \
+                lock_folder(run, "test"):
+            pass
+    finally:
+        holder.kill()
+        holder.communicate(timeout=60)
+    with lock_folder(run, "test"):
+        assert find_resume_checkpoint(run, normalize=False) is None
+
+
+def test_a_finished_run_without_checkpoints_is_not_retrained_silently(
+        base_run: Path, conf: Path, tmp_path: Path) -> None:
+    """Resuming a run whose checkpoints are all gone but whose policy exists retrained from
+    0 and overwrote it. Now it is refused in one line offering ``--restart``; with
+    ``restart`` the run starts from 0, and the old run's checkpoints, which a later resume
+    would have taken as this run's, are removed."""
+    run = _copy(base_run, tmp_path)
+    ckpts = sorted(p.name for p in (run / "checkpoints").iterdir())
+    shutil.rmtree(run / "checkpoints")
+    before = {f: (run / f).read_bytes() for f in ("policy.safetensors", "meta.json")}
+    with pytest.raises(ConfigError, match="no checkpoint to resume from.*--restart") as exc:
+        _train(run, conf, 768)
+    assert "\n" not in str(exc.value)
+    assert {f: (run / f).read_bytes() for f in before} == before
+    shutil.copytree(base_run / "checkpoints", run / "checkpoints")
+    assert "model_512_steps.zip" in ckpts
+    train("ppo", "A", run, timesteps=128, conf_file=conf, eval_freq=10_000,
+          checkpoint_freq=10_000, n_eval_episodes=2, progress_bar=False, select=False,
+          restart=True)
+    assert json.loads((run / "meta.json").read_text())["trained_timesteps"] == 128
+    assert not list((run / "checkpoints").glob("model_*_steps.*"))
+
+
+def test_a_second_signal_says_the_steps_since_the_checkpoint_are_lost(tmp_path: Path
+                                                                      ) -> None:
+    """A second SIGTERM stops training at once (no checkpoint) and used to exit with a bare
+    "interrupted"; now its one line says how many steps since the last checkpoint are lost,
+    and the status is 128 + SIGTERM."""
+    from capsule_gym.control.training import TrainingInterrupted, _learn
+
+    class Model:  # what _learn needs of an SB3 model: learn() and num_timesteps
+        num_timesteps = 0
+
+        def learn(self, steps: int, **kw: object) -> None:
+            self.num_timesteps = 300  # 44 steps past the checkpoint at 256
+            os.kill(os.getpid(), signal.SIGTERM)
+            os.kill(os.getpid(), signal.SIGTERM)
+            time.sleep(5)  # the second signal's handler raises before this ends
+            raise AssertionError("not stopped by the second signal")
+
+    stop = {"signum": None, "saved": 256}
+    try:
+        _learn(Model(), 1000, None, stop, tmp_path, None, False, False, "ppo")
+    except BaseException as caught:  # a bare KeyboardInterrupt before: caught here too
+        exc = caught
+    assert isinstance(exc, TrainingInterrupted), repr(exc)
+    assert exc.exit_code == 143
+    assert str(exc) == (
+        "stopped at once by a second SIGTERM at 300 steps: the 44 steps since the last "
+        "checkpoint (checkpoints/model_256_steps.zip) are lost; run the same command again "
+        "to resume from it")
+    assert signal.getsignal(signal.SIGTERM) is signal.SIG_DFL  # the handler is restored

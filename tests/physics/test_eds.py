@@ -77,6 +77,35 @@ def test_liftoff_speed(design: str, expected: float) -> None:
     assert max(tb.forces(0.98 * v, z, 0.0)[0] for z in zs) < load
 
 
+def test_a_vehicle_too_heavy_to_lift_off_says_so() -> None:
+    """A carbody too heavy to lift off at any speed read "lift-off speed inf km/h; allowed:
+    inf < speed_kmh". Now the line says it cannot lift off at any speed, with its masses and
+    the most the magnets lift (checked against the force law itself at 10^9 km/h, by brute
+    force over z), and the heaviest carbody that lifts off, which the closed-form lift-off
+    speed confirms on either side."""
+    import re
+
+    from capsule_gym.physics.model import SpeedError, check_speed
+
+    cfg = load_model_config("A", {"vehicle": {"carbody_mass_kg": 900_000.0}})
+    with pytest.raises(SpeedError) as exc:
+        check_speed(cfg, 600.0)
+    msg = str(exc.value)
+    assert "inf" not in msg and "\n" not in msg
+    assert "design A cannot lift off at any speed" in msg and "carbody_mass_kg 900000" in msg
+    m = re.search(r"the most its magnets lift, ([\d.]+) kN per bogie.*carbody_mass_kg < (\d+)",
+                  msg)
+    assert m is not None, msg
+    lift_kN, carbody_max = float(m.group(1)), float(m.group(2))
+    tb = TravelingBody(cfg.design)
+    per_bogie = 2 * cfg.vehicle.force_factor_per_side
+    peak = max(tb.forces(1e9, -k * 1e-4, 0.0)[0] for k in range(1, 2000)) * per_bogie
+    assert lift_kN == pytest.approx(peak / 1e3, rel=1e-3)
+    for mass, lifts in ((0.999 * carbody_max, True), (1.001 * carbody_max, False)):
+        c = load_model_config("A", {"vehicle": {"carbody_mass_kg": mass}})
+        assert math.isfinite(liftoff_speed_kmh(c)) == lifts, mass
+
+
 def test_running_height_rises_with_speed(cfg_a) -> None:
     hs = [equilibrium(cfg_a, v).z_abs_m for v in (300, 500, 900)]
     assert hs[0] < hs[1] < hs[2] < 0

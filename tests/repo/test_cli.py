@@ -199,16 +199,69 @@ def test_cli_algos_are_the_trainers() -> None:
     assert ALGOS == TRAINED
 
 
-def test_out_check_removes_stale_temporaries(tmp_path: Path) -> None:
+#: a process half-way through an atomic write (capsule_gym.io): it has written b"half"
+#: into its temporary, says "ready", and finishes when it reads a line
+_MID_WRITE = (
+    "import sys; from pathlib import Path; import capsule_gym.io as io\n"
+    "def writer(fh):\n"
+    "    fh.write(b'half'); fh.flush(); print('ready', flush=True); sys.stdin.readline()\n"
+    "    fh.write(b' and done')\n"
+    "io._write_with(Path(sys.argv[1]), writer)\n")
+
+
+def _mid_write(path: Path) -> subprocess.Popen[str]:
+    proc = subprocess.Popen([sys.executable, "-c", _MID_WRITE, str(path)], text=True,
+                            stdin=subprocess.PIPE, stdout=subprocess.PIPE)
+    assert proc.stdout is not None and proc.stdout.readline().strip() == "ready"
+    return proc
+
+
+def test_out_check_removes_only_the_temporaries_of_killed_writers(tmp_path: Path) -> None:
+    """``check_out`` (what every command writing into a folder runs at start-up) deleted
+    every ``.*.tmp``: a user's ``.draft.tmp`` (the issue's probe) and the temporary of a
+    running training's checkpoint, which then failed. Now it removes the temporary of a
+    writer killed mid-write (kill -9), and nothing else; the running writer completes."""
+    import signal
+
     from capsule_gym.cli import check_out
 
-    stale = tmp_path / ".fig20_A.png.x1y2.tmp"  # what a kill -9 during write_atomic leaves
-    stale.write_bytes(b"partial")
-    keep = tmp_path / "report.md"
-    keep.write_text("kept")
-    check_out(tmp_path)
-    assert not stale.exists() and keep.read_text() == "kept"
-    assert sorted(p.name for p in tmp_path.iterdir()) == ["report.md"]  # no probe left
+    user = [tmp_path / ".draft.tmp", tmp_path / ".notes.x1y2.tmp", tmp_path / "report.md"]
+    for f in user:
+        f.write_text(f.name)
+    killed = _mid_write(tmp_path / "fig20_A.png")
+    killed.send_signal(signal.SIGKILL)
+    killed.wait(timeout=60)
+    (left,) = [p for p in tmp_path.iterdir() if p.name.startswith(".fig20_A.png.")]
+    running = _mid_write(tmp_path / "model_256_steps.zip")
+    try:
+        (tmp,) = [p for p in tmp_path.iterdir() if p.name.startswith(".model_256_steps.zip.")]
+        check_out(tmp_path)
+        assert not left.exists()
+        assert all(f.read_text() == f.name for f in user)
+        assert tmp.read_bytes() == b"half"
+    finally:
+        running.communicate("go\n", timeout=60)
+    assert running.returncode == 0
+    assert (tmp_path / "model_256_steps.zip").read_bytes() == b"half and done"
+    assert sorted(p.name for p in tmp_path.iterdir()) == sorted(
+        ["model_256_steps.zip", *(f.name for f in user)])
+
+
+def test_temporaries_of_this_process_and_other_machines_are_not_stale(tmp_path: Path
+                                                                       ) -> None:
+    """A temporary named after this process (a write in progress in another thread), or
+    after a process of another machine (a shared folder: not checkable here), is kept."""
+    import os
+
+    from capsule_gym.io import HOST, is_stale_temporary
+
+    gone = subprocess.Popen([sys.executable, "-c", "pass"])
+    gone.wait()
+    assert is_stale_temporary(tmp_path / f".a.zip.{HOST}.{gone.pid}.x1y2ab_c.tmp")
+    assert not is_stale_temporary(tmp_path / f".a.zip.{HOST}.{os.getpid()}.x1y2ab_c.tmp")
+    assert not is_stale_temporary(tmp_path / f".a.zip.{HOST}.{os.getppid()}.x1y2ab_c.tmp")
+    assert not is_stale_temporary(tmp_path / f".a.zip.other-host.{gone.pid}.x1y2ab_c.tmp")
+    assert not is_stale_temporary(tmp_path / ".draft.tmp")
 
 
 def test_benchmark_policy_alone_adds_the_passive_reference(
