@@ -6,6 +6,7 @@ Shared by the gain tuning (``tools/regenerate/tune_classical.py``), the SB3 eval
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable, Sequence
 from dataclasses import asdict, dataclass
 from typing import Any
@@ -37,14 +38,32 @@ class EpisodeMetrics:
     peak_force_kN: float
     stroke_use: float            # max |stroke| / limit over the episode
     episode_reward: float
+    #: the metrics left NaN and why ("" when every metric was computed): an episode that
+    #: ended after one step has no spectrum for Sperling's Wz
+    not_computed: str = ""
 
     def as_dict(self) -> dict[str, Any]:
         return asdict(self)
 
 
+#: samples Sperling's Wz needs (its weighting acts on the record's spectrum,
+#: :func:`capsule_gym.comfort.sperling_wz`); a shorter episode's Wz is NaN
+SPERLING_MIN_SAMPLES = 2
+
+
+def _sperling(a: np.ndarray, fs: float, direction: comfort.SperlingDirection) -> float:
+    if a.size < SPERLING_MIN_SAMPLES:
+        return math.nan
+    return float(comfort.sperling_wz(a, fs, direction))
+
+
 def run_episodes(act: ActFn, seeds: Sequence[int], env_kwargs: dict[str, Any],
                  reset: Callable[[int], None] | None = None) -> list[EpisodeMetrics]:
-    """One episode per seed, in one batch; ``act`` maps observations (n, d) to actions."""
+    """One episode per seed, in one batch; ``act`` maps observations (n, d) to actions.
+
+    Every episode gets its metrics, however short (one that ends at its first step too,
+    with one sample); a metric that cannot be computed on so few samples is NaN and named
+    with its reason in :attr:`EpisodeMetrics.not_computed`."""
     n = len(seeds)
     venv = CapsuleEDSVectorEnv(num_envs=n, **env_kwargs)
     obs, info = venv.reset(seed=[int(s) for s in seeds])
@@ -82,6 +101,9 @@ def run_episodes(act: ActFn, seeds: Sequence[int], env_kwargs: dict[str, Any],
     out = []
     for i in range(n):
         a = acc[: length[i], i]
+        short = (f"sperling_vertical, sperling_lateral: NaN, Sperling's Wz needs at least "
+                 f"{SPERLING_MIN_SAMPLES} samples and the episode has {length[i]}"
+                 if length[i] < SPERLING_MIN_SAMPLES else "")
         out.append(EpisodeMetrics(
             seed=int(seeds[i]), speed_kmh=float(speed[i]), steps=int(length[i]),
             terminated=bool(term[i]), termination_reason=reason[i],
@@ -89,9 +111,9 @@ def run_episodes(act: ActFn, seeds: Sequence[int], env_kwargs: dict[str, Any],
             rms_acc_lateral=float(np.sqrt(np.mean(a[:, 1] ** 2))),
             iso_acc_vertical=float(comfort.weighted_rms(a[:, 0], fs, "Wk")),
             iso_acc_lateral=float(comfort.weighted_rms(a[:, 1], fs, "Wd")),
-            sperling_vertical=float(comfort.sperling_wz(a[:, 0], fs, "vertical")),
-            sperling_lateral=float(comfort.sperling_wz(a[:, 1], fs, "lateral")),
+            sperling_vertical=_sperling(a[:, 0], fs, "vertical"),
+            sperling_lateral=_sperling(a[:, 1], fs, "lateral"),
             peak_force_kN=float(force[i] / 1e3), stroke_use=float(stroke[i]),
-            episode_reward=float(reward[i]),
+            episode_reward=float(reward[i]), not_computed=short,
         ))
     return out

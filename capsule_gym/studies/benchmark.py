@@ -173,6 +173,12 @@ def run_benchmark(out: str | Path, designs: Sequence[str] = ("A", "B", "C"),
     The workers are spawned, so they import the calling script's main module: a script
     that asks for more than one process needs the usual ``if __name__ == "__main__":``
     guard of multiprocessing code (the ``capsule-gym`` command has it).
+
+    A cell that fails (its controller or its episodes raise) does not lose the others: the
+    files are written with every cell that finished, the failed ones are listed in
+    ``benchmark.md`` and as ``failed_cells`` in ``benchmark.json``, and the returned
+    ``"failed"`` holds one line per failed cell (the command exits non-zero); if every cell
+    fails, :class:`BenchmarkFailed` is raised and nothing is written.
     """
     if jobs is not None and (isinstance(jobs, bool) or not isinstance(jobs, int) or jobs < 1):
         raise ConfigError(f"jobs: must be a positive integer, got {jobs!r}")
@@ -225,19 +231,24 @@ def run_benchmark(out: str | Path, designs: Sequence[str] = ("A", "B", "C"),
     processes = min(jobs, len(cells))
     timed = _run_cells(cells, processes, _progress(len(cells)))
     wall = time.perf_counter() - t0
-    results = [ms for ms, _ in timed]
-    cell_s = {k: sec for k, (_, sec) in zip(keys, timed, strict=True)}
-    rows = [Row(c, d, v, m, sc) for (sc, c, d, v), ms in zip(keys, results, strict=True)
+    failed = [f"{cell.label}: {err}" for cell, (_, _, err) in zip(cells, timed, strict=True)
+              if err is not None]
+    if len(failed) == len(cells):
+        raise BenchmarkFailed(f"every cell failed, nothing written; the first: {failed[0]}",
+                              failed)
+    cell_s = {k: sec for k, (_, sec, err) in zip(keys, timed, strict=True) if err is None}
+    rows = [Row(c, d, v, m, sc) for (sc, c, d, v), (ms, _, _) in zip(keys, timed, strict=True)
             for m in ms]
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     write_csv(rows, out / "benchmark.csv")
     tables = {sc: summarize([r for r in rows if r.scenario == sc]) for sc in scenarios}
-    md = report(tables, rows, seeds, duration_s, coil_ripple, wall, processes)
+    md = report(tables, rows, seeds, duration_s, coil_ripple, wall, processes, failed)
     write_atomic(out / "benchmark.md", md)
     summary = summary_json(tables, seeds, duration_s, coil_ripple, wall, processes)
     summary["cell_wall_s"] = [{"scenario": sc, "controller": c, "design": d, "speed_kmh": v,
                                "wall_s": round(sec, 3)} for (sc, c, d, v), sec in cell_s.items()]
+    summary["failed_cells"] = failed
     write_atomic(out / "benchmark.json", json.dumps(summary, indent=1) + "\n")
     figs: dict[str, Path] = {}
     for sc in scenarios:
@@ -256,7 +267,7 @@ def run_benchmark(out: str | Path, designs: Sequence[str] = ("A", "B", "C"),
         progress(f"benchmark: {len(rows)} episodes in {wall:.0f} s "
                  f"({processes} process{'es' if processes > 1 else ''}); wrote {out}")
     return {"csv": out / "benchmark.csv", "md": out / "benchmark.md",
-            "json": out / "benchmark.json", "figures": figs,
+            "json": out / "benchmark.json", "figures": figs, "failed": failed,
             "tables": tables, "table": tables[scenarios[0]], "wall_s": wall,
             "targets": targets(tables) + robust_targets(rows)}
 
@@ -294,13 +305,32 @@ def _custom_policies(policies: Mapping[str, str | Path], designs: Sequence[str]
     return out
 
 
-def _run_cell(cell: _Cell) -> tuple[list[EpisodeMetrics], float]:
-    """The cell's episodes and its wall time in s (building the controller included)."""
+class BenchmarkFailed(ConfigError):
+    """Every cell of the benchmark failed (``failed``: one line per cell); nothing written."""
+
+    def __init__(self, message: str, failed: Sequence[str]) -> None:
+        super().__init__(message)
+        self.failed = list(failed)
+
+
+#: a cell's episodes, its wall time in s, and why it failed (None: it did not)
+CellResult = tuple[list[EpisodeMetrics], float, str | None]
+
+
+def _run_cell(cell: _Cell) -> CellResult:
+    """The cell's episodes and its wall time in s (building the controller included).
+
+    A cell that raises does not stop the others: it comes back with no episodes and the
+    error's first line (the benchmark writes what finished and names it)."""
     t0 = time.perf_counter()
-    ctl, kw = _controller(cell.controller, cell.design, cell.env_kwargs, cell.policy_dir,
-                          cell.allow_pickle, cell.policy_path)
-    ms = run_episodes(ctl.act, cell.seeds, kw, reset=ctl.reset)
-    return ms, time.perf_counter() - t0
+    try:
+        ctl, kw = _controller(cell.controller, cell.design, cell.env_kwargs, cell.policy_dir,
+                              cell.allow_pickle, cell.policy_path)
+        ms = run_episodes(ctl.act, cell.seeds, kw, reset=ctl.reset)
+    except Exception as exc:  # noqa: BLE001 - reported per cell, the others kept
+        first = (str(exc).strip().splitlines() or [""])[0]
+        return [], time.perf_counter() - t0, f"{type(exc).__name__}: {first}"
+    return ms, time.perf_counter() - t0, None
 
 
 #: environment variables that size the thread pools of the numerical libraries a worker
@@ -332,15 +362,14 @@ def _init_worker(n_threads: int) -> None:
 
 
 def _run_cells(cells: Sequence[_Cell], jobs: int, bar: Callable[[str], None]
-               ) -> list[tuple[list[EpisodeMetrics], float]]:
-    """Each cell's episodes and wall time, in the order of ``cells``, over ``jobs``
-    processes.
+               ) -> list[CellResult]:
+    """Each cell's episodes, wall time and error (:data:`CellResult`), in the order of
+    ``cells``, over ``jobs`` processes.
 
     Workers are spawned, not forked: a fork would copy torch's and BLAS's threads in an
     unknown state. The results come back in order whatever finishes first.
     """
-    def collect(results: Iterable[tuple[list[EpisodeMetrics], float]]
-                ) -> list[tuple[list[EpisodeMetrics], float]]:
+    def collect(results: Iterable[CellResult]) -> list[CellResult]:
         out = []
         for cell, res in zip(cells, results, strict=True):
             out.append(res)
@@ -367,7 +396,7 @@ def _run_cells(cells: Sequence[_Cell], jobs: int, bar: Callable[[str], None]
         signal.signal(signal.SIGINT, old)
     try:
         out = collect(pool.imap(_run_cell, cells))  # in order, whatever finishes first
-    except BaseException:  # Ctrl-C or a failed cell: stop the workers now
+    except BaseException:  # Ctrl-C or a worker that died: stop the workers now
         pool.terminate()
         pool.join()
         raise

@@ -160,9 +160,12 @@ def _table_lines(table: Table) -> list[str]:
 
 
 def report(tables: Mapping[str, Table] | Table, rows: Sequence[Row], seeds: Sequence[int],
-           duration_s: float, coil_ripple: bool, wall: float, processes: int = 1) -> str:
+           duration_s: float, coil_ripple: bool, wall: float, processes: int = 1,
+           failed: Sequence[str] = ()) -> str:
     """The benchmark's markdown: one table per scenario (``tables``: scenario -> table, or
-    one table, taken as `paper`'s), then the targets."""
+    one table, taken as `paper`'s), then the targets. ``failed``: one line per cell that
+    failed (listed at the top; its rows are missing). Metrics left NaN are named with the
+    reason (:attr:`~capsule_gym.control.evaluate.EpisodeMetrics.not_computed`)."""
     if tables and isinstance(next(iter(tables)), tuple):
         tables = {"paper": cast(Table, tables)}
     by_scenario = cast(Mapping[str, Table], tables)
@@ -188,6 +191,10 @@ def report(tables: Mapping[str, Table] | Table, rows: Sequence[Row], seeds: Sequ
         f"- {len(rows)} episodes in {wall:.0f} s wall time, in {processes} "
         f"process{'es' if processes > 1 else ''}",
     ]
+    why = [r.m.not_computed for r in rows if r.m.not_computed]
+    lines += [f"- not computed (nan) in {why.count(w)} of {len(rows)} episodes: {w}"
+              for w in sorted(set(why))]
+    lines += [f"- **failed cell** (no rows): {f}" for f in failed]
     for sc, table in by_scenario.items():
         scen = scenario(sc)
         lines += ["", f"## Scenario `{sc}`: {scen.about} (preset `{scen.irregularity}`)", ""]

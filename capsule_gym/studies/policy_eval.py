@@ -65,7 +65,8 @@ def _row(m: EpisodeMetrics) -> dict[str, Any]:
     d = m.as_dict()
     return {"seed": m.seed, **{CSV_UNITS[k][0]: d[k] * CSV_UNITS[k][1] for k in METRICS},
             "terminated": m.terminated, "termination_reason": m.termination_reason,
-            "episode_reward": m.episode_reward, "steps": m.steps}
+            "episode_reward": m.episode_reward, "steps": m.steps,
+            "not_computed": m.not_computed}
 
 
 def summary(ms: Sequence[EpisodeMetrics]) -> dict[str, dict[str, float | None]]:
@@ -116,6 +117,9 @@ def format_summary(result: Mapping[str, Any]) -> str:
         ci = "" if v["ci95"] is None else f"{v['ci95']:10.4g}"
         lines.append(f"{col:24} {v['mean']:10.4g} {ci:>10}")
     lines.append(f"terminated early: {ended}/{n}")
+    why = sorted({e["not_computed"] for e in result["episodes"] if e.get("not_computed")})
+    lines += [f"not computed ({sum(e.get('not_computed') == w for e in result['episodes'])}"
+              f"/{n} episodes): {w}" for w in why]
     if result["video"]:
         lines.append(f"wrote the first episode's video to {result['video']}")
     return "\n".join(lines)

@@ -135,3 +135,32 @@ def test_targets_leave_out_what_was_not_run() -> None:
     # the numbers reported with a verdict are the table's
     (row,) = targets({"rough": {("policy", "C", 900.0): _e(1, 2), ("lqr", "C", 900.0): _e(2, 1)}})
     assert row[1] is False and "1.000 vs 2.000" in row[2] and "2.000 vs 1.000" in row[2]
+
+
+@pytest.mark.parametrize("case", ["one_step", "ends_at_first_step"])
+def test_one_sample_episodes_get_their_metrics_and_a_stated_nan(case: str) -> None:
+    """An episode of one control step (``duration_s`` 0.01 s) and one that ends at its first
+    step (a 1 um magnet-gap limit) crashed run_episodes (Sperling's Wz needs >= 2 samples).
+    Now every metric that one sample defines equals its definition on a single env, and
+    the Wz, which it does not, is NaN with its reason named."""
+    kw: dict[str, Any] = {"duration_s": 0.01 if case == "one_step" else 1.0,
+                          "coil_ripple": False}
+    if case == "ends_at_first_step":
+        kw["config"] = {"env": {"limits": {"magnet_vertical_m": 1e-6}}}
+    act = np.array([0.05, -0.03, 0.02, 0.0, 0.25, -0.15])
+    got = run_episodes(lambda obs: np.tile(act, (obs.shape[0], 1)), [21, 22], kw)
+    for seed, m in zip([21, 22], got, strict=True):
+        env = CapsuleEDSEnv(**kw)
+        env.reset(seed=seed)
+        _, r, te, tr, info = env.step(act)
+        assert (te or tr) and m.steps == 1
+        assert m.terminated == bool(te) == (case == "ends_at_first_step")
+        a = np.asarray(info["carbody_acc_m_s2"])
+        assert m.rms_acc_vertical == pytest.approx(abs(a[0]), rel=1e-9)
+        assert m.rms_acc_lateral == pytest.approx(abs(a[1]), rel=1e-9)
+        assert m.episode_reward == pytest.approx(r, rel=1e-9)
+        assert m.peak_force_kN == pytest.approx(np.abs(info["actuator_force_N"]).max() / 1e3)
+        assert math.isfinite(m.iso_acc_vertical) and math.isfinite(m.iso_acc_lateral)
+        assert math.isnan(m.sperling_vertical) and math.isnan(m.sperling_lateral)
+        assert "sperling_vertical, sperling_lateral" in m.not_computed
+        assert "at least 2 samples" in m.not_computed and "has 1" in m.not_computed

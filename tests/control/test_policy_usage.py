@@ -94,6 +94,24 @@ def test_evaluate_command_matches_a_single_env_loop(tmp_path: Path) -> None:
     assert text.returncode == 0 and "rms_vertical_mm_s2" in text.stdout
 
 
+def test_evaluate_one_step_episodes(capsys: pytest.CaptureFixture[str]) -> None:
+    """``capsule-gym evaluate --policy policies/A --episodes 2 --duration-s 0.01`` (one
+    control step) crashed in Sperling's Wz; now it prints every metric, the Wz as NaN (null
+    in the JSON, which stays valid JSON) and says why."""
+    from capsule_gym.cli import main
+
+    args = ["evaluate", "--policy", str(SHIPPED), "--episodes", "2", "--duration-s", "0.01"]
+    assert main([*args, "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert [e["steps"] for e in out["episodes"]] == [1, 1]
+    assert out["summary"]["sperling_wz_vertical"]["mean"] is None
+    assert out["summary"]["rms_vertical_mm_s2"]["mean"] > 0
+    assert "needs at least 2 samples" in out["episodes"][0]["not_computed"]
+    assert main(args) == 0
+    text = capsys.readouterr().out
+    assert "not computed (2/2 episodes): sperling_vertical, sperling_lateral" in text
+
+
 def test_evaluate_refuses_a_wrong_design_and_a_missing_path(tmp_path: Path) -> None:
     from capsule_gym.studies.policy_eval import evaluate
 

@@ -159,3 +159,41 @@ def test_every_controller_of_a_figure_has_its_own_colour(tmp_path: Path,
         for ax in fig.axes:
             colours = {to_rgba(p.get_facecolor()) for p in ax.patches}
             assert len(colours) == 13, len(colours)
+
+
+def test_a_failed_cell_keeps_the_finished_ones(tmp_path: Path,
+                                               monkeypatch: pytest.MonkeyPatch,
+                                               capsys: pytest.CaptureFixture[str]) -> None:
+    """A cell that raises mid-run (here every 300 km/h cell's episodes) used to lose every
+    finished cell: now the files hold the finished cells' rows, the failed cell is named in
+    one line (benchmark.md, benchmark.json, the command's stderr) and the command exits 1.
+    The 600 km/h rows are those of a benchmark run at 600 km/h alone."""
+    import json
+
+    from capsule_gym.cli import main
+    from capsule_gym.studies import benchmark
+
+    real = benchmark.run_episodes
+
+    def diverges_at_300(act, seeds, kw, reset=None):  # type: ignore[no-untyped-def]
+        if kw["speed_kmh"] == 300.0:
+            raise FloatingPointError("the integrator diverged\nsecond line")
+        return real(act, seeds, kw, reset=reset)
+
+    monkeypatch.setattr(benchmark, "run_episodes", diverges_at_300)
+    common = ["--designs", "A", "--episodes", "2", "--controllers", "passive",
+              "--scenarios", "paper", "--duration-s", "0.5", "--jobs", "1"]
+    assert main(["benchmark", *common, "--speeds-kmh", "300,600",
+                 "--out", str(tmp_path / "both")]) == 1
+    err = [ln for ln in capsys.readouterr().err.splitlines() if "error" in ln]
+    assert err == ["capsule-gym benchmark: error: cell paper passive A 300 km/h: "
+                   "FloatingPointError: the integrator diverged"]
+    assert main(["benchmark", *common, "--speeds-kmh", "600",
+                 "--out", str(tmp_path / "600")]) == 0
+    got, want = ((tmp_path / f / "benchmark.csv").read_text().splitlines()
+                 for f in ("both", "600"))
+    assert got == want and len(got) == 3  # header and the 2 episodes at 600 km/h
+    md = (tmp_path / "both" / "benchmark.md").read_text()
+    assert "**failed cell** (no rows): paper passive A 300 km/h: FloatingPointError" in md
+    assert json.loads((tmp_path / "both" / "benchmark.json").read_text())["failed_cells"] \
+        == [err[0].split("cell ", 1)[1]]
