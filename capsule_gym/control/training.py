@@ -460,10 +460,11 @@ def _train_in(plan: _Plan, run: Path, *, seed: int, conf_file: str | Path | None
     ckpt_dir = run / "checkpoints"
     for folder in (run, ckpt_dir, run / "eval"):
         remove_stale_temporaries(folder)  # left by a process killed mid-write
-    if restart and ckpt_dir.is_dir():
-        for p in ckpt_dir.iterdir():
+    if restart:  # the old run's checkpoints and evaluation history (they would rank ours)
+        for p in ckpt_dir.iterdir() if ckpt_dir.is_dir() else ():
             if _CHECKPOINT_FILE.fullmatch(p.name) and p.is_file():
                 p.unlink()
+        (run / "eval" / "evaluations.npz").unlink(missing_ok=True)
     n_envs = plan.parts["n_envs"]
     latest = (find_resume_checkpoint(ckpt_dir, plan.norm is not None)
               if resume and not restart else None)

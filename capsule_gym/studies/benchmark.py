@@ -56,7 +56,7 @@ from ..control.policy import (
 from ..control.registry import controller_spec
 from ..envs.settings import env_default, make_settings
 from ..envs.variation import variation_seeds
-from ..io import write_atomic
+from ..io import jsonable, write_atomic
 from ..physics import core
 from ..physics.params import check_design
 from .benchmark_report import (
@@ -249,7 +249,8 @@ def run_benchmark(out: str | Path, designs: Sequence[str] = ("A", "B", "C"),
     summary["cell_wall_s"] = [{"scenario": sc, "controller": c, "design": d, "speed_kmh": v,
                                "wall_s": round(sec, 3)} for (sc, c, d, v), sec in cell_s.items()]
     summary["failed_cells"] = failed
-    write_atomic(out / "benchmark.json", json.dumps(summary, indent=1) + "\n")
+    # a metric not computed (NaN) as null: benchmark.json stays strict JSON
+    write_atomic(out / "benchmark.json", json.dumps(jsonable(summary), indent=1) + "\n")
     figs: dict[str, Path] = {}
     for sc in scenarios:
         if scenario(sc).seeds:  # vehicle draws: the robust summary's plot

@@ -249,8 +249,8 @@ def test_a_finished_run_without_checkpoints_is_not_retrained_silently(
         base_run: Path, conf: Path, tmp_path: Path) -> None:
     """Resuming a run whose checkpoints are all gone but whose policy exists retrained from
     0 and overwrote it. Now it is refused in one line offering ``--restart``; with
-    ``restart`` the run starts from 0, and the old run's checkpoints, which a later resume
-    would have taken as this run's, are removed."""
+    ``restart`` the run starts from 0, and the old run's checkpoints and evaluation history,
+    which a later resume and the selection would have taken as this run's, are removed."""
     run = _copy(base_run, tmp_path)
     ckpts = sorted(p.name for p in (run / "checkpoints").iterdir())
     shutil.rmtree(run / "checkpoints")
@@ -266,6 +266,7 @@ def test_a_finished_run_without_checkpoints_is_not_retrained_silently(
           restart=True)
     assert json.loads((run / "meta.json").read_text())["trained_timesteps"] == 128
     assert not list((run / "checkpoints").glob("model_*_steps.*"))
+    assert not (run / "eval" / "evaluations.npz").exists()  # the old run's history
 
 
 def test_a_second_signal_says_the_steps_since_the_checkpoint_are_lost(tmp_path: Path

@@ -197,3 +197,26 @@ def test_a_failed_cell_keeps_the_finished_ones(tmp_path: Path,
     assert "**failed cell** (no rows): paper passive A 300 km/h: FloatingPointError" in md
     assert json.loads((tmp_path / "both" / "benchmark.json").read_text())["failed_cells"] \
         == [err[0].split("cell ", 1)[1]]
+
+
+def test_one_step_episodes_leave_benchmark_json_strict(tmp_path: Path) -> None:
+    """Episodes ended at their first step (a 1 um magnet-gap limit) crashed the benchmark;
+    now it writes its files, Sperling's Wz null in benchmark.json (strict JSON: no NaN) and
+    the reason in benchmark.md."""
+    import json
+    import math
+
+    run_benchmark(tmp_path, designs=["A"], speeds=[600.0], n_seeds=2,
+                  controllers=["passive"], duration_s=0.5, scenarios=["paper"],
+                  config={"env": {"limits": {"magnet_vertical_m": 1e-6}}})
+
+    def strict(text: str) -> float:
+        raise ValueError(f"{text} in benchmark.json")
+
+    data = json.loads((tmp_path / "benchmark.json").read_text(), parse_constant=strict)
+    rows = list(csv.DictReader((tmp_path / "benchmark.csv").open()))
+    assert [r["steps"] for r in rows] == ["1", "1"]
+    assert all(math.isnan(float(r["sperling_wz_vertical"])) for r in rows)
+    assert float(rows[0]["rms_vertical_mm_s2"]) > 0
+    assert "null" in json.dumps(data)
+    assert "Sperling's Wz needs at least 2 samples" in (tmp_path / "benchmark.md").read_text()
