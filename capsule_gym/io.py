@@ -31,8 +31,9 @@ import numpy as np
 from .config import ConfigError
 
 TMP_SUFFIX = ".tmp"
-#: this machine's name as it appears in temporary names (no dots, so that a name parses)
-HOST = re.sub(r"[^A-Za-z0-9-]", "-", socket.gethostname()) or "localhost"
+#: this machine's name as it appears in temporary names (no dots, so that a name parses;
+#: at most 32 characters, so that a temporary's name stays short)
+HOST = re.sub(r"[^A-Za-z0-9-]", "-", socket.gethostname())[:32] or "localhost"
 #: a temporary of :func:`temp_prefix`: ``.<anything>.<host>.<pid>.<mkstemp's random>.tmp``
 _TEMP_NAME = re.compile(r"\..*\.(?P<host>[A-Za-z0-9-]+)\.(?P<pid>\d+)\.[A-Za-z0-9_]+"
                         + re.escape(TMP_SUFFIX))

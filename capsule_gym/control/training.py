@@ -426,7 +426,7 @@ def train(algo: str, design: str, out: str | Path, *, seed: int = 0,
     (``policy.safetensors`` or ``model.zip``) but no checkpoint to resume from is refused
     (:class:`ConfigError`: training would start from 0 and overwrite it) unless
     ``restart``; ``restart`` starts from 0 in any case, deleting the folder's checkpoints
-    first (``resume=False`` starts from 0 and keeps them).
+    and evaluation history first (``resume=False`` starts from 0 and keeps them).
     """
     import torch
 
