@@ -162,11 +162,15 @@ def _table_lines(table: Table, observations: Mapping[str, str] | None = None) ->
 
 def report(tables: Mapping[str, Table] | Table, rows: Sequence[Row], seeds: Sequence[int],
            duration_s: float, coil_ripple: bool, wall: float, processes: int = 1,
-           observations: Mapping[str, str] | None = None) -> str:
+           failed: Sequence[str] = (), observations: Mapping[str, str] | None = None
+           ) -> str:
     """The benchmark's markdown: one table per scenario (``tables``: scenario -> table, or
-    one table, taken as `paper`'s), then the targets. ``observations``: what each row the
-    registry does not know reads (a user's policy: its ``meta.json``'s observation), which
-    classes and marks it as the registry's rows are (:func:`~.benchmark_spec.controller_label`)."""
+    one table, taken as `paper`'s), then the targets. ``failed``: one line per cell that
+    failed (listed at the top; its rows are missing). Metrics left NaN are named with the
+    reason (:attr:`~capsule_gym.control.evaluate.EpisodeMetrics.not_computed`).
+    ``observations``: what each row the registry does not know reads (a user's policy: its
+    ``meta.json``'s observation), which classes and marks it as the registry's rows are
+    (:func:`~.benchmark_spec.controller_label`)."""
     observations = dict(observations or {})
     if tables and isinstance(next(iter(tables)), tuple):
         tables = {"paper": cast(Table, tables)}
@@ -194,6 +198,10 @@ def report(tables: Mapping[str, Table] | Table, rows: Sequence[Row], seeds: Sequ
         f"- {len(rows)} episodes in {wall:.0f} s wall time, in {processes} "
         f"process{'es' if processes > 1 else ''}",
     ]
+    why = [r.m.not_computed for r in rows if r.m.not_computed]
+    lines += [f"- not computed (nan) in {why.count(w)} of {len(rows)} episodes: {w}"
+              for w in sorted(set(why))]
+    lines += [f"- **failed cell** (no rows): {f}" for f in failed]
     for sc, table in by_scenario.items():
         scen = scenario(sc)
         lines += ["", f"## Scenario `{sc}`: {scen.about} (preset `{scen.irregularity}`)", ""]

@@ -116,19 +116,27 @@ def evaluate(policy: str | Path, *, episodes: int = 5, seed: int | None = None,
         passive, pkw = controller_with_env("passive", cell, shipped_policy_dir())
         base = summary(run_episodes(passive.act, seeds, pkw, reset=passive.reset))
         out["passive"] = base
-        out["change_vs_passive"] = {
-            col: (v["mean"] / ref - 1.0 if (ref := base[col]["mean"]) else None)
-            for col, v in out["summary"].items()}
+        out["change_vs_passive"] = {col: _change(v["mean"], base[col]["mean"])
+                                    for col, v in out["summary"].items()}
     if video is not None:
         out["video"] = str(record_video(ctl, kw, seeds[0], Path(video)))
     return out
+
+
+def _change(value: float | None, ref: float | None) -> float | None:
+    """``value / ref - 1`` (negative: lower than the reference), None where it has no
+    meaning (a reference of 0, as passive's force, or a metric not computed)."""
+    if value is None or ref is None or ref == 0 or not math.isfinite(value / ref):
+        return None
+    return value / ref - 1.0
 
 
 def _row(m: EpisodeMetrics) -> dict[str, Any]:
     d = m.as_dict()
     return {"seed": m.seed, **{CSV_UNITS[k][0]: d[k] * CSV_UNITS[k][1] for k in METRICS},
             "terminated": m.terminated, "termination_reason": m.termination_reason,
-            "episode_reward": m.episode_reward, "steps": m.steps}
+            "episode_reward": m.episode_reward, "steps": m.steps,
+            "not_computed": m.not_computed}
 
 
 def summary(ms: Sequence[EpisodeMetrics]) -> dict[str, dict[str, float | None]]:
@@ -197,6 +205,9 @@ def format_summary(result: Mapping[str, Any]) -> str:
                 f"{100 * rel:+7.0f}%" if rel is not None else f"{'-':>8}")
         lines.append(line)
     lines.append(f"terminated early: {ended}/{n}")
+    why = sorted({e["not_computed"] for e in result["episodes"] if e.get("not_computed")})
+    lines += [f"not computed ({sum(e.get('not_computed') == w for e in result['episodes'])}"
+              f"/{n} episodes): {w}" for w in why]
     if result["video"]:
         lines.append(f"wrote the first episode's video to {result['video']}")
     return "\n".join(lines)
