@@ -265,8 +265,11 @@ def test_a_finished_run_without_checkpoints_is_not_retrained_silently(
           checkpoint_freq=10_000, n_eval_episodes=2, progress_bar=False, select=False,
           restart=True)
     assert json.loads((run / "meta.json").read_text())["trained_timesteps"] == 128
-    assert not list((run / "checkpoints").glob("model_*_steps.*"))
-    assert not (run / "eval" / "evaluations.npz").exists()  # the old run's history
+    # only this run's: its one evaluation and checkpoint, at its end (128 < eval_freq)
+    assert {p.name for p in (run / "checkpoints").glob("model_*_steps.*")} == \
+        {"model_128_steps.zip", "model_vecnormalize_128_steps.pkl"}
+    with np.load(run / "eval" / "evaluations.npz") as ev:  # not the old run's history
+        assert [int(t) for t in ev["timesteps"]] == [128]
 
 
 def test_a_second_signal_says_the_steps_since_the_checkpoint_are_lost(tmp_path: Path
