@@ -36,18 +36,22 @@ from .control.algorithms import ALGOS  # the training algorithms (no heavy impor
 
 
 def _print_json(obj: Any) -> None:
-    print(json.dumps(obj, indent=2))
+    """``obj`` as indented JSON; a NaN (a metric not computed) as null, as in the files."""
+    from .io import jsonable
+
+    print(json.dumps(jsonable(obj), indent=2))
 
 
 def check_out(path: str | Path, name: str = "--out") -> Path:
     """Make sure ``path`` can be the output folder, before any work: not an existing file,
     and writable (the folder is created and probed with a temporary file, named the way
     :mod:`capsule_gym.io` names its temporaries, so a killed probe is removed by a rerun).
-    Stale temporaries of an earlier killed run are removed. One-line error otherwise."""
+    Temporaries that killed processes left are removed (only those:
+    :func:`capsule_gym.io.is_stale_temporary`). One-line error otherwise."""
     import os
     import tempfile
 
-    from .io import remove_stale_temporaries
+    from .io import TMP_SUFFIX, remove_stale_temporaries, temp_prefix
 
     out = Path(path)
     if out.exists() and not out.is_dir():
@@ -59,7 +63,8 @@ def check_out(path: str | Path, name: str = "--out") -> Path:
                               "a folder")
     try:
         out.mkdir(parents=True, exist_ok=True)
-        fd, probe = tempfile.mkstemp(prefix=".write-probe.", suffix=".tmp", dir=out)
+        fd, probe = tempfile.mkstemp(prefix=temp_prefix("write-probe"), suffix=TMP_SUFFIX,
+                                     dir=out)
         os.close(fd)
         os.unlink(probe)
     except OSError as exc:
@@ -117,11 +122,28 @@ def cmd_forces(args: argparse.Namespace) -> int:
     return 0
 
 
+def _model_overrides(path: str | None) -> dict[str, Any] | None:
+    """The ``--config`` file of a command that builds the passive model (``equilibrium``,
+    ``modes``, ``simulate``): its sections design, vehicle and simulation; an ``env``
+    section (the same file as for ``train`` or ``benchmark``) is checked and left out, as it
+    does not change the passive model (one-line errors)."""
+    if path is None:
+        return None
+    from .config import check_sections, load_yaml
+    from .envs.settings import load_env_params
+
+    data = check_sections(load_yaml(path), ("design", "vehicle", "simulation", "env"))
+    env = data.pop("env", None)
+    if env:
+        load_env_params(env)  # its fields checked like an env's
+    return data
+
+
 def cmd_equilibrium(args: argparse.Namespace) -> int:
     from .physics.model import equilibrium
     from .physics.params import load_model_config
 
-    cfg = load_model_config(args.design, args.config)
+    cfg = load_model_config(args.design, _model_overrides(args.config))
     eq = equilibrium(cfg, args.speed_kmh)
     out = {
         "design": args.design, "speed_kmh": eq.speed_kmh, "force_law": cfg.simulation.force_law,
@@ -149,7 +171,7 @@ def cmd_modes(args: argparse.Namespace) -> int:
     from .physics.linear import modes
     from .physics.params import load_model_config
 
-    cfg = load_model_config(args.design, args.config)
+    cfg = load_model_config(args.design, _model_overrides(args.config))
     ms = modes(cfg, args.speed_kmh)
     if args.json:
         _print_json([m.as_dict() for m in ms])
@@ -167,7 +189,7 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     if args.out:
         check_out(args.out)
     res = simulate(args.design, args.speed_kmh, args.duration_s, args.seed, args.irregularity,
-                   args.config, coil_ripple=args.coil_ripple)
+                   _model_overrides(args.config), coil_ripple=args.coil_ripple)
     if args.out:
         write_result(res, Path(args.out))
     if args.json:
@@ -275,23 +297,35 @@ def cmd_benchmark(args: argparse.Namespace) -> int:
     else:
         print(f"wrote {info['md']} (and benchmark.csv, benchmark.json and the plots beside "
               "it)")
-    return 0
+    failed = info.get("failed", [])
+    for line in failed:  # the cells that finished are written; these are not
+        print(f"capsule-gym benchmark: error: cell {line}", file=sys.stderr)
+    return 1 if failed else 0
+
+
+def _policy_path(text: str, where: str = "policy") -> Path:
+    """``--policy``'s value as a path, a shipped policy's name resolved (one-line error),
+    before the commands import torch or build an env."""
+    from .control.policy_format import resolve_policy
+
+    return resolve_policy(text, where)
 
 
 def cmd_evaluate(args: argparse.Namespace) -> int:
+    _policy_path(args.policy)  # a missing policy fails here, before torch and the envs
+    if args.variation is not None:
+        from .envs.variation import resolve_variation
+
+        resolve_variation(args.variation)
     from .studies.policy_eval import evaluate, format_summary
 
     if args.video is not None:
         check_out(args.video, "--video")
-    scenario: dict[str, Any] = {"speed_kmh": args.speed_kmh, "irregularity": args.irregularity,
-                                "coil_ripple": True}
-    if args.duration_s is not None:
-        scenario["duration_s"] = args.duration_s
-    config = _env_config(args.config)
-    if config is not None:
-        scenario["config"] = config
     result = evaluate(args.policy, episodes=args.episodes, seed=args.seed, design=args.design,
-                      allow_pickle=args.allow_pickle, video=args.video, **scenario)
+                      allow_pickle=args.allow_pickle, video=args.video,
+                      speed_kmh=args.speed_kmh, irregularity=args.irregularity,
+                      variation=args.variation or "none", duration_s=args.duration_s,
+                      config=_env_config(args.config))
     if args.json:
         _print_json(result)
     else:
@@ -335,22 +369,36 @@ def cmd_hpo(args: argparse.Namespace) -> int:
 
 
 def cmd_train(args: argparse.Namespace) -> int:
-    from .control.training import train
     from .physics.params import check_design
 
     check_design(args.design)
-    out = args.out or f"runs/{args.algo}_{args.design}_seed{args.seed}"
+    # checked before the run folder exists and before torch and the envs load
+    init_policy = (None if args.init_policy is None
+                   else _policy_path(args.init_policy, "init-policy"))
+    if args.variation:
+        from .envs.variation import resolve_variation
+
+        resolve_variation(args.variation)
+    out = Path(args.out or f"runs/{args.algo}_{args.design}_seed{args.seed}")
     config = _env_config(args.config)
+    new = not out.exists()
     check_out(out)
     env_overrides = {**({} if config is None else {"config": config}),
                      **({"variation": args.variation} if args.variation else {})}
-    run = train(args.algo, args.design, out, seed=args.seed, timesteps=args.timesteps,
-                env_overrides=env_overrides or None,
-                conf_file=args.conf_file, progress_bar=not args.no_progress,
-                eval_freq=args.eval_freq, checkpoint_freq=args.eval_freq,
-                n_eval_episodes=args.eval_episodes,
-                command=["capsule-gym", *sys.argv[1:]], select=not args.no_select,
-                init_policy=args.init_policy)
+    from .control.training import train
+
+    try:
+        run = train(args.algo, args.design, out, seed=args.seed, timesteps=args.timesteps,
+                    env_overrides=env_overrides or None,
+                    conf_file=args.conf_file, progress_bar=not args.no_progress,
+                    eval_freq=args.eval_freq, checkpoint_freq=args.eval_freq,
+                    n_eval_episodes=args.eval_episodes,
+                    command=["capsule-gym", *sys.argv[1:]], select=not args.no_select,
+                    init_policy=init_policy, restart=args.restart)
+    except ConfigError:
+        if new and out.is_dir() and not any(out.iterdir()):
+            out.rmdir()  # refused before any work: no empty run folder left behind
+        raise
     print(f"wrote {run / 'policy.safetensors'}" + ("" if args.no_select else
                                           f" and the selected policy {run / 'best'}"))
     return 0
@@ -585,8 +633,9 @@ def build_parser() -> argparse.ArgumentParser:
                          + "), the default run's and the robust one's together")
     sp.add_argument("--policy", dest="policies", action="append", default=None,
                     metavar="NAME=PATH",
-                    help="a further row NAME: a policy folder (meta.json), an SB3 .zip (with "
-                         "--allow-pickle) or a folder of <design>/ policies; repeatable")
+                    help="a further row NAME: a policy folder (meta.json), a shipped policy's "
+                         "name (e.g. mine=A_sensors), an SB3 .zip (with --allow-pickle) or a "
+                         "folder of <design>/ policies; repeatable")
     sp.add_argument("--scenarios", default=None,
                     help="comma-separated (default: " + ",".join(BENCHMARK_DEFAULT_SCENARIOS)
                          + "): paper (the calibrated guideway, at --speeds-kmh), "
@@ -607,18 +656,30 @@ def build_parser() -> argparse.ArgumentParser:
     sp.set_defaults(func=cmd_benchmark)
 
     sp = command("evaluate", "run one policy; print the benchmark's metrics; record a video",
-                 "Run a policy (a shipped policy folder, a training run folder or its best/, "
-                 "or with\n--allow-pickle an SB3 .zip) with the settings it was trained with, "
-                 "one episode per\nseed, and print the benchmark's metrics (mean and 95 % "
-                 "confidence half-width).")
-    sp.add_argument("--policy", required=True, metavar="PATH",
-                    help="policy folder (e.g. policies/A, runs/sac_A_seed0/best) or SB3 .zip")
+                 "Run a policy (a shipped policy's name, a training run folder or its best/, "
+                 "or with\n--allow-pickle an SB3 .zip) with the observation and actuator "
+                 "settings it was trained\nwith on the benchmark's cell (nominal vehicle, "
+                 "held-out seeds, env episode length),\none episode per seed, and print the "
+                 "benchmark's metrics (mean and 95 % confidence\nhalf-width) beside passive's "
+                 "on the same seeds and the change against it.")
+    sp.add_argument("--policy", required=True, metavar="NAME|PATH",
+                    help="a shipped policy's name (A, A_sensors, A_sensors_preview, A_preview, "
+                         "B, ...; found from any folder), a policy folder (e.g. "
+                         "runs/sac_A_seed0/best) or an SB3 .zip")
     sp.add_argument("--episodes", type=_positive_int, default=5, help="episodes (seeds)")
-    seed(sp, 900_000, "first seed (900000: the benchmark's first held-out seed)")
+    sp.add_argument("--seed", type=_seed, default=None,
+                    help="first seed (default: the benchmark row's: 900000 on the nominal "
+                         "vehicle, the robust scenario's first vehicle draw, 910000, with "
+                         "--variation)")
     sp.add_argument("--design", default=None, choices=DESIGNS,
                     help="check that the policy is this design's (default: the policy's own)")
     speed(sp, 600.0)
     irregularity(sp)
+    sp.add_argument("--variation", default=None, metavar="PRESET",
+                    help="vehicle variation drawn per episode, a preset of "
+                         "configs/variation.yaml (none, realistic, model); default: none, the "
+                         "nominal vehicle, as the benchmark's paper and rough rows, whatever "
+                         "the policy was trained on")
     duration(sp)
     sp.add_argument("--video", default=None, metavar="DIR",
                     help="also record the first episode as a video in DIR (needs moviepy)")
@@ -650,6 +711,11 @@ def build_parser() -> argparse.ArgumentParser:
                     help="episodes of each evaluation")
     sp.add_argument("--no-select", dest="no_select", action="store_true",
                     help="skip choosing the policy to ship (run/best) after training")
+    sp.add_argument("--restart", action="store_true",
+                    help="train from 0 in --out even where it holds checkpoints or a "
+                         "finished run (its checkpoints are deleted first); without it, "
+                         "training resumes from the newest checkpoint, and a finished run "
+                         "without checkpoints is refused")
     sp.add_argument("--init-policy", dest="init_policy", default=None, metavar="PATH",
                     help="fine-tune: start from this policy folder's actor weights and "
                          "observation statistics (e.g. policies/A with --conf-file "
