@@ -51,13 +51,14 @@ from ..control.policy import (
     is_sb3_zip,
     policy_env_kwargs,
     read_meta,
+    resolve_policy,
     shipped_policy_dir,
 )
 from ..control.privileged import context_channel
 from ..control.registry import controller_spec
 from ..envs.settings import env_default, make_settings
 from ..envs.variation import variation_seeds
-from ..io import write_atomic
+from ..io import jsonable, write_atomic
 from ..physics import core
 from ..physics.params import check_design
 from .benchmark_report import (
@@ -80,6 +81,7 @@ from .benchmark_spec import (
     DEFAULT_CONTROLLERS,
     DEFAULT_SCENARIOS,
     HELD_OUT_SEED0,
+    INFORMATION_CLASSES,
     METRICS,
     ORACLE,
     PRIVILEGED,
@@ -88,8 +90,10 @@ from .benchmark_spec import (
     VARIATION_TUNED,
     Row,
     Scenario,
+    cell_env_kwargs,
     controller_label,
     default_controllers,
+    information_class,
     scenario,
 )
 
@@ -97,11 +101,11 @@ from .benchmark_spec import (
 #: :mod:`.benchmark_report` (its report) and used from here by the command line and scripts
 __all__ = [
     "CONTROLLERS", "CSV_COLUMNS", "CSV_UNITS", "DEFAULT_CONTROLLERS", "DEFAULT_SCENARIOS",
-    "HELD_OUT_SEED0", "METRICS", "ORACLE", "PRIVILEGED", "PROCESS_MIN_STEPS", "SCENARIOS",
-    "SCENARIO_PARTS",
+    "HELD_OUT_SEED0", "INFORMATION_CLASSES", "METRICS", "ORACLE", "PRIVILEGED",
+    "PROCESS_MIN_STEPS", "SCENARIOS", "SCENARIO_PARTS",
     "Row", "Scenario", "Table", "ci95", "controller_label", "plot", "plot_robust",
     "policy_for_design", "reduction", "report", "robust_summary", "robust_targets",
-    "VARIATION_TUNED", "default_controllers",
+    "VARIATION_TUNED", "default_controllers", "information_class",
     "run_benchmark", "scenario", "summarize", "summary_json", "targets", "worker_threads",
     "write_csv",
 ]
@@ -176,6 +180,12 @@ def run_benchmark(out: str | Path, designs: Sequence[str] = ("A", "B", "C"),
     The workers are spawned, so they import the calling script's main module: a script
     that asks for more than one process needs the usual ``if __name__ == "__main__":``
     guard of multiprocessing code (the ``capsule-gym`` command has it).
+
+    A cell that fails (its controller or its episodes raise) does not lose the others: the
+    files are written with every cell that finished, the failed ones are listed in
+    ``benchmark.md`` and as ``failed_cells`` in ``benchmark.json``, and the returned
+    ``"failed"`` holds one line per failed cell (the command exits non-zero); if every cell
+    fails, :class:`BenchmarkFailed` is raised and nothing is written.
     """
     if jobs is not None and (isinstance(jobs, bool) or not isinstance(jobs, int) or jobs < 1):
         raise ConfigError(f"jobs: must be a positive integer, got {jobs!r}")
@@ -198,6 +208,7 @@ def run_benchmark(out: str | Path, designs: Sequence[str] = ("A", "B", "C"),
                           f"got {n_seeds}")
     pdir = Path(policy_dir) if policy_dir else shipped_policy_dir()
     custom = _custom_policies(policies or {}, designs)
+    reads = {name: _reads(paths) for name, paths in custom.items()}  # their information
     seeds = [HELD_OUT_SEED0 + k for k in range(n_seeds)]
     scenarios = [p for sc in scenarios for p in (SCENARIOS[sc].parts or (sc,))]
     keys = [(sc, c, d, float(v)) for sc in scenarios
@@ -205,10 +216,8 @@ def run_benchmark(out: str | Path, designs: Sequence[str] = ("A", "B", "C"),
             for c in (*controllers, *custom) if c not in custom or d in custom[c]]
 
     def env_kwargs(sc: str, d: str, v: float) -> dict[str, Any]:
-        return {"design": d, "speed_kmh": v, "duration_s": duration_s,
-                "coil_ripple": coil_ripple, "irregularity": scenario(sc).irregularity,
-                "variation": scenario(sc).variation,
-                **({} if config is None else {"config": dict(config)})}
+        return cell_env_kwargs(d, v, scenario(sc).irregularity, scenario(sc).variation,
+                               duration_s, coil_ripple, config)
 
     def seeds_of(sc: str) -> list[int]:
         name = scenario(sc).seeds
@@ -228,28 +237,35 @@ def run_benchmark(out: str | Path, designs: Sequence[str] = ("A", "B", "C"),
     processes = min(jobs, len(cells))
     timed = _run_cells(cells, processes, _progress(len(cells)))
     wall = time.perf_counter() - t0
-    results = [ms for ms, _ in timed]
-    cell_s = {k: sec for k, (_, sec) in zip(keys, timed, strict=True)}
-    rows = [Row(c, d, v, m, sc) for (sc, c, d, v), ms in zip(keys, results, strict=True)
+    failed = [f"{cell.label}: {err}" for cell, (_, _, err) in zip(cells, timed, strict=True)
+              if err is not None]
+    if len(failed) == len(cells):
+        raise BenchmarkFailed(f"every cell failed, nothing written; the first: {failed[0]}",
+                              failed)
+    cell_s = {k: sec for k, (_, sec, err) in zip(keys, timed, strict=True) if err is None}
+    rows = [Row(c, d, v, m, sc) for (sc, c, d, v), (ms, _, _) in zip(keys, timed, strict=True)
             for m in ms]
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     write_csv(rows, out / "benchmark.csv")
     tables = {sc: summarize([r for r in rows if r.scenario == sc]) for sc in scenarios}
-    md = report(tables, rows, seeds, duration_s, coil_ripple, wall, processes)
+    md = report(tables, rows, seeds, duration_s, coil_ripple, wall, processes, failed, reads)
     write_atomic(out / "benchmark.md", md)
     summary = summary_json(tables, seeds, duration_s, coil_ripple, wall, processes)
     summary["cell_wall_s"] = [{"scenario": sc, "controller": c, "design": d, "speed_kmh": v,
                                "wall_s": round(sec, 3)} for (sc, c, d, v), sec in cell_s.items()]
-    write_atomic(out / "benchmark.json", json.dumps(summary, indent=1) + "\n")
+    summary["failed_cells"] = failed
+    # a metric not computed (NaN) as null: benchmark.json stays strict JSON
+    write_atomic(out / "benchmark.json", json.dumps(jsonable(summary), indent=1) + "\n")
     figs: dict[str, Path] = {}
     for sc in scenarios:
         if scenario(sc).seeds:  # vehicle draws: the robust summary's plot
             figs.update(plot_robust(robust_summary([r for r in rows if r.scenario == sc]),
-                                    out, designs, [*controllers, *custom], sc))
+                                    out, designs, [*controllers, *custom], sc, reads))
             continue
         figs.update(plot(tables[sc], out, designs, scenario(sc).speeds_kmh or speeds,
-                         [*controllers, *custom], suffix=f"_{sc}", title=sc))
+                         [*controllers, *custom], suffix=f"_{sc}", title=sc,
+                         observations=reads))
     if progress:
         learned = sum(sec for (_, c, _, _), sec in cell_s.items()
                       if c in custom or controller_spec(c).learned)
@@ -259,7 +275,7 @@ def run_benchmark(out: str | Path, designs: Sequence[str] = ("A", "B", "C"),
         progress(f"benchmark: {len(rows)} episodes in {wall:.0f} s "
                  f"({processes} process{'es' if processes > 1 else ''}); wrote {out}")
     return {"csv": out / "benchmark.csv", "md": out / "benchmark.md",
-            "json": out / "benchmark.json", "figures": figs,
+            "json": out / "benchmark.json", "figures": figs, "failed": failed,
             "tables": tables, "table": tables[scenarios[0]], "wall_s": wall,
             "targets": targets(tables) + robust_targets(rows)}
 
@@ -286,8 +302,7 @@ def _custom_policies(policies: Mapping[str, str | Path], designs: Sequence[str]
         if not name.isidentifier() or name in CONTROLLERS:
             raise ConfigError(f"policy: {name!r} cannot name a policy row; allowed: a new "
                               "identifier (not " + ", ".join(CONTROLLERS) + ")")
-        if not Path(path).exists():
-            raise ConfigError(f"policy: {name}={path}: no such file or folder")
+        path = resolve_policy(path, f"policy {name}")  # a path, or a shipped policy's name
         found = {d: p for d in designs if (p := policy_for_design(path, d)) is not None}
         if not found:
             raise ConfigError(f"policy: {name}={path} holds no policy for the designs run ("
@@ -297,14 +312,44 @@ def _custom_policies(policies: Mapping[str, str | Path], designs: Sequence[str]
     return out
 
 
-def _run_cell(cell: _Cell) -> tuple[list[EpisodeMetrics], float]:
-    """The cell's episodes and its wall time in s (building the controller included)."""
+def _reads(paths: Mapping[str, Path]) -> str:
+    """What a user's policy row reads: the observation recorded in its ``meta.json``
+    (``full`` when none is), the most informed of its designs' policies when they differ
+    (:func:`~.benchmark_spec.information_class`: privileged before sensors_preview before
+    sensors)."""
+    modes = [str(read_meta(p).get("observation", "full")) for p in paths.values()]
+    rank = {c: k for k, c in enumerate(INFORMATION_CLASSES)}
+    return max(modes, key=lambda m: rank[information_class(m)])
+
+
+class BenchmarkFailed(ConfigError):
+    """Every cell of the benchmark failed (``failed``: one line per cell); nothing written."""
+
+    def __init__(self, message: str, failed: Sequence[str]) -> None:
+        super().__init__(message)
+        self.failed = list(failed)
+
+
+#: a cell's episodes, its wall time in s, and why it failed (None: it did not)
+CellResult = tuple[list[EpisodeMetrics], float, str | None]
+
+
+def _run_cell(cell: _Cell) -> CellResult:
+    """The cell's episodes and its wall time in s (building the controller included).
+
+    A cell that raises does not stop the others: it comes back with no episodes and the
+    error's first line (the benchmark writes what finished and names it)."""
     t0 = time.perf_counter()
-    ctl, kw = _controller(cell.controller, cell.design, cell.env_kwargs, cell.policy_dir,
-                          cell.allow_pickle, cell.policy_path)
-    # a privileged row (known_lqg) is told each episode's vehicle draws
-    ms = run_episodes(ctl.act, cell.seeds, kw, reset=ctl.reset, context=context_channel(ctl))
-    return ms, time.perf_counter() - t0
+    try:
+        ctl, kw = _controller(cell.controller, cell.design, cell.env_kwargs, cell.policy_dir,
+                              cell.allow_pickle, cell.policy_path)
+        # a privileged row (known_lqg) is told each episode's vehicle draws
+        ms = run_episodes(ctl.act, cell.seeds, kw, reset=ctl.reset,
+                          context=context_channel(ctl))
+    except Exception as exc:  # noqa: BLE001 - reported per cell, the others kept
+        first = (str(exc).strip().splitlines() or [""])[0]
+        return [], time.perf_counter() - t0, f"{type(exc).__name__}: {first}"
+    return ms, time.perf_counter() - t0, None
 
 
 #: environment variables that size the thread pools of the numerical libraries a worker
@@ -336,15 +381,14 @@ def _init_worker(n_threads: int) -> None:
 
 
 def _run_cells(cells: Sequence[_Cell], jobs: int, bar: Callable[[str], None]
-               ) -> list[tuple[list[EpisodeMetrics], float]]:
-    """Each cell's episodes and wall time, in the order of ``cells``, over ``jobs``
-    processes.
+               ) -> list[CellResult]:
+    """Each cell's episodes, wall time and error (:data:`CellResult`), in the order of
+    ``cells``, over ``jobs`` processes.
 
     Workers are spawned, not forked: a fork would copy torch's and BLAS's threads in an
     unknown state. The results come back in order whatever finishes first.
     """
-    def collect(results: Iterable[tuple[list[EpisodeMetrics], float]]
-                ) -> list[tuple[list[EpisodeMetrics], float]]:
+    def collect(results: Iterable[CellResult]) -> list[CellResult]:
         out = []
         for cell, res in zip(cells, results, strict=True):
             out.append(res)
@@ -371,7 +415,7 @@ def _run_cells(cells: Sequence[_Cell], jobs: int, bar: Callable[[str], None]
         signal.signal(signal.SIGINT, old)
     try:
         out = collect(pool.imap(_run_cell, cells))  # in order, whatever finishes first
-    except BaseException:  # Ctrl-C or a failed cell: stop the workers now
+    except BaseException:  # Ctrl-C or a worker that died: stop the workers now
         pool.terminate()
         pool.join()
         raise
