@@ -12,6 +12,7 @@ import dataclasses
 import math
 import os
 import re
+import sys
 import types
 import typing
 from collections.abc import Mapping
@@ -101,6 +102,9 @@ def load_yaml(path: str | os.PathLike[str]) -> dict[str, Any]:
         mark = getattr(exc, "problem_mark", None)
         where = f" at line {mark.line + 1}" if mark is not None else ""
         raise ConfigError(f"{p}: malformed YAML{where}") from None
+    except ValueError:  # an integer of more than 4300 digits (Python's int-string limit)
+        raise ConfigError(f"{p}: malformed YAML (an integer too long to read; allowed: "
+                          f"numbers of magnitude at most {FLOAT_MAX:.4g})") from None
     if data is None:
         return {}
     if not isinstance(data, dict):
@@ -138,12 +142,12 @@ def _convert(value: Any, tp: Any, path: str) -> Any:
                 return _convert(value, arg, path)
             except ConfigError as exc:
                 errors.append(str(exc))
-        raise ConfigError(errors[0] if errors else f"{path}: invalid value {value!r}")
+        raise ConfigError(errors[0] if errors else f"{path}: invalid value {show(value)}")
     if origin is typing.Literal:
         allowed = get_args(tp)
         if value not in allowed:
             raise ConfigError(
-                f"{path}: {value!r} is not allowed; allowed values: "
+                f"{path}: {show(value)} is not allowed; allowed values: "
                 + ", ".join(repr(a) for a in allowed)
             )
         return value
@@ -176,38 +180,80 @@ def _convert(value: Any, tp: Any, path: str) -> Any:
         return whole_int(value, path)
     if tp is bool:
         if not isinstance(value, bool | np.bool_):
-            raise ConfigError(f"{path}: expected true or false, got {value!r}")
+            raise ConfigError(f"{path}: expected true or false, got {show(value)}")
         return bool(value)
     if tp is str:
         if not isinstance(value, str):
-            raise ConfigError(f"{path}: expected a string, got {value!r}")
+            raise ConfigError(f"{path}: expected a string, got {show(value)}")
         return value
     if tp is Any:
         return value
     raise ConfigError(f"{path}: unsupported field type {_type_name(tp)}")
 
 
-def is_number(value: object) -> bool:
-    """True for a Python or numpy real number (not a bool)."""
+#: the largest magnitude a number may have: the largest finite float (1.8e308). A Python
+#: int beyond it (``10**400``, which YAML, JSON and Python read exactly) has no float, so
+#: every number check refuses it rather than letting ``float()`` raise OverflowError later
+FLOAT_MAX = sys.float_info.max
+#: the range of an integer field: numpy's int64, what seeds, counts and steps are used as
+INT_RANGE = (-(2 ** 63), 2 ** 63 - 1)
+
+
+def _is_real(value: object) -> bool:
     return (not isinstance(value, bool | np.bool_)
             and isinstance(value, int | float | np.integer | np.floating))
 
 
-def finite_float(value: object, name: str) -> float:
-    """``value`` as a finite float (Python or numpy number), else a one-line error."""
+def is_number(value: object) -> bool:
+    """True for a Python or numpy real number (not a bool) that a float can hold: NaN and
+    inf are numbers (the range checks refuse them), an int beyond :data:`FLOAT_MAX` is not."""
+    return _is_real(value) and not (isinstance(value, int) and abs(value) > FLOAT_MAX)
+
+
+def show(value: object, limit: int = 60) -> str:
+    """``repr(value)`` for an error message, kept to one short line: an integer too long to
+    print (Python refuses ints of more than 4300 digits) is named by its size, anything
+    else is cut at ``limit`` characters."""
+    if isinstance(value, int) and not isinstance(value, bool) and abs(value) > FLOAT_MAX:
+        digits = int(value.bit_length() * math.log10(2)) + 1
+        return f"{'-' if value < 0 else ''}an integer of about {digits} digits"
+    try:
+        text = repr(value)
+    except ValueError:  # a container holding such an integer
+        return f"a {type(value).__name__} holding an integer too long to print"
+    text = text.replace("\n", " ")
+    return text if len(text) <= limit else text[: limit - 3] + "..."
+
+
+def number_problem(value: object, expected: str = "a number") -> str | None:
+    """Why ``value`` is not a finite number within float range (None if it is one);
+    ``expected`` names what was expected in the message for a value that is no number."""
+    if not _is_real(value):
+        return f"expected {expected}, got {show(value)}"
     if not is_number(value):
-        raise ConfigError(f"{name}: expected a number, got {value!r}")
-    v = float(value)  # type: ignore[arg-type]
-    if not math.isfinite(v):
-        raise ConfigError(f"{name}: must be a finite number, got {value!r}")
-    return v
+        return f"{show(value)} is beyond the float range (magnitude at most {FLOAT_MAX:.4g})"
+    if not math.isfinite(float(value)):  # type: ignore[arg-type]
+        return f"must be a finite number, got {show(value)}"
+    return None
+
+
+def finite_float(value: object, name: str) -> float:
+    """``value`` as a finite float (Python or numpy number), else a one-line error (a
+    Python int beyond the float range included: :data:`FLOAT_MAX`)."""
+    why = number_problem(value)
+    if why is not None:
+        raise ConfigError(f"{name}: {why}")
+    return float(value)  # type: ignore[arg-type]
 
 
 def whole_int(value: object, name: str) -> int:
-    """``value`` as an int (a Python or numpy integer, not a bool or a float), else a
-    one-line error."""
+    """``value`` as an int (a Python or numpy integer, not a bool or a float) within
+    numpy's int64 (:data:`INT_RANGE`), else a one-line error."""
     if isinstance(value, bool | np.bool_) or not isinstance(value, int | np.integer):
-        raise ConfigError(f"{name}: expected an integer, got {value!r}")
+        raise ConfigError(f"{name}: expected an integer, got {show(value)}")
+    if not INT_RANGE[0] <= int(value) <= INT_RANGE[1]:
+        raise ConfigError(f"{name}: {show(value)} is out of range; allowed: integers from "
+                          f"-2**63 to 2**63 - 1")
     return int(value)
 
 
@@ -281,7 +327,7 @@ def check_positive(obj: Any, *names: str) -> None:
     for n in names:
         v = getattr(obj, n)
         if not (is_number(v) and 0 < v < math.inf):
-            raise ConfigError(f"{n}: must be a positive finite number, got {v!r}")
+            raise ConfigError(f"{n}: must be a positive finite number, got {show(v)}")
 
 
 def check_nonnegative(obj: Any, *names: str) -> None:
@@ -289,7 +335,7 @@ def check_nonnegative(obj: Any, *names: str) -> None:
     for n in names:
         v = getattr(obj, n)
         if not (is_number(v) and 0 <= v < math.inf):
-            raise ConfigError(f"{n}: must be a non-negative finite number, got {v!r}")
+            raise ConfigError(f"{n}: must be a non-negative finite number, got {show(v)}")
 
 
 def check_finite(obj: Any, *names: str) -> None:
@@ -300,7 +346,7 @@ def check_finite(obj: Any, *names: str) -> None:
         items = v if isinstance(v, tuple | list) else (v,)
         for x in items:
             if not (is_number(x) and math.isfinite(x)):
-                raise ConfigError(f"{n}: must be finite numbers, got {v!r}")
+                raise ConfigError(f"{n}: must be finite numbers, got {show(v)}")
 
 
 def check_range(obj: Any, name: str, lo: float, hi: float, *, lo_open: bool = False,
@@ -312,4 +358,4 @@ def check_range(obj: Any, name: str, lo: float, hi: float, *, lo_open: bool = Fa
     if not ok:
         lb = "(" if lo_open else "["
         rb = ")" if hi_open else "]"
-        raise ConfigError(f"{name}: must be in {lb}{lo:g}, {hi:g}{rb}{unit}, got {v!r}")
+        raise ConfigError(f"{name}: must be in {lb}{lo:g}, {hi:g}{rb}{unit}, got {show(v)}")

@@ -18,7 +18,7 @@ import numpy as np
 
 from ..config import ConfigError
 from ..envs.observation import observation_size
-from ..envs.settings import EnvSettings
+from ..envs.settings import LATERAL_CHANNELS, EnvSettings
 from .policy_format import (
     ACTIVATIONS,
     ALGOS,
@@ -49,6 +49,36 @@ __all__ = [
     "read_spec", "settings_of", "shipped_policy_dir",
 ]
 
+#: the env's action size (the 6 actuators: 4 vertical, 2 lateral)
+ACTION_SIZE = LATERAL_CHANNELS.stop
+
+
+def check_weights(run: Path, spec: Mapping[str, Any], tensors: Mapping[str, Any]) -> None:
+    """Refuse (one line naming ``policy.safetensors`` and the tensor) weights that do not
+    fit ``policy.json``'s layers: a tensor missing, of another shape (weight (out, in), bias
+    (out,)) or not floating point, or holding NaN or inf (which would make every action NaN).
+    """
+    import torch
+
+    where = f"policy: {run / WEIGHTS_FILE}"
+    for i, layer in enumerate(spec["layers"]):
+        if layer["op"] != "linear":
+            continue
+        shapes = {"weight": (int(layer["out"]), int(layer["in"])), "bias": (int(layer["out"]),)}
+        for key, shape in shapes.items():
+            if key not in layer:
+                continue
+            name = layer[key]
+            if name not in tensors:
+                raise ConfigError(f"{where}: no tensor {name!r} (policy.json layers[{i}].{key})")
+            t = tensors[name]
+            if tuple(t.shape) != shape or not t.is_floating_point():
+                raise ConfigError(f"{where}: tensor {name!r} is {t.dtype} {tuple(t.shape)}; "
+                                  f"policy.json layers[{i}] needs floating point {shape}")
+            if not bool(torch.isfinite(t).all()):
+                raise ConfigError(f"{where}: tensor {name!r} holds NaN or inf; allowed: "
+                                  "finite weights")
+
 
 class _Network:
     """The policy network of ``policy.json``, built in torch from its recorded layers."""
@@ -64,26 +94,19 @@ class _Network:
         except (SafetensorError, OSError, ValueError) as exc:
             raise ConfigError(f"policy: {run / WEIGHTS_FILE} is corrupt "
                               f"({type(exc).__name__})") from None
+        check_weights(run, spec, tensors)
         mods: list[Any] = []
-        try:
-            for layer in spec["layers"]:
-                op = layer["op"]
-                if op == "linear":
-                    lin = nn.Linear(int(layer["in"]), int(layer["out"]), bias="bias" in layer)
-                    state = {"weight": tensors[layer["weight"]]}
-                    if "bias" in layer:
-                        state["bias"] = tensors[layer["bias"]]
-                    lin.load_state_dict(state, strict=True)
-                    mods.append(lin)
-                elif op in ACTIVATIONS:
-                    mods.append(getattr(nn, op)())
-                else:
-                    raise ConfigError(f"policy: {run / POLICY_FILE}: unknown layer {op!r}; "
-                                      "allowed: linear, " + ", ".join(ACTIVATIONS))
-        except (KeyError, TypeError, RuntimeError) as exc:
-            raise ConfigError(f"policy: {run / POLICY_FILE} does not match "
-                              f"{WEIGHTS_FILE} ({type(exc).__name__}: {exc})".splitlines()[0]
-                              ) from None
+        for layer in spec["layers"]:  # read_spec checked the layers, check_weights the tensors
+            op = layer["op"]
+            if op == "linear":
+                lin = nn.Linear(int(layer["in"]), int(layer["out"]), bias="bias" in layer)
+                state = {"weight": tensors[layer["weight"]]}
+                if "bias" in layer:
+                    state["bias"] = tensors[layer["bias"]]
+                lin.load_state_dict(state, strict=True)
+                mods.append(lin)
+            else:
+                mods.append(getattr(nn, op)())
         self.net = nn.Sequential(*mods).eval()
         self.torch = torch
 
@@ -131,8 +154,12 @@ class PolicyController:
             check_env_settings(run, self.meta, settings, check_reward)
         # a residual policy's base controller (the LQR it was trained on), rebuilt from the
         # weights it recorded
-        self.base = (base_from_meta(self.meta, settings or settings_of(run))
-                     if "residual" in self.meta else None)
+        try:
+            self.base = (base_from_meta(self.meta, settings or settings_of(run))
+                         if "residual" in self.meta else None)
+        except ConfigError as exc:
+            where = run.parent / "meta.json" if zipped else run / "meta.json"
+            raise ConfigError(f"policy: {where}: {exc}") from None
         self.model: Any = None
         self.net: _Network | None = None
         if has_safe:
@@ -157,11 +184,21 @@ class PolicyController:
             self.norm = None
             if vn is not None and getattr(vn, "norm_obs", True):
                 self.norm = (vn.obs_rms.mean, vn.obs_rms.var, vn.epsilon, vn.clip_obs)
+        n_act = int(self.low.shape[0]) if self.net is not None else \
+            int(self.model.action_space.shape[0])
+        recorded = self.meta.get("obs_dim")
+        if recorded is not None and recorded != n_obs:
+            raise ConfigError(f"policy: {run / 'meta.json'}: obs_dim: {recorded}, but the "
+                              f"network takes {n_obs} observations (a mixed-up folder)")
         if settings is not None:
             want = observation_size(settings.observation)
             if n_obs != want:
                 raise ConfigError(f"policy: {run} expects {n_obs} observations, the "
                                   f"environment gives {want}")
+            takes = ACTION_SIZE if settings.control == "active" else 0
+            if n_act != takes:
+                raise ConfigError(f"policy: {run} gives {n_act} actions, the environment "
+                                  f"takes {takes}")
 
     def reset(self, n: int, mask: np.ndarray | None = None) -> None:
         """Start new episodes: all ``n`` (``mask`` None) or those where ``mask`` is true

@@ -32,14 +32,27 @@ from typing import Any
 
 import yaml
 
-from ..config import ConfigError, merge, resource_dir, to_dict
-from ..envs.settings import EnvSettings, make_settings
+from ..config import (
+    ConfigError,
+    finite_float,
+    from_dict,
+    merge,
+    resource_dir,
+    show,
+    to_dict,
+    whole_int,
+)
+from ..envs.settings import EnvParams, EnvSettings, make_settings
 from .algorithms import ALGOS
 
 POLICY_FILE = "policy.json"
 WEIGHTS_FILE = "policy.safetensors"
 POLICY_FORMAT = "capsule-gym-policy"
 POLICY_FORMAT_VERSION = 1
+#: the largest layer width (and observation or action size) a policy file may state: far
+#: above any policy of the env (42 inputs, 6 outputs, 64-256 units), and small enough that
+#: building a layer from a tampered size cannot exhaust memory before its tensor is checked
+MAX_UNITS = 65_536
 #: activations a policy network may use (torch.nn class names)
 ACTIVATIONS: tuple[str, ...] = ("Tanh", "ReLU", "ELU", "SiLU", "GELU", "LeakyReLU")
 #: why SB3 files need an explicit option (shared by the CLI help and the errors)
@@ -64,13 +77,103 @@ def read_meta(run: str | Path) -> dict[str, Any]:
     if not path.is_file():
         raise ConfigError(f"policy: {Path(run)} has no meta.json (train one with "
                           "capsule-gym train)")
+    meta = _read_json(path)
+    check_meta(path, meta)
+    return meta
+
+
+def _read_json(path: Path) -> dict[str, Any]:
+    """A JSON object from ``path``, one-line errors (not JSON, an integer too long to read,
+    not an object)."""
     try:
-        meta = json.loads(path.read_text())
+        data = json.loads(path.read_text())
     except (json.JSONDecodeError, UnicodeDecodeError):
         raise ConfigError(f"policy: {path} is corrupt (not JSON)") from None
-    if not isinstance(meta, dict):
+    except ValueError:  # an integer of more than 4300 digits
+        raise ConfigError(f"policy: {path} is corrupt (an integer too long to read)") from None
+    if not isinstance(data, dict):
         raise ConfigError(f"policy: {path} is corrupt (not a JSON object)")
-    return meta
+    return data
+
+
+#: meta.json's keys that must hold a JSON object if present
+_META_OBJECTS: tuple[str, ...] = ("env_kwargs", "env_settings", "env_params")
+
+
+def check_meta(path: str | Path, meta: Mapping[str, Any]) -> EnvSettings:
+    """Check a policy's ``meta.json`` (already read as ``meta``) before anything runs on it;
+    return the env settings its ``env_kwargs`` resolve to.
+
+    One-line :class:`ConfigError` naming the file and the field, for: a key that must be a
+    JSON object and is not (``env_kwargs``, ``env_settings``, ``env_params`` and its
+    sections), an ``env_kwargs`` entry that is no env argument or whose value the env
+    refuses (the env's own checks, :func:`~capsule_gym.envs.settings.make_settings`), an
+    ``algo``, ``design``, ``observation`` or ``control`` that is not a known name, and a
+    record that contradicts itself: the labels ``design``, ``observation``, ``control``
+    against what ``env_kwargs`` resolve to and against ``env_settings``, and the actuator
+    and observation-scaling parameters of ``env_params`` against ``env_settings`` (the env a
+    policy runs in is built from ``env_kwargs`` and ``env_params``; a label edited alone
+    would name a design the policy does not run on).
+    """
+    from ..envs.settings import ENV_ARGUMENTS, load_env_params
+
+    where = f"policy: {Path(path)}"
+
+    def bad(field: str, why: str) -> ConfigError:
+        return ConfigError(f"{where}: {field}: {why}")
+
+    for key in _META_OBJECTS:
+        if key in meta and not isinstance(meta[key], Mapping):
+            raise bad(key, f"expected a JSON object, got {show(meta[key])}")
+    kw = dict(meta.get("env_kwargs") or {})
+    unknown = sorted(str(k) for k in kw if k not in ENV_ARGUMENTS)
+    if unknown:
+        raise bad(f"env_kwargs.{unknown[0]}", "unknown env argument; allowed: "
+                  + ", ".join(ENV_ARGUMENTS))
+    if "algo" in meta and meta["algo"] not in ALGOS:
+        raise bad("algo", f"{show(meta['algo'])} is not allowed; allowed values: "
+                  + ", ".join(ALGOS))
+    for key in ("design", "observation", "control"):
+        if key in meta and not isinstance(meta[key], str):
+            raise bad(key, f"expected a name, got {show(meta[key])}")
+    if "obs_dim" in meta:
+        try:
+            whole_int(meta["obs_dim"], "obs_dim")
+        except ConfigError as exc:
+            raise ConfigError(f"{where}: {exc}") from None
+    params = meta.get("env_params") or {}
+    for sec, val in params.items():
+        if not isinstance(val, Mapping):
+            raise bad(f"env_params.{sec}", f"expected a JSON object, got {show(val)}")
+    try:
+        # the env the policy is run in: its recorded arguments, its own observation mode
+        run_kw = {**kw, **({"observation": meta["observation"]} if "observation" in meta
+                           else {})}
+        settings = make_settings(**run_kw)
+    except ConfigError as exc:
+        raise ConfigError(f"{where}: env_kwargs.{exc}") from None
+    rec = meta.get("env_settings") or {}
+    for key in ("design", "observation", "control"):
+        have = getattr(settings, key)
+        for field, want in ((key, meta.get(key)), (f"env_settings.{key}", rec.get(key))):
+            if want is not None and want != have:
+                raise bad(field, f"{show(want)}, but env_kwargs give {key}={have!r} (the "
+                          "record contradicts itself: an edited or mixed-up file)")
+    if params:
+        current = to_dict(load_env_params())
+        restored = {sec: {k: v for k, v in params[sec].items() if k in current.get(sec, {})}
+                    for sec in POLICY_SECTIONS if isinstance(params.get(sec), Mapping)}
+        try:  # the values the policy runs with: the env's own checks
+            from_dict(EnvParams, merge(current, restored), "env_params")
+        except ConfigError as exc:
+            raise ConfigError(f"{where}: {exc}") from None
+        for sec, values in restored.items():
+            for k, v in values.items():
+                dotted = f"env.{sec}.{k}"
+                if dotted in rec and rec[dotted] != v:
+                    raise bad(f"env_params.{sec}.{k}", f"{show(v)} differs from "
+                              f"env_settings.{dotted} = {show(rec[dotted])} (an edited file)")
+    return settings
 
 
 
@@ -155,7 +258,7 @@ def sb3_zip_meta(path: str | Path) -> dict[str, Any]:
             kwargs.update(raw if isinstance(raw, Mapping) else {})
         meta = {"env_kwargs": kwargs}
     meta["algo"] = sb3_zip_algo(path)
-    settings = make_settings(**meta.get("env_kwargs", {}))
+    settings = check_meta(files["meta"] or path, meta)
     for key in ("design", "observation", "control"):
         meta.setdefault(key, getattr(settings, key))
     return meta
@@ -164,20 +267,105 @@ def sb3_zip_meta(path: str | Path) -> dict[str, Any]:
 def read_spec(run: str | Path) -> dict[str, Any]:
     """``policy.json`` of a policy folder, checked for its format, version and keys."""
     path = Path(run) / POLICY_FILE
-    try:
-        spec = json.loads(path.read_text())
-    except (json.JSONDecodeError, UnicodeDecodeError):
-        raise ConfigError(f"policy: {path} is corrupt (not JSON)") from None
-    if not isinstance(spec, dict) or spec.get("format") != POLICY_FORMAT:
+    spec = _read_json(path)
+    if spec.get("format") != POLICY_FORMAT:
         raise ConfigError(f"policy: {path} is not a {POLICY_FORMAT} file")
     if spec.get("version") != POLICY_FORMAT_VERSION:
-        raise ConfigError(f"policy: {path} has format version {spec.get('version')!r}; "
+        raise ConfigError(f"policy: {path} has format version {show(spec.get('version'))}; "
                           f"this capsule-gym reads version {POLICY_FORMAT_VERSION}")
     missing = [k for k in ("obs_dim", "action_low", "action_high", "layers", "output")
                if k not in spec]
     if missing or spec["output"] not in ("clip", "unscale"):
         raise ConfigError(f"policy: {path} is incomplete (missing {missing or 'output'})")
+    check_spec(path, spec)
     return spec
+
+
+#: the action dtypes a policy may record (the env's action space is float32)
+ACTION_DTYPES: tuple[str, ...] = ("float32", "float64")
+
+
+def _numbers(path: Path, field: str, value: object, n: int | None) -> list[float]:
+    """``value`` as a list of ``n`` finite numbers (any length if None), else one line."""
+    if not isinstance(value, list) or (n is not None and len(value) != n):
+        raise ConfigError(f"policy: {path}: {field}: expected a list of "
+                          f"{n if n is not None else 'some'} numbers, got {show(value)}")
+    try:
+        return [finite_float(x, f"{field}[{i}]") for i, x in enumerate(value)]
+    except ConfigError as exc:
+        raise ConfigError(f"policy: {path}: {exc}") from None
+
+
+def check_spec(path: str | Path, spec: Mapping[str, Any]) -> None:
+    """Check ``policy.json`` (read as ``spec``) field by field, before a tensor is read:
+    ``obs_dim`` and ``action_dim`` positive integers, the action bounds ``action_dim``
+    finite numbers with low < high, ``action_dtype`` one of :data:`ACTION_DTYPES`, the
+    layers a list of ``linear`` (positive integer sizes, each taking the size the one
+    before gives: ``obs_dim`` first, ``action_dim`` last) and activations, the
+    normalisation None or ``obs_dim`` means and non-negative variances with a positive
+    epsilon and clip. One-line :class:`ConfigError` naming the file and the field."""
+    path = Path(path)
+
+    def bad(field: str, why: str) -> ConfigError:
+        return ConfigError(f"policy: {path}: {field}: {why}")
+
+    dims: dict[str, int] = {}
+    for key in ("obs_dim", "action_dim"):
+        v = spec.get(key, len(spec["action_low"]) if key == "action_dim"
+                     and isinstance(spec.get("action_low"), list) else None)
+        if isinstance(v, bool) or not isinstance(v, int) or not 0 < v <= MAX_UNITS:
+            raise bad(key, f"expected a positive integer (at most {MAX_UNITS}), got {show(v)}")
+        dims[key] = v
+    low = _numbers(path, "action_low", spec["action_low"], dims["action_dim"])
+    high = _numbers(path, "action_high", spec["action_high"], dims["action_dim"])
+    if any(lo >= hi for lo, hi in zip(low, high, strict=True)):
+        raise bad("action_low", "must be below action_high in every channel")
+    dtype = spec.get("action_dtype", "float32")
+    if dtype not in ACTION_DTYPES:
+        raise bad("action_dtype", f"{show(dtype)} is not allowed; allowed values: "
+                  + ", ".join(ACTION_DTYPES))
+    layers = spec["layers"]
+    if not isinstance(layers, list) or not layers:
+        raise bad("layers", f"expected a non-empty list of layers, got {show(layers)}")
+    width = dims["obs_dim"]
+    for i, layer in enumerate(layers):
+        op = layer.get("op") if isinstance(layer, Mapping) else None
+        if op in ACTIVATIONS:
+            continue
+        if op != "linear":
+            raise bad(f"layers[{i}]", f"unknown layer {show(op if op is not None else layer)}"
+                      "; allowed: linear, " + ", ".join(ACTIVATIONS))
+        for key in ("in", "out"):
+            v = layer.get(key)
+            if isinstance(v, bool) or not isinstance(v, int) or not 0 < v <= MAX_UNITS:
+                raise bad(f"layers[{i}].{key}", f"expected a positive integer (at most "
+                          f"{MAX_UNITS}), got {show(v)}")
+        if layer["in"] != width:
+            raise bad(f"layers[{i}].in", f"{layer['in']}, but the layer before gives {width}")
+        for key in ("weight", "bias"):
+            if (key in layer or key == "weight") and not isinstance(layer.get(key), str):
+                raise bad(f"layers[{i}].{key}", f"expected a tensor name, got "
+                          f"{show(layer.get(key))}")
+        width = layer["out"]
+    if width != dims["action_dim"]:
+        raise bad("layers", f"the network gives {width} outputs, action_dim is "
+                  f"{dims['action_dim']}")
+    norm = spec.get("normalization")
+    if norm is None:
+        return
+    if not isinstance(norm, Mapping):
+        raise bad("normalization", f"expected a JSON object or null, got {show(norm)}")
+    _numbers(path, "normalization.mean", norm.get("mean"), dims["obs_dim"])
+    var = _numbers(path, "normalization.var", norm.get("var"), dims["obs_dim"])
+    if min(var) < 0:
+        raise bad("normalization.var", "variances must be >= 0")
+    for key in ("epsilon", "clip_obs"):
+        try:
+            v = finite_float(norm.get(key), f"normalization.{key}")
+        except ConfigError as exc:
+            raise ConfigError(f"policy: {path}: {exc}") from None
+        if v <= 0:
+            raise bad(f"normalization.{key}", f"must be > 0, got {show(norm.get(key))}")
 
 
 # ------------------------------------------------------------------ env settings of a policy

@@ -35,7 +35,7 @@ from typing import Any, get_args, get_type_hints
 
 import numpy as np
 
-from ..config import ConfigError, check_range, from_dict, optional_from_dict, to_dict
+from ..config import ConfigError, check_range, from_dict, optional_from_dict, show, to_dict
 from ..envs.settings import EnvSettings
 from .controllers import Controller, DesignGains, load_gains
 from .registry import RESIDUAL_BASES, ControllerSpec, controller_spec
@@ -146,8 +146,8 @@ def base_from_meta(meta: Mapping[str, Any], settings: EnvSettings) -> ResidualBa
     if rec is None:
         return None
     if not isinstance(rec, Mapping) or "weights" not in rec:
-        raise ConfigError("policy: meta.json key residual must hold controller, scale and "
-                          "weights")
+        raise ConfigError("residual: expected a JSON object with controller, scale and "
+                          f"weights, got {show(rec)}")
     spec = parse_residual({k: v for k, v in rec.items() if k != "weights"},
                           "policy residual")
     assert spec is not None

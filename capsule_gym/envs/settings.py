@@ -27,9 +27,10 @@ from ..config import (
     check_sections,
     config_dir,
     from_dict,
-    is_number,
     load_yaml,
     merge,
+    number_problem,
+    show,
 )
 from ..physics.fleet import check_work
 from ..physics.guideway import IrregularitySpec, resolve_irregularity
@@ -334,11 +335,14 @@ def _float(value: object) -> float:
 def _number(name: str, value: object) -> float:
     if isinstance(value, np.ndarray) and value.ndim == 0:
         value = value[()]
-    if not is_number(value):
-        raise ConfigError(f"{name}: expected a number, got {value!r}")
+    why = number_problem(value)
+    if why is not None and "beyond" in why:
+        raise ConfigError(f"{name}: {why}; allowed: a positive finite number")
+    if why is not None and why.startswith("expected"):
+        raise ConfigError(f"{name}: {why}")
     v = _float(value)
     if not math.isfinite(v) or v <= 0:
-        raise ConfigError(f"{name}: must be a positive finite number, got {value!r}")
+        raise ConfigError(f"{name}: must be a positive finite number, got {show(value)}")
     return v
 
 
@@ -346,8 +350,9 @@ def _speed(model: ModelConfig, name: str, value: object) -> float:
     """A speed (Python or numpy number) checked against the model's valid range."""
     if isinstance(value, np.ndarray) and value.ndim == 0:
         value = value[()]
-    if not is_number(value):
-        raise ConfigError(f"{name}: expected a number in km/h, got {value!r}")
+    why = number_problem(value, "a number in km/h")
+    if why is not None and not why.startswith("must"):  # NaN, inf: check_speed's message
+        raise ConfigError(f"{name}: {why}")
     try:
         return check_speed(model, _float(value))
     except ConfigError as exc:
@@ -416,15 +421,16 @@ def make_settings(**kwargs: Unpack[EnvKwargs]) -> EnvSettings:
     irregularity, duration_s, control_hz = a["irregularity"], a["duration_s"], a["control_hz"]
     coil_ripple, observation, config = a["coil_ripple"], a["observation"], a["config"]
     if not isinstance(design, str):
-        raise ConfigError(f"design: {design!r} is not a design; allowed values: A, B, C")
+        raise ConfigError(f"design: {show(design)} is not a design; allowed values: A, B, C")
     check_design(design)
     if not isinstance(control, str) or control not in CONTROLS:
-        raise ConfigError(f"control: {control!r} is not allowed; allowed values: passive, active")
+        raise ConfigError(f"control: {show(control)} is not allowed; allowed values: passive, "
+                          "active")
     if not isinstance(observation, str) or observation not in OBSERVATIONS:
-        raise ConfigError(f"observation: {observation!r} is not allowed; allowed values: "
+        raise ConfigError(f"observation: {show(observation)} is not allowed; allowed values: "
                           + ", ".join(OBSERVATIONS))
     if not isinstance(coil_ripple, bool | np.bool_):
-        raise ConfigError(f"coil_ripple: expected true or false, got {coil_ripple!r}")
+        raise ConfigError(f"coil_ripple: expected true or false, got {show(coil_ripple)}")
     duration = _number("duration_s", duration_s)
     hz = _number("control_hz", control_hz)
     steps = episode_steps(duration, hz)
@@ -435,7 +441,7 @@ def make_settings(**kwargs: Unpack[EnvKwargs]) -> EnvSettings:
     if isinstance(speed_kmh, list | tuple) or (isinstance(speed_kmh, np.ndarray)
                                                and speed_kmh.ndim > 0):
         if len(speed_kmh) != 2:
-            raise ConfigError(f"speed_kmh: a range must be [lo, hi], got {speed_kmh!r}")
+            raise ConfigError(f"speed_kmh: a range must be [lo, hi], got {show(speed_kmh)}")
         lo, hi = (_speed(model, f"speed_kmh[{i}]", v) for i, v in enumerate(speed_kmh))
         if lo > hi:
             raise ConfigError(f"speed_kmh: range [{lo:g}, {hi:g}] has lo > hi")

@@ -32,7 +32,7 @@ from typing import Any
 
 import numpy as np
 
-from ..config import ConfigError, config_dir, is_number, load_yaml
+from ..config import ConfigError, config_dir, load_yaml, number_problem, show
 from ..physics.params import ModelConfig
 from .observation import observation_structure
 
@@ -209,18 +209,20 @@ def _range(value: object, key: str, par: Parameter) -> tuple[float, float]:
     lo_b, hi_b = par.bounds
     allowed = (f"allowed: a number or a range [lo, hi] with {lo_b:g} <= lo <= hi <= {hi_b:g}"
                f" ({par.kind}{', a fraction of nominal' if par.kind == 'relative' else ''})")
-    if is_number(value):
-        lo = hi = float(value)  # type: ignore[arg-type]
-    elif isinstance(value, list | tuple) and len(value) == 2 and all(map(is_number, value)):
-        lo, hi = float(value[0]), float(value[1])
-    else:
-        raise ConfigError(f"{key}: got {value!r}; {allowed}")
-    if not (math.isfinite(lo) and math.isfinite(hi)):
-        raise ConfigError(f"{key}: {value!r} is not finite; {allowed}")
+    items = list(value) if isinstance(value, list | tuple) and len(value) == 2 else [value]
+    for item in items:  # a number check first: an int beyond the float range has no float
+        why = number_problem(item)
+        if why is not None and why.startswith("expected"):
+            raise ConfigError(f"{key}: got {show(value)}; {allowed}")
+        if why is not None and why.startswith("must"):
+            raise ConfigError(f"{key}: {show(value)} is not finite; {allowed}")
+        if why is not None:
+            raise ConfigError(f"{key}: {why}; {allowed}")
+    lo, hi = float(items[0]), float(items[-1])  # type: ignore[arg-type]
     if lo > hi:
-        raise ConfigError(f"{key}: lo > hi in {value!r}; {allowed}")
+        raise ConfigError(f"{key}: lo > hi in {show(value)}; {allowed}")
     if lo < lo_b or hi > hi_b:
-        raise ConfigError(f"{key}: {value!r} outside the physical bounds; {allowed}")
+        raise ConfigError(f"{key}: {show(value)} outside the physical bounds; {allowed}")
     return lo, hi
 
 

@@ -208,7 +208,8 @@ def test_a_corrupt_residual_record_is_refused(fresh: Path, tmp_path: Path) -> No
     meta = json.loads((dst / "meta.json").read_text())
     del meta["residual"]["weights"]
     (dst / "meta.json").write_text(json.dumps(meta))
-    with pytest.raises(ConfigError, match="residual must hold controller, scale and weights"):
+    with pytest.raises(ConfigError, match=r"meta.json: residual: expected a JSON object with "
+                       "controller, scale and weights"):
         PolicyController(dst, make_settings(**EPISODE))
 
 
