@@ -13,6 +13,8 @@ loader (:class:`HyperparamLoader`): no tag that builds Python objects is accepte
 from __future__ import annotations
 
 import ast
+import inspect
+import math
 from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
@@ -20,7 +22,7 @@ from typing import Any
 import yaml
 
 from .. import ENV_ID, OLD_ENV_IDS
-from ..config import ConfigError, config_dir
+from ..config import INT_RANGE, ConfigError, config_dir, is_number, show
 from .policy import algo_class
 from .residual import parse_residual
 from .shaping import parse_shaping
@@ -132,6 +134,212 @@ def _literal_call(text: str, name: str = "policy_kwargs") -> dict[str, Any]:
     except (ValueError, SyntaxError, TypeError):
         raise ConfigError(f"{name}: {text!r} must be dict(...) or {{...}} of literals"
                           ) from None
+
+
+#: keys of an entry that capsule-gym takes out before the rest goes to SB3's constructor:
+#: rl_zoo3's (n_timesteps, n_envs, env_kwargs, normalize, noise_type, noise_std) and its own
+#: (residual: control/residual.py; rms_shaping: control/shaping.py)
+OWN_KEYS: tuple[str, ...] = ("n_timesteps", "n_envs", "env_kwargs", "normalize", "residual",
+                             "rms_shaping", "noise_type", "noise_std")
+#: SB3 constructor arguments that ``capsule-gym train`` sets itself (--seed, the env, the
+#: log folder, the noise of noise_type / noise_std), so a file may not
+SET_BY_TRAIN: tuple[str, ...] = ("env", "seed", "device", "tensorboard_log", "verbose",
+                                 "action_noise", "_init_setup_model")
+#: policy constructor arguments that SB3 itself passes
+_SET_BY_SB3: tuple[str, ...] = ("observation_space", "action_space", "lr_schedule")
+#: the SB3 policies a file may name: the env's observation is one flat vector, and the
+#: safe policy format (control/sb3_export.py) holds MLPs only
+POLICIES: tuple[str, ...] = ("MlpPolicy",)
+#: the most parallel envs a file may ask for (each is a batch slot of one process)
+MAX_ENVS = 4096
+
+
+def _signature(cls: Any) -> dict[str, inspect.Parameter]:
+    """The named constructor arguments of ``cls``, following ``**kwargs`` up its base
+    classes (RegularisedTD3 adds ``action_l2`` and passes the rest to SB3's TD3)."""
+    out: dict[str, inspect.Parameter] = {}
+    for klass in cls.__mro__:
+        init = klass.__dict__.get("__init__")
+        if init is None:
+            continue
+        params = inspect.signature(init).parameters
+        for name, par in params.items():
+            if name != "self" and par.kind not in (par.VAR_POSITIONAL, par.VAR_KEYWORD):
+                out.setdefault(name, par)
+        if not any(par.kind == par.VAR_KEYWORD for par in params.values()):
+            break
+    return out
+
+
+def _annotation(par: inspect.Parameter) -> str:
+    a = par.annotation
+    if isinstance(a, str):
+        return a
+    return a.__name__ if isinstance(a, type) else str(a).replace("typing.", "")
+
+
+_TEXT_NUMBER = ("is text, not a number (YAML 1.1 reads an exponent without a dot, 3e-4, as a "
+                "string); write 3.0e-4 or !!float 3e-4 (rl_zoo3 reads this file too and does "
+                "not convert it)")
+
+
+def _is_num(v: Any) -> bool:
+    return is_number(v) and math.isfinite(float(v))
+
+
+def _check_value(name: str, value: Any, kind: str, where: str) -> Any:
+    """``value`` checked against SB3's annotation ``kind``; the value to pass (a whole
+    float for an int argument becomes an int). One-line errors naming ``where`` and
+    ``name``."""
+
+    def bad(why: str) -> ConfigError:
+        return ConfigError(f"{where}: {name}: {why}")
+
+    def text_number(v: Any) -> bool:
+        return isinstance(v, str) and _check_text(v)
+
+    numeric = kind in ("int", "float") or kind.startswith(("float |", "float|")) \
+        or kind in ("str | float", "int | tuple[int, str]")
+    if numeric and text_number(value):
+        raise bad(f"{show(value)} {_TEXT_NUMBER}")
+    if kind == "bool":
+        if not isinstance(value, bool):
+            raise bad(f"expected true or false, got {show(value)}")
+    elif kind == "int" or (kind == "int | tuple[int, str]" and not isinstance(value, list
+                                                                              | tuple)):
+        if isinstance(value, float) and _is_num(value) and value.is_integer():
+            value = int(value)
+        if isinstance(value, bool) or not isinstance(value, int) or not (
+                INT_RANGE[0] <= value <= INT_RANGE[1]):
+            raise bad(f"expected an integer, got {show(value)}")
+    elif kind == "int | tuple[int, str]":
+        if not (len(value) == 2 and isinstance(value[0], int) and not isinstance(value[0], bool)
+                and value[1] in ("step", "episode")):
+            raise bad(f"expected an integer or [integer, 'step' or 'episode'], got "
+                      f"{show(value)}")
+        value = (int(value[0]), str(value[1]))
+    elif kind == "float":
+        if not _is_num(value):
+            raise bad(f"expected a finite number, got {show(value)}")
+    elif "Callable" in kind and "float" in kind:  # a schedule: a number or lin_<number>
+        if isinstance(value, str) and value.startswith("lin_") and text_number(value[4:]) \
+                and math.isfinite(float(value[4:])):
+            return value
+        if not (_is_num(value) or callable(value) or (value is None and "None" in kind)):
+            raise bad(f"expected a number or lin_<number> (a linear schedule), got "
+                      f"{show(value)}")
+    elif kind == "str | float":
+        if not (_is_num(value) or isinstance(value, str)):
+            raise bad(f"expected a number or a string such as 'auto', got {show(value)}")
+    elif kind in ("float | None", "Optional[float]"):
+        if not (value is None or _is_num(value)):
+            raise bad(f"expected a finite number or null, got {show(value)}")
+    elif kind.startswith("dict"):
+        if not (value is None or isinstance(value, Mapping)):
+            raise bad(f"expected a mapping or null, got {show(value)}")
+    elif kind.startswith("type[") and value is not None:
+        raise bad(f"a class cannot be given in a hyperparameter file (got {show(value)}); "
+                  "allowed: null")
+    return value
+
+
+def _check_net_arch(value: Any, where: str) -> None:
+    def layers(v: Any) -> bool:
+        return isinstance(v, list | tuple) and all(
+            isinstance(x, int) and not isinstance(x, bool) and 0 < x <= 65_536 for x in v)
+
+    if value is None or layers(value):
+        return
+    if isinstance(value, Mapping) and all(layers(v) for v in value.values()):
+        return
+    raise ConfigError(f"{where}: policy_kwargs.net_arch: expected a list of positive layer "
+                      f"widths or a mapping such as dict(pi=[64], qf=[64]), got {show(value)}")
+
+
+def check_hyperparams(algo: str, hp: Mapping[str, Any], source: str | Path) -> dict[str, Any]:
+    """Check an entry of a hyperparameter file (with its overrides) against what it feeds,
+    before any work: the keys against the algorithm's SB3 constructor (its signature, with
+    RegularisedTD3's ``action_l2`` for TD3) plus :data:`OWN_KEYS`, each value against the
+    argument's annotation (numbers where numbers are expected), ``policy`` against SB3's
+    policy names, ``policy_kwargs`` against the policy class's constructor, and
+    capsule-gym's own keys. A number written as text (``learning_rate: 3e-4``, which YAML 1.1
+    reads as a string) is refused, not converted: rl_zoo3 reads the same file and would not
+    convert it either. Returns the entry with whole floats of integer arguments as ints.
+
+    Raises
+    ------
+    ConfigError
+        One line naming ``source`` (the file), the key and the allowed keys or values.
+    """
+    cls = algo_class(algo)
+    where = f"conf_file: {source}"
+    params = _signature(cls)
+    allowed = sorted({*(k for k in params if k not in SET_BY_TRAIN), *OWN_KEYS})
+    out = dict(hp)
+    for key in out:
+        if key in SET_BY_TRAIN:
+            raise ConfigError(f"{where}: {key}: set by capsule-gym train (--seed, the env, its "
+                              "logs), not by the file; allowed keys: " + ", ".join(allowed))
+        if key not in params and key not in OWN_KEYS:
+            raise ConfigError(f"{where}: {key}: not an argument of {algo} "
+                              f"({cls.__name__}); allowed keys: " + ", ".join(allowed))
+    for key, value in list(out.items()):
+        if key in params and key != "policy_kwargs":  # policy_kwargs: checked below
+            out[key] = _check_value(key, value, _annotation(params[key]), where)
+    policy = out.get("policy", "MlpPolicy")
+    aliases = getattr(cls, "policy_aliases", {})
+    if policy not in POLICIES:  # the env's observation is flat; the export reads MLPs only
+        raise ConfigError(f"{where}: policy: {show(policy)} is not allowed; allowed values: "
+                          + ", ".join(POLICIES))
+    pk = out.get("policy_kwargs")
+    if isinstance(pk, str):
+        pk = _literal_call(pk)
+    if pk is not None:
+        if not isinstance(pk, Mapping):
+            raise ConfigError(f"{where}: policy_kwargs: expected a mapping, got {show(pk)}")
+        pparams = {k: v for k, v in _signature(aliases[policy]).items() if k not in _SET_BY_SB3}
+        for key, value in pk.items():
+            if key not in pparams:
+                raise ConfigError(f"{where}: policy_kwargs.{key}: not an argument of "
+                                  f"{aliases[policy].__name__}; allowed keys: "
+                                  + ", ".join(pparams))
+            if key == "net_arch":
+                _check_net_arch(value, where)
+            else:
+                _check_value(f"policy_kwargs.{key}", value, _annotation(pparams[key]), where)
+    for key, lo, hi in (("n_timesteps", 1, INT_RANGE[1]), ("n_envs", 1, MAX_ENVS)):
+        if key not in out:
+            continue
+        v = out[key]
+        if isinstance(v, str) and _check_text(v):
+            raise ConfigError(f"{where}: {key}: {show(v)} {_TEXT_NUMBER}")
+        if isinstance(v, float) and _is_num(v) and v.is_integer():
+            v = int(v)
+        if isinstance(v, bool) or not isinstance(v, int) or not lo <= v <= hi:
+            raise ConfigError(f"{where}: {key}: expected an integer from {lo} to {hi:,}, got "
+                              f"{show(out[key])}")
+    if out.get("noise_type") not in (None, "normal"):
+        raise ConfigError(f"{where}: noise_type: {show(out['noise_type'])} is not allowed; "
+                          "allowed values: normal, null")
+    if "noise_std" in out and not (_is_num(out["noise_std"]) and out["noise_std"] >= 0):
+        raise ConfigError(f"{where}: noise_std: expected a finite number >= 0, got "
+                          f"{show(out['noise_std'])}")
+    if not isinstance(out.get("env_kwargs") or {}, Mapping):
+        raise ConfigError(f"{where}: env_kwargs: expected a mapping of env arguments, got "
+                          f"{show(out['env_kwargs'])}")
+    norm = out.get("normalize", False)
+    if not isinstance(norm, bool | str | Mapping):
+        raise ConfigError(f"{where}: normalize: expected true, false or a mapping, got "
+                          f"{show(norm)}")
+    return out
+
+
+def _check_text(v: str) -> bool:
+    try:
+        float(v)
+    except ValueError:
+        return False
+    return True
 
 
 def split_hyperparams(hp: Mapping[str, Any]) -> dict[str, Any]:

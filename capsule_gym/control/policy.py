@@ -29,6 +29,8 @@ from .policy_format import (
     POLICY_SECTIONS,
     WEIGHTS_FILE,
     check_env_settings,
+    check_init_policy,
+    check_weights,
     env_settings_record,
     is_sb3_zip,
     policy_env_kwargs,
@@ -44,40 +46,14 @@ from .sb3_export import algo_class, convert_sb3_policy, export_policy, load_sb3
 __all__ = [
     "ACTIVATIONS", "ALGOS", "PICKLE_WARNING", "POLICY_FILE", "POLICY_FORMAT",
     "POLICY_FORMAT_VERSION", "POLICY_SECTIONS", "WEIGHTS_FILE", "PolicyController",
-    "algo_class", "check_env_settings", "convert_sb3_policy", "env_settings_record",
+    "algo_class", "check_env_settings", "check_init_policy", "check_weights",
+    "convert_sb3_policy", "env_settings_record",
     "export_policy", "is_sb3_zip", "load_sb3", "policy_env_kwargs", "policy_meta", "read_meta",
     "read_spec", "settings_of", "shipped_policy_dir",
 ]
 
 #: the env's action size (the 6 actuators: 4 vertical, 2 lateral)
 ACTION_SIZE = LATERAL_CHANNELS.stop
-
-
-def check_weights(run: Path, spec: Mapping[str, Any], tensors: Mapping[str, Any]) -> None:
-    """Refuse (one line naming ``policy.safetensors`` and the tensor) weights that do not
-    fit ``policy.json``'s layers: a tensor missing, of another shape (weight (out, in), bias
-    (out,)) or not floating point, or holding NaN or inf (which would make every action NaN).
-    """
-    import torch
-
-    where = f"policy: {run / WEIGHTS_FILE}"
-    for i, layer in enumerate(spec["layers"]):
-        if layer["op"] != "linear":
-            continue
-        shapes = {"weight": (int(layer["out"]), int(layer["in"])), "bias": (int(layer["out"]),)}
-        for key, shape in shapes.items():
-            if key not in layer:
-                continue
-            name = layer[key]
-            if name not in tensors:
-                raise ConfigError(f"{where}: no tensor {name!r} (policy.json layers[{i}].{key})")
-            t = tensors[name]
-            if tuple(t.shape) != shape or not t.is_floating_point():
-                raise ConfigError(f"{where}: tensor {name!r} is {t.dtype} {tuple(t.shape)}; "
-                                  f"policy.json layers[{i}] needs floating point {shape}")
-            if not bool(torch.isfinite(t).all()):
-                raise ConfigError(f"{where}: tensor {name!r} holds NaN or inf; allowed: "
-                                  "finite weights")
 
 
 class _Network:

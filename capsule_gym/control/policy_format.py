@@ -53,6 +53,12 @@ POLICY_FORMAT_VERSION = 1
 #: above any policy of the env (42 inputs, 6 outputs, 64-256 units), and small enough that
 #: building a layer from a tampered size cannot exhaust memory before its tensor is checked
 MAX_UNITS = 65_536
+#: the largest metadata file capsule-gym reads (``meta.json``, ``policy.json``, rl_zoo3's
+#: ``config.yml`` and ``args.yml``, an SB3 zip's JSON ``data`` entry), checked before it is
+#: read: these are a few kB (the largest shipped one, a meta.json, is ~10 kB; SB3's
+#: ``data`` ~10-50 kB), so 4 MiB leaves ~100x room while a tampered or zip-bombed file
+#: costs at most that much memory
+METADATA_MAX_BYTES = 4 * 2 ** 20
 #: activations a policy network may use (torch.nn class names)
 ACTIVATIONS: tuple[str, ...] = ("Tanh", "ReLU", "ELU", "SiLU", "GELU", "LeakyReLU")
 #: why SB3 files need an explicit option (shared by the CLI help and the errors)
@@ -82,11 +88,23 @@ def read_meta(run: str | Path) -> dict[str, Any]:
     return meta
 
 
+def read_capped(path: Path) -> str:
+    """The text of a metadata file, refused in one line (before reading) if it is larger
+    than :data:`METADATA_MAX_BYTES`."""
+    size = path.stat().st_size
+    if size > METADATA_MAX_BYTES:
+        raise ConfigError(f"policy: {path} is {size:,} bytes; allowed: at most "
+                          f"{METADATA_MAX_BYTES:,} (a metadata file of a few kB)")
+    return path.read_text()
+
+
 def _read_json(path: Path) -> dict[str, Any]:
-    """A JSON object from ``path``, one-line errors (not JSON, an integer too long to read,
-    not an object)."""
+    """A JSON object from ``path``, one-line errors (too large, not JSON, an integer too
+    long to read, not an object)."""
+    if not path.is_file():
+        raise ConfigError(f"policy: {path}: no such file")
     try:
-        data = json.loads(path.read_text())
+        data = json.loads(read_capped(path))
     except (json.JSONDecodeError, UnicodeDecodeError):
         raise ConfigError(f"policy: {path} is corrupt (not JSON)") from None
     except ValueError:  # an integer of more than 4300 digits
@@ -216,17 +234,43 @@ def sb3_zip_files(path: str | Path) -> dict[str, Path | None]:
             "config": first("config.yml"), "args": first("args.yml")}
 
 
+def sb3_zip_data(path: str | Path) -> bytes:
+    """The JSON ``data`` entry of an SB3 zip, read only after the zip's central directory
+    says it is at most :data:`METADATA_MAX_BYTES` (and read with that bound, whatever the
+    directory claims): a zip bomb is refused in one line before it is decompressed."""
+    try:
+        with zipfile.ZipFile(path) as zf:
+            info = zf.getinfo("data")
+            if info.file_size > METADATA_MAX_BYTES:
+                raise ConfigError(
+                    f"policy: {path}: its 'data' entry is {info.file_size:,} bytes "
+                    f"uncompressed; allowed: at most {METADATA_MAX_BYTES:,} (SB3 writes a few "
+                    "kB of JSON there; a larger one is a zip bomb or not an SB3 model)")
+            with zf.open(info) as fh:
+                raw = fh.read(METADATA_MAX_BYTES + 1)
+        if len(raw) > METADATA_MAX_BYTES:
+            raise ConfigError(f"policy: {path}: its 'data' entry holds more than the "
+                              f"{METADATA_MAX_BYTES:,} bytes its directory states")
+        json.loads(raw)
+    except (zipfile.BadZipFile, KeyError, ValueError, OSError, EOFError,
+            NotImplementedError, RuntimeError) as exc:
+        if isinstance(exc, ConfigError):
+            raise
+        raise ConfigError(f"policy: {path} is not an SB3 model zip (no readable 'data' "
+                          "entry)") from None
+    return raw
+
+
 def sb3_zip_algo(path: str | Path) -> str:
     """The algorithm of an SB3 zip, from the policy class's module named in its JSON
     ``data`` entry (``stable_baselines3.sac.policies``, ``...td3.policies``; PPO's generic
     ``common.policies`` with its ``clip_range``); nothing is unpickled."""
+    data = json.loads(sb3_zip_data(path))
     try:
-        with zipfile.ZipFile(path) as zf:
-            data = json.loads(zf.read("data"))
         module = str(data["policy_class"]["__module__"])
-    except (zipfile.BadZipFile, KeyError, TypeError, ValueError, OSError):
-        raise ConfigError(f"policy: {path} is not an SB3 model zip (no readable 'data' "
-                          "entry)") from None
+    except (KeyError, TypeError):
+        raise ConfigError(f"policy: {path} is not an SB3 model zip (its 'data' entry names "
+                          "no policy class)") from None
     for algo in ALGOS:
         if f".{algo}." in f".{module}.":
             return algo
@@ -250,10 +294,13 @@ def sb3_zip_meta(path: str | Path) -> dict[str, Any]:
             if yml is None:
                 continue
             try:
-                conf = yaml.load(yml.read_text(), Loader=_ZooLoader)  # noqa: S506
+                conf = yaml.load(read_capped(yml), Loader=_ZooLoader)  # noqa: S506
             except yaml.YAMLError as exc:
                 raise ConfigError(f"policy: {yml} is not safe YAML "
                                   f"({str(exc).splitlines()[0]})") from None
+            except ValueError:  # not UTF-8, or an integer of more than 4300 digits
+                raise ConfigError(f"policy: {yml} is not readable YAML (not UTF-8 text, or an "
+                                  "integer too long to read)") from None
             raw = conf.get("env_kwargs") if isinstance(conf, dict) else None
             kwargs.update(raw if isinstance(raw, Mapping) else {})
         meta = {"env_kwargs": kwargs}
@@ -489,3 +536,105 @@ def check_env_settings(run: str | Path, meta: Mapping[str, Any], settings: EnvSe
 def settings_of(run: str | Path, **scenario: Any) -> EnvSettings:
     """The env settings to run the policy in ``run`` on ``scenario``."""
     return make_settings(**policy_env_kwargs(run, **scenario))
+
+
+def check_weights(run: str | Path, spec: Mapping[str, Any], tensors: Mapping[str, Any]) -> None:
+    """Refuse (one line naming ``policy.safetensors`` and the tensor) weights that do not
+    fit ``policy.json``'s layers: a tensor missing, of another shape (weight (out, in), bias
+    (out,)) or not floating point, or holding NaN or inf (which would make every action
+    NaN). ``tensors``: torch tensors or numpy arrays (safetensors' ``load_file``)."""
+    import numpy as np
+
+    where = f"policy: {Path(run) / WEIGHTS_FILE}"
+    for i, layer in enumerate(spec["layers"]):
+        if layer["op"] != "linear":
+            continue
+        shapes = {"weight": (int(layer["out"]), int(layer["in"])), "bias": (int(layer["out"]),)}
+        for key, shape in shapes.items():
+            if key not in layer:
+                continue
+            name = layer[key]
+            if name not in tensors:
+                raise ConfigError(f"{where}: no tensor {name!r} (policy.json layers[{i}].{key})")
+            t = tensors[name]
+            floating = (t.is_floating_point() if hasattr(t, "is_floating_point")
+                        else np.issubdtype(t.dtype, np.floating))
+            if tuple(t.shape) != shape or not floating:
+                raise ConfigError(f"{where}: tensor {name!r} is {t.dtype} {tuple(t.shape)}; "
+                                  f"policy.json layers[{i}] needs floating point {shape}")
+            finite = (bool(t.isfinite().all()) if hasattr(t, "isfinite")
+                      else bool(np.isfinite(t).all()))
+            if not finite:
+                raise ConfigError(f"{where}: tensor {name!r} holds NaN or inf; allowed: "
+                                  "finite weights")
+
+
+def check_init_policy(run: str | Path, algo: str, settings: EnvSettings | None = None,
+                      residual: Any = None, normalize: Mapping[str, Any] | None = None,
+                      net_arch: Any = None) -> None:
+    """Check a policy to fine-tune from (``train(init_policy=...)``) before any work, without
+    torch: it exists, is in the safe format and loads (:func:`read_meta`, :func:`read_spec`,
+    :func:`check_weights`), was trained with ``algo``; with ``settings`` (the run's env),
+    for its design, observation mode, observation size and action size, and of the same
+    kind: residual (``residual``: the run's :class:`~.residual.ResidualSpec`, same base
+    controller) or plain, with observation normalisation or without (``normalize``: the
+    run's VecNormalize arguments), and, where the run's ``net_arch`` is given, with its
+    hidden layers. One-line :class:`ConfigError` naming ``init_policy``."""
+    from safetensors import SafetensorError
+    from safetensors.numpy import load_file
+
+    from ..envs.observation import observation_size
+
+    p = Path(run)
+    where = f"init_policy: {p}"
+    if not p.exists():
+        raise ConfigError(f"{where}: no such folder; allowed: a policy folder in the safe "
+                          "format (policy.json, policy.safetensors, meta.json), e.g. policies/A")
+    if is_sb3_zip(p) or not all((p / f).is_file() for f in (POLICY_FILE, WEIGHTS_FILE,
+                                                             "meta.json")):
+        raise ConfigError(f"{where} is not a policy folder in the safe format (needs "
+                          f"{POLICY_FILE}, {WEIGHTS_FILE} and meta.json; convert SB3 files "
+                          "with capsule_gym.control.policy.convert_sb3_policy)")
+    meta = read_meta(p)
+    spec = read_spec(p)
+    try:
+        tensors = load_file(str(p / WEIGHTS_FILE))
+    except (SafetensorError, OSError, ValueError) as exc:
+        raise ConfigError(f"{where}/{WEIGHTS_FILE} is corrupt ({type(exc).__name__})") from None
+    check_weights(p, spec, tensors)
+    if meta.get("algo") != algo:
+        raise ConfigError(f"{where} was trained with {meta.get('algo')!r}; this run trains "
+                          f"{algo!r} (an actor of one algorithm does not start another's)")
+    if settings is None:
+        return
+    for key in ("design", "observation"):
+        if meta.get(key) != getattr(settings, key):
+            raise ConfigError(f"{where} was trained for {key}={meta.get(key)!r}; this run "
+                              f"trains {key}={getattr(settings, key)!r}")
+    n_obs = observation_size(settings.observation)
+    n_act = 6 if settings.control == "active" else 0
+    if spec["obs_dim"] != n_obs or len(spec["action_low"]) != n_act:
+        raise ConfigError(f"{where} maps {spec['obs_dim']} observations to "
+                          f"{len(spec['action_low'])} actions; this run's env has {n_obs} "
+                          f"and {n_act}")
+    rec = meta.get("residual")
+    if (rec is None) != (residual is None):
+        raise ConfigError(f"{where} is a {'plain' if rec is None else 'residual'} policy; this "
+                          f"run trains a {'plain' if residual is None else 'residual'} one "
+                          "(use the policy's own config.yml as --conf-file)")
+    if rec is not None and isinstance(rec, Mapping) \
+            and rec.get("controller") != residual.controller:
+        raise ConfigError(f"{where} is a residual on {rec.get('controller')!r}; this run's "
+                          f"base is {residual.controller!r}")
+    has_norm = spec.get("normalization") is not None
+    wants_norm = normalize is not None and bool(normalize.get("norm_obs", True))
+    if has_norm != wants_norm:
+        raise ConfigError(f"{where} was trained {'with' if has_norm else 'without'} "
+                          "observation normalisation, this run "
+                          f"{'with' if wants_norm else 'without'} (use the policy's own "
+                          "config.yml as --conf-file)")
+    hidden = [int(la["out"]) for la in spec["layers"] if la["op"] == "linear"][:-1]
+    want = net_arch.get("pi") if isinstance(net_arch, Mapping) else net_arch
+    if want is not None and list(want) != hidden:
+        raise ConfigError(f"{where} has hidden layers {hidden}; this run's net_arch is "
+                          f"{list(want)} (use the policy's own config.yml as --conf-file)")

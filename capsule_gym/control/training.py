@@ -49,10 +49,16 @@ from .checkpoints import (
     save_checkpoint,
     zip_ok,
 )
-from .hyperparams import load_hyperparams_with_id, plain, split_hyperparams
+from .hyperparams import (
+    check_hyperparams,
+    load_hyperparams_with_id,
+    plain,
+    split_hyperparams,
+)
 from .policy import (
     PolicyController,
     algo_class,
+    check_init_policy,
     export_policy,
     load_sb3,
     policy_env_kwargs,
@@ -232,16 +238,21 @@ class _Plan:
 
 
 def _plan(algo: str, design: str, conf_file: str | Path | None, timesteps: int | None,
-          overrides: Mapping[str, Any] | None, env_overrides: Mapping[str, Any] | None
-          ) -> _Plan:
-    """Everything :func:`train` needs to know, checked: one-line errors before any work."""
+          overrides: Mapping[str, Any] | None, env_overrides: Mapping[str, Any] | None,
+          init_policy: str | Path | None = None) -> _Plan:
+    """Everything :func:`train` needs to know, checked: one-line errors before any work
+    (the init policy's files before torch is imported, its fit to the run before an env is
+    built)."""
     from ..envs.settings import make_settings
     from ..physics.params import check_design
 
-    cls = algo_class(algo)
     check_design(design)
+    if init_policy is not None:  # exists, loads, same algorithm: before torch is imported
+        check_init_policy(init_policy, algo)
+    cls = algo_class(algo)
     env_id, hp = load_hyperparams_with_id(algo, conf_file)
-    hp = {**hp, **dict(overrides or {})}
+    source = conf_file if conf_file else f"configs/agents/{algo}.yml"
+    hp = check_hyperparams(algo, {**hp, **dict(overrides or {})}, source)
     parts = split_hyperparams(hp)
     env_kwargs = {**parts["env_kwargs"], **dict(env_overrides or {}), "design": design}
     if env_id != ENV_ID:
@@ -261,6 +272,10 @@ def _plan(algo: str, design: str, conf_file: str | Path | None, timesteps: int |
     total = int(timesteps) if timesteps is not None else parts["n_timesteps"]
     if total <= 0:
         raise ConfigError(f"timesteps: must be a positive integer, got {timesteps!r}")
+    if init_policy is not None:  # its fit to the run's env, kind and network
+        pk = parts["algo_kwargs"].get("policy_kwargs") or {}
+        check_init_policy(init_policy, algo, settings, parts["residual"], parts["normalize"],
+                          pk.get("net_arch") if isinstance(pk, Mapping) else None)
     return _Plan(algo, cls, hp, parts, env_kwargs, settings, base, total, env_id)
 
 
@@ -397,11 +412,12 @@ def train(algo: str, design: str, out: str | Path, *, seed: int = 0,
     and observation statistics a new run starts from, to fine-tune it
     (:func:`~capsule_gym.control.sb3_export.load_policy_weights`; ignored on resume).
     """
+    plan = _plan(algo, design, conf_file, timesteps, overrides, env_overrides,
+                 init_policy)
     import torch
     from stable_baselines3.common.callbacks import CallbackList
 
     torch.set_num_threads(1)  # small MLPs: one thread is fastest and keeps runs reproducible
-    plan = _plan(algo, design, conf_file, timesteps, overrides, env_overrides)
     run = Path(out)
     ckpt_dir = run / "checkpoints"
     run.mkdir(parents=True, exist_ok=True)

@@ -207,7 +207,7 @@ def test_finetune_starts_from_the_shipped_actor(tmp_path: Path) -> None:
 def test_finetune_refuses_another_architecture(tmp_path: Path) -> None:
     from capsule_gym.control.training import train
 
-    with pytest.raises(ConfigError, match="init_policy: .* has layers"):
+    with pytest.raises(ConfigError, match="init_policy: .* has hidden layers"):
         train("td3", "A", tmp_path / "ft", init_policy=SHIPPED, timesteps=16,
-              progress_bar=False, select=False, overrides={"policy_kwargs": "dict(net_arch=[8])"},
+              conf_file=SHIPPED / "config.yml", progress_bar=False, select=False, overrides={"policy_kwargs": "dict(net_arch=[8])"},
               env_overrides={"duration_s": 0.5}, eval_freq=10**9, checkpoint_freq=10**9)
