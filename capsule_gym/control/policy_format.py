@@ -95,7 +95,10 @@ def read_capped(path: Path) -> str:
     if size > METADATA_MAX_BYTES:
         raise ConfigError(f"policy: {path} is {size:,} bytes; allowed: at most "
                           f"{METADATA_MAX_BYTES:,} (a metadata file of a few kB)")
-    return path.read_text()
+    try:
+        return path.read_text()
+    except UnicodeDecodeError:
+        raise ConfigError(f"policy: {path} is corrupt (not UTF-8 text)") from None
 
 
 def _read_json(path: Path) -> dict[str, Any]:
@@ -103,8 +106,9 @@ def _read_json(path: Path) -> dict[str, Any]:
     long to read, not an object)."""
     if not path.is_file():
         raise ConfigError(f"policy: {path}: no such file")
+    text = read_capped(path)
     try:
-        data = json.loads(read_capped(path))
+        data = json.loads(text)
     except (json.JSONDecodeError, UnicodeDecodeError):
         raise ConfigError(f"policy: {path} is corrupt (not JSON)") from None
     except ValueError:  # an integer of more than 4300 digits
@@ -293,8 +297,9 @@ def sb3_zip_meta(path: str | Path) -> dict[str, Any]:
             yml = files[key]
             if yml is None:
                 continue
+            text = read_capped(yml)
             try:
-                conf = yaml.load(read_capped(yml), Loader=_ZooLoader)  # noqa: S506
+                conf = yaml.load(text, Loader=_ZooLoader)  # noqa: S506
             except yaml.YAMLError as exc:
                 raise ConfigError(f"policy: {yml} is not safe YAML "
                                   f"({str(exc).splitlines()[0]})") from None

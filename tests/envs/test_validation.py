@@ -219,3 +219,49 @@ def test_load_yaml_parses_a_file_once_and_hands_out_copies(tmp_path: Path) -> No
     f.write_text("a: [1, 2\n")
     with pytest.raises(ConfigError, match=r"x.yaml: malformed YAML at line \d+$"):
         load_yaml(f)
+
+
+# ------------------------------------------------------------------ integers beyond float
+#: 10**400: YAML, JSON and Python read it as an exact int, which no float holds (the largest
+#: finite double is ~1.8e308, IEEE 754), so ``float()`` of it raises OverflowError
+HUGE = 10 ** 400
+HUGE_CASES: list[tuple[dict[str, Any], str]] = [
+    ({"speed_kmh": HUGE}, "speed_kmh"),
+    ({"speed_kmh": [300.0, HUGE]}, "speed_kmh[1]"),
+    ({"speed_kmh": -HUGE}, "speed_kmh"),
+    ({"duration_s": HUGE}, "duration_s"),
+    ({"control_hz": HUGE}, "control_hz"),
+    ({"variation": {"payload": HUGE}}, "variation.payload"),
+    ({"variation": {"gap_bias_m": [0.0, HUGE]}}, "variation.gap_bias_m"),
+    ({"irregularity": {"preset": "fra6", "vertical_scale": HUGE}}, "irregularity.vertical_scale"),
+    ({"config": {"vehicle": {"carbody_mass_kg": HUGE}}}, "vehicle.carbody_mass_kg"),
+    ({"config": {"vehicle": {"magnet_x_m": [0.0, HUGE, 1.0, 2.0]}}}, "vehicle.magnet_x_m[1]"),
+    ({"config": {"simulation": {"points_per_ripple_period": HUGE}}},
+     "simulation.points_per_ripple_period"),
+    ({"config": {"env": {"reward": {"force_weight": HUGE}}}}, "env.reward.force_weight"),
+    ({"config": {"env": {"reward": {"floor_points_m": [[0.0, 0.0, HUGE]]}}}},
+     "env.reward.floor_points_m[0][2]"),
+    ({"design": 10 ** 5000}, "design"),  # too long even to print (Python's 4300 digits)
+]
+
+
+@pytest.mark.parametrize("kwargs,field", HUGE_CASES, ids=[f for _, f in HUGE_CASES])
+def test_an_integer_beyond_float_range_is_one_line_naming_the_field(kwargs: dict[str, Any],
+                                                                     field: str) -> None:
+    with pytest.raises(ConfigError) as exc:
+        gym.make(ENV_ID, **{**FAST, **kwargs})
+    msg = one_line(exc.value)
+    assert msg.startswith(f"{field}:"), msg
+    assert len(msg) < 400 and ("float range" in msg or "out of range" in msg
+                               or "not a design" in msg), msg
+
+
+def test_huge_integers_in_yaml_files_are_one_line(tmp_path: Path) -> None:
+    f = tmp_path / "c.yaml"
+    f.write_text("vehicle:\n  carbody_mass_kg: 1" + "0" * 400 + "\n")
+    with pytest.raises(ConfigError, match=r"^vehicle.carbody_mass_kg: an integer of about 401 "
+                                          r"digits is beyond the float range"):
+        make_settings(config=str(f), **FAST)
+    f.write_text("vehicle:\n  carbody_mass_kg: 1" + "0" * 5000 + "\n")  # past int-str limit
+    with pytest.raises(ConfigError, match=r"c.yaml: malformed YAML \(an integer too long"):
+        load_yaml(f)
