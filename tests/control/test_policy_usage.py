@@ -209,5 +209,6 @@ def test_finetune_refuses_another_architecture(tmp_path: Path) -> None:
 
     with pytest.raises(ConfigError, match="init_policy: .* has hidden layers"):
         train("td3", "A", tmp_path / "ft", init_policy=SHIPPED, timesteps=16,
-              conf_file=SHIPPED / "config.yml", progress_bar=False, select=False, overrides={"policy_kwargs": "dict(net_arch=[8])"},
+              conf_file=SHIPPED / "config.yml", progress_bar=False, select=False,
+              overrides={"policy_kwargs": "dict(net_arch=[8])"},
               env_overrides={"duration_s": 0.5}, eval_freq=10**9, checkpoint_freq=10**9)
