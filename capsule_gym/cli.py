@@ -356,33 +356,55 @@ def cmd_train(args: argparse.Namespace) -> int:
     return 0
 
 
+def _shown(text: str) -> str:
+    """``text`` to echo in an error: a long one cut (a 400-digit number is one line)."""
+    return repr(text if len(text) <= 40 else f"{text[:20]}... ({len(text)} characters)")
+
+
 def _positive(text: str) -> float:
     try:
         v = float(text)
     except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a positive number, got {text!r}") from None
+        raise argparse.ArgumentTypeError(f"expected a positive number, got {_shown(text)}"
+                                         ) from None
     if not (v > 0 and math.isfinite(v)):
-        raise argparse.ArgumentTypeError(f"expected a positive finite number, got {text!r}")
+        raise argparse.ArgumentTypeError(f"expected a positive finite number, got "
+                                         f"{_shown(text)}")
     return v
 
 
-def _int_at_least(lo: int, what: str) -> Callable[[str], int]:
-    """argparse type: an integer >= ``lo``, else a one-line error naming ``what``."""
+#: the largest count an option takes (steps, frequencies, trials): numpy's int64, which
+#: SB3 and numpy hold counts in (a larger one ends in an OverflowError inside SB3)
+INT_MAX = 2 ** 63 - 1
+#: the most episodes ``evaluate`` and ``benchmark`` run per cell: they run as one batch,
+#: holding every step's accelerations (10,000 episodes of the default 10 s at 100 Hz are
+#: 160 MB); a larger number is a typo, not a study
+EPISODES_MAX = 10_000
+#: the largest seed: numpy's legacy seeding, which SB3's set_random_seed uses, takes seeds
+#: below 2**32
+SEED_MAX = 2 ** 32 - 1
+
+
+def _int_at_least(lo: int, what: str, hi: int = INT_MAX) -> Callable[[str], int]:
+    """argparse type: an integer from ``lo`` to ``hi``, else a one-line error naming
+    ``what`` and the range (the text of a number too long to show is not echoed)."""
 
     def parse(text: str) -> int:
         try:
             v = int(text)
         except ValueError:
             v = lo - 1
-        if v < lo:
-            raise argparse.ArgumentTypeError(f"expected a {what} integer, got {text!r}")
+        if not lo <= v <= hi:
+            raise argparse.ArgumentTypeError(f"expected a {what} integer (at most {hi:,}), "
+                                             f"got {_shown(text)}")
         return v
 
     return parse
 
 
 _positive_int = _int_at_least(1, "positive")
-_seed = _int_at_least(0, "non-negative")
+_episodes = _int_at_least(1, "positive", EPISODES_MAX)
+_seed = _int_at_least(0, "non-negative", SEED_MAX)
 
 
 def _bool(text: str) -> bool:
@@ -565,9 +587,9 @@ def build_parser() -> argparse.ArgumentParser:
     sp.add_argument("--speeds-kmh", dest="speeds", default="300,600,900",
                     help="speeds of the paper scenario in km/h, comma-separated")
     sp.add_argument("--speeds", dest="speeds", action=_Deprecated, new="--speeds-kmh")
-    sp.add_argument("--episodes", dest="episodes", type=_positive_int, default=5,
+    sp.add_argument("--episodes", dest="episodes", type=_episodes, default=5,
                     help="episodes per cell, one per held-out seed (>= 2)")
-    sp.add_argument("--seeds", dest="episodes", type=_positive_int, action=_Deprecated,
+    sp.add_argument("--seeds", dest="episodes", type=_episodes, action=_Deprecated,
                     new="--episodes")
     sp.add_argument("--controllers", default=None,
                     help="rows, comma-separated, or all: " + ", ".join(BENCHMARK_CONTROLLERS)
@@ -607,7 +629,7 @@ def build_parser() -> argparse.ArgumentParser:
                  "confidence half-width).")
     sp.add_argument("--policy", required=True, metavar="PATH",
                     help="policy folder (e.g. policies/A, runs/sac_A_seed0/best) or SB3 .zip")
-    sp.add_argument("--episodes", type=_positive_int, default=5, help="episodes (seeds)")
+    sp.add_argument("--episodes", type=_episodes, default=5, help="episodes (seeds)")
     seed(sp, 900_000, "first seed (900000: the benchmark's first held-out seed)")
     sp.add_argument("--design", default=None, choices=DESIGNS,
                     help="check that the policy is this design's (default: the policy's own)")
@@ -640,7 +662,7 @@ def build_parser() -> argparse.ArgumentParser:
                          "agent file's env_kwargs, else none")
     sp.add_argument("--eval-freq", dest="eval_freq", type=_positive_int, default=50_000,
                     help="steps between evaluations and checkpoints")
-    sp.add_argument("--eval-episodes", dest="eval_episodes", type=_positive_int, default=2,
+    sp.add_argument("--eval-episodes", dest="eval_episodes", type=_episodes, default=2,
                     help="episodes of each evaluation")
     sp.add_argument("--no-select", dest="no_select", action="store_true",
                     help="skip choosing the policy to ship (run/best) after training")

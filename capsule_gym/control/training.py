@@ -39,7 +39,7 @@ import numpy as np
 import yaml
 
 from .. import ENV_ID
-from ..config import ConfigError
+from ..config import INT_RANGE, ConfigError, show
 from ..envs.settings import EnvSettings
 from ..io import remove_stale_temporaries, write_atomic, write_bytes
 from .checkpoints import (
@@ -270,8 +270,9 @@ def _plan(algo: str, design: str, conf_file: str | Path | None, timesteps: int |
         raise ConfigError("rms_shaping: needs the reward formulation 'offset', got "
                           f"{settings.env.reward.formulation!r}")
     total = int(timesteps) if timesteps is not None else parts["n_timesteps"]
-    if total <= 0:
-        raise ConfigError(f"timesteps: must be a positive integer, got {timesteps!r}")
+    if not 0 < total <= INT_RANGE[1]:  # SB3 takes its float: no OverflowError later
+        raise ConfigError(f"timesteps: must be a positive integer up to 2**63 - 1, got "
+                          f"{show(timesteps)}")
     if init_policy is not None:  # its fit to the run's env, kind and network
         pk = parts["algo_kwargs"].get("policy_kwargs") or {}
         check_init_policy(init_policy, algo, settings, parts["residual"], parts["normalize"],
