@@ -230,3 +230,29 @@ def test_benchmark_policy_alone_adds_the_passive_reference(
     assert code == 0, err
     assert seen["controllers"] == ["passive", "skyhook"]
     assert "added passive" in err
+
+
+HUGE_TEXT = "1" + "0" * 400  # no float holds it; as a count, it runs forever
+
+
+@pytest.mark.parametrize("argv,option", [
+    (["evaluate", "--policy", "policies/A", "--episodes", HUGE_TEXT], "--episodes"),
+    (["benchmark", "--episodes", HUGE_TEXT, "--out", "never"], "--episodes"),
+    (["train", "--timesteps", HUGE_TEXT, "--out", "never"], "--timesteps"),
+    (["train", "--seed", HUGE_TEXT, "--out", "never"], "--seed"),
+    (["simulate", "--seed", str(2 ** 32)], "--seed"),
+    (["simulate", "--duration-s", HUGE_TEXT], "--duration-s"),
+])
+def test_numbers_past_their_range_are_one_short_line(argv: list[str], option: str,
+                                                     capsys: pytest.CaptureFixture[str]
+                                                     ) -> None:
+    """Counts beyond what a run can hold (an evaluate of 10**400 episodes ran until killed;
+    train's 10**400 steps ended in SB3's OverflowError, a 64-bit seed in numpy's
+    ValueError) are refused by the parser, echoing the number cut short."""
+    from capsule_gym.cli import main
+
+    with pytest.raises(SystemExit) as exc:
+        main(argv)
+    err = capsys.readouterr().err.strip()
+    assert exc.value.code == 2 and len(err.splitlines()) == 1, err
+    assert f"argument {option}: expected a" in err and len(err) < 200, err
