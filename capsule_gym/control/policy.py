@@ -31,6 +31,7 @@ from .policy_format import (
     check_env_settings,
     check_init_policy,
     check_weights,
+    check_weights_digest,
     env_settings_record,
     is_sb3_zip,
     policy_env_kwargs,
@@ -141,6 +142,7 @@ class PolicyController:
         if has_safe:
             spec = read_spec(run)
             self.net = _Network(run, spec)
+            check_weights_digest(run, self.meta)
             n_obs = int(spec["obs_dim"])
             self.low = np.asarray(spec["action_low"], dtype=spec.get("action_dtype", "float32"))
             self.high = np.asarray(spec["action_high"], dtype=self.low.dtype)

@@ -24,6 +24,7 @@ from a ``meta.json`` or rl_zoo3 ``config.yml`` beside it, never unpickling.
 
 from __future__ import annotations
 
+import hashlib
 import json
 import zipfile
 from collections.abc import Mapping
@@ -607,6 +608,7 @@ def check_init_policy(run: str | Path, algo: str, settings: EnvSettings | None =
     except (SafetensorError, OSError, ValueError) as exc:
         raise ConfigError(f"{where}/{WEIGHTS_FILE} is corrupt ({type(exc).__name__})") from None
     check_weights(p, spec, tensors)
+    check_weights_digest(p, meta)
     if meta.get("algo") != algo:
         raise ConfigError(f"{where} was trained with {meta.get('algo')!r}; this run trains "
                           f"{algo!r} (an actor of one algorithm does not start another's)")
@@ -643,3 +645,27 @@ def check_init_policy(run: str | Path, algo: str, settings: EnvSettings | None =
     if want is not None and list(want) != hidden:
         raise ConfigError(f"{where} has hidden layers {hidden}; this run's net_arch is "
                           f"{list(want)} (use the policy's own config.yml as --conf-file)")
+
+
+#: meta.json's record of its weights: the SHA-256 of ``policy.safetensors`` (written by
+#: training and the policy selection; an older folder without it is not checked)
+WEIGHTS_DIGEST = "weights_sha256"
+
+
+def weights_digest(run: str | Path) -> str:
+    """SHA-256 (hex) of the policy folder's ``policy.safetensors``."""
+    return hashlib.sha256((Path(run) / WEIGHTS_FILE).read_bytes()).hexdigest()
+
+
+def check_weights_digest(run: str | Path, meta: Mapping[str, Any]) -> None:
+    """Refuse, in one line, a ``meta.json`` that records the digest of other weights than
+    the folder's (a meta.json copied from another policy's folder: the designs' networks
+    have the same shapes, so nothing else can tell)."""
+    want = meta.get(WEIGHTS_DIGEST)
+    if want is None:
+        return
+    have = weights_digest(run)
+    if want != have:
+        raise ConfigError(f"policy: {Path(run) / 'meta.json'}: {WEIGHTS_DIGEST}: "
+                          f"{show(want, 20)} is not the digest of {WEIGHTS_FILE} "
+                          f"({have[:16]}...): the meta.json of another policy")

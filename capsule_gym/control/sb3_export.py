@@ -24,11 +24,13 @@ from .policy_format import (
     POLICY_FILE,
     POLICY_FORMAT,
     POLICY_FORMAT_VERSION,
+    WEIGHTS_DIGEST,
     WEIGHTS_FILE,
     is_sb3_zip,
     read_meta,
     read_spec,
     sb3_zip_files,
+    weights_digest,
 )
 
 
@@ -222,6 +224,11 @@ def convert_sb3_policy(src: str | Path, dst: str | Path | None = None) -> Path:
         for f in ("meta.json", "config.yml"):
             if (src / f).is_file():
                 write_bytes(dst / f, (src / f).read_bytes())
+    if (dst / "meta.json").is_file():  # a recorded weights digest names the new weights
+        meta = json.loads((dst / "meta.json").read_text())
+        if WEIGHTS_DIGEST in meta:
+            meta[WEIGHTS_DIGEST] = weights_digest(dst)
+            write_atomic(dst / "meta.json", json.dumps(meta, indent=2) + "\n")
     return dst
 
 

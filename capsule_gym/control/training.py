@@ -68,6 +68,7 @@ from .policy import (
     policy_meta,
     read_meta,
 )
+from .policy_format import WEIGHTS_DIGEST, weights_digest
 from .residual import ResidualBase
 from .sb3_export import load_policy_weights
 
@@ -411,6 +412,7 @@ def _write_run(run: Path, model: Any, vecnorm: Any, meta: dict[str, Any]) -> Non
         pickle_to(run / "vecnormalize.pkl", vecnorm)
     export_policy(model, vecnorm, run)
     meta["trained_timesteps"] = int(model.num_timesteps)
+    meta[WEIGHTS_DIGEST] = weights_digest(run)
     write_atomic(run / "meta.json", json.dumps(meta, indent=2) + "\n")
 
 
@@ -585,7 +587,9 @@ def select_best(run: str | Path, top: int = 5, episodes: int = 8,
     scores = []
     tmp = run / ".candidate"
     tmp.mkdir(exist_ok=True)
-    (tmp / "meta.json").write_text(json.dumps(meta))
+    # the candidates' weights are not the final ones: no digest to check them against
+    (tmp / "meta.json").write_text(json.dumps({k: v for k, v in meta.items()
+                                               if k != WEIGHTS_DIGEST}))
     for name, model_file, vn_file in cands:
         model, vn = load_sb3(run, model_file, vn_file)
         export_policy(model, vn, tmp)
@@ -606,6 +610,7 @@ def select_best(run: str | Path, top: int = 5, episodes: int = 8,
         "candidates": {n: sc for sc, n, _, _ in scores},
         "procedure": "capsule_gym.control.training.select_best (run by capsule-gym train)",
     }
+    meta[WEIGHTS_DIGEST] = weights_digest(best_dir)
     write_atomic(best_dir / "meta.json", json.dumps(meta, indent=2) + "\n")
     for f in tmp.iterdir():
         f.unlink()

@@ -219,7 +219,12 @@ def test_finetune_starts_from_the_shipped_actor(tmp_path: Path) -> None:
     assert set(mine) == set(theirs)
     for k in theirs:
         assert np.array_equal(mine[k], theirs[k]), k
-    assert json.loads((run / "meta.json").read_text())["init_policy"]
+    meta = json.loads((run / "meta.json").read_text())
+    assert meta["init_policy"]
+    import hashlib  # the run records its weights' digest (a mixed-up meta.json is refused)
+
+    assert meta["weights_sha256"] == hashlib.sha256(
+        (run / "policy.safetensors").read_bytes()).hexdigest()
 
 
 def test_finetune_refuses_another_architecture(tmp_path: Path) -> None:

@@ -258,3 +258,19 @@ def test_an_init_policy_must_be_in_the_safe_format(tmp_path: Path, no_envs: None
     with pytest.raises(ConfigError, match="init_policy: .* is not a policy folder in the safe"):
         train("td3", "A", tmp_path / "r", conf_file=SHIPPED / "config.yml",
               init_policy=folder, progress_bar=False, select=False)
+
+
+def test_a_meta_json_of_another_policy_is_refused(tmp_path: Path,
+                                                  capsys: pytest.CaptureFixture[str]) -> None:
+    """Design B's meta.json in design A's folder is consistent in itself and the networks
+    have the same shapes; its record of the weights' SHA-256 is what tells."""
+    import hashlib
+
+    folder = _copy(tmp_path)
+    shutil.copyfile(shipped_policy_dir() / "B" / "meta.json", folder / "meta.json")
+    digest = hashlib.sha256((folder / WEIGHTS_FILE).read_bytes()).hexdigest()
+    assert json.loads((folder / "meta.json").read_text())["weights_sha256"] != digest
+    rc, err = _evaluate(folder, capsys)
+    assert rc == 2 and f"{folder / 'meta.json'}: weights_sha256:" in err, err
+    rc, err = _evaluate(SHIPPED, capsys)  # the shipped one matches its own record
+    assert rc == 0, err
