@@ -38,8 +38,10 @@ from .policy_format import (
     policy_meta,
     read_meta,
     read_spec,
+    resolve_policy,
     settings_of,
     shipped_policy_dir,
+    shipped_policy_names,
 )
 from .residual import base_from_meta
 from .sb3_export import algo_class, convert_sb3_policy, export_policy, load_sb3
@@ -50,7 +52,7 @@ __all__ = [
     "algo_class", "check_env_settings", "check_init_policy", "check_weights",
     "convert_sb3_policy", "env_settings_record",
     "export_policy", "is_sb3_zip", "load_sb3", "policy_env_kwargs", "policy_meta", "read_meta",
-    "read_spec", "settings_of", "shipped_policy_dir",
+    "read_spec", "resolve_policy", "settings_of", "shipped_policy_dir", "shipped_policy_names",
 ]
 
 #: the env's action size (the 6 actuators: 4 vertical, 2 lateral)

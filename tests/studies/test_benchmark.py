@@ -106,21 +106,29 @@ def test_the_default_rows_leave_the_variation_tuned_controllers_to_the_robust_sc
     gains are the variation-tuned ones (the ``robust_*`` fields of the tuned gains) and the
     privileged ones (told the vehicle's draw); a run
     with a varied-vehicle scenario runs every controller, so that the robust targets have
-    their rivals."""
+    their rivals; the MPC rows are opt-in in both (a QP per vehicle per step)."""
+    from capsule_gym.control.mpc import MPCController
     from capsule_gym.control.registry import CONTROLLERS as REGISTRY
     from capsule_gym.studies.benchmark import CONTROLLERS, default_controllers
 
     nominal = default_controllers(["paper", "rough"])
-    tuned = {c.name for c in REGISTRY if any(g.startswith("robust_") for g in c.gains)}
+    # the MPC rows (a QP per step, their class or its ``robust`` constructor) are opt-in
+    # in every scenario
+    made_by = {c.name: getattr(c.make, "__self__", c.make) for c in REGISTRY}
+    slow = {n for n, k in made_by.items() if isinstance(k, type)
+            and issubclass(k, MPCController)}
+    assert slow == {"mpc", "robust_mpc", "preview_mpc", "robust_preview_mpc"}
+    tuned = {c.name for c in REGISTRY if any(g.startswith("robust_") for g in c.gains)} - slow
     assert tuned == {"robust_lqr", "robust_lqg", "robust_preview_lqg"}
     # and the privileged references, which on the nominal vehicle are its designs
     privileged = {c.name for c in REGISTRY if c.privileged}
     assert privileged == {"known_lqg", "known_preview_lqg"}
-    assert set(CONTROLLERS) - set(nominal) == tuned | privileged
+    assert set(CONTROLLERS) - set(nominal) == tuned | privileged | slow
     assert list(nominal) == [c for c in CONTROLLERS
-                             if c not in tuned | privileged]  # the table's order
+                             if c not in tuned | privileged | slow]  # the table's order
     for scenarios in (["robust"], ["paper", "robust"], ["robust_rough"]):
-        assert default_controllers(scenarios) == CONTROLLERS
+        assert default_controllers(scenarios) == tuple(c for c in CONTROLLERS
+                                                       if c not in slow)
 
 
 def test_rows_do_not_depend_on_the_number_of_processes(tmp_path: Path) -> None:
@@ -145,14 +153,14 @@ def test_jobs_must_be_a_positive_integer(tmp_path: Path) -> None:
 def test_every_controller_of_a_figure_has_its_own_colour(tmp_path: Path,
                                                          monkeypatch: pytest.MonkeyPatch
                                                          ) -> None:
-    """The benchmark's bar charts with all 15 controllers: 15 distinct bar colours (the
+    """The benchmark's bar charts with all 19 controllers: 19 distinct bar colours (the
     RMS and ISO figures took matplotlib's 10-colour cycle, which repeats)."""
     from matplotlib.colors import to_rgba
 
     from capsule_gym.control.registry import NAMES
     from capsule_gym.studies import benchmark_report as br
 
-    assert len(NAMES) == 15
+    assert len(NAMES) == 19
     figs: list = []
     monkeypatch.setattr(br, "save_figure", lambda fig, path: figs.append(fig))
     entry = {f"{p}_{ax}": (1e-3, 1e-4) for p in ("rms_acc", "iso_acc")
