@@ -211,12 +211,26 @@ def test_a_missing_init_policy_fails_before_torch_is_imported(tmp_path: Path) ->
             "print('torch' in sys.modules); sys.exit(rc)")
     res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                          timeout=120)
-    assert res.returncode == 2, res.stderr
-    assert res.stderr.strip() == ("capsule-gym train: error: init_policy: no/such/policy: no "
-                                  "such folder; allowed: a policy folder in the safe format "
-                                  "(policy.json, policy.safetensors, meta.json), e.g. "
-                                  "policies/A"), res.stderr
+    err = res.stderr.strip()
+    assert res.returncode == 2 and len(err.splitlines()) == 1, err
+    assert err.startswith("capsule-gym train: error: init") and "no/such/policy" in err, err
     assert res.stdout.strip() == "False"
+
+
+def test_a_missing_init_policy_fails_before_torch_in_python(tmp_path: Path) -> None:
+    """train(init_policy=...) from Python: the same check, before torch is imported."""
+    code = ("import sys; from capsule_gym.config import ConfigError; "
+            "from capsule_gym.control.training import train\n"
+            "try:\n"
+            f"    train('td3', 'A', {str(tmp_path / 'r')!r}, init_policy='no/such/policy')\n"
+            "except ConfigError as exc:\n"
+            "    print(exc); print('torch' in sys.modules)")
+    res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         timeout=120)
+    assert res.stdout.splitlines() == [
+        "init_policy: no/such/policy: no such folder; allowed: a policy folder in the safe "
+        "format (policy.json, policy.safetensors, meta.json), e.g. policies/A", "False"], \
+        res.stdout + res.stderr
 
 
 @pytest.fixture
