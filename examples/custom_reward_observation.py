@@ -18,7 +18,7 @@ import gymnasium as gym
 import numpy as np
 
 import capsule_gym  # registers capsule_gym.ENV_ID, CapsuleEDS-v1
-from capsule_gym.envs.observation import observation_structure
+from capsule_gym.envs.sensors import observation_structure
 
 CONFIG = {"env": {
     "reward": {"lateral_weight": 2.0, "iso_weighting": True, "stroke_weight": 40.0},

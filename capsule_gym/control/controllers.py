@@ -48,13 +48,12 @@ from ..config import (
     from_dict,
     load_yaml,
 )
-from ..envs.decoder import ObservationDecoder
-from ..envs.observation import has_preview, preview_offsets_m
+from ..envs.sensors import point_acc_rows
 from ..envs.settings import EnvSettings, force_limits_N
 from ..physics import core
 from ..physics.linear import linearize, stroke_matrix
 from ..physics.model import param_row
-from .estimation import LQGWeights, delay_line, sense_matrices
+from .estimation import LQGWeights, delay_line
 
 #: acceleration scale of the (L)QR cost: its ``force_weight`` and ``stroke_weight`` are
 #: relative to (acceleration / 0.01 m/s^2)^2 (the LQR's cost is quadratic, the env's reward
@@ -105,10 +104,6 @@ def _is_order(order: Any) -> bool:
     bool, not a float such as 3.0)."""
     return (isinstance(order, numbers.Integral) and not isinstance(order, bool)
             and int(order) in COMPLEMENTARY_ORDERS)
-
-
-#: observations that carry the full state (skyhook reads the velocities from it)
-FULL_STATE_OBSERVATIONS: tuple[str, ...] = ("full", "full_preview")
 
 
 @dataclass(frozen=True)
@@ -220,7 +215,7 @@ class SkyhookController:
 
     The complementary estimate's height above the guideway at each actuator point is the
     weighted least-squares fit of the 15 positions to the gaps and strokes
-    (:func:`~capsule_gym.control.estimation.sense_matrices`, weights the nominal sensor
+    (:func:`~capsule_gym.envs.sensors.sense_matrices`, weights the nominal sensor
     noise), read at the carbody's actuator points: the stroke plus the bogie's height above
     the guideway under its magnets. Its filter starts at its steady state for the first
     observation of an episode (the vehicle at rest before it), so a bias present from the
@@ -230,7 +225,7 @@ class SkyhookController:
     name = "skyhook"
 
     def __init__(self, settings: EnvSettings, gains: SkyhookGains) -> None:
-        self.g = ObservationDecoder(settings)
+        self.g = settings.sensors
         self.gains = gains
         self.c = np.array([gains.c_vertical_N_s_m] * 4 + [gains.c_lateral_N_s_m] * 2)
         veh = settings.model.vehicle
@@ -246,10 +241,9 @@ class SkyhookController:
         self.stroke_prev: np.ndarray | None = None
         # leaky integrator v' = a - w_hp v, discretised exactly at the control step
         self.decay = math.exp(-2 * math.pi * gains.highpass_hz * self.g.dt)
-        op = settings.env.observation
-        self.stroke_scale = op.stroke_scale_m
+        self.stroke_scale = self.g.stroke_scale
         # "full" and "full_preview" carry the state: the law reads its velocities
-        self.full_state = self.g.obs_mode in FULL_STATE_OBSERVATIONS
+        self.full_state = self.g.is_full
         self.complementary = (not self.full_state
                               and gains.velocity_estimate == "complementary")
         if self.complementary:
@@ -330,24 +324,19 @@ def _height_above_guideway(settings: EnvSettings) -> tuple[np.ndarray, np.ndarra
     the weighted least-squares positions q = (Cq' W Cq)^-1 Cq' W y (Cq the core's sensor
     kinematics, W the inverse nominal noise variances) at the carbody's actuator points
     (the accelerometers' points)."""
-    cq, _ = sense_matrices(settings.model, settings.speed_kmh[0])
-    sen, op = settings.env.sensors, settings.env.observation
-    dec = ObservationDecoder(settings)
-    st = dec.fields
-    fields = (("gap_vertical", sen.gap_noise_m, op.gap_scale_m),
-              ("gap_lateral", sen.gap_noise_m, op.gap_scale_m),
-              ("stroke", sen.stroke_noise_m, op.stroke_scale_m))
-    index = np.concatenate([np.arange(st[f].start, st[f].stop) for f, _, _ in fields])
-    scale = np.concatenate([np.full(st[f].stop - st[f].start, sc) for f, _, sc in fields])
+    sen = settings.sensors
+    cq, _ = sen.sense_matrices()
+    chans = [sen.channel(f) for f in ("gap_vertical", "gap_lateral", "stroke")]
+    index = np.concatenate([ix for ix, _, _ in chans])
+    scale = np.concatenate([np.full(ix.size, sc) for ix, sc, _ in chans])
     # noise-free sensors: equal weights (1 mm as a nominal 1-sigma)
-    sigma = np.concatenate([np.full(st[f].stop - st[f].start, sg if sg > 0 else 1e-3)
-                            for f, sg, _ in fields])
+    sigma = np.concatenate([np.full(ix.size, sg if sg > 0 else 1e-3) for ix, _, sg in chans])
     if cq.shape[0] != index.size:
         raise ConfigError("observation: the sensors field sizes do not match the core's "
                           "sensor kinematics")
     cw = cq / sigma[:, None]
     q_fit = np.linalg.pinv(cw) / sigma[None, :]  # (15, 30): q from y
-    carbody = dec.stroke_carbody  # carbody point positions S_c q
+    carbody = sen.stroke_carbody  # carbody point positions S_c q
     return carbody @ q_fit, index, scale
 
 
@@ -397,11 +386,12 @@ def _lqr_problem(settings: EnvSettings, speed_kmh: float, weights: LQRWeights
     pts = np.asarray(rew.floor_points_m, dtype=float)
     rows = [core.NQ + i for i in (core.ZC, core.YC, core.RC, core.PC, core.WC)]
     acc_x, acc_u = a_mat[rows], b_mat[rows]  # carbody accelerations (5) = acc_x x + acc_u u
-    w_rows = []
-    for x, y, z in pts:
-        w_rows.append(np.sqrt(rew.vertical_weight) * np.array([1, 0, y, -x, 0]))
-        w_rows.append(np.sqrt(rew.lateral_weight) * np.array([0, 1, -z, 0, x]))
-    w = np.array(w_rows) / math.sqrt(len(pts)) / LQR_ACC_REF_M_S2
+    # floor-point accelerations, vertical and lateral of each point in turn
+    w_vert, w_lat = point_acc_rows(pts)
+    w_rows = np.empty((2 * len(pts), 5))
+    w_rows[0::2] = np.sqrt(rew.vertical_weight) * w_vert
+    w_rows[1::2] = np.sqrt(rew.lateral_weight) * w_lat
+    w = w_rows / math.sqrt(len(pts)) / LQR_ACC_REF_M_S2
     c_mat, d_mat = w @ acc_x, w @ acc_u
     # strokes from the core's kinematics, normalised as in the reward's stroke penalty
     strokes = stroke_matrix(param_row(cfg, speed_kmh, coil_ripple=False))
@@ -534,9 +524,8 @@ class LQRController:
     name = "lqr"
 
     def __init__(self, settings: EnvSettings, weights: LQRWeights) -> None:
-        if settings.observation != "full":
-            raise ConfigError("controller lqr: needs observation='full' (the full state)")
-        self.g = ObservationDecoder(settings)
+        settings.sensors.require(f"controller {self.name}", full=True, preview=False)
+        self.g = settings.sensors
         lo, hi = settings.speed_kmh
         grid = sorted({min(max(v, lo), hi) for v in weights.speeds_kmh} | {lo, hi})
         self.speeds = np.array(grid)
@@ -581,16 +570,14 @@ class PreviewLQRController:
     name = "preview_lqr"
 
     def __init__(self, settings: EnvSettings, weights: LQRWeights) -> None:
-        if not (settings.observation.startswith("full") and has_preview(settings.observation)):
-            raise ConfigError("controller preview_lqr: needs observation='full_preview' (the "
-                              "full state and the guideway preview)")
-        self.g = ObservationDecoder(settings)
+        settings.sensors.require(f"controller {self.name}", full=True, preview=True)
+        self.g = settings.sensors
         lo, hi = settings.speed_kmh
         self.speeds = np.array(sorted({min(max(v, lo), hi) for v in weights.speeds_kmh}
                                       | {lo, hi}))
         self.designs = [preview_lqr_gain(settings, float(v), weights) for v in self.speeds]
-        self.preview_x = preview_offsets_m(settings.model.vehicle)
-        self.gap_scale = settings.env.observation.gap_scale_m
+        self.preview_x = self.g.preview_x
+        self.gap_scale = self.g.gap_scale
         self.lagged = settings.env.actuator.tau_s > 0
 
     def reset(self, n: int, mask: np.ndarray | None = None) -> None:

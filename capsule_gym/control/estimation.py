@@ -20,12 +20,14 @@ the guideway input:
   one-sided PSDs agree there), and the leading sample w0+ = a w0 + (1 - a) r,
   a = exp(-Oc d).
 
-Measurements (the ``sensors`` observation, :mod:`capsule_gym.envs.observation`): the 6
-accelerometers at the actuator points (linear in the state and the applied forces), the 24
-magnet gap deviations (bogie magnet minus guideway) and the 6 secondary strokes, read off
-the core's own kinematics (:func:`capsule_gym.physics.core.sense`), the 6 load cells (the
-applied forces), and with ``sensors_preview`` the 64 guideway preview samples (linear
-interpolation of the delay line). Their noise is the env's ``sensors`` noise.
+Measurements (the ``sensors`` observation, as the env's
+:class:`~capsule_gym.envs.sensors.Sensors` publishes them): the 6 accelerometers at the
+actuator points (:attr:`~capsule_gym.envs.sensors.Sensors.acc_matrix`, linear in the state
+and the applied forces), the 24 magnet gap deviations (bogie magnet minus guideway) and the
+6 secondary strokes (:func:`~capsule_gym.envs.sensors.sense_matrices`, the core's own
+kinematics), the 6 load cells (the applied forces), and with ``sensors_preview`` the 64
+guideway preview samples (linear interpolation of the delay line). Their noise is the env's
+``sensors`` noise.
 
 The steady-state gain comes from scipy's discrete algebraic Riccati solver
 (:func:`scipy.linalg.solve_discrete_are` on the dual problem).
@@ -41,8 +43,8 @@ from scipy.linalg import solve_discrete_are
 from scipy.signal import cont2discrete
 
 from ..config import ConfigError, check_nonnegative, check_positive
-from ..envs.observation import has_preview, observation_structure, preview_offsets_m
-from ..envs.settings import EnvSettings, force_limits_N
+from ..envs.sensors import sense_matrices
+from ..envs.settings import EnvSettings
 from ..physics import core
 from ..physics.guideway import (
     FRA_OMEGA_C,
@@ -53,7 +55,7 @@ from ..physics.guideway import (
     psd,
 )
 from ..physics.linear import linearize
-from ..physics.model import magnet_track_offsets, param_row
+from ..physics.model import magnet_track_offsets
 from ..physics.params import ModelConfig
 
 #: 1-sigma noise (N) given to the load cells in the filter: the env's load cells are
@@ -171,50 +173,6 @@ def guideway_shaping(spec: IrregularitySpec, direction: Direction, step_m: float
     return phi, math.exp(-oc * step_m), var_r * (1.0 - phi ** 2)
 
 
-def sense_matrices(cfg: ModelConfig, speed_kmh: float) -> tuple[np.ndarray, np.ndarray]:
-    """(Cq, Ce): gaps (16 vertical, 8 lateral) and strokes (4, 2) = Cq q + Ce e, e the 32
-    guideway inputs (position-major z, dz/dt, y, dy/dt), from :func:`core.sense`.
-
-    Parameters
-    ----------
-    cfg : ModelConfig
-        The vehicle model.
-    speed_kmh : float
-        The speed (km/h) of the parameter row (coil ripple off).
-
-    Returns
-    -------
-    cq : ndarray, shape (30, 15)
-        The sensors' (m) dependence on the 15 positions q (m, rad), rows in
-        :func:`core.sense`'s order: vertical gaps, lateral gaps, vertical and lateral strokes.
-    ce : ndarray, shape (30, 32)
-        Their dependence on the guideway inputs e.
-    """
-    p = param_row(cfg, speed_kmh, coil_ripple=False)[None, :]
-    gz, gy = np.zeros((1, 2 * core.NPOS)), np.zeros((1, core.NPOS))
-    sv, sl = np.zeros((1, 4)), np.zeros((1, 2))
-    ny = gz.shape[1] + gy.shape[1] + 6
-
-    def out(states: np.ndarray, exc: np.ndarray) -> np.ndarray:
-        core.sense(states, p, exc, gz, gy, sv, sl)
-        return np.concatenate([gz[0], gy[0], sv[0], sl[0]])
-
-    exc0 = np.zeros((1, core.NPOS, 5))
-    cq = np.zeros((ny, core.NQ))
-    for k in range(core.NQ):
-        s = np.zeros((1, core.NS))
-        s[0, k] = 1.0
-        cq[:, k] = out(s, exc0)
-    ce = np.zeros((ny, 4 * core.NPOS))
-    s0 = np.zeros((1, core.NS))
-    for j in range(core.NPOS):
-        for c in range(4):
-            e = exc0.copy()
-            e[0, j, c] = 1.0
-            ce[:, 4 * j + c] = out(s0, e)
-    return cq, ce
-
-
 def delay_line(cfg: ModelConfig, speed_kmh: float, control_hz: float
                ) -> tuple[np.ndarray, np.ndarray]:
     """Track offsets x (m, leading magnet first, one step of travel apart) of the guideway
@@ -290,11 +248,11 @@ def kalman_model(settings: EnvSettings, speed_kmh: float, weights: LQGWeights
                  ) -> KalmanModel:
     """The filter model of ``settings`` (nominal vehicle) at ``speed_kmh`` (module
     docstring); its measurements are the ``sensors`` (``sensors_preview``) observation."""
-    mode = settings.observation
-    if not mode.startswith("sensors"):
+    sensors = settings.sensors
+    if not sensors.measures or sensors.is_full:
         raise ConfigError(f"observation: the Kalman filter reads 'sensors' or "
-                          f"'sensors_preview', got {mode!r}")
-    preview = has_preview(mode)
+                          f"'sensors_preview', got {sensors.mode!r}")
+    preview = sensors.has_preview
     cfg, envp = settings.model, settings.env
     tau = envp.actuator.tau_s
     dt = 1.0 / settings.control_hz
@@ -351,17 +309,19 @@ def kalman_model(settings: EnvSettings, speed_kmh: float, weights: LQGWeights
     b_mat = np.zeros((ns, nu))
     b_mat[:nz] = bd
     # measurements
-    st = observation_structure(mode)
-    op = envp.observation
-    sen = envp.sensors
-    force_max = force_limits_N(envp)
+    st = sensors.fields
+    force_max = sensors.force_max
     rows: list[np.ndarray] = []
     sig: list[np.ndarray] = []
     index: list[np.ndarray] = []
     scale: list[np.ndarray] = []
 
-    def add(c: np.ndarray, sigma: float | np.ndarray, field: str, sc: float | np.ndarray
-            ) -> None:
+    def add(c: np.ndarray, field: str, sigma: float | None = None,
+            sc: float | np.ndarray | None = None) -> None:
+        # the sensors' own scale and nominal noise unless given (the load cells)
+        _, f_scale, f_sigma = sensors.channel(field)
+        sigma = f_sigma if sigma is None else sigma
+        sc = f_scale if sc is None else sc
         sl = st[field]
         if field in bias_at:  # the channel reads its own bias on top
             c = c.copy()
@@ -371,41 +331,33 @@ def kalman_model(settings: EnvSettings, speed_kmh: float, weights: LQGWeights
         index.append(np.arange(sl.start, sl.stop))
         scale.append(np.broadcast_to(np.asarray(sc, dtype=float), (c.shape[0],)))
 
-    # accelerometers: carbody point accelerations (as the engine forms them)
-    veh = cfg.vehicle
-    xb = (0.5 * veh.bogie_spacing_m, -0.5 * veh.bogie_spacing_m)
-    bs, hc = veh.secondary_half_track_m, veh.secondary_height_carbody_m
-    m5 = []
-    for b in range(2):
-        for sg in (1.0, -1.0):
-            m5.append([1.0, 0.0, sg * bs, -xb[b], 0.0])
-    for b in range(2):
-        m5.append([0.0, 1.0, -hc, 0.0, xb[b]])
+    # accelerometers: carbody point accelerations (the sensors' own kinematics)
+    m5 = sensors.acc_matrix
     acc_rows = [core.NQ + i for i in (core.ZC, core.YC, core.RC, core.PC, core.WC)]
     c_acc = np.zeros((6, ns))
-    c_acc[:, :nz] = np.asarray(m5) @ ac[acc_rows]
+    c_acc[:, :nz] = m5 @ ac[acc_rows]
     if nd:
         # the disturbance force acts on the carbody directly (as an applied force would)
-        c_acc[:, dist] = np.asarray(m5) @ (bc[acc_rows] if nz == 2 * core.NQ
+        c_acc[:, dist] = m5 @ (bc[acc_rows] if nz == 2 * core.NQ
                                            else ac[acc_rows][:, 2 * core.NQ:])
-    add(c_acc, sen.accelerometer_noise_m_s2, "accelerometer", op.acc_scale_m_s2)
+    add(c_acc, "accelerometer")
     cq, ce = sense_matrices(cfg, speed_kmh)
     c_sense = np.zeros((cq.shape[0], ns))
     c_sense[:, :core.NQ] = cq
     c_sense[:, nz:nz + 2 * nl] = ce @ g
-    add(c_sense[:n_gz], sen.gap_noise_m, "gap_vertical", op.gap_scale_m)
-    add(c_sense[n_gz:n_gz + core.NPOS], sen.gap_noise_m, "gap_lateral", op.gap_scale_m)
-    add(c_sense[n_gz + core.NPOS:], sen.stroke_noise_m, "stroke", op.stroke_scale_m)
+    add(c_sense[:n_gz], "gap_vertical")
+    add(c_sense[n_gz:n_gz + core.NPOS], "gap_lateral")
+    add(c_sense[n_gz + core.NPOS:], "stroke")
     if nz > 2 * core.NQ:
         c_f = np.zeros((nu, ns))
         c_f[:, 2 * core.NQ:nz] = np.eye(nu)
-        add(c_f, LOAD_CELL_NOISE_N, "actuator_force", force_max)
+        add(c_f, "actuator_force", LOAD_CELL_NOISE_N, force_max)
     if preview:
-        h = _interp_matrix(line_x, preview_offsets_m(veh))
+        h = _interp_matrix(line_x, sensors.preview_x)
         for k, field in enumerate(("preview_vertical", "preview_lateral")):
             c_p = np.zeros((h.shape[0], ns))
             c_p[:, nz + k * nl:nz + (k + 1) * nl] = h
-            add(c_p, sen.gap_noise_m, field, op.gap_scale_m)
+            add(c_p, field)
     c_mat = np.vstack(rows)
     r_mat = np.diag(np.concatenate(sig) ** 2)
     typical = np.full(ns, 1e-3)  # positions and the guideway: mm

@@ -24,8 +24,7 @@ import dataclasses
 import numpy as np
 
 from ..config import ConfigError
-from ..envs.observation import observation_structure
-from ..envs.settings import EnvSettings, force_limits_N
+from ..envs.settings import EnvSettings
 from ..physics import core
 from ..physics.params import ModelConfig
 from .controllers import LQRController, LQRWeights, lqr_gain, preview_lqr_gain
@@ -117,21 +116,17 @@ class LQGController:
     preview = False
 
     def __init__(self, settings: EnvSettings, weights: LQGWeights) -> None:
-        want = "sensors_preview" if self.preview else "sensors"
-        if settings.observation != want:
-            raise ConfigError(f"controller {self.name}: needs observation={want!r} (the "
-                              "vehicle's sensors"
-                              + (" and the guideway preview" if self.preview else "")
-                              + f"), got {settings.observation!r}")
+        settings.sensors.require(f"controller {self.name}", full=False, measures=True,
+                                 preview=self.preview)
         lo, hi = settings.speed_kmh
         self.speeds = np.array(sorted({min(max(v, lo), hi) for v in weights.speeds_kmh}
                                       | {lo, hi}))
         self.designs = [LQGDesign(settings, float(v), weights, self.preview)
                         for v in self.speeds]
-        st = observation_structure(settings.observation)
-        self.speed_index = st["speed"].start
-        self.speed_scale = settings.env.observation.speed_scale_kmh
-        self.force_max = force_limits_N(settings.env)
+        sensors = settings.sensors
+        self.speed_index = sensors.fields["speed"].start
+        self.speed_scale = sensors.speed_scale
+        self.force_max = sensors.force_max
         self.prior: list[np.ndarray | None] = []
         self.which: np.ndarray = np.zeros(0, dtype=np.int64)
 

@@ -17,7 +17,6 @@ from typing import Any
 import numpy as np
 
 from ..config import ConfigError
-from ..envs.observation import observation_size
 from ..envs.settings import EnvSettings
 from .policy_format import (
     ACTIVATIONS,
@@ -158,7 +157,7 @@ class PolicyController:
             if vn is not None and getattr(vn, "norm_obs", True):
                 self.norm = (vn.obs_rms.mean, vn.obs_rms.var, vn.epsilon, vn.clip_obs)
         if settings is not None:
-            want = observation_size(settings.observation)
+            want = settings.sensors.size
             if n_obs != want:
                 raise ConfigError(f"policy: {run} expects {n_obs} observations, the "
                                   f"environment gives {want}")

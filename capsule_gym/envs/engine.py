@@ -18,17 +18,9 @@ from ..config import ConfigError
 from ..physics import core
 from ..physics.fleet import Fleet, make_slot, placeholder_slot
 from ..physics.model import check_speed
-from .observation import (
-    has_preview,
-    observation_size,
-    observation_structure,
-    preview_offsets_m,
-)
-from .settings import EnvSettings, force_limits_N, full_obs_scale
+from .sensors import CARBODY_IDX, point_acc_rows
+from .settings import EnvSettings, force_limits_N
 from .variation import VehicleDraw, apply_to_model
-
-CARBODY = (core.ZC, core.YC, core.RC, core.PC, core.WC)
-CARBODY_IDX = np.array(CARBODY)
 
 #: Termination reasons reported in ``info["termination_reason"]`` ("" while running).
 REASONS: tuple[str, ...] = (
@@ -54,23 +46,14 @@ class CapsuleBatch:
         self.settings = settings
         cfg = settings.model
         self.cfg = cfg
-        veh = cfg.vehicle
         self.interval = 1.0 / settings.control_hz
         self.steps_per_episode = settings.episode_steps
         self.active = settings.control == "active"
         self.tau = settings.env.actuator.tau_s if self.active else 0.0
         self.force_max = force_limits_N(settings.env)
-        # geometry for gaps, strokes and floor points (vectorised over the batch)
-        # accelerometer positions of the sensors observation (the actuator points)
-        self.xb = np.array([0.5 * veh.bogie_spacing_m, -0.5 * veh.bogie_spacing_m])
-        self.bs = veh.secondary_half_track_m
-        self.hc = veh.secondary_height_carbody_m
         pts = np.asarray(settings.env.reward.floor_points_m, dtype=float)
         # floor point acceleration = W @ (a_z, a_y, a_roll, a_pitch, a_yaw)
-        self.w_vert = np.stack([np.ones(len(pts)), np.zeros(len(pts)), pts[:, 1], -pts[:, 0],
-                                np.zeros(len(pts))], axis=1)
-        self.w_lat = np.stack([np.zeros(len(pts)), np.ones(len(pts)), -pts[:, 2],
-                               np.zeros(len(pts)), pts[:, 0]], axis=1)
+        self.w_vert, self.w_lat = point_acc_rows(pts)
         # mean over floor points of (w . a)^2 = sum over pairs k <= l of c_kl a_k a_l:
         # the core integrates the products a_k a_l, so the reward is a dot product
         self.msq_to_vert = self._pair_weights(self.w_vert)
@@ -79,11 +62,11 @@ class CapsuleBatch:
         self.gap_y = np.zeros((n, core.NPOS))
         self.stroke_v = np.zeros((n, 4))
         self.stroke_l = np.zeros((n, 2))
-        self.obs_inv_scale = 1.0 / full_obs_scale(settings.env)
-        self.structure = observation_structure(settings.observation)
-        self.preview = has_preview(settings.observation)
+        #: what the vehicle measures (fields, scales, noise, kinematics)
+        self.sensors = settings.sensors
+        self.structure = self.sensors.fields
         #: track offsets (m, from the vehicle centre, positive ahead) of the preview samples
-        self.preview_x = preview_offsets_m(veh)
+        self.preview_x = self.sensors.preview_x
         self._sensed = False
         self.iso = settings.env.reward.iso_weighting
         # C_max, fixed by the reward parameters: computed once, not every step
@@ -106,7 +89,7 @@ class CapsuleBatch:
         self._draw_arrays = {k: np.array([np.asarray(v, dtype=np.float64)] * n)
                              for k, v in self.nominal.as_dict().items()}
         self._draw_snapshot: dict[str, np.ndarray] | None = None
-        self._noise_groups = self._noise_layout()
+        self._noise_groups = self.sensors.noise_layout(self.varied)
         # a placeholder vehicle fills every slot until its first reset; the guideway arrays
         # are sized for the longest episode track (the top speed)
         slot, capacity = placeholder_slot(cfg, settings.speed_kmh, self.interval,
@@ -367,97 +350,16 @@ class CapsuleBatch:
             out.append(h00 * v0 + h10 * d0 + h01 * v1 + h11 * d1)
         return out[0], out[1]
 
-    # ------------------------------------------------------------------ observations
     def observation_size(self) -> int:
         """Length of this batch's observation vector."""
-        return observation_size(self.settings.observation)
-
-    def _noise_layout(self) -> list[tuple[str, int]]:
-        """The noisy sensor groups of this batch and their widths, in the order each
-        vehicle draws them: accelerometers, gaps, strokes (``sensors`` modes, when a noise
-        level or the variation is on), then the preview's vertical and lateral points
-        (preview modes, when the gap noise or the variation is on)."""
-        sen = self.settings.env.sensors
-        st = self.structure
-
-        def size(*keys: str) -> int:
-            return sum(st[k].stop - st[k].start for k in keys)
-
-        groups: list[tuple[str, int]] = []
-        if "accelerometer" in st and (self.varied or sen.accelerometer_noise_m_s2
-                                      or sen.gap_noise_m or sen.stroke_noise_m):
-            groups += [("accelerometer", size("accelerometer")),
-                       ("gaps", size("gap_vertical", "gap_lateral")),
-                       ("strokes", size("stroke"))]
-        if self.preview and (self.varied or sen.gap_noise_m):
-            groups += [("preview_vertical", size("preview_vertical")),
-                       ("preview_lateral", size("preview_lateral"))]
-        return groups
-
-    def _sensor_noise(self) -> dict[str, np.ndarray]:
-        """This step's standard normal draws of every noisy sensor group
-        (:meth:`_noise_layout`), (n, k) each: each vehicle draws from its own stream, once
-        per step. One call per vehicle gives the numbers one call per group gives (a
-        Generator fills an array from its stream in order)."""
-        groups = self._noise_groups
-        if not groups:
-            return {}
-        z = np.stack([r.standard_normal(sum(k for _, k in groups)) for r in self.rngs])
-        out, at = {}, 0
-        for name, k in groups:
-            out[name] = z[:, at:at + k]
-            at += k
-        return out
+        return self.sensors.size
 
     def observe(self) -> np.ndarray:
-        """Scaled, clipped float32 observations (n, obs_dim) of the current state."""
-        op = self.settings.env.observation
-        s = self.fleet.states
-        acc = self.rec_a[:, 0, :]
-        force = self.applied_forces() / self.force_max
-        st = self.structure
-        obs = np.empty((self.n, self.observation_size()))
-        noise = self._sensor_noise()
-        obs[:, st["speed"]] = (self.speed_kmh / op.speed_scale_kmh)[:, None]
-        obs[:, st["actuator_force"]] = force
-        if self.settings.observation in ("full", "full_preview"):
-            obs[:, st["q"]] = s[:, : core.NQ]
-            obs[:, st["dq"]] = s[:, core.NQ: 2 * core.NQ]
-            obs[:, st["carbody_acc"]] = acc[:, CARBODY_IDX]
-            scaled = slice(st["q"].start, st["carbody_acc"].stop)
-            obs[:, scaled] *= self.obs_inv_scale
-        else:
-            a5 = acc[:, CARBODY_IDX]
-            vert = []
-            for b in range(2):
-                for sg in (1.0, -1.0):
-                    vert.append(a5[:, 0] + sg * self.bs * a5[:, 2] - self.xb[b] * a5[:, 3])
-            lat = [a5[:, 1] + self.xb[b] * a5[:, 4] - self.hc * a5[:, 2] for b in range(2)]
-            accel = np.stack(vert + lat, axis=1)
-            z_gap, y_gap, sv, sl = self._gaps_and_strokes()
-            gaps = np.concatenate([z_gap, y_gap], axis=1)
-            strokes = np.concatenate([sv, sl], axis=1)
-            # each vehicle's noise level and bias: its draw, or the nominal sensors (no bias)
-            dv = self._draw_arrays
-            if "accelerometer" in noise:
-                accel += (dv["accelerometer_noise_m_s2"][:, None] * noise["accelerometer"]
-                          + dv["accelerometer_bias_m_s2"])
-                gaps += dv["gap_noise_m"][:, None] * noise["gaps"] + dv["gap_bias_m"]
-                strokes += (dv["stroke_noise_m"][:, None] * noise["strokes"]
-                            + dv["stroke_bias_m"])
-            obs[:, st["accelerometer"]] = accel / op.acc_scale_m_s2
-            nz = z_gap.shape[1]
-            obs[:, st["gap_vertical"]] = gaps[:, :nz] / op.gap_scale_m
-            obs[:, st["gap_lateral"]] = gaps[:, nz:] / op.gap_scale_m
-            obs[:, st["stroke"]] = strokes / op.stroke_scale_m
-        if self.preview:
-            zp, yp = self.guideway_preview()
-            if "preview_vertical" in noise:  # each vehicle's gap-sensor noise level
-                gn = self._draw_arrays["gap_noise_m"][:, None]
-                zp += gn * noise["preview_vertical"]
-                yp += gn * noise["preview_lateral"]
-            obs[:, st["preview_vertical"]] = zp / op.gap_scale_m
-            obs[:, st["preview_lateral"]] = yp / op.gap_scale_m
-        if not np.isfinite(obs).all():
-            obs = np.nan_to_num(obs, nan=0.0, posinf=op.clip, neginf=-op.clip)
-        return np.clip(obs, -op.clip, op.clip).astype(np.float32)
+        """Scaled, clipped float32 observations (n, obs_dim) of the current state
+        (:meth:`~capsule_gym.envs.sensors.Sensors.observe`)."""
+        return self.sensors.observe(
+            states=self.fleet.states, acc=self.rec_a[:, 0, :],
+            force=self.applied_forces() / self.force_max, speed_kmh=self.speed_kmh,
+            gaps_strokes=self._gaps_and_strokes, guideway=self.guideway_preview,
+            noise=self.sensors.draw_noise(self.rngs, self._noise_groups),
+            draws=self._draw_arrays)

@@ -92,7 +92,7 @@ class CapsuleEDSEnv(gym.Env[np.ndarray, np.ndarray]):
     ``configs/env.yaml``).
 
     The fields are published by name in ``env.unwrapped.observation_structure`` (field ->
-    slice, :func:`capsule_gym.envs.observation.observation_structure`); read them by name.
+    slice, :func:`capsule_gym.envs.sensors.observation_structure`); read them by name.
 
     ``"full"`` (42): the 15 displacements and 15 rates relative to equilibrium (order of
     Eq. 37), the 5 carbody accelerations (bounce, lateral, roll, pitch, yaw), the 6 applied

@@ -11,6 +11,7 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
+from functools import cached_property
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, Literal, TypedDict, cast
 
@@ -35,7 +36,7 @@ from ..physics.fleet import check_work
 from ..physics.guideway import IrregularitySpec, resolve_irregularity
 from ..physics.model import check_speed, step_plan
 from ..physics.params import MODEL_SECTIONS, ModelConfig, check_design, load_model_config
-from .observation import OBSERVATION_MODES
+from .sensors import OBSERVATION_MODES, ObservationParams, SensorParams, Sensors
 from .variation import VariationSpec, apply_to_model, resolve_variation
 
 #: the actuator lag's RK4 step must stay below this many time constants (RK4 is stable on
@@ -146,33 +147,6 @@ class LimitParams:
     def __post_init__(self) -> None:
         check_positive(self, "magnet_vertical_m", "magnet_lateral_m", "stroke_vertical_m",
                        "stroke_lateral_m")
-
-
-@dataclass(frozen=True)
-class ObservationParams:
-    clip: float
-    displacement_scale_m: float
-    rotation_scale_rad: float
-    velocity_scale_m_s: float
-    rotation_rate_scale_rad_s: float
-    acc_scale_m_s2: float
-    rotation_acc_scale_rad_s2: float
-    speed_scale_kmh: float
-    gap_scale_m: float
-    stroke_scale_m: float
-
-    def __post_init__(self) -> None:
-        check_positive(self, *[f for f in self.__dataclass_fields__])
-
-
-@dataclass(frozen=True)
-class SensorParams:
-    accelerometer_noise_m_s2: float
-    gap_noise_m: float
-    stroke_noise_m: float
-
-    def __post_init__(self) -> None:
-        check_nonnegative(self, "accelerometer_noise_m_s2", "gap_noise_m", "stroke_noise_m")
 
 
 @dataclass(frozen=True)
@@ -288,6 +262,13 @@ class EnvSettings:
     def episode_steps(self) -> int:
         return max(1, round(self.duration_s * self.control_hz))
 
+    @cached_property
+    def sensors(self) -> Sensors:
+        """What this env's vehicle measures (:class:`~capsule_gym.envs.sensors.Sensors`):
+        the observation mode as an object, on the nominal vehicle at the lowest speed."""
+        return Sensors(self.observation, self.model, self.env.observation, self.env.sensors,
+                       force_limits_N(self.env), self.control_hz, self.speed_kmh[0])
+
 
 #: the actuator channels (and the six secondary strokes) by axis: 4 vertical (front bogie
 #: left/right, rear bogie left/right), then 2 lateral (front, rear)
@@ -311,16 +292,6 @@ def force_limits_N(env: EnvParams) -> np.ndarray:
 def stroke_limits_m(env: EnvParams) -> np.ndarray:
     """Limit of the 6 secondary strokes (m), in the actuators' order."""
     return _by_axis(env.limits.stroke_vertical_m, env.limits.stroke_lateral_m)
-
-
-def full_obs_scale(env: EnvParams) -> np.ndarray:
-    """Scales of the first 35 "full" observations: 15 displacements, 15 rates, 5 carbody
-    accelerations (observation = value / scale)."""
-    op = env.observation
-    return np.array(
-        [op.displacement_scale_m] * 6 + [op.rotation_scale_rad] * 9
-        + [op.velocity_scale_m_s] * 6 + [op.rotation_rate_scale_rad_s] * 9
-        + [op.acc_scale_m_s2] * 2 + [op.rotation_acc_scale_rad_s2] * 3)
 
 
 def _float(value: object) -> float:

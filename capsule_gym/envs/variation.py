@@ -34,7 +34,7 @@ import numpy as np
 
 from ..config import ConfigError, config_dir, is_number, load_yaml
 from ..physics.params import ModelConfig
-from .observation import observation_structure
+from .sensors import observation_structure
 
 
 def _channels(*fields: str) -> int:

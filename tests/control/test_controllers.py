@@ -38,7 +38,7 @@ from capsule_gym.control.controllers import (
 )
 from capsule_gym.control.evaluate import run_episodes
 from capsule_gym.control.factory import make_controller
-from capsule_gym.envs.observation import observation_size, observation_structure
+from capsule_gym.envs.sensors import observation_size, observation_structure
 from capsule_gym.envs.settings import make_settings
 from capsule_gym.physics import core
 from capsule_gym.physics.linear import linearize

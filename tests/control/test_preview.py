@@ -17,7 +17,7 @@ from capsule_gym.control.controllers import (
 from capsule_gym.control.evaluate import run_episodes
 from capsule_gym.control.factory import make_controller
 from capsule_gym.envs.env import CapsuleEDSEnv
-from capsule_gym.envs.observation import PREVIEW_POINTS, observation_structure
+from capsule_gym.envs.sensors import PREVIEW_POINTS, observation_structure
 from capsule_gym.envs.settings import make_settings
 from capsule_gym.physics.layout import EXC_Y, EXC_Z
 from capsule_gym.physics.params import load_model_config

@@ -7,7 +7,7 @@ Expected values are written here from the definitions documented in ``configs/en
 and the env docstring, with the attachment-point kinematics of the documented geometry
 (``configs/vehicle.yaml``; a point at body coordinates (x, y, z) moves by
 dz = roll*y - pitch*x, dy = yaw*x - roll*z). Observations are read by name through
-:func:`capsule_gym.envs.observation.observation_structure`, never by raw index.
+:func:`capsule_gym.envs.sensors.observation_structure`, never by raw index.
 """
 
 from __future__ import annotations
@@ -29,7 +29,7 @@ from capsule_gym import ENV_ID
 from capsule_gym.comfort import weighting_sos
 from capsule_gym.config import ConfigError
 from capsule_gym.envs.env import CapsuleEDSEnv
-from capsule_gym.envs.observation import observation_structure
+from capsule_gym.envs.sensors import observation_structure
 from capsule_gym.envs.settings import load_env_params
 from capsule_gym.physics import core
 from capsule_gym.physics.layout import DOF_NAMES

@@ -143,7 +143,7 @@ def test_layout_names_every_module_and_nothing_else() -> None:
 
 def test_env_docstring_carries_the_published_observation_tables() -> None:
     from capsule_gym.envs.env import CapsuleEDSEnv
-    from capsule_gym.envs.observation import (
+    from capsule_gym.envs.sensors import (
         OBSERVATION_MODES,
         observation_size,
         observation_table,

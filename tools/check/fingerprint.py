@@ -33,7 +33,7 @@ import numpy as np
 
 import capsule_gym  # noqa: F401  (registers the env ids)
 from capsule_gym import ENV_ID
-from capsule_gym.envs.observation import OBSERVATION_MODES
+from capsule_gym.envs.sensors import OBSERVATION_MODES
 
 DESIGNS = ("A", "B", "C")
 STEPS = 60          # control steps per fingerprinted episode

@@ -64,6 +64,7 @@ CORE = "capsule_gym/physics/core.py"
 MODEL = "capsule_gym/physics/model.py"
 COMFORT = "capsule_gym/comfort.py"
 ENGINE = "capsule_gym/envs/engine.py"
+SENSORS = "capsule_gym/envs/sensors.py"
 ENVPY = "capsule_gym/envs/env.py"
 CTRL = "capsule_gym/control/controllers.py"
 EVAL = "capsule_gym/control/evaluate.py"
@@ -205,10 +206,10 @@ MUTANTS: tuple[Mutant, ...] = (
            "+ rew.lateral_weight * rew.comfort_of(ms_l))",
            "+ 0.0 * rew.comfort_of(ms_l))",
            "comfort reward drops the lateral term", (T_ENVX,)),
-    Mutant("env-floor-point-roll", ENGINE,
-           "self.w_lat = np.stack([np.zeros(len(pts)), np.ones(len(pts)), -pts[:, 2],",
-           "self.w_lat = np.stack([np.zeros(len(pts)), np.ones(len(pts)), pts[:, 2],",
-           "floor point lateral acceleration with the wrong roll arm sign", (T_ENVX,)),
+    Mutant("env-floor-point-roll", SENSORS,
+           "lat = np.stack([np.zeros(k), np.ones(k), -pts[:, 2], np.zeros(k), pts[:, 0]], axis=1)",
+           "lat = np.stack([np.zeros(k), np.ones(k), pts[:, 2], np.zeros(k), pts[:, 0]], axis=1)",
+           "carbody point lateral acceleration with the wrong roll arm sign", (T_ENVX,)),
     Mutant("env-offset-missing", ENGINE, "offset = np.ones(self.n)",
            "offset = np.zeros(self.n)", "offset formulation without its offset 1",
            (T_ENVX,)),
@@ -240,11 +241,12 @@ MUTANTS: tuple[Mutant, ...] = (
            "(np.abs(y_gap).max(axis=1) > lim.magnet_lateral_m, 2)",
            "(np.abs(y_gap).max(axis=1) > lim.magnet_vertical_m, 2)",
            "lateral gap checked against the vertical limit", (T_ENVX,)),
-    Mutant("env-accelerometer-pitch", ENGINE,
-           "vert.append(a5[:, 0] + sg * self.bs * a5[:, 2] - self.xb[b] * a5[:, 3])",
-           "vert.append(a5[:, 0] + sg * self.bs * a5[:, 2] + self.xb[b] * a5[:, 3])",
-           "accelerometer pitch sign in sensors mode", (T_CTRLX, T_ENVX, T_CTRL)),
-    Mutant("env-accelerometer-noise", ENGINE,
+    Mutant("env-accelerometer-pitch", SENSORS,
+           "vert = np.stack([np.ones(k), np.zeros(k), pts[:, 1], -pts[:, 0], np.zeros(k)], axis=1)",
+           "vert = np.stack([np.ones(k), np.zeros(k), pts[:, 1], pts[:, 0], np.zeros(k)], axis=1)",
+           "pitch sign of a carbody point's vertical acceleration (accelerometers, floor points)",
+           (T_CTRLX, T_ENVX, T_CTRL)),
+    Mutant("env-accelerometer-noise", SENSORS,
            'accel += (dv["accelerometer_noise_m_s2"][:, None]',
            'accel += (0.5 * dv["accelerometer_noise_m_s2"][:, None]',
            "accelerometer noise half its configured sigma", (T_ENVX,)),

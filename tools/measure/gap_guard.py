@@ -34,8 +34,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from magnet_gap_limit import bogie_side_gaps  # noqa: E402
 
 from capsule_gym.control.evaluate import run_episodes  # noqa: E402
-from capsule_gym.envs.observation import observation_structure  # noqa: E402
-from capsule_gym.envs.settings import EnvSettings, force_limits_N, make_settings  # noqa: E402
+from capsule_gym.envs.settings import EnvSettings, make_settings  # noqa: E402
 from capsule_gym.envs.variation import variation_seeds  # noqa: E402
 from capsule_gym.io import write_atomic  # noqa: E402
 from capsule_gym.studies.benchmark import _controller, shipped_policy_dir  # noqa: E402
@@ -50,11 +49,12 @@ GUIDEWAYS = ("german-low", "paper")
 def gap_guard(gain: float, threshold: float, settings: EnvSettings) -> Any:
     """The guard's normalised actions from a ``sensors`` observation batch (module docstring);
     it keeps the last gaps to difference them (one instance per episode batch)."""
-    f = observation_structure(settings.observation)
-    scale = settings.env.observation.gap_scale_m
+    sensors = settings.sensors
+    f = sensors.fields
+    scale = sensors.gap_scale
     lim = settings.env.limits
-    force_max = force_limits_N(settings.env)
-    dt = 1.0 / settings.control_hz
+    force_max = sensors.force_max
+    dt = sensors.dt
     prev: dict[str, np.ndarray] = {}
 
     def act(obs: np.ndarray) -> np.ndarray:
@@ -78,10 +78,11 @@ def run(controller: str, design: str, irregularity: str, gain: float, threshold:
     kw0 = {"design": design, "speed_kmh": 600.0, "irregularity": irregularity,
            "variation": "realistic"}
     ctl, kw = _controller(controller, design, kw0, shipped_policy_dir())
-    if not str(kw.get("observation", "")).startswith("sensors"):
+    settings = make_settings(**kw)
+    if not settings.sensors.measures or settings.sensors.is_full:
         raise SystemExit(f"--controller: {controller} reads {kw.get('observation')!r}; "
                          "allowed: a controller on the sensors")
-    guard = gap_guard(gain, threshold, make_settings(**kw)) if gain else None
+    guard = gap_guard(gain, threshold, settings) if gain else None
 
     def act(obs: np.ndarray) -> np.ndarray:
         a = np.asarray(ctl.act(obs), dtype=np.float64)

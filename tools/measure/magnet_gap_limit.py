@@ -25,7 +25,7 @@ from typing import Any
 import numpy as np
 
 from capsule_gym.control.evaluate import run_episodes
-from capsule_gym.envs.observation import observation_structure
+from capsule_gym.envs.sensors import observation_structure
 from capsule_gym.envs.settings import force_limits_N, make_settings
 from capsule_gym.envs.variation import variation_seeds
 from capsule_gym.io import write_atomic
@@ -60,7 +60,7 @@ def bogie_side_gaps(gap_z: np.ndarray, gap_y: np.ndarray) -> tuple[np.ndarray, n
 def bogie_damper(gain: float, settings: Any) -> Any:
     """The act function of the gap-rate damper (sensors observation)."""
     fields = observation_structure("sensors")
-    gap_scale = settings.env.observation.gap_scale_m
+    gap_scale = settings.sensors.gap_scale
     force_max = force_limits_N(settings.env)
     dt = 1.0 / settings.control_hz
     prev: dict[str, np.ndarray] = {}

@@ -4,7 +4,7 @@ README's generated blocks (its observation-mode and command tables).
 ``docs/cli.md`` is the command line's own help (``capsule-gym <command> --help`` of the
 argument parser, :func:`capsule_gym.cli.build_parser`) at a fixed width; ``docs/observation.md``
 is the observation vector of each mode, from the published observation structure
-(:mod:`capsule_gym.envs.observation`). Tests regenerate them and compare
+(:mod:`capsule_gym.envs.sensors`). Tests regenerate them and compare
 (tests/repo/test_docs_generated.py), so a change of an option or a field that is not written
 here fails the suite. Run from the repository root::
 
@@ -63,12 +63,12 @@ def observation_page() -> str:
     """``docs/observation.md``: per observation mode, each field's index range, size, unit
     and scale, and its elements' names."""
     from capsule_gym import ENV_ID
-    from capsule_gym.envs import observation as ob
+    from capsule_gym.envs import sensors as ob
 
-    lines = [HEADER.format(source="capsule_gym/envs/observation.py"),
+    lines = [HEADER.format(source="capsule_gym/envs/sensors.py"),
              f"# Observations of {ENV_ID}", "",
              f"`gym.make(\"{ENV_ID}\", observation=MODE)`; read fields by name with "
-             "`capsule_gym.envs.observation.observation_structure(MODE)[field]` (a slice), "
+             "`capsule_gym.envs.sensors.observation_structure(MODE)[field]` (a slice), "
              "never by index. Every value is divided by the scale named in its unit "
              "(`env.observation` in `configs/env.yaml`).", ""]
     for mode in ob.OBSERVATION_MODES:
@@ -99,7 +99,7 @@ def _commands_block() -> str:
 
 def _observation_block() -> str:
     """The README's observation table: each mode's size and fields (name and length)."""
-    from capsule_gym.envs import observation as ob
+    from capsule_gym.envs import sensors as ob
 
     rows = ["| mode | size | fields (length) |", "|---|---|---|"]
     for mode in ob.OBSERVATION_MODES:
