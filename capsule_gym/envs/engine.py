@@ -18,17 +18,10 @@ from ..config import ConfigError
 from ..physics import core
 from ..physics.fleet import Fleet, make_slot, placeholder_slot
 from ..physics.model import check_speed
-from .sensors import CARBODY_IDX, point_acc_rows
+from .sensors import CARBODY_IDX
 from .settings import EnvSettings, force_limits_N
+from .task import Task
 from .variation import VehicleDraw, apply_to_model
-
-#: Termination reasons reported in ``info["termination_reason"]`` ("" while running).
-REASONS: tuple[str, ...] = (
-    "", "magnet_gap_vertical", "magnet_gap_lateral", "secondary_stroke_vertical",
-    "secondary_stroke_lateral", "non_finite_state",
-)
-
-_REASONS_ARR = np.array(REASONS, dtype=object)
 
 
 class CapsuleBatch:
@@ -51,13 +44,9 @@ class CapsuleBatch:
         self.active = settings.control == "active"
         self.tau = settings.env.actuator.tau_s if self.active else 0.0
         self.force_max = force_limits_N(settings.env)
-        pts = np.asarray(settings.env.reward.floor_points_m, dtype=float)
-        # floor point acceleration = W @ (a_z, a_y, a_roll, a_pitch, a_yaw)
-        self.w_vert, self.w_lat = point_acc_rows(pts)
-        # mean over floor points of (w . a)^2 = sum over pairs k <= l of c_kl a_k a_l:
-        # the core integrates the products a_k a_l, so the reward is a dot product
-        self.msq_to_vert = self._pair_weights(self.w_vert)
-        self.msq_to_lat = self._pair_weights(self.w_lat)
+        #: the reward, limits and termination (:mod:`.task`)
+        self.task = Task(n, settings.env.reward, settings.env.limits, settings.control_hz,
+                         self.steps_per_episode, self.force_max)
         self.gap_z = np.zeros((n, 2 * core.NPOS))
         self.gap_y = np.zeros((n, core.NPOS))
         self.stroke_v = np.zeros((n, 4))
@@ -68,14 +57,6 @@ class CapsuleBatch:
         #: track offsets (m, from the vehicle centre, positive ahead) of the preview samples
         self.preview_x = self.sensors.preview_x
         self._sensed = False
-        self.iso = settings.env.reward.iso_weighting
-        # C_max, fixed by the reward parameters: computed once, not every step
-        self.cost_bound = settings.env.reward.cost_bound
-        if self.iso:
-            from ..comfort import StreamingWeighting
-
-            self.wk = StreamingWeighting("Wk", settings.control_hz, n * len(pts))
-            self.wd = StreamingWeighting("Wd", settings.control_hz, n * len(pts))
         self.rngs: list[np.random.Generator] = [seeding.np_random(None)[0] for _ in range(n)]
         # vehicle variation: each vehicle's draw (the nominal one until its first reset)
         self.variation = settings.variation
@@ -101,16 +82,8 @@ class CapsuleBatch:
         self.step_count = np.zeros(n, dtype=np.int64)
         self.rec_s = np.zeros((n, 1, core.NS))
         self.rec_a = np.zeros((n, 1, core.NQ))
-        self.msq_prev = np.zeros((n, core.NMSQ))
         self.clipped = np.zeros(n, dtype=np.int64)
         self.needs_reset = np.ones(n, dtype=bool)
-
-    @staticmethod
-    def _pair_weights(w: np.ndarray) -> np.ndarray:
-        out = np.zeros(core.NMSQ)
-        for m, (k, j) in enumerate(core.MSQ_PAIRS):
-            out[m] = np.mean(w[:, k] * w[:, j]) * (1.0 if k == j else 2.0)
-        return out
 
     # ------------------------------------------------------------------ episodes
     def seed(self, i: int, seed: int | None) -> None:
@@ -166,15 +139,10 @@ class CapsuleBatch:
         self.speed_kmh[i] = speed
         self.step_count[i] = 0
         self.rec_s[i] = 0.0
-        self.msq_prev[i] = 0.0
+        self.task.reset(i)
         self.clipped[i] = 0
         self.needs_reset[i] = False
         self._sensed = False
-        if self.iso:
-            k = len(self.settings.env.reward.floor_points_m)
-            idx = np.arange(i * k, (i + 1) * k)
-            self.wk.reset(idx)
-            self.wd.reset(idx)
 
     def variation_info(self) -> dict[str, np.ndarray]:
         """Every vehicle's draw (:meth:`~.variation.VehicleDraw.as_dict`), batched: each key
@@ -216,95 +184,23 @@ class CapsuleBatch:
         return self.gap_z, self.gap_y, self.stroke_v, self.stroke_l
 
     def evaluate(self) -> dict[str, Any]:
-        """Reward, termination and info for the state after a step (or at reset).
-
-        Per step, cost = w_v c(ms_v) + w_l c(ms_l) + w_f mean(min((F / F_max)^2, 1))
-        + w_s stroke_cost(max_i (s_i / l_i)^2) over the six strokes
-        + w_g stroke_cost(max_j (g_j / L_j)^2) over the magnet gap deviations (vertical and
-        lateral, over their limits), with the comfort cost c(ms) = phi(min(ms, a_max^2) / a_ref^2)
-        (:meth:`~capsule_gym.envs.settings.RewardParams.comfort_of`,
-        :meth:`~capsule_gym.envs.settings.RewardParams.stroke_cost`). Every term is at least 0
-        and at most its bound, so
-        0 <= cost <= C_max = (w_v + w_l) c(a_max^2) + w_f + w_s + w_g
-        (:attr:`~capsule_gym.envs.settings.RewardParams.cost_bound`). The reward is
-        normalised by C_max: the ``offset`` formulation returns 1 - cost / C_max (in
-        [0, 1]) and nothing on termination; the ``penalty`` formulation returns
-        -cost / C_max, and -(steps left) on termination.
-        Either way ending early never pays (proof in the env docstring, "Rewards").
-        """
-        st = self.settings.env
-        rew = st.reward
-        lim = st.limits
-        dmsq = self.fleet.msq - self.msq_prev
-        self.msq_prev = self.fleet.msq.copy()
-        acc5 = self.rec_a[:, 0, CARBODY_IDX]
-        if self.iso:
-            av = (acc5[:, None, :] * self.w_vert[None]).sum(axis=2).reshape(-1)
-            al = (acc5[:, None, :] * self.w_lat[None]).sum(axis=2).reshape(-1)
-            ms_v = (self.wk(av) ** 2).reshape(self.n, -1).mean(axis=1)
-            ms_l = (self.wd(al) ** 2).reshape(self.n, -1).mean(axis=1)
-        else:
-            # row-wise sums, not BLAS: a vehicle's reward must not depend on the batch size
-            ms_v = (dmsq * self.msq_to_vert).sum(axis=1) / self.interval
-            ms_l = (dmsq * self.msq_to_lat).sum(axis=1) / self.interval
-        # a NaN mean square (an overflowing interval, rolled back below) costs nothing here
-        # (nan_to_num only when one is not finite: the same values, a tenth of the time)
-        if not (np.isfinite(ms_v).all() and np.isfinite(ms_l).all()):
-            ms_v = np.nan_to_num(ms_v, nan=0.0, posinf=0.0)
-            ms_l = np.nan_to_num(ms_l, nan=0.0, posinf=0.0)
-        comfort = -(rew.vertical_weight * rew.comfort_of(ms_v)
-                    + rew.lateral_weight * rew.comfort_of(ms_l))
+        """Reward, termination and info for the state after a step (or at reset): the
+        task's (:meth:`~capsule_gym.envs.task.Task.evaluate`, the formula in
+        :mod:`capsule_gym.envs.task`) and the episode's running records."""
         applied = self.applied_forces()
-        force_pen = -rew.force_weight / core.NU * np.minimum(
-            np.square(applied / self.force_max), 1.0).sum(1)
         z_gap, y_gap, sv, sl = self._gaps_and_strokes()
-        # the largest of the six strokes: one stroke near its limit ends the episode
-        stroke_pen = -rew.stroke_weight * rew.stroke_cost(np.maximum(
-            np.square(sv / lim.stroke_vertical_m).max(1),
-            np.square(sl / lim.stroke_lateral_m).max(1)))
-        # the same cost on the largest magnet gap deviation: the levitation's own limit
-        gap_pen = -rew.gap_weight * rew.stroke_cost(np.maximum(
-            np.square(z_gap / lim.magnet_vertical_m).max(1),
-            np.square(y_gap / lim.magnet_lateral_m).max(1)))
-        reason = np.zeros(self.n, dtype=np.int64)
-        checks = [
-            (np.abs(z_gap).max(axis=1) > lim.magnet_vertical_m, 1),
-            (np.abs(y_gap).max(axis=1) > lim.magnet_lateral_m, 2),
-            (np.abs(sv).max(axis=1) > lim.stroke_vertical_m, 3),
-            (np.abs(sl).max(axis=1) > lim.stroke_lateral_m, 4),
-            (self.fleet.status != 0, 5),
-        ]
-        for hit, code in reversed(checks):  # the first listed reason wins
-            reason[hit] = code
-        terminated = reason != 0
-        # the NaN that ended a run never reaches a reward: its interval was rolled back
-        comfort[terminated & (self.fleet.status != 0)] = 0.0
-        # normalised by C_max: every per-step reward in [0, 1] (offset) or [-1, 0] (penalty)
-        bound = self.cost_bound
-        comfort /= bound
-        force_pen /= bound
-        stroke_pen /= bound
-        gap_pen /= bound
-        left = np.maximum(self.steps_per_episode - self.step_count, 0)
-        if rew.formulation == "offset":
-            offset = np.ones(self.n)
-            term_pen = np.zeros(self.n)
-        else:
-            offset = np.zeros(self.n)
-            term_pen = np.where(terminated, -1.0 * left, 0.0)
-        truncated = ~terminated & (self.step_count >= self.steps_per_episode)
-        reward = offset + comfort + force_pen + stroke_pen + gap_pen + term_pen
+        out = self.task.evaluate(msq=self.fleet.msq, acc5=self.rec_a[:, 0, CARBODY_IDX],
+                                 applied=applied, gaps_strokes=(z_gap, y_gap, sv, sl),
+                                 status=self.fleet.status, step_count=self.step_count)
         t = np.maximum(self.fleet.times, 1e-12)
         return {
-            "reward": reward, "terminated": terminated, "truncated": truncated,
-            "reward_terms": {"offset": offset, "comfort": comfort, "force_penalty": force_pen,
-                             "stroke_penalty": stroke_pen, "gap_penalty": gap_pen,
-                             "termination_penalty": term_pen},
+            "reward": out["reward"], "terminated": out["terminated"],
+            "truncated": out["truncated"], "reward_terms": out["reward_terms"],
             "rms_acc_vertical": np.sqrt(self.fleet.msq[:, core.MSQ_VV] / t),
             "rms_acc_lateral": np.sqrt(self.fleet.msq[:, core.MSQ_LL] / t),
             "actuator_force_N": applied,
             "action_clipped": self.clipped.copy(),
-            "termination_reason": _REASONS_ARR[reason],
+            "termination_reason": out["termination_reason"],
             "speed_kmh": self.speed_kmh.copy(),
             "time_s": self.fleet.times.copy(),
             "carbody_acc_m_s2": self.rec_a[:, 0, [core.ZC, core.YC]],

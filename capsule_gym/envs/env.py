@@ -152,35 +152,15 @@ class CapsuleEDSEnv(gym.Env[np.ndarray, np.ndarray]):
 
     ## Rewards
 
-    Per step, a cost in [0, C_max] (``env.reward`` in ``configs/env.yaml``; each term,
-    divided by C_max, in ``info["reward_terms"]``):
+    Per step ``reward = 1 - cost / C_max`` in [0, 1] (the default ``offset`` formulation),
+    the cost a weighted sum of ride comfort (the mean square floor accelerations, vertical
+    and lateral), actuator force, secondary stroke and magnet gap terms; each term, divided
+    by C_max, in ``info["reward_terms"]``. The formula, its parameters (``env.reward`` in
+    ``configs/env.yaml``) and its bound C_max are stated once, in :mod:`capsule_gym.envs.task`.
 
-    * ``comfort``: ``w_v c(ms_v) + w_l c(ms_l)``, ms the mean square carbody vertical /
-      lateral acceleration over the control interval (m^2/s^4), averaged over
-      ``floor_points_m`` (integrated in the RK4 loop; with ``iso_weighting``, ISO 2631 Wk /
-      Wd weighted), ``c(ms) = x`` for ``x = min(ms, a_max^2) / a_ref^2 <= 1`` and
-      ``1 + ln x`` above (``comfort_form: mean_square``, the default: episode sums rank like
-      the RMS below the knee a_ref; ``log``, ``log(1 + x)``, is CapsuleEDS-v0's; ``rms`` and
-      ``quadratic`` are the alternatives), a_ref = ``acc_scale_m_s2``,
-      a_max = ``acc_max_m_s2``;
-    * ``force_penalty``: ``w_f mean(min((F / F_max)^2, 1))`` of the applied forces (w_f = 0
-      by default);
-    * ``stroke_penalty``: ``w_s min((max(r - d, 0) / (1 - d))^2, 1)``, r the largest of the
-      six secondary strokes over its limit, d = ``stroke_free_fraction`` (0.5 by default; 0:
-      ``w_s min(r^2, 1)``, CapsuleEDS-v0's);
-    * ``gap_penalty``: the same form with weight w_g = ``gap_weight`` on r the largest
-      magnet gap deviation over its limit (0 by default: the gaps cost nothing until one
-      ends the episode).
-
-    0 <= cost <= C_max = (w_v + w_l) c(a_max^2) + w_f + w_s + w_g
-    (``RewardParams.cost_bound``).
-    ``formulation: offset`` (default): ``reward = 1 - cost / C_max``, in [0, 1], nothing
-    extra on termination. ``formulation: penalty``: ``reward = -cost / C_max``, in [-1, 0],
-    and ``-(steps left)`` on termination.
-
-    **Contract: ending early never pays.** With either formulation, no policy scores more
-    (discounted or not) by ending an episode than by carrying on at the worst possible cost
-    (proof: ``docs/env.md``; ``tests/envs/test_task.py`` checks it). Per-step rewards of the
+    **Contract: ending early never pays.** No policy scores more (discounted or not) by
+    ending an episode than by carrying on at the worst possible cost (proof:
+    ``docs/env.md``; ``tests/envs/test_task.py`` checks it). Per-step rewards of the
     reference controllers are in ``docs/experiments.md``.
 
     ``info["rms_acc_vertical"]`` and ``info["rms_acc_lateral"]`` hold the episode's running

@@ -24,7 +24,6 @@ from ..config import (
     ConfigError,
     check_nonnegative,
     check_positive,
-    check_range,
     check_sections,
     config_dir,
     from_dict,
@@ -37,6 +36,7 @@ from ..physics.guideway import IrregularitySpec, resolve_irregularity
 from ..physics.model import check_speed, step_plan
 from ..physics.params import MODEL_SECTIONS, ModelConfig, check_design, load_model_config
 from .sensors import OBSERVATION_MODES, ObservationParams, SensorParams, Sensors
+from .task import LimitParams, RewardParams
 from .variation import VariationSpec, apply_to_model, resolve_variation
 
 #: the actuator lag's RK4 step must stay below this many time constants (RK4 is stable on
@@ -60,95 +60,6 @@ class ActuatorParams:
         return 0.0 if self.bandwidth_hz == 0 else 1.0 / (2.0 * math.pi * self.bandwidth_hz)
 
 
-#: comfort forms of the reward (``env.reward.comfort_form``) and its formulations
-COMFORT_FORMS: tuple[str, ...] = ("log", "rms", "quadratic", "mean_square")
-REWARD_FORMULATIONS: tuple[str, ...] = ("offset", "penalty")
-
-
-@dataclass(frozen=True)
-class RewardParams:
-    """The reward of ``configs/env.yaml`` (section ``reward``; formula in the env docstring)."""
-
-    comfort_form: str
-    acc_scale_m_s2: float
-    acc_max_m_s2: float
-    vertical_weight: float
-    lateral_weight: float
-    iso_weighting: bool
-    floor_points_m: tuple[tuple[float, float, float], ...]
-    force_weight: float
-    stroke_weight: float
-    stroke_free_fraction: float
-    formulation: str
-    #: w_g: weight of the magnet-gap cost (the stroke cost's form on the largest magnet gap
-    #: deviation over its limit); 0: the reward ignores the gaps until one ends the episode
-    gap_weight: float
-
-    def __post_init__(self) -> None:
-        check_positive(self, "acc_scale_m_s2", "acc_max_m_s2")
-        check_nonnegative(self, "vertical_weight", "lateral_weight", "force_weight",
-                          "stroke_weight", "gap_weight")
-        check_range(self, "stroke_free_fraction", 0.0, 1.0, hi_open=True)
-        if self.comfort_form not in COMFORT_FORMS:
-            raise ConfigError(f"comfort_form: {self.comfort_form!r} is not allowed; allowed "
-                              "values: " + ", ".join(COMFORT_FORMS))
-        if self.formulation not in REWARD_FORMULATIONS:
-            raise ConfigError(f"formulation: {self.formulation!r} is not allowed; allowed "
-                              "values: " + ", ".join(REWARD_FORMULATIONS))
-        if not self.floor_points_m:
-            raise ConfigError("floor_points_m: needs at least one (x, y, z) point")
-
-    def comfort_of(self, ms: np.ndarray) -> np.ndarray:
-        """Comfort cost of one axis from its mean square acceleration ``ms`` (m^2/s^4):
-        phi(x) of x = min(ms, a_max^2) / a_ref^2, phi = log1p (``log``), sqrt (``rms``),
-        the identity (``quadratic``) or, for ``mean_square``, x up to the knee x = 1 and
-        1 + ln x above it (continuous with its slope: linear in ms, so that an episode's sum
-        ranks like its mean square, for every interval below a_ref)."""
-        x = np.asarray(ms, dtype=np.float64) / self.acc_scale_m_s2 ** 2
-        cap = (self.acc_max_m_s2 / self.acc_scale_m_s2) ** 2
-        x = np.minimum(np.maximum(x, 0.0), cap)
-        if self.comfort_form == "log":
-            return np.log1p(x)
-        if self.comfort_form == "mean_square":
-            return np.where(x <= 1.0, x, 1.0 + np.log(np.maximum(x, 1.0)))
-        return np.sqrt(x) if self.comfort_form == "rms" else x
-
-    def stroke_cost(self, ratio_sq: np.ndarray) -> np.ndarray:
-        """Stroke cost in [0, 1] (before ``stroke_weight``) of ``ratio_sq``, the square of
-        the largest stroke over its limit: ``min(ratio_sq, 1)``, or with a free fraction
-        d = ``stroke_free_fraction`` > 0, ``min(max(r - d, 0)^2 / (1 - d)^2, 1)``, r the
-        ratio: strokes up to d of their limit cost nothing."""
-        if self.stroke_free_fraction == 0.0:
-            return np.minimum(ratio_sq, 1.0)
-        d = self.stroke_free_fraction
-        r = np.sqrt(np.maximum(ratio_sq, 0.0))
-        return np.minimum(np.square(np.maximum(r - d, 0.0) / (1.0 - d)), 1.0)
-
-    @property
-    def comfort_cap(self) -> float:
-        """Largest comfort cost of one axis (at ``acc_max_m_s2``)."""
-        return float(self.comfort_of(np.array(self.acc_max_m_s2 ** 2)))
-
-    @property
-    def cost_bound(self) -> float:
-        """C_max: the largest per-step cost (comfort of both axes at the cap, full force,
-        strokes and magnet gaps at their limits)."""
-        return ((self.vertical_weight + self.lateral_weight) * self.comfort_cap
-                + self.force_weight + self.stroke_weight + self.gap_weight)
-
-
-@dataclass(frozen=True)
-class LimitParams:
-    magnet_vertical_m: float
-    magnet_lateral_m: float
-    stroke_vertical_m: float
-    stroke_lateral_m: float
-
-    def __post_init__(self) -> None:
-        check_positive(self, "magnet_vertical_m", "magnet_lateral_m", "stroke_vertical_m",
-                       "stroke_lateral_m")
-
-
 @dataclass(frozen=True)
 class EnvParams:
     """Everything about the environment that is not the capsule's physics."""
@@ -165,32 +76,6 @@ def load_env_params(overrides: Mapping[str, Any] | None = None) -> EnvParams:
     data = load_yaml(config_dir() / "env.yaml")
     data.pop("arguments", None)
     return from_dict(EnvParams, merge(data, overrides), "env")
-
-
-def reward_preset(name: str) -> dict[str, Any]:
-    """The reward fields of preset ``name`` of ``configs/reward_presets.yaml``, to pass as
-    ``config={"env": {"reward": reward_preset(name)}}`` (e.g. ``ranking``).
-
-    Parameters
-    ----------
-    name : str
-        A preset of ``configs/reward_presets.yaml`` (``v0``, ``ranking``).
-
-    Returns
-    -------
-    dict
-        The fields that replace ``configs/env.yaml``'s reward (empty: its own).
-
-    Raises
-    ------
-    ConfigError
-        If ``name`` is not a preset (one line naming the allowed values).
-    """
-    presets = load_yaml(config_dir() / "reward_presets.yaml")
-    if not isinstance(name, str) or name not in presets:
-        raise ConfigError(f"reward preset: {name!r} is not allowed; allowed values: "
-                          + ", ".join(presets))
-    return dict(presets[name])
 
 
 #: the env's arguments, in the order of its signature (``render_mode`` aside)

@@ -211,16 +211,9 @@ class CapsuleEDSVectorEnv(VectorEnv):
         """The batch's info at reset for the vehicles ``rows`` (just reset), leaving the
         running state (mean-square baseline, ISO filters) of the other vehicles untouched."""
         b = self.batch
-        msq_prev = b.msq_prev.copy()
-        filters = [w.zi.copy() for w in (b.wk, b.wd)] if b.iso else []
+        running = b.task.running_state()
         info = b.evaluate()
-        keep = ~rows
-        b.msq_prev[keep] = msq_prev[keep]
-        if b.iso:
-            k = len(b.settings.env.reward.floor_points_m)
-            chan = np.repeat(keep, k)
-            for w, zi in zip((b.wk, b.wd), filters, strict=True):
-                w.zi[:, chan, :] = zi[:, chan, :]
+        b.task.restore(running, ~rows)
         info["reward_terms"] = {k: np.zeros(b.n) for k in info["reward_terms"]}
         return info
 

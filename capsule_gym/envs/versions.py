@@ -16,7 +16,7 @@ from typing import Any
 from .. import OLD_ENV_IDS
 from ..config import ConfigError, load_yaml
 from .env import CapsuleEDSEnv
-from .settings import reward_preset
+from .task import reward_preset
 from .vector_env import CapsuleEDSVectorEnv
 
 

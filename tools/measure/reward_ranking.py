@@ -31,7 +31,8 @@ import numpy as np  # noqa: E402
 from scipy.stats import kendalltau  # noqa: E402
 
 from capsule_gym.control.factory import controller_with_env  # noqa: E402
-from capsule_gym.envs.settings import load_env_params, reward_preset  # noqa: E402
+from capsule_gym.envs.settings import load_env_params  # noqa: E402
+from capsule_gym.envs.task import reward_preset  # noqa: E402
 from capsule_gym.envs.vector_env import CapsuleEDSVectorEnv  # noqa: E402
 from capsule_gym.io import write_atomic  # noqa: E402
 from capsule_gym.studies.benchmark import HELD_OUT_SEED0, SCENARIOS  # noqa: E402
@@ -92,8 +93,8 @@ def record(name: str, design: str, irregularity: str, seeds: list[int],
         obs, reward, te, tr, info = venv.step(np.asarray(act, dtype=np.float32))
         d = eng.fleet.msq - before
         nan = np.full(n, np.nan)
-        rows["ms_v"].append(np.where(alive, (d * eng.msq_to_vert).sum(1) / eng.interval, nan))
-        rows["ms_l"].append(np.where(alive, (d * eng.msq_to_lat).sum(1) / eng.interval, nan))
+        rows["ms_v"].append(np.where(alive, (d * eng.task.msq_to_vert).sum(1) / eng.interval, nan))
+        rows["ms_l"].append(np.where(alive, (d * eng.task.msq_to_lat).sum(1) / eng.interval, nan))
         # the terms before their weights (the engine's evaluate()): the mean over the
         # actuators of min((F / F_max)^2, 1), the largest (stroke / limit)^2 and the
         # largest (magnet gap / limit)^2 (the engine's gaps of the state just evaluated)
