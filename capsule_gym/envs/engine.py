@@ -223,28 +223,13 @@ class CapsuleBatch:
         """Vertical profile and lateral alignment (m), (n, PREVIEW_POINTS) each, at the
         track offsets :attr:`preview_x` from the vehicle centre (rearmost rear magnet to
         the leading front magnet): the input the front bogie's magnets have passed over
-        and measured, which the rear bogie meets next. The same cubic Hermite
-        interpolation of the profile samples as the physics core's excitation."""
+        and measured, which the rear bogie meets next. The physics core's own guideway
+        interpolation (:func:`~capsule_gym.physics.core.profile_at`)."""
         f = self.fleet
-        p = f.params
-        dx = p[:, core.P_DX][:, None]
-        n_samp = f.prof.shape[2]
-        u = ((p[:, core.P_V] * f.times)[:, None] + self.preview_x[None, :]
-             - p[:, core.P_X0][:, None]) / dx
-        k = np.clip(np.floor(u).astype(np.int64), 0, n_samp - 2)
-        r = u - k
-        r2, r3 = r * r, r * r * r
-        h00 = 2 * r3 - 3 * r2 + 1
-        h10 = (r3 - 2 * r2 + r) * dx
-        h01 = -2 * r3 + 3 * r2
-        h11 = (r3 - r2) * dx
-        rows = np.arange(self.n)[:, None]
-        out = []
-        for val, slope in ((0, 1), (2, 3)):
-            v0, v1 = f.prof[rows, val, k], f.prof[rows, val, k + 1]
-            d0, d1 = f.prof[rows, slope, k], f.prof[rows, slope, k + 1]
-            out.append(h00 * v0 + h10 * d0 + h01 * v1 + h11 * d1)
-        return out[0], out[1]
+        z = np.empty((self.n, self.preview_x.size))
+        y = np.empty_like(z)
+        core.profile_at(f.times, f.params, f.prof, self.preview_x, z, y)
+        return z, y
 
     def observation_size(self) -> int:
         """Length of this batch's observation vector."""

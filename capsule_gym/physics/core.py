@@ -120,6 +120,34 @@ P_UPREV = P_KAR + 6      # 6 commands in force until the delay has passed (the p
 NP = P_UPREV + NU
 
 
+@njit(cache=True, error_model="numpy", inline="always")
+def _sample(u: float, n: int) -> tuple[int, float]:
+    """The sample interval k (clipped to the profile's n samples) and the fraction r in it
+    of ``u``, a track position in sample spacings."""
+    k = int(math.floor(u))
+    if k < 0:
+        k = 0
+    elif k > n - 2:
+        k = n - 2
+    return k, u - k
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _hermite(prof: np.ndarray, row: int, k: int, r: float, dx: float) -> float:
+    """The cubic Hermite interpolation of profile row ``row`` (its slopes in ``row + 1``) at
+    the fraction ``r`` of sample interval ``k`` (spacing ``dx``): the one interpolation of
+    the guideway, under the magnets (:func:`excitation`) and at the preview points
+    (:func:`profile_at`)."""
+    r2 = r * r
+    r3 = r2 * r
+    h00 = 2.0 * r3 - 3.0 * r2 + 1.0
+    h10 = (r3 - 2.0 * r2 + r) * dx
+    h01 = -2.0 * r3 + 3.0 * r2
+    h11 = (r3 - r2) * dx
+    return (h00 * prof[row, k] + h10 * prof[row + 1, k] + h01 * prof[row, k + 1]
+            + h11 * prof[row + 1, k + 1])
+
+
 @njit(cache=True, error_model="numpy")
 def excitation(t: float, p: np.ndarray, prof: np.ndarray, e: np.ndarray) -> None:
     """Guideway input at the 8 magnet positions at time ``t`` into ``e`` (8 x 5).
@@ -141,35 +169,18 @@ def excitation(t: float, p: np.ndarray, prof: np.ndarray, e: np.ndarray) -> None
         st = 0.0
         ct = 0.0
     for j in range(NPOS):
-        u = (s + p[P_XPOS + j] - p[P_X0]) * inv_dx
-        k = int(math.floor(u))
-        if k < 0:
-            k = 0
-        elif k > n - 2:
-            k = n - 2
-        r = u - k
+        k, r = _sample((s + p[P_XPOS + j] - p[P_X0]) * inv_dx, n)
         r2 = r * r
-        r3 = r2 * r
-        h00 = 2.0 * r3 - 3.0 * r2 + 1.0
-        h10 = (r3 - 2.0 * r2 + r) * dx
-        h01 = -2.0 * r3 + 3.0 * r2
-        h11 = (r3 - r2) * dx
         g00 = (6.0 * r2 - 6.0 * r) * inv_dx
         g10 = 3.0 * r2 - 4.0 * r + 1.0
         g01 = -g00
         g11 = 3.0 * r2 - 2.0 * r
-        z0 = prof[0, k]
-        z1 = prof[0, k + 1]
-        d0 = prof[1, k]
-        d1 = prof[1, k + 1]
-        e[j, 0] = h00 * z0 + h10 * d0 + h01 * z1 + h11 * d1
-        e[j, 1] = v * (g00 * z0 + g10 * d0 + g01 * z1 + g11 * d1)
-        y0 = prof[2, k]
-        y1 = prof[2, k + 1]
-        b0 = prof[3, k]
-        b1 = prof[3, k + 1]
-        e[j, 2] = h00 * y0 + h10 * b0 + h01 * y1 + h11 * b1
-        e[j, 3] = v * (g00 * y0 + g10 * b0 + g01 * y1 + g11 * b1)
+        e[j, 0] = _hermite(prof, 0, k, r, dx)
+        e[j, 1] = v * (g00 * prof[0, k] + g10 * prof[1, k] + g01 * prof[0, k + 1]
+                       + g11 * prof[1, k + 1])
+        e[j, 2] = _hermite(prof, 2, k, r, dx)
+        e[j, 3] = v * (g00 * prof[2, k] + g10 * prof[3, k] + g01 * prof[2, k + 1]
+                       + g11 * prof[3, k + 1])
         # sin(w t + phi_j) by angle addition: two trig calls per time instead of eight
         e[j, 4] = st * p[P_CPH + j] + ct * p[P_SPH + j]
 
@@ -510,6 +521,24 @@ def sense(states: np.ndarray, params: np.ndarray, exc: np.ndarray, gap_z: np.nda
                     - (s[ZF + b] + sg * p[P_BS] * s[RF + b]))
             stroke_l[i, b] = ((s[YC] + xb * s[WC] - p[P_HC] * s[RC])
                               - (s[YF + b] - p[P_HB] * s[RF + b]))
+
+
+@njit(cache=True, error_model="numpy")
+def profile_at(times: np.ndarray, params: np.ndarray, profiles: np.ndarray,
+               offsets: np.ndarray, z: np.ndarray, y: np.ndarray) -> None:
+    """The guideway's vertical profile ``z`` and lateral alignment ``y`` (m), (n, k), at
+    the track ``offsets`` (m, (k,), from each vehicle's centre, positive ahead) at each
+    vehicle's time: the interpolation of :func:`excitation` (:func:`_hermite`) at other
+    points (the preview's)."""
+    for i in range(times.shape[0]):
+        p = params[i]
+        dx = p[P_DX]
+        prof = profiles[i]
+        n = prof.shape[1]
+        for c in range(offsets.shape[0]):
+            k, r = _sample((p[P_V] * times[i] + offsets[c] - p[P_X0]) / dx, n)
+            z[i, c] = _hermite(prof, 0, k, r, dx)
+            y[i, c] = _hermite(prof, 2, k, r, dx)
 
 
 # ---------------------------------------------------------------- the batch loop
