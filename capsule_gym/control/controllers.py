@@ -48,8 +48,9 @@ from ..config import (
     from_dict,
     load_yaml,
 )
+from ..envs.params import force_limits_N
 from ..envs.sensors import point_acc_rows
-from ..envs.settings import EnvSettings, force_limits_N
+from ..envs.settings import EnvSettings
 from ..physics import core
 from ..physics.linear import linearize, stroke_matrix
 from ..physics.model import param_row

@@ -13,7 +13,7 @@ from typing import Any
 import numpy as np
 
 from .. import comfort
-from ..envs.settings import stroke_limits_m
+from ..envs.params import stroke_limits_m
 from ..envs.vector_env import CapsuleEDSVectorEnv
 
 ActFn = Callable[[np.ndarray], np.ndarray]

@@ -254,7 +254,7 @@ def policy_env_kwargs(run: str | Path, *, as_trained: bool = False, **scenario: 
     dict
         Keyword arguments of the env (``gym.make``, ``make_settings``).
     """
-    from ..envs.settings import load_env_params
+    from ..envs.params import load_env_params
 
     meta = read_meta(run)
     recorded = dict(meta.get("env_kwargs", {}))

@@ -1,13 +1,13 @@
 """The Gymnasium environments: CapsuleEDS-v1 as a single env and a native vector env.
 
-Owns the env's arguments and parameters (:mod:`.settings`), the batched engine that steps
-the physics core (:mod:`.engine`), the task: reward, limits and termination (:mod:`.task`),
-what the vehicle measures (:mod:`.sensors`: the published observation structure, scales,
-noise, kinematics, and the object controllers design against), the single env
-(:mod:`.env`), the vector env (:mod:`.vector_env`), the Stable-Baselines3 adapter
-(:mod:`.sb3`), the renderer (:mod:`.render`), the vehicle variation drawn per episode
-(:mod:`.variation`) and the older env ids kept registered with their defaults
-(:mod:`.versions`).
+Owns the env's arguments (:mod:`.settings`) and parameters (:mod:`.params`), the batched
+engine that steps the physics core (:mod:`.engine`), the task: reward, limits and
+termination (:mod:`.task`), what the vehicle measures (:mod:`.sensors`: the published
+observation structure, scales, noise, kinematics, and the object controllers design
+against), the single env (:mod:`.env`), the vector env (:mod:`.vector_env`), the
+Stable-Baselines3 adapter (:mod:`.sb3`), the renderer (:mod:`.render`), the vehicle
+variation drawn per episode (:mod:`.variation`) and the older env ids kept registered with
+their defaults (:mod:`.versions`).
 
 May import: :mod:`capsule_gym.physics`, gymnasium and the shared leaves (config, comfort,
 io). Never controllers, training or studies.

@@ -18,8 +18,9 @@ from ..config import ConfigError
 from ..physics import core
 from ..physics.fleet import Fleet, make_slot, placeholder_slot
 from ..physics.model import check_speed
+from .params import force_limits_N
 from .sensors import CARBODY_IDX
-from .settings import EnvSettings, force_limits_N
+from .settings import EnvSettings
 from .task import Task
 from .variation import VehicleDraw, apply_to_model
 
@@ -61,11 +62,7 @@ class CapsuleBatch:
         # vehicle variation: each vehicle's draw (the nominal one until its first reset)
         self.variation = settings.variation
         self.varied = not self.variation.is_nominal
-        sen = settings.env.sensors
-        self.nominal = VehicleDraw.nominal(
-            cfg, actuator_bandwidth_hz=settings.env.actuator.bandwidth_hz,
-            accelerometer_noise_m_s2=sen.accelerometer_noise_m_s2, gap_noise_m=sen.gap_noise_m,
-            stroke_noise_m=sen.stroke_noise_m)
+        self.nominal = settings.nominal_vehicle
         self.draws: list[VehicleDraw] = [self.nominal] * n
         self._draw_arrays = {k: np.array([np.asarray(v, dtype=np.float64)] * n)
                              for k, v in self.nominal.as_dict().items()}

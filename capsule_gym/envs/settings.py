@@ -22,71 +22,23 @@ if TYPE_CHECKING:
 
 from ..config import (
     ConfigError,
-    check_nonnegative,
-    check_positive,
     check_sections,
     config_dir,
-    from_dict,
     is_number,
     load_yaml,
-    merge,
 )
 from ..physics.fleet import check_work
 from ..physics.guideway import IrregularitySpec, resolve_irregularity
 from ..physics.model import check_speed, step_plan
 from ..physics.params import MODEL_SECTIONS, ModelConfig, check_design, load_model_config
-from .sensors import OBSERVATION_MODES, ObservationParams, SensorParams, Sensors
-from .task import LimitParams, RewardParams
-from .variation import VariationSpec, apply_to_model, resolve_variation
-
-#: the actuator lag's RK4 step must stay below this many time constants (RK4 is stable on
-#: a first-order lag up to dt / tau = 2.79; at 1 its step response is accurate to ~1 %)
-ACTUATOR_LAG_MAX_STEP = 1.0
-
-
-@dataclass(frozen=True)
-class ActuatorParams:
-    vertical_force_max_kN: float
-    lateral_force_max_kN: float
-    bandwidth_hz: float
-
-    def __post_init__(self) -> None:
-        check_positive(self, "vertical_force_max_kN", "lateral_force_max_kN")
-        check_nonnegative(self, "bandwidth_hz")
-
-    @property
-    def tau_s(self) -> float:
-        """First-order lag time constant 1 / (2 pi f); 0 for an ideal actuator."""
-        return 0.0 if self.bandwidth_hz == 0 else 1.0 / (2.0 * math.pi * self.bandwidth_hz)
-
-
-@dataclass(frozen=True)
-class EnvParams:
-    """Everything about the environment that is not the capsule's physics."""
-
-    actuator: ActuatorParams
-    reward: RewardParams
-    limits: LimitParams
-    observation: ObservationParams
-    sensors: SensorParams
-
-
-def load_env_params(overrides: Mapping[str, Any] | None = None) -> EnvParams:
-    """``configs/env.yaml`` (less its ``arguments``) with ``overrides`` merged in."""
-    data = load_yaml(config_dir() / "env.yaml")
-    data.pop("arguments", None)
-    return from_dict(EnvParams, merge(data, overrides), "env")
-
-
-#: the env's arguments, in the order of its signature (``render_mode`` aside)
-ENV_ARGUMENTS: tuple[str, ...] = ("design", "speed_kmh", "control", "irregularity",
-                                  "duration_s", "control_hz", "coil_ripple", "observation",
-                                  "variation", "config")
+from .params import ACTUATOR_LAG_MAX_STEP, EnvParams, force_limits_N, load_env_params
+from .sensors import OBSERVATION_MODES, Sensors
+from .variation import VariationSpec, VehicleDraw, apply_to_model, resolve_variation
 
 
 class EnvKwargs(TypedDict, total=False):
-    """The env's keyword arguments and their types (defaults: ``configs/env.yaml``,
-    section ``arguments``; see :func:`env_defaults`)."""
+    """The env's keyword arguments, their order and types: the one declaration of them
+    (defaults: ``configs/env.yaml``, section ``arguments``; see :func:`env_defaults`)."""
 
     design: str
     speed_kmh: float | Sequence[float]
@@ -98,6 +50,11 @@ class EnvKwargs(TypedDict, total=False):
     observation: str
     variation: str | Mapping[str, Any] | VariationSpec | None
     config: str | Path | Mapping[str, Any] | None
+
+
+#: the env's arguments, in the order of its signature (``render_mode`` aside): the one
+#: declaration is :class:`EnvKwargs` (a test checks the signature against it)
+ENV_ARGUMENTS: tuple[str, ...] = tuple(EnvKwargs.__annotations__)
 
 
 def env_defaults() -> dict[str, Any]:
@@ -148,35 +105,22 @@ class EnvSettings:
         return max(1, round(self.duration_s * self.control_hz))
 
     @cached_property
+    def nominal_vehicle(self) -> VehicleDraw:
+        """The nominal vehicle of this env (:meth:`~.variation.VehicleDraw.nominal`): the
+        validated model config with its actuator bandwidth and sensor noise, overrides
+        included."""
+        sen = self.env.sensors
+        return VehicleDraw.nominal(
+            self.model, actuator_bandwidth_hz=self.env.actuator.bandwidth_hz,
+            accelerometer_noise_m_s2=sen.accelerometer_noise_m_s2, gap_noise_m=sen.gap_noise_m,
+            stroke_noise_m=sen.stroke_noise_m)
+
+    @cached_property
     def sensors(self) -> Sensors:
         """What this env's vehicle measures (:class:`~capsule_gym.envs.sensors.Sensors`):
         the observation mode as an object, on the nominal vehicle at the lowest speed."""
         return Sensors(self.observation, self.model, self.env.observation, self.env.sensors,
                        force_limits_N(self.env), self.control_hz, self.speed_kmh[0])
-
-
-#: the actuator channels (and the six secondary strokes) by axis: 4 vertical (front bogie
-#: left/right, rear bogie left/right), then 2 lateral (front, rear)
-VERTICAL_CHANNELS = slice(0, 4)
-LATERAL_CHANNELS = slice(4, 6)
-
-
-def _by_axis(vertical: float, lateral: float) -> np.ndarray:
-    out = np.empty(LATERAL_CHANNELS.stop)
-    out[VERTICAL_CHANNELS] = vertical
-    out[LATERAL_CHANNELS] = lateral
-    return out
-
-
-def force_limits_N(env: EnvParams) -> np.ndarray:
-    """Maximum force of the 6 actuators (N): 4 vertical, then 2 lateral."""
-    act = env.actuator
-    return _by_axis(act.vertical_force_max_kN, act.lateral_force_max_kN) * 1e3
-
-
-def stroke_limits_m(env: EnvParams) -> np.ndarray:
-    """Limit of the 6 secondary strokes (m), in the actuators' order."""
-    return _by_axis(env.limits.stroke_vertical_m, env.limits.stroke_lateral_m)
 
 
 def _float(value: object) -> float:

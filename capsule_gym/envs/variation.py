@@ -61,42 +61,61 @@ class Parameter:
     bounds: tuple[float, float]
     per: str
     about: str
+    #: the :class:`VehicleDraw` fields it sets (the draw's SI names; a relative parameter
+    #: scales them by 1 + value, an absolute one replaces them)
+    fields: tuple[str, ...] = ()
 
 
 #: the varied parameters, in their draw order (a spec's draw consumes the generator in
 #: this order, only for the ranged ones)
 PARAMETERS: dict[str, Parameter] = {
-    "payload": Parameter("relative", (-0.5, 1.0), "vehicle",
-                         "carbody mass and its roll, pitch and yaw inertias"),
-    "secondary_vertical_stiffness": Parameter("relative", (-0.9, 2.0), "bogie",
-                                              "secondary vertical stiffness k_sv"),
-    "secondary_lateral_stiffness": Parameter("relative", (-0.9, 2.0), "bogie",
-                                             "secondary lateral stiffness k_sl"),
-    "secondary_vertical_damping": Parameter("relative", (-1.0, 2.0), "bogie",
-                                            "secondary vertical damping c_sv"),
-    "secondary_lateral_damping": Parameter("relative", (-1.0, 2.0), "bogie",
-                                           "secondary lateral damping c_sl"),
-    "primary_damping_vertical": Parameter("relative", (-1.0, 10.0), "vehicle",
-                                          "EDS primary (magnetic) vertical damping ratio"),
-    "primary_damping_lateral": Parameter("relative", (-1.0, 10.0), "vehicle",
-                                         "EDS primary (magnetic) lateral damping ratio"),
-    "actuator_bandwidth_hz": Parameter("absolute", (0.1, 1000.0), "vehicle",
-                                       "actuator first-order lag bandwidth (Hz)"),
-    "actuator_delay_s": Parameter("absolute", (0.0, 1.0), "vehicle",
-                                  "pure actuator / computation delay (s), at most one "
-                                  "control interval"),
-    "accelerometer_noise": Parameter("relative", (-1.0, 100.0), "vehicle",
-                                     "accelerometer noise 1-sigma (env.sensors)"),
-    "accelerometer_bias_m_s2": Parameter("absolute", (-1.0, 1.0), "channel",
-                                         "accelerometer bias per channel (m/s^2)"),
-    "gap_noise": Parameter("relative", (-1.0, 100.0), "vehicle",
-                           "magnet gap sensor noise 1-sigma (env.sensors), also the preview"),
-    "gap_bias_m": Parameter("absolute", (-0.01, 0.01), "channel",
-                            "magnet gap sensor bias per channel (m)"),
-    "stroke_noise": Parameter("relative", (-1.0, 100.0), "vehicle",
-                              "secondary stroke sensor noise 1-sigma (env.sensors)"),
-    "stroke_bias_m": Parameter("absolute", (-0.01, 0.01), "channel",
-                               "secondary stroke sensor bias per channel (m)"),
+    "payload": Parameter(
+        "relative", (-0.5, 1.0), "vehicle", "carbody mass and its roll, pitch and yaw inertias",
+        ("carbody_mass_kg", "carbody_roll_inertia_kg_m2", "carbody_pitch_inertia_kg_m2",
+         "carbody_yaw_inertia_kg_m2")),
+    "secondary_vertical_stiffness": Parameter(
+        "relative", (-0.9, 2.0), "bogie", "secondary vertical stiffness k_sv",
+        ("secondary_vertical_stiffness_N_m",)),
+    "secondary_lateral_stiffness": Parameter(
+        "relative", (-0.9, 2.0), "bogie", "secondary lateral stiffness k_sl",
+        ("secondary_lateral_stiffness_N_m",)),
+    "secondary_vertical_damping": Parameter(
+        "relative", (-1.0, 2.0), "bogie", "secondary vertical damping c_sv",
+        ("secondary_vertical_damping_N_s_m",)),
+    "secondary_lateral_damping": Parameter(
+        "relative", (-1.0, 2.0), "bogie", "secondary lateral damping c_sl",
+        ("secondary_lateral_damping_N_s_m",)),
+    "primary_damping_vertical": Parameter(
+        "relative", (-1.0, 10.0), "vehicle", "EDS primary (magnetic) vertical damping ratio",
+        ("primary_damping_ratio_vertical",)),
+    "primary_damping_lateral": Parameter(
+        "relative", (-1.0, 10.0), "vehicle", "EDS primary (magnetic) lateral damping ratio",
+        ("primary_damping_ratio_lateral",)),
+    "actuator_bandwidth_hz": Parameter(
+        "absolute", (0.1, 1000.0), "vehicle", "actuator first-order lag bandwidth (Hz)",
+        ("actuator_bandwidth_hz",)),
+    "actuator_delay_s": Parameter(
+        "absolute", (0.0, 1.0), "vehicle",
+        "pure actuator / computation delay (s), at most one control interval",
+        ("actuator_delay_s",)),
+    "accelerometer_noise": Parameter(
+        "relative", (-1.0, 100.0), "vehicle", "accelerometer noise 1-sigma (env.sensors)",
+        ("accelerometer_noise_m_s2",)),
+    "accelerometer_bias_m_s2": Parameter(
+        "absolute", (-1.0, 1.0), "channel", "accelerometer bias per channel (m/s^2)",
+        ("accelerometer_bias_m_s2",)),
+    "gap_noise": Parameter(
+        "relative", (-1.0, 100.0), "vehicle",
+        "magnet gap sensor noise 1-sigma (env.sensors), also the preview", ("gap_noise_m",)),
+    "gap_bias_m": Parameter(
+        "absolute", (-0.01, 0.01), "channel", "magnet gap sensor bias per channel (m)",
+        ("gap_bias_m",)),
+    "stroke_noise": Parameter(
+        "relative", (-1.0, 100.0), "vehicle",
+        "secondary stroke sensor noise 1-sigma (env.sensors)", ("stroke_noise_m",)),
+    "stroke_bias_m": Parameter(
+        "absolute", (-0.01, 0.01), "channel", "secondary stroke sensor bias per channel (m)",
+        ("stroke_bias_m",)),
 }
 _CHANNELS = {"accelerometer_bias_m_s2": N_ACCELEROMETERS, "gap_bias_m": N_GAPS,
              "stroke_bias_m": N_STROKES}
@@ -148,21 +167,24 @@ class VehicleDraw:
                 stroke_noise_m: float | None = None) -> VehicleDraw:
         """The nominal vehicle of ``cfg``: its masses and suspension, no delay, no bias.
 
-        The actuator bandwidth and sensor noise not given are ``configs/env.yaml``'s
-        (``actuator.bandwidth_hz``, ``sensors``); the env passes its own.
+        The actuator bandwidth and sensor noise not given are ``configs/env.yaml``'s, validated
+        (``actuator.bandwidth_hz``, ``sensors``); an env's own, with its ``config``
+        overrides, is :attr:`EnvSettings.nominal_vehicle
+        <capsule_gym.envs.settings.EnvSettings.nominal_vehicle>`.
         """
         if None in (actuator_bandwidth_hz, accelerometer_noise_m_s2, gap_noise_m,
-                    stroke_noise_m):
-            env = load_yaml(config_dir() / "env.yaml")
-            act, sen = env["actuator"], env["sensors"]
+                    stroke_noise_m):  # configs/env.yaml's, validated
+            from .params import load_env_params
+
+            env = load_env_params()
             if actuator_bandwidth_hz is None:
-                actuator_bandwidth_hz = float(act["bandwidth_hz"])
+                actuator_bandwidth_hz = env.actuator.bandwidth_hz
             if accelerometer_noise_m_s2 is None:
-                accelerometer_noise_m_s2 = float(sen["accelerometer_noise_m_s2"])
+                accelerometer_noise_m_s2 = env.sensors.accelerometer_noise_m_s2
             if gap_noise_m is None:
-                gap_noise_m = float(sen["gap_noise_m"])
+                gap_noise_m = env.sensors.gap_noise_m
             if stroke_noise_m is None:
-                stroke_noise_m = float(sen["stroke_noise_m"])
+                stroke_noise_m = env.sensors.stroke_noise_m
         v = cfg.vehicle
         front, rear = v.secondary_scale_front, v.secondary_scale_rear
         base = (v.secondary_vertical_stiffness_N_m, v.secondary_lateral_stiffness_N_m,
@@ -287,51 +309,25 @@ class VariationSpec:
 
 def _vehicle(nom: VehicleDraw, values: Mapping[str, np.ndarray], model_only: bool = False
              ) -> VehicleDraw:
-    """``nom`` with the drawn ``values`` (relative: fractions; absolute: SI) applied."""
-
-    def rel(key: str, x: float, i: int = 0) -> float:
-        return x * (1.0 + float(values[key][i])) if key in values else x
-
-    def pair(key: str, xs: Pair) -> Pair:
-        return (rel(key, xs[0], 0), rel(key, xs[1], 1)) if key in values else xs
-
-    def absolute(key: str, x: float) -> float:
-        return float(values[key][0]) if key in values and not model_only else x
-
-    def bias(key: str, xs: tuple[float, ...]) -> tuple[float, ...]:
-        if key not in values or model_only:
-            return xs
-        return tuple(float(b) for b in np.broadcast_to(values[key], (len(xs),)))
-
-    def noise(key: str, x: float) -> float:
-        return x if model_only else rel(key, x)
-
-    return VehicleDraw(
-        carbody_mass_kg=rel("payload", nom.carbody_mass_kg),
-        carbody_roll_inertia_kg_m2=rel("payload", nom.carbody_roll_inertia_kg_m2),
-        carbody_pitch_inertia_kg_m2=rel("payload", nom.carbody_pitch_inertia_kg_m2),
-        carbody_yaw_inertia_kg_m2=rel("payload", nom.carbody_yaw_inertia_kg_m2),
-        secondary_vertical_stiffness_N_m=pair("secondary_vertical_stiffness",
-                                              nom.secondary_vertical_stiffness_N_m),
-        secondary_lateral_stiffness_N_m=pair("secondary_lateral_stiffness",
-                                             nom.secondary_lateral_stiffness_N_m),
-        secondary_vertical_damping_N_s_m=pair("secondary_vertical_damping",
-                                              nom.secondary_vertical_damping_N_s_m),
-        secondary_lateral_damping_N_s_m=pair("secondary_lateral_damping",
-                                             nom.secondary_lateral_damping_N_s_m),
-        primary_damping_ratio_vertical=rel("primary_damping_vertical",
-                                           nom.primary_damping_ratio_vertical),
-        primary_damping_ratio_lateral=rel("primary_damping_lateral",
-                                          nom.primary_damping_ratio_lateral),
-        actuator_bandwidth_hz=absolute("actuator_bandwidth_hz", nom.actuator_bandwidth_hz),
-        actuator_delay_s=absolute("actuator_delay_s", nom.actuator_delay_s),
-        accelerometer_noise_m_s2=noise("accelerometer_noise", nom.accelerometer_noise_m_s2),
-        accelerometer_bias_m_s2=bias("accelerometer_bias_m_s2", nom.accelerometer_bias_m_s2),
-        gap_noise_m=noise("gap_noise", nom.gap_noise_m),
-        gap_bias_m=bias("gap_bias_m", nom.gap_bias_m),
-        stroke_noise_m=noise("stroke_noise", nom.stroke_noise_m),
-        stroke_bias_m=bias("stroke_bias_m", nom.stroke_bias_m),
-    )
+    """``nom`` with the drawn ``values`` (relative: fractions; absolute: SI) applied to the
+    fields each parameter names (:attr:`Parameter.fields`); ``model_only``: only the model
+    parameters (:data:`MODEL_PARAMETERS`), the actuator and sensors stay nominal."""
+    out = {f.name: getattr(nom, f.name) for f in dataclasses.fields(nom)}
+    for key, drawn in values.items():
+        par = PARAMETERS[key]
+        if model_only and key not in MODEL_PARAMETERS:
+            continue
+        for name in par.fields:
+            x = out[name]
+            if par.per == "channel":  # one value per sensor channel
+                out[name] = tuple(float(b) for b in np.broadcast_to(drawn, (len(x),)))
+            elif par.kind == "absolute":
+                out[name] = float(drawn[0])
+            elif isinstance(x, tuple):  # per bogie: front, rear
+                out[name] = (x[0] * (1.0 + float(drawn[0])), x[1] * (1.0 + float(drawn[1])))
+            else:
+                out[name] = x * (1.0 + float(drawn[0]))
+    return VehicleDraw(**out)
 
 
 def apply_to_model(cfg: ModelConfig, draw: VehicleDraw) -> ModelConfig:

@@ -12,7 +12,7 @@ import pytest
 from capsule_gym.comfort import sperling_wz, weighted_rms
 from capsule_gym.control.evaluate import run_episodes
 from capsule_gym.envs.env import CapsuleEDSEnv
-from capsule_gym.envs.settings import load_env_params
+from capsule_gym.envs.params import load_env_params
 from capsule_gym.studies.benchmark import targets
 
 ENV = load_env_params()

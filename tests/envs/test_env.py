@@ -29,8 +29,8 @@ from capsule_gym import ENV_ID
 from capsule_gym.comfort import weighting_sos
 from capsule_gym.config import ConfigError
 from capsule_gym.envs.env import CapsuleEDSEnv
+from capsule_gym.envs.params import load_env_params
 from capsule_gym.envs.sensors import observation_structure
-from capsule_gym.envs.settings import load_env_params
 from capsule_gym.physics import core
 from capsule_gym.physics.layout import DOF_NAMES
 from capsule_gym.physics.params import load_model_config
@@ -774,3 +774,25 @@ def test_gap_penalty_takes_the_largest_magnet_gap_with_its_free_fraction() -> No
     env.batch.fleet.states[0] = s0
     _, _, _, _, info = env.step(np.zeros(6))
     assert info["reward_terms"]["gap_penalty"] == 0.0
+
+
+def test_sensors_object_states_what_each_mode_carries() -> None:
+    """EnvSettings.sensors: the mode's attributes agree with its published fields, and the
+    accelerometer map is the small-rotation kinematics at the actuator points
+    (dz = z + y roll - x pitch, dy = y + x yaw - h roll), written here independently."""
+    from capsule_gym.envs.sensors import OBSERVATION_MODES
+    from capsule_gym.envs.settings import make_settings
+
+    for mode in OBSERVATION_MODES:
+        s = make_settings(observation=mode, duration_s=0.1).sensors
+        assert s.is_full == ("q" in s.fields) == mode.startswith("full")
+        assert s.measures == ("accelerometer" in s.fields) == mode.startswith("sensors")
+        assert s.has_preview == ("preview_vertical" in s.fields) == mode.endswith("_preview")
+    veh = make_settings(duration_s=0.1).model.vehicle
+    m = make_settings(duration_s=0.1).sensors.acc_matrix
+    lx, bs, hc = 0.5 * veh.bogie_spacing_m, veh.secondary_half_track_m, \
+        veh.secondary_height_carbody_m
+    a = np.array([0.3, -0.2, 0.05, 0.07, -0.04])  # bounce, lateral, roll, pitch, yaw
+    want = [a[0] + y * a[2] - x * a[3] for x in (lx, -lx) for y in (bs, -bs)]
+    want += [a[1] + x * a[4] - hc * a[2] for x in (lx, -lx)]
+    assert np.allclose(m @ a, want)

@@ -20,7 +20,7 @@ import capsule_gym
 from capsule_gym import ENV_ID, OLD_ENV_IDS
 from capsule_gym.config import ConfigError
 from capsule_gym.control.hyperparams import load_hyperparams
-from capsule_gym.envs.settings import load_env_params
+from capsule_gym.envs.params import load_env_params
 from capsule_gym.envs.task import reward_preset
 from capsule_gym.envs.versions import version_config
 

@@ -15,7 +15,7 @@ from _reward_formulas import mean_square_cost
 
 from capsule_gym.config import ConfigError, config_dir, load_yaml, merge
 from capsule_gym.control.factory import controller_with_env
-from capsule_gym.envs.settings import load_env_params
+from capsule_gym.envs.params import load_env_params
 from capsule_gym.envs.task import RewardParams, reward_preset
 from capsule_gym.envs.vector_env import CapsuleEDSVectorEnv
 

@@ -381,3 +381,19 @@ def test_autoreset_draws_a_new_vehicle_and_final_info_keeps_the_old() -> None:
         _, _, _, _, info2 = nxt.step(np.zeros((2, 6)))
     # the same streams: the second episode's vehicles are the same in both modes
     assert np.array_equal(info2["variation"]["carbody_mass_kg"], new)
+
+
+def test_every_draw_field_is_set_by_exactly_one_parameter() -> None:
+    """The spec's parameters name the draw fields they set (one table): every field of
+    VehicleDraw but none twice, and a relative one scales its fields by 1 + value."""
+    import dataclasses
+
+    from capsule_gym.envs.variation import PARAMETERS
+
+    named = [f for p in PARAMETERS.values() for f in p.fields]
+    assert sorted(named) == sorted(f.name for f in dataclasses.fields(VehicleDraw))
+    cfg = load_model_config("A")
+    nominal = VehicleDraw.nominal(cfg)
+    d = resolve_variation({"primary_damping_lateral": 0.5}).draw(np.random.default_rng(0), nominal)
+    assert math.isclose(d.primary_damping_ratio_lateral,
+                        1.5 * _yaml_vehicle()["primary_damping_ratio_lateral"])

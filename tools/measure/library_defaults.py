@@ -43,7 +43,7 @@ def slew_step(rate_kN_s: float, settings: Any) -> np.ndarray:
     """The largest change per control interval of each actuator's normalised command at
     ``rate_kN_s`` (kN/s): ``rate * dt / F_max``, F_max of
     :func:`~capsule_gym.envs.settings.force_limits_N`."""
-    from capsule_gym.envs.settings import force_limits_N
+    from capsule_gym.envs.params import force_limits_N
 
     return np.asarray(rate_kN_s * 1e3 / settings.control_hz / force_limits_N(settings.env))
 

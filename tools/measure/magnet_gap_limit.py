@@ -25,8 +25,9 @@ from typing import Any
 import numpy as np
 
 from capsule_gym.control.evaluate import run_episodes
+from capsule_gym.envs.params import force_limits_N
 from capsule_gym.envs.sensors import observation_structure
-from capsule_gym.envs.settings import force_limits_N, make_settings
+from capsule_gym.envs.settings import make_settings
 from capsule_gym.envs.variation import variation_seeds
 from capsule_gym.io import write_atomic
 from capsule_gym.studies.benchmark import SCENARIOS

@@ -31,7 +31,7 @@ import numpy as np  # noqa: E402
 from scipy.stats import kendalltau  # noqa: E402
 
 from capsule_gym.control.factory import controller_with_env  # noqa: E402
-from capsule_gym.envs.settings import load_env_params  # noqa: E402
+from capsule_gym.envs.params import load_env_params  # noqa: E402
 from capsule_gym.envs.task import reward_preset  # noqa: E402
 from capsule_gym.envs.vector_env import CapsuleEDSVectorEnv  # noqa: E402
 from capsule_gym.io import write_atomic  # noqa: E402

@@ -1,0 +1,80 @@
+"""The environment's parameters that are not the capsule's physics: ``configs/env.yaml``
+(less its ``arguments``) validated, with the ``env`` section of the ``config`` argument
+merged in (:func:`load_env_params`): the actuators, the reward and limits
+(:mod:`.task`), the observation scales and sensor noise (:mod:`.sensors`).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from ..config import check_nonnegative, check_positive, config_dir, from_dict, load_yaml, merge
+from .sensors import ObservationParams, SensorParams
+from .task import LimitParams, RewardParams
+
+#: the actuator lag's RK4 step must stay below this many time constants (RK4 is stable on
+#: a first-order lag up to dt / tau = 2.79; at 1 its step response is accurate to ~1 %)
+ACTUATOR_LAG_MAX_STEP = 1.0
+
+
+@dataclass(frozen=True)
+class ActuatorParams:
+    vertical_force_max_kN: float
+    lateral_force_max_kN: float
+    bandwidth_hz: float
+
+    def __post_init__(self) -> None:
+        check_positive(self, "vertical_force_max_kN", "lateral_force_max_kN")
+        check_nonnegative(self, "bandwidth_hz")
+
+    @property
+    def tau_s(self) -> float:
+        """First-order lag time constant 1 / (2 pi f); 0 for an ideal actuator."""
+        return 0.0 if self.bandwidth_hz == 0 else 1.0 / (2.0 * math.pi * self.bandwidth_hz)
+
+
+@dataclass(frozen=True)
+class EnvParams:
+    """Everything about the environment that is not the capsule's physics."""
+
+    actuator: ActuatorParams
+    reward: RewardParams
+    limits: LimitParams
+    observation: ObservationParams
+    sensors: SensorParams
+
+
+def load_env_params(overrides: Mapping[str, Any] | None = None) -> EnvParams:
+    """``configs/env.yaml`` (less its ``arguments``) with ``overrides`` merged in."""
+    data = load_yaml(config_dir() / "env.yaml")
+    data.pop("arguments", None)
+    return from_dict(EnvParams, merge(data, overrides), "env")
+
+
+#: the actuator channels (and the six secondary strokes) by axis: 4 vertical (front bogie
+#: left/right, rear bogie left/right), then 2 lateral (front, rear)
+VERTICAL_CHANNELS = slice(0, 4)
+LATERAL_CHANNELS = slice(4, 6)
+
+
+def _by_axis(vertical: float, lateral: float) -> np.ndarray:
+    out = np.empty(LATERAL_CHANNELS.stop)
+    out[VERTICAL_CHANNELS] = vertical
+    out[LATERAL_CHANNELS] = lateral
+    return out
+
+
+def force_limits_N(env: EnvParams) -> np.ndarray:
+    """Maximum force of the 6 actuators (N): 4 vertical, then 2 lateral."""
+    act = env.actuator
+    return _by_axis(act.vertical_force_max_kN, act.lateral_force_max_kN) * 1e3
+
+
+def stroke_limits_m(env: EnvParams) -> np.ndarray:
+    """Limit of the 6 secondary strokes (m), in the actuators' order."""
+    return _by_axis(env.limits.stroke_vertical_m, env.limits.stroke_lateral_m)
