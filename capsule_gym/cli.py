@@ -224,7 +224,7 @@ def cmd_benchmark(args: argparse.Namespace) -> int:
         return items
 
     from .envs.settings import make_settings
-    from .studies.benchmark import CONTROLLERS, SCENARIOS, default_controllers
+    from .studies.benchmark_spec import CONTROLLERS, SCENARIOS, default_controllers
 
     try:
         speeds = [float(x) for x in _list(args.speeds, "speeds-kmh")]

@@ -15,7 +15,8 @@ from typing import Any
 from ..config import ConfigError, from_dict
 from ..envs.settings import EnvSettings, make_settings
 from .controllers import Controller, DesignGains, load_gains
-from .policy import PolicyController, policy_env_kwargs
+from .policy import PolicyController
+from .policy_format import policy_env_kwargs
 from .registry import controller_spec
 
 
@@ -46,13 +47,19 @@ def make_controller(name: str, settings: EnvSettings,
 
 
 def controller_with_env(name: str, env_kwargs: Mapping[str, Any], policy_dir: str | Path,
-                        allow_pickle: bool = False) -> tuple[Controller, dict[str, Any]]:
+                        allow_pickle: bool = False, policy_path: str | Path | None = None
+                        ) -> tuple[Controller, dict[str, Any]]:
     """The controller ``name`` for the env of ``env_kwargs`` (its ``design`` at least), and
     the env arguments it runs with: a classical controller's observation (and ``control``),
     or a learned one's recorded settings (its shipped folder below ``policy_dir``).
 
     ``allow_pickle`` lets a policy folder holding only SB3 pickles load (runs their code:
-    trusted folders only, see :data:`capsule_gym.control.policy.PICKLE_WARNING`)."""
+    trusted folders only, see :data:`capsule_gym.control.policy_format.PICKLE_WARNING`).
+    ``policy_path``: a policy of the user's (``--policy NAME=PATH``), run as ``name`` with
+    the settings it records."""
+    if policy_path is not None:
+        kw = policy_env_kwargs(policy_path, **env_kwargs)
+        return PolicyController(policy_path, make_settings(**kw), allow_pickle=allow_pickle), kw
     spec = controller_spec(name, "controllers")
     if spec.policy_folder is not None:
         design = env_kwargs["design"]

@@ -21,8 +21,8 @@ import yaml
 
 from .. import ENV_ID, OLD_ENV_IDS
 from ..config import ConfigError, config_dir
-from .policy import algo_class
 from .residual import parse_residual
+from .sb3_export import algo_class
 from .shaping import parse_shaping
 
 

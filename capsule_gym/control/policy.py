@@ -2,10 +2,9 @@
 
 The file format (what a policy folder holds, the settings it was trained on and the checks
 against an env) is :mod:`.policy_format`; writing and converting SB3 models is
-:mod:`.sb3_export`. Both are re-exported here, so ``from capsule_gym.control.policy import
-...`` keeps working for every name it had. Everything that evaluates a policy (the benchmark,
-``capsule-gym evaluate``, checkpoint selection after training, sweeps) goes through
-:func:`policy_env_kwargs` and :class:`PolicyController`.
+:mod:`.sb3_export` (import their names from there). Everything that evaluates a policy (the
+benchmark, ``capsule-gym evaluate``, checkpoint selection after training, sweeps) goes
+through :func:`~.policy_format.policy_env_kwargs` and :class:`PolicyController`.
 """
 
 from __future__ import annotations
@@ -20,33 +19,17 @@ from ..config import ConfigError
 from ..envs.settings import EnvSettings
 from .policy_format import (
     ACTIVATIONS,
-    ALGOS,
     PICKLE_WARNING,
     POLICY_FILE,
-    POLICY_FORMAT,
-    POLICY_FORMAT_VERSION,
-    POLICY_SECTIONS,
     WEIGHTS_FILE,
     check_env_settings,
-    env_settings_record,
     is_sb3_zip,
-    policy_env_kwargs,
-    policy_meta,
     read_meta,
     read_spec,
     settings_of,
-    shipped_policy_dir,
 )
 from .residual import base_from_meta
-from .sb3_export import algo_class, convert_sb3_policy, export_policy, load_sb3
-
-__all__ = [
-    "ACTIVATIONS", "ALGOS", "PICKLE_WARNING", "POLICY_FILE", "POLICY_FORMAT",
-    "POLICY_FORMAT_VERSION", "POLICY_SECTIONS", "WEIGHTS_FILE", "PolicyController",
-    "algo_class", "check_env_settings", "convert_sb3_policy", "env_settings_record",
-    "export_policy", "is_sb3_zip", "load_sb3", "policy_env_kwargs", "policy_meta", "read_meta",
-    "read_spec", "settings_of", "shipped_policy_dir",
-]
+from .sb3_export import load_sb3
 
 
 class _Network:
@@ -148,8 +131,8 @@ class PolicyController:
         elif not allow_pickle:
             raise ConfigError(f"policy: {run} holds only SB3 pickles "
                               f"({run.name if zipped else 'model.zip'}); "
-                              f"{PICKLE_WARNING}: pass allow_pickle=True (--allow-pickle) "
-                              "or convert it with capsule_gym.control.policy.convert_sb3_policy")
+                              f"{PICKLE_WARNING}: pass allow_pickle=True (--allow-pickle) or "
+                              "convert it with capsule_gym.control.sb3_export.convert_sb3_policy")
         else:
             self.model, vn = load_sb3(run)
             n_obs = int(self.model.observation_space.shape[0])

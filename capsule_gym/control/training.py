@@ -50,17 +50,10 @@ from .checkpoints import (
     zip_ok,
 )
 from .hyperparams import load_hyperparams_with_id, plain, split_hyperparams
-from .policy import (
-    PolicyController,
-    algo_class,
-    export_policy,
-    load_sb3,
-    policy_env_kwargs,
-    policy_meta,
-    read_meta,
-)
+from .policy import PolicyController
+from .policy_format import policy_env_kwargs, policy_meta, read_meta
 from .residual import ResidualBase
-from .sb3_export import load_policy_weights
+from .sb3_export import algo_class, export_policy, load_policy_weights, load_sb3
 
 #: seeds of the checkpoint selection after training (disjoint from all others)
 VALID_SEED0 = 60_000

@@ -43,28 +43,18 @@ from pathlib import Path
 from typing import Any
 
 from ..config import ConfigError
-from ..control.controllers import Controller
 from ..control.evaluate import EpisodeMetrics, run_episodes
 from ..control.factory import controller_with_env
-from ..control.policy import (
-    PolicyController,
-    is_sb3_zip,
-    policy_env_kwargs,
-    read_meta,
-    shipped_policy_dir,
-)
+from ..control.policy_format import is_sb3_zip, read_meta, shipped_policy_dir
 from ..control.registry import controller_spec
-from ..envs.settings import env_default, make_settings
+from ..envs.settings import env_default
 from ..envs.variation import variation_seeds
 from ..io import write_atomic
 from ..physics import core
 from ..physics.params import check_design
 from .benchmark_report import (
-    Table,
-    ci95,
     plot,
     plot_robust,
-    reduction,
     report,
     robust_summary,
     robust_targets,
@@ -75,33 +65,13 @@ from .benchmark_report import (
 from .benchmark_spec import (
     CONTROLLERS,
     CSV_COLUMNS,
-    CSV_UNITS,
-    DEFAULT_CONTROLLERS,
     DEFAULT_SCENARIOS,
     HELD_OUT_SEED0,
-    METRICS,
-    ORACLE,
-    SCENARIO_PARTS,
     SCENARIOS,
-    VARIATION_TUNED,
     Row,
-    Scenario,
-    controller_label,
     default_controllers,
     scenario,
 )
-
-#: the benchmark's public names, defined in :mod:`.benchmark_spec` (what it runs) and
-#: :mod:`.benchmark_report` (its report) and used from here by the command line and scripts
-__all__ = [
-    "CONTROLLERS", "CSV_COLUMNS", "CSV_UNITS", "DEFAULT_CONTROLLERS", "DEFAULT_SCENARIOS",
-    "HELD_OUT_SEED0", "METRICS", "ORACLE", "PROCESS_MIN_STEPS", "SCENARIOS", "SCENARIO_PARTS",
-    "Row", "Scenario", "Table", "ci95", "controller_label", "plot", "plot_robust",
-    "policy_for_design", "reduction", "report", "robust_summary", "robust_targets",
-    "VARIATION_TUNED", "default_controllers",
-    "run_benchmark", "scenario", "summarize", "summary_json", "targets", "worker_threads",
-    "write_csv",
-]
 
 #: below this many control steps of all cells together (one step advances a cell's whole
 #: batch), the default ``jobs`` runs the cells in this process: a spawned worker's start-up
@@ -118,21 +88,6 @@ def policy_for_design(path: str | Path, design: str) -> Path | None:
     if (p / "meta.json").is_file() or is_sb3_zip(p):
         return p if read_meta(p).get("design") == design else None
     return p / design if (p / design / "meta.json").is_file() else None
-
-
-def _controller(name: str, design: str, env_kwargs: dict[str, Any], policy_dir: Path,
-                allow_pickle: bool = False, policy_path: Path | None = None
-                ) -> tuple[Controller, dict[str, Any]]:
-    """The controller ``name`` for ``design`` and the env arguments it runs with;
-    ``policy_path``: a policy of the user's (``--policy NAME=PATH``), run as ``name``.
-
-    ``allow_pickle`` lets a policy folder holding only SB3 pickles load (runs their code:
-    trusted folders only, see :data:`capsule_gym.control.policy.PICKLE_WARNING`)."""
-    if policy_path is not None:
-        kw = policy_env_kwargs(policy_path, **env_kwargs)
-        return PolicyController(policy_path, make_settings(**kw), allow_pickle=allow_pickle), kw
-    return controller_with_env(name, {**env_kwargs, "design": design}, policy_dir,
-                               allow_pickle)
 
 
 def run_benchmark(out: str | Path, designs: Sequence[str] = ("A", "B", "C"),
@@ -214,7 +169,8 @@ def run_benchmark(out: str | Path, designs: Sequence[str] = ("A", "B", "C"),
     # every controller (each policy folder: present, safe format, matching settings) loads
     # before any episode runs
     for sc, c, d, v in dict.fromkeys((keys[0][0], c, d, keys[0][3]) for _, c, d, _ in keys):
-        _controller(c, d, env_kwargs(sc, d, v), pdir, allow_pickle, custom.get(c, {}).get(d))
+        controller_with_env(c, env_kwargs(sc, d, v), pdir, allow_pickle,
+                            custom.get(c, {}).get(d))
     cells = [_Cell(c, d, env_kwargs(sc, d, v), pdir, allow_pickle, seeds_of(sc),
                    f"{sc} {c} {d} {v:g} km/h", custom.get(c, {}).get(d))
              for sc, c, d, v in keys]
@@ -297,8 +253,8 @@ def _custom_policies(policies: Mapping[str, str | Path], designs: Sequence[str]
 def _run_cell(cell: _Cell) -> tuple[list[EpisodeMetrics], float]:
     """The cell's episodes and its wall time in s (building the controller included)."""
     t0 = time.perf_counter()
-    ctl, kw = _controller(cell.controller, cell.design, cell.env_kwargs, cell.policy_dir,
-                          cell.allow_pickle, cell.policy_path)
+    ctl, kw = controller_with_env(cell.controller, cell.env_kwargs, cell.policy_dir,
+                                  cell.allow_pickle, cell.policy_path)
     ms = run_episodes(ctl.act, cell.seeds, kw, reset=ctl.reset)
     return ms, time.perf_counter() - t0
 

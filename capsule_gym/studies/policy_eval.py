@@ -19,9 +19,11 @@ from typing import Any
 
 from ..config import ConfigError
 from ..control.evaluate import EpisodeMetrics, run_episodes
-from ..control.policy import PolicyController, policy_env_kwargs, read_meta
+from ..control.policy import PolicyController
+from ..control.policy_format import policy_env_kwargs, read_meta
 from ..envs.settings import make_settings
-from .benchmark import CSV_UNITS, HELD_OUT_SEED0, METRICS, ci95
+from .benchmark_report import ci95
+from .benchmark_spec import CSV_UNITS, HELD_OUT_SEED0, METRICS
 
 
 def evaluate(policy: str | Path, *, episodes: int = 5, seed: int = HELD_OUT_SEED0,

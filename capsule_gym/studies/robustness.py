@@ -33,7 +33,7 @@ from ..control.lqg import LQGDesign, closed_loop_lqg, closed_loop_lqr, lqg_desig
 from ..envs.settings import EnvSettings, make_settings
 from ..envs.variation import apply_to_model, resolve_variation
 from ..io import write_atomic
-from .benchmark import controller_label
+from .benchmark_spec import controller_label
 
 #: the vehicle parameters a "stiffness", "damping" or "mass" case scales together
 STIFFNESS = ("secondary_vertical_stiffness_N_m", "secondary_lateral_stiffness_N_m")

@@ -30,7 +30,9 @@ from ..config import ConfigError, config_dir, from_dict, load_yaml, redact_url
 from ..control.evaluate import EpisodeMetrics
 from ..envs.settings import env_default
 from ..io import write_atomic
-from .benchmark import HELD_OUT_SEED0, Row, report, summarize, write_csv
+from .benchmark import write_csv
+from .benchmark_report import report, summarize
+from .benchmark_spec import HELD_OUT_SEED0, Row
 
 
 def _need(module: str) -> Any:
@@ -95,7 +97,8 @@ def _trial_name(p: Mapping[str, Any]) -> str:
 
 def _evaluate_run(run: Path, design: str, cfg: SweepConfig) -> list[EpisodeMetrics]:
     from ..control.evaluate import run_episodes
-    from ..control.policy import PolicyController, policy_env_kwargs
+    from ..control.policy import PolicyController
+    from ..control.policy_format import policy_env_kwargs
     from ..envs.settings import make_settings
 
     kw = policy_env_kwargs(run, speed_kmh=cfg.eval_speed_kmh,

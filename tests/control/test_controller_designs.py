@@ -10,7 +10,7 @@ import pytest
 from capsule_gym.control.factory import controller_with_env
 from capsule_gym.control.registry import CONTROLLERS
 from capsule_gym.envs.sensors import observation_size, observation_structure
-from capsule_gym.studies.benchmark import SCENARIOS
+from capsule_gym.studies.benchmark_spec import SCENARIOS
 
 CLASSICAL = [c.name for c in CONTROLLERS if not c.learned]
 CELLS = [(s.irregularity, v) for s in SCENARIOS.values()

@@ -13,7 +13,7 @@ from capsule_gym.comfort import sperling_wz, weighted_rms
 from capsule_gym.control.evaluate import run_episodes
 from capsule_gym.envs.env import CapsuleEDSEnv
 from capsule_gym.envs.params import load_env_params
-from capsule_gym.studies.benchmark import targets
+from capsule_gym.studies.benchmark_report import targets
 
 ENV = load_env_params()
 

@@ -18,15 +18,15 @@ pytest.importorskip("stable_baselines3")
 from capsule_gym import ENV_ID  # noqa: E402
 from capsule_gym.config import ConfigError  # noqa: E402
 from capsule_gym.control.hyperparams import load_hyperparams  # noqa: E402
-from capsule_gym.control.policy import (  # noqa: E402
+from capsule_gym.control.policy import PolicyController  # noqa: E402
+from capsule_gym.control.policy_format import (  # noqa: E402
     POLICY_FILE,
     WEIGHTS_FILE,
-    PolicyController,
-    convert_sb3_policy,
     policy_env_kwargs,
     policy_meta,
     shipped_policy_dir,
 )
+from capsule_gym.control.sb3_export import convert_sb3_policy  # noqa: E402
 from capsule_gym.envs.settings import make_settings  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[2]

@@ -15,7 +15,7 @@ from capsule_gym.control.factory import controller_with_env, make_controller
 from capsule_gym.control.residual import ResidualBase, ResidualSpec
 from capsule_gym.envs.settings import make_settings
 from capsule_gym.envs.vector_env import CapsuleEDSVectorEnv
-from capsule_gym.studies import benchmark
+from capsule_gym.studies import benchmark_spec as benchmark
 
 SHORT = {"design": "B", "duration_s": 1.0, "coil_ripple": False}
 CLASSICAL = [c for c in registry.CONTROLLERS if not c.learned]

@@ -12,7 +12,7 @@ th = pytest.importorskip("torch")
 sb3 = pytest.importorskip("stable_baselines3")
 
 from capsule_gym.config import ConfigError  # noqa: E402
-from capsule_gym.control.policy import algo_class  # noqa: E402
+from capsule_gym.control.sb3_export import algo_class  # noqa: E402
 from capsule_gym.control.td3 import RegularisedTD3  # noqa: E402
 
 

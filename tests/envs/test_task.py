@@ -5,6 +5,8 @@ from __future__ import annotations
 
 import json
 import math
+import sys
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -12,6 +14,9 @@ import pytest
 
 from capsule_gym.config import ConfigError, config_dir, load_yaml
 from capsule_gym.envs.vector_env import CapsuleEDSVectorEnv
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[2] / "tools" / "measure"))
+from adversaries import adversaries, adversary_actions  # noqa: E402
 
 ENV_YAML = load_yaml(config_dir() / "env.yaml")
 RW = ENV_YAML["reward"]
@@ -21,51 +26,12 @@ C_MAX = ((RW["vertical_weight"] + RW["lateral_weight"])
          + RW["force_weight"] + RW["stroke_weight"])
 
 
-#: actuator patterns: each channel alone, and the groups that drive one carbody mode
-#: (bounce, roll, pitch on the vertical channels; sway and yaw on the lateral ones)
-PATTERNS: dict[str, tuple[float, ...]] = {
-    **{f"ch{c}": tuple(float(c == k) for k in range(6)) for c in range(6)},
-    "bounce": (1, 1, 1, 1, 0, 0), "roll": (1, -1, 1, -1, 0, 0),
-    "pitch": (1, 1, -1, -1, 0, 0), "sway": (0, 0, 0, 0, 1, 1), "yaw": (0, 0, 0, 0, 1, -1),
-}
-
-
-def _adversaries(n_steps: int, hz: float) -> list[tuple[str, str, np.ndarray, np.ndarray]]:
-    """Policies that walk a stroke or a gap towards its limit, for every pattern: slow
-    ramps (0 to full scale in 4 s) and constant full-scale biases, both signs, and stroke
-    pumping (full force along the pattern's stroke rate: negative damping)."""
-    out = []
-    ramp = np.minimum(np.arange(1, n_steps + 1) / (4.0 * hz), 1.0)
-    for name, pat in PATTERNS.items():
-        vec = np.array(pat, dtype=float)
-        for sign in (1.0, -1.0):
-            out.append((f"ramp {name} {sign:+g}", "ramp", sign * vec, ramp))
-            out.append((f"bias {name} {sign:+g}", "bias", sign * vec, ramp))
-        out.append((f"pump {name}", "pump", vec, ramp))
-    return out
-
-
-def _adversary_actions(advs: list[tuple[str, str, np.ndarray, np.ndarray]], k: int,
-                       rate: np.ndarray) -> np.ndarray:
-    """Step ``k``'s actions (1 + len(advs), 6): row 0 passive, then each adversary, the
-    pumping ones from the last step's stroke change ``rate``."""
-    a = np.zeros((1 + len(advs), 6))
-    for i, (_, kind, vec, ramp) in enumerate(advs, start=1):
-        if kind == "ramp":
-            a[i] = vec * ramp[k]
-        elif kind == "bias":
-            a[i] = vec
-        else:  # the pattern's stroke rate, projected: push along it
-            a[i] = vec * (np.sign(vec @ rate[i]) if k > 1 else 1.0)
-    return a
-
-
 def _run(design: str, speed: float, duration: float, formulation: str = "offset"
          ) -> tuple[list[str], np.ndarray, np.ndarray, np.ndarray, list[np.ndarray], int]:
     """Passive (row 0) and every adversary on the same guideway; returns names, returns,
     episode lengths, terminated flags, the per-step rewards and the episode length."""
     cfg = {"env": {"reward": {"formulation": formulation}}}
-    advs = _adversaries(int(round(duration * 100)), 100.0)
+    advs = adversaries(int(round(duration * 100)), 100.0)
     n = 1 + len(advs)
     venv = CapsuleEDSVectorEnv(num_envs=n, design=design, speed_kmh=speed,
                                duration_s=duration, coil_ripple=False, config=cfg)
@@ -78,7 +44,7 @@ def _run(design: str, speed: float, duration: float, formulation: str = "offset"
     per_step: list[np.ndarray] = []
     strokes = [np.zeros((n, 6)), np.zeros((n, 6))]
     for k in range(steps):
-        a = _adversary_actions(advs, k, strokes[-1] - strokes[-2])
+        a = adversary_actions(advs, k, strokes[-1] - strokes[-2])
         _, r, te, tr, info = venv.step(a.astype(np.float32))
         strokes = [strokes[-1], np.asarray(info["secondary_stroke_m"]).copy()]
         per_step.append(np.where(alive, r, np.nan))
@@ -167,7 +133,9 @@ def test_a_policy_trained_with_other_settings_is_refused(tmp_path: Any) -> None:
 
     from stable_baselines3 import SAC
 
-    from capsule_gym.control.policy import PolicyController, export_policy, policy_meta
+    from capsule_gym.control.policy import PolicyController
+    from capsule_gym.control.policy_format import policy_meta
+    from capsule_gym.control.sb3_export import export_policy
     from capsule_gym.envs.sb3 import make_sb3_vec_env
     from capsule_gym.envs.settings import make_settings
 
@@ -202,7 +170,8 @@ def test_a_short_sb3_run_on_the_defaults_improves_on_passive(tmp_path: Any) -> N
     from stable_baselines3.common.callbacks import BaseCallback
 
     from capsule_gym.control.evaluate import run_episodes
-    from capsule_gym.control.policy import PolicyController, policy_env_kwargs
+    from capsule_gym.control.policy import PolicyController
+    from capsule_gym.control.policy_format import policy_env_kwargs
     from capsule_gym.control.training import train
     from capsule_gym.envs.settings import make_settings
 

@@ -301,7 +301,7 @@ def test_heavy_payload_below_lift_off_is_refused() -> None:
 
 
 def test_seed_ranges_are_disjoint_from_each_other_and_the_benchmark() -> None:
-    from capsule_gym.studies.benchmark import HELD_OUT_SEED0
+    from capsule_gym.studies.benchmark_spec import HELD_OUT_SEED0
 
     robust, tuning = set(variation_seeds("robust_benchmark")), set(variation_seeds("tuning"))
     assert len(robust) == 20 and not robust & tuning

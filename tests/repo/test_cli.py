@@ -194,7 +194,7 @@ def test_bad_storage_password_never_shown(tmp_path: Path,
 
 def test_cli_algos_are_the_trainers() -> None:
     from capsule_gym.cli import ALGOS
-    from capsule_gym.control.policy import ALGOS as TRAINED
+    from capsule_gym.control.algorithms import ALGOS as TRAINED
 
     assert ALGOS == TRAINED
 

@@ -86,7 +86,7 @@ def test_config_wherever_an_env_is_built() -> None:
 
 def test_constants_kept_here_match_their_sources() -> None:
     from capsule_gym.physics.params import DESIGNS
-    from capsule_gym.studies.benchmark import (
+    from capsule_gym.studies.benchmark_spec import (
         CONTROLLERS,
         DEFAULT_CONTROLLERS,
         DEFAULT_SCENARIOS,
@@ -176,7 +176,8 @@ def _metrics(rms_v: float, rms_l: float) -> object:
 def test_csv_columns_carry_units_and_values_in_them(tmp_path: Path) -> None:
     import csv
 
-    from capsule_gym.studies.benchmark import Row, write_csv
+    from capsule_gym.studies.benchmark import write_csv
+    from capsule_gym.studies.benchmark_spec import Row
 
     write_csv([Row("lqr", "A", 600.0, _metrics(0.002, 0.0005))], tmp_path / "b.csv")  # type: ignore[arg-type]
     (row,) = csv.DictReader((tmp_path / "b.csv").open())
@@ -192,8 +193,8 @@ def test_csv_columns_carry_units_and_values_in_them(tmp_path: Path) -> None:
 
 
 def test_reduction_is_printed_as_a_negative_change() -> None:
-    from capsule_gym.studies.benchmark import Row, controller_label, summarize
-    from capsule_gym.studies.benchmark_report import _table_lines
+    from capsule_gym.studies.benchmark_report import _table_lines, summarize
+    from capsule_gym.studies.benchmark_spec import Row, controller_label
 
     rows = [Row(c, "A", 600.0, _metrics(v, v / 2)) for c, v in  # type: ignore[arg-type]
             (("passive", 0.004), ("passive", 0.004), ("lqr", 0.0004), ("lqr", 0.0004),
@@ -207,7 +208,8 @@ def test_reduction_is_printed_as_a_negative_change() -> None:
 
 
 def test_summary_json_is_in_the_csv_units() -> None:
-    from capsule_gym.studies.benchmark import Row, summarize, summary_json
+    from capsule_gym.studies.benchmark_report import summarize, summary_json
+    from capsule_gym.studies.benchmark_spec import Row
 
     rows = [Row(c, "A", 600.0, _metrics(v, v)) for c, v in  # type: ignore[arg-type]
             (("passive", 0.004), ("passive", 0.002), ("lqr", 0.001), ("lqr", 0.001))]

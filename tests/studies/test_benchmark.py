@@ -8,7 +8,9 @@ from pathlib import Path
 import pytest
 
 from capsule_gym.config import ConfigError
-from capsule_gym.studies.benchmark import CSV_COLUMNS, ci95, run_benchmark, targets
+from capsule_gym.studies.benchmark import run_benchmark
+from capsule_gym.studies.benchmark_report import ci95, targets
+from capsule_gym.studies.benchmark_spec import CSV_COLUMNS
 
 
 def test_tiny_benchmark(tmp_path: Path) -> None:
@@ -107,7 +109,7 @@ def test_the_default_rows_leave_the_variation_tuned_controllers_to_the_robust_sc
     with a varied-vehicle scenario runs every controller, so that the robust targets have
     their rivals."""
     from capsule_gym.control.registry import CONTROLLERS as REGISTRY
-    from capsule_gym.studies.benchmark import CONTROLLERS, default_controllers
+    from capsule_gym.studies.benchmark_spec import CONTROLLERS, default_controllers
 
     nominal = default_controllers(["paper", "rough"])
     tuned = {c.name for c in REGISTRY if any(g.startswith("robust_") for g in c.gains)}

@@ -5,7 +5,8 @@ from __future__ import annotations
 import csv
 from pathlib import Path
 
-from capsule_gym.studies.benchmark import ORACLE, controller_label, run_benchmark
+from capsule_gym.studies.benchmark import run_benchmark
+from capsule_gym.studies.benchmark_spec import ORACLE, controller_label
 
 
 def test_lqg_rows_run_and_are_not_oracle(tmp_path: Path) -> None:

@@ -8,13 +8,9 @@ from pathlib import Path
 
 from capsule_gym.control.evaluate import EpisodeMetrics
 from capsule_gym.envs.variation import variation_seeds
-from capsule_gym.studies.benchmark import (
-    DEFAULT_SCENARIOS,
-    Row,
-    robust_summary,
-    robust_targets,
-    run_benchmark,
-)
+from capsule_gym.studies.benchmark import run_benchmark
+from capsule_gym.studies.benchmark_report import robust_summary, robust_targets
+from capsule_gym.studies.benchmark_spec import DEFAULT_SCENARIOS, Row
 
 
 def test_robust_is_opt_in_and_runs_its_held_out_draws(tmp_path: Path) -> None:

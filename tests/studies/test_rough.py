@@ -11,7 +11,7 @@ from capsule_gym.control.evaluate import run_episodes
 from capsule_gym.control.factory import make_controller
 from capsule_gym.control.registry import BY_NAME
 from capsule_gym.envs.settings import make_settings
-from capsule_gym.studies.benchmark import HELD_OUT_SEED0, SCENARIOS
+from capsule_gym.studies.benchmark_spec import HELD_OUT_SEED0, SCENARIOS
 
 ACT = load_yaml(config_dir() / "env.yaml")["actuator"]
 LIMIT_KN = {"vertical": ACT["vertical_force_max_kN"], "lateral": ACT["lateral_force_max_kN"]}

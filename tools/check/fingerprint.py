@@ -139,7 +139,8 @@ def controllers() -> None:
 
 
 def benchmark() -> None:
-    from capsule_gym.studies.benchmark import CONTROLLERS, run_benchmark
+    from capsule_gym.studies.benchmark import run_benchmark
+    from capsule_gym.studies.benchmark_spec import CONTROLLERS
 
     with tempfile.TemporaryDirectory() as tmp:
         run_benchmark(Path(tmp), designs=DESIGNS, speeds=(600.0,), n_seeds=2,

@@ -37,11 +37,11 @@ os.environ.setdefault("OMP_NUM_THREADS", "1")
 import numpy as np  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[2]
-sys.path.insert(0, str(ROOT / "tests" / "envs"))
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
+from adversaries import adversaries as adversary_policies  # noqa: E402
+from adversaries import adversary_actions  # noqa: E402
 from library_defaults import slew_step  # noqa: E402
-from test_task import _adversaries, _adversary_actions  # noqa: E402
 
 from capsule_gym.envs.vector_env import CapsuleEDSVectorEnv  # noqa: E402
 
@@ -53,7 +53,7 @@ CONTROLLERS = ("skyhook", "lqr", "policy", "sensor_policy")
 def adversaries(design: str, slew_kN_s: float | None, fmax_kN: float | None,
                 duration_s: float = 10.0) -> list[dict[str, Any]]:
     """The adversaries that end their episode: name, time (s), reason."""
-    advs = _adversaries(int(round(duration_s * 100)), 100.0)
+    advs = adversary_policies(int(round(duration_s * 100)), 100.0)
     n = 1 + len(advs)
     cfg = ({} if fmax_kN is None else
            {"env": {"actuator": {"vertical_force_max_kN": fmax_kN,
@@ -67,7 +67,7 @@ def adversaries(design: str, slew_kN_s: float | None, fmax_kN: float | None,
     strokes = [np.zeros((n, 6)), np.zeros((n, 6))]
     ended: dict[int, tuple[float, str]] = {}
     for k in range(venv.batch.steps_per_episode):
-        a = _adversary_actions(advs, k, strokes[-1] - strokes[-2])
+        a = adversary_actions(advs, k, strokes[-1] - strokes[-2])
         cmd = cmd + np.clip(a - cmd, -step_max, step_max)
         _, _, te, tr, info = venv.step(cmd.astype(np.float32))
         strokes = [strokes[-1], np.asarray(info["secondary_stroke_m"]).copy()]
@@ -82,14 +82,16 @@ def adversaries(design: str, slew_kN_s: float | None, fmax_kN: float | None,
 
 def controller_use(design: str) -> list[dict[str, Any]]:
     """Peak force and slew rate of the controllers on the held-out seeds."""
-    from capsule_gym.studies.benchmark import HELD_OUT_SEED0, _controller, shipped_policy_dir
+    from capsule_gym.control.factory import controller_with_env
+    from capsule_gym.control.policy_format import shipped_policy_dir
+    from capsule_gym.studies.benchmark_spec import HELD_OUT_SEED0
 
     out = []
     for irr in ("paper", "german-low"):
         for name in CONTROLLERS:
             kw0 = {"design": design, "speed_kmh": 600.0, "irregularity": irr,
                    "variation": "none"}  # a policy would otherwise take its training draws
-            ctl, kw = _controller(name, design, kw0, shipped_policy_dir())
+            ctl, kw = controller_with_env(name, kw0, shipped_policy_dir())
             venv = CapsuleEDSVectorEnv(num_envs=2, **kw)
             obs, _ = venv.reset(seed=[HELD_OUT_SEED0, HELD_OUT_SEED0 + 1])
             ctl.reset(2)

@@ -34,10 +34,11 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from magnet_gap_limit import bogie_side_gaps  # noqa: E402
 
 from capsule_gym.control.evaluate import run_episodes  # noqa: E402
+from capsule_gym.control.factory import controller_with_env  # noqa: E402
+from capsule_gym.control.policy_format import shipped_policy_dir  # noqa: E402
 from capsule_gym.envs.settings import EnvSettings, make_settings  # noqa: E402
 from capsule_gym.envs.variation import variation_seeds  # noqa: E402
 from capsule_gym.io import write_atomic  # noqa: E402
-from capsule_gym.studies.benchmark import _controller, shipped_policy_dir  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[2]
 #: (gain N s/m, threshold): none; always on; from 30 % and 50 % of the gap limit
@@ -77,7 +78,7 @@ def run(controller: str, design: str, irregularity: str, gain: float, threshold:
     """One controller with one guard on the draws: ended, mean and worst RMS (mm/s^2)."""
     kw0 = {"design": design, "speed_kmh": 600.0, "irregularity": irregularity,
            "variation": "realistic"}
-    ctl, kw = _controller(controller, design, kw0, shipped_policy_dir())
+    ctl, kw = controller_with_env(controller, kw0, shipped_policy_dir())
     settings = make_settings(**kw)
     if not settings.sensors.measures or settings.sensors.is_full:
         raise SystemExit(f"--controller: {controller} reads {kw.get('observation')!r}; "

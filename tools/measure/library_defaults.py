@@ -34,7 +34,7 @@ import numpy as np  # noqa: E402
 
 import capsule_gym  # noqa: E402,F401  (registers the env ids)
 from capsule_gym import ENV_ID  # noqa: E402
-from capsule_gym.studies.benchmark import HELD_OUT_SEED0  # noqa: E402
+from capsule_gym.studies.benchmark_spec import HELD_OUT_SEED0  # noqa: E402
 
 ALGOS = ("sac", "td3", "ppo", "a2c", "ddpg")
 

@@ -30,7 +30,7 @@ from capsule_gym.envs.sensors import observation_structure
 from capsule_gym.envs.settings import make_settings
 from capsule_gym.envs.variation import variation_seeds
 from capsule_gym.io import write_atomic
-from capsule_gym.studies.benchmark import SCENARIOS
+from capsule_gym.studies.benchmark_spec import SCENARIOS
 
 
 def bogie_side_gaps(gap_z: np.ndarray, gap_y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

@@ -35,7 +35,7 @@ from capsule_gym.envs.params import load_env_params  # noqa: E402
 from capsule_gym.envs.task import reward_preset  # noqa: E402
 from capsule_gym.envs.vector_env import CapsuleEDSVectorEnv  # noqa: E402
 from capsule_gym.io import write_atomic  # noqa: E402
-from capsule_gym.studies.benchmark import HELD_OUT_SEED0, SCENARIOS  # noqa: E402
+from capsule_gym.studies.benchmark_spec import HELD_OUT_SEED0, SCENARIOS  # noqa: E402
 
 CONTROLLERS = ("passive", "skyhook", "lqr", "preview_lqr", "policy", "policy_preview")
 ROOT = Path(__file__).resolve().parents[2]

@@ -27,10 +27,11 @@ from typing import Any
 import numpy as np
 
 from capsule_gym.control.evaluate import run_episodes
-from capsule_gym.control.policy import shipped_policy_dir
+from capsule_gym.control.factory import controller_with_env
+from capsule_gym.control.policy_format import shipped_policy_dir
 from capsule_gym.envs.variation import variation_presets, variation_seeds
 from capsule_gym.io import write_atomic
-from capsule_gym.studies.benchmark import HELD_OUT_SEED0, _controller
+from capsule_gym.studies.benchmark_spec import HELD_OUT_SEED0
 
 #: (label, variation spec): one parameter off its nominal value per row
 VEHICLES: tuple[tuple[str, dict[str, Any] | str], ...] = (
@@ -92,7 +93,7 @@ def main(argv: list[str] | None = None) -> int:
             base = {"design": args.design, "speed_kmh": args.speed,
                     "irregularity": args.irregularity}
             # the controller is made on the nominal settings, the env varies the vehicle
-            ctl, kw = _controller(c, args.design, base, shipped_policy_dir())
+            ctl, kw = controller_with_env(c, base, shipped_policy_dir())
             ms = run_episodes(ctl.act, seeds, {**kw, "variation": variation}, reset=ctl.reset)
             ended = sum(m.terminated for m in ms)
             ran = [m for m in ms if not m.terminated]

@@ -81,7 +81,7 @@ def _curve_kwargs(observation: str, scenario: str = "paper") -> dict[str, Any]:
     """Env arguments of the curve episodes: the default guideway (also for a policy trained
     on a list of them), or the guideway of benchmark ``scenario``."""
     from capsule_gym.envs.settings import env_default
-    from capsule_gym.studies.benchmark import SCENARIOS
+    from capsule_gym.studies.benchmark_spec import SCENARIOS
 
     irr = env_default("irregularity") if scenario == "paper" else \
         SCENARIOS[scenario].irregularity
@@ -93,7 +93,8 @@ def _evaluate_selected(best: Path, observation: str) -> dict[str, tuple[float, f
     """RMS (vertical, lateral, terminated) of the selected policy in ``best`` on the curve
     episodes of `paper` and of `rough`."""
     from capsule_gym.control.evaluate import run_episodes
-    from capsule_gym.control.policy import PolicyController, policy_env_kwargs
+    from capsule_gym.control.policy import PolicyController
+    from capsule_gym.control.policy_format import policy_env_kwargs
     from capsule_gym.envs.settings import make_settings
 
     out = {}

@@ -72,12 +72,13 @@ def evaluate(best: Path, design: str) -> dict[str, Any]:
     records, not the current ``configs/controllers.yaml``'s) on the tuning draws and the
     nominal vehicle."""
     from capsule_gym.control.evaluate import run_episodes
-    from capsule_gym.control.policy import PolicyController, policy_env_kwargs
+    from capsule_gym.control.policy import PolicyController
+    from capsule_gym.control.policy_format import policy_env_kwargs
     from capsule_gym.control.registry import controller_spec
     from capsule_gym.control.residual import base_from_meta
     from capsule_gym.envs.settings import make_settings
     from capsule_gym.envs.variation import variation_seeds
-    from capsule_gym.studies.benchmark import SCENARIOS as BENCH
+    from capsule_gym.studies.benchmark_spec import SCENARIOS as BENCH
 
     meta = json.loads((best / "meta.json").read_text())
     base = meta["residual"]["controller"]
