@@ -26,7 +26,6 @@ reward:                        # per-step cost in [0, C_max], reward 1 - cost / 
   stroke_weight: 20.0          # w_s: a stroke at its limit costs what floating gains (docs/env.md)
   stroke_free_fraction: 0.5    # strokes below half their limit are free: comfort ranks safe controllers (docs/reward.md)
   gap_weight: 0.0              # w_g: the stroke cost's form on the magnet gaps; 0 = off (docs/reward.md)
-  formulation: offset          # offset: reward in [0, 1]; penalty: -cost / C_max and -(steps left) at the end
 limits:
   magnet_vertical_m: 0.03      # below the force fold above ~300 km/h: Tables 6 and 9's stable branch
   magnet_lateral_m: 0.04       # twice the 0.02 m of Table 3's guidance fits

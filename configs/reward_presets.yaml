@@ -5,4 +5,3 @@ v0:                            # CapsuleEDS-v0's reward (the default until Capsu
   acc_scale_m_s2: 2.0e-4       # a_ref: about the LQR's RMS under `paper`; the cost is flat below (docs/reward.md)
   force_weight: 0.5            # w_f: small against the comfort terms (docs/reward.md)
   stroke_free_fraction: 0.0    # the stroke cost from zero stroke
-ranking: {}                    # the default reward since CapsuleEDS-v1 (configs/env.yaml): no overrides

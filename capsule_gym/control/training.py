@@ -246,11 +246,6 @@ def _plan(algo: str, design: str, conf_file: str | Path | None, timesteps: int |
     settings = make_settings(**env_kwargs)
     # the residual's base controller, checked against the observation before any work
     base = ResidualBase(parts["residual"], settings) if parts["residual"] else None
-    shaping = parts["rms_shaping"]
-    if shaping is not None and settings.env.reward.formulation != "offset":
-        # its proof that ending early never pays needs per-step rewards >= 0
-        raise ConfigError("rms_shaping: needs the reward formulation 'offset', got "
-                          f"{settings.env.reward.formulation!r}")
     total = int(timesteps) if timesteps is not None else parts["n_timesteps"]
     if total <= 0:
         raise ConfigError(f"timesteps: must be a positive integer, got {timesteps!r}")

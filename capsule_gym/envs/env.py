@@ -152,10 +152,10 @@ class CapsuleEDSEnv(gym.Env[np.ndarray, np.ndarray]):
 
     ## Rewards
 
-    Per step ``reward = 1 - cost / C_max`` in [0, 1] (the default ``offset`` formulation),
-    the cost a weighted sum of ride comfort (the mean square floor accelerations, vertical
-    and lateral), actuator force, secondary stroke and magnet gap terms; each term, divided
-    by C_max, in ``info["reward_terms"]``. The formula, its parameters (``env.reward`` in
+    Per step ``reward = 1 - cost / C_max`` in [0, 1], nothing on termination; the cost is a
+    weighted sum of ride comfort (the mean square floor accelerations, vertical and
+    lateral), actuator force, secondary stroke and magnet gap terms; each term, divided by
+    C_max, in ``info["reward_terms"]``. The formula, its parameters (``env.reward`` in
     ``configs/env.yaml``) and its bound C_max are stated once, in :mod:`capsule_gym.envs.task`.
 
     **Contract: ending early never pays.** No policy scores more (discounted or not) by

@@ -28,6 +28,10 @@ front bogie's gap sensors (gap = bogie magnet position - guideway, the bogie pos
 its accelerometers) have measured these points during the last
 (bogie spacing + magnet span) / v seconds, and the rear bogie meets them next: a real
 vehicle's sensors give this, nothing is read from the future.
+
+Above ~500 lines on purpose: it is the one home of what the vehicle measures (fields,
+scales, noise, kinematics, decoder, measurement map, forming), which controllers,
+estimators and the engine each used to restate; split, they would have to meet again.
 """
 
 from __future__ import annotations

@@ -17,10 +17,10 @@
   (:meth:`RewardParams.stroke_cost`) with its free fraction d = ``stroke_free_fraction``.
   Every term is at least 0 and at most its bound, so
   0 <= cost <= C_max = (w_v + w_l) c(a_max^2) + w_f + w_s + w_g
-  (:attr:`RewardParams.cost_bound`). The ``offset`` formulation returns
-  ``1 - cost / C_max`` (in [0, 1]) and nothing on termination; the ``penalty``
-  formulation returns ``-cost / C_max``, and ``-(steps left)`` on termination. Either way
-  ending early never pays (proof in ``docs/env.md``; ``tests/envs/test_task.py`` checks it).
+  (:attr:`RewardParams.cost_bound`). The reward is ``1 - cost / C_max``, in [0, 1]
+  (``info["reward_terms"]``: ``offset``, the 1, and each cost term divided by C_max), and
+  nothing on termination: ending early never pays (proof in ``docs/env.md``;
+  ``tests/envs/test_task.py`` checks it).
 * **The limits** (:class:`LimitParams`, ``env.limits``) and **termination**
   (:data:`REASONS`): a magnet gap deviation or a secondary stroke beyond its limit, or a
   state that stops being finite, ends the episode.
@@ -47,9 +47,9 @@ from ..config import (
 from ..physics import core
 from .sensors import point_acc_rows
 
-#: comfort forms of the reward (``env.reward.comfort_form``) and its formulations
-COMFORT_FORMS: tuple[str, ...] = ("log", "rms", "quadratic", "mean_square")
-REWARD_FORMULATIONS: tuple[str, ...] = ("offset", "penalty")
+#: comfort forms of the reward (``env.reward.comfort_form``): ``mean_square``, the default
+#: since CapsuleEDS-v1, and ``log``, CapsuleEDS-v0's (its reward preset ``v0``)
+COMFORT_FORMS: tuple[str, ...] = ("log", "mean_square")
 
 
 @dataclass(frozen=True)
@@ -66,7 +66,6 @@ class RewardParams:
     force_weight: float
     stroke_weight: float
     stroke_free_fraction: float
-    formulation: str
     #: w_g: weight of the magnet-gap cost (the stroke cost's form on the largest magnet gap
     #: deviation over its limit); 0: the reward ignores the gaps until one ends the episode
     gap_weight: float
@@ -79,26 +78,21 @@ class RewardParams:
         if self.comfort_form not in COMFORT_FORMS:
             raise ConfigError(f"comfort_form: {self.comfort_form!r} is not allowed; allowed "
                               "values: " + ", ".join(COMFORT_FORMS))
-        if self.formulation not in REWARD_FORMULATIONS:
-            raise ConfigError(f"formulation: {self.formulation!r} is not allowed; allowed "
-                              "values: " + ", ".join(REWARD_FORMULATIONS))
         if not self.floor_points_m:
             raise ConfigError("floor_points_m: needs at least one (x, y, z) point")
 
     def comfort_of(self, ms: np.ndarray) -> np.ndarray:
         """Comfort cost of one axis from its mean square acceleration ``ms`` (m^2/s^4):
-        phi(x) of x = min(ms, a_max^2) / a_ref^2, phi = log1p (``log``), sqrt (``rms``),
-        the identity (``quadratic``) or, for ``mean_square``, x up to the knee x = 1 and
-        1 + ln x above it (continuous with its slope: linear in ms, so that an episode's sum
-        ranks like its mean square, for every interval below a_ref)."""
+        phi(x) of x = min(ms, a_max^2) / a_ref^2: for ``mean_square``, x up to the knee
+        x = 1 and 1 + ln x above it (continuous with its slope: linear in ms, so that an
+        episode's sum ranks like its mean square, for every interval below a_ref); for
+        ``log``, log1p(x)."""
         x = np.asarray(ms, dtype=np.float64) / self.acc_scale_m_s2 ** 2
         cap = (self.acc_max_m_s2 / self.acc_scale_m_s2) ** 2
         x = np.minimum(np.maximum(x, 0.0), cap)
         if self.comfort_form == "log":
             return np.log1p(x)
-        if self.comfort_form == "mean_square":
-            return np.where(x <= 1.0, x, 1.0 + np.log(np.maximum(x, 1.0)))
-        return np.sqrt(x) if self.comfort_form == "rms" else x
+        return np.where(x <= 1.0, x, 1.0 + np.log(np.maximum(x, 1.0)))
 
     def stroke_cost(self, ratio_sq: np.ndarray) -> np.ndarray:
         """Stroke cost in [0, 1] (before ``stroke_weight``) of ``ratio_sq``, the square of
@@ -310,25 +304,18 @@ class Task:
         terminated = reason != 0
         # the NaN that ended a run never reaches a reward: its interval was rolled back
         comfort[terminated & (status != 0)] = 0.0
-        # normalised by C_max: every per-step reward in [0, 1] (offset) or [-1, 0] (penalty)
+        # normalised by C_max: every per-step reward in [0, 1], nothing on termination
         bound = self.cost_bound
         comfort /= bound
         force_pen /= bound
         stroke_pen /= bound
         gap_pen /= bound
-        left = np.maximum(self.episode_steps - step_count, 0)
-        if rew.formulation == "offset":
-            offset = np.ones(self.n)
-            term_pen = np.zeros(self.n)
-        else:
-            offset = np.zeros(self.n)
-            term_pen = np.where(terminated, -1.0 * left, 0.0)
+        offset = np.ones(self.n)
         truncated = ~terminated & (step_count >= self.episode_steps)
-        reward = offset + comfort + force_pen + stroke_pen + gap_pen + term_pen
+        reward = offset + comfort + force_pen + stroke_pen + gap_pen
         return {
             "reward": reward, "terminated": terminated, "truncated": truncated,
             "reward_terms": {"offset": offset, "comfort": comfort, "force_penalty": force_pen,
-                             "stroke_penalty": stroke_pen, "gap_penalty": gap_pen,
-                             "termination_penalty": term_pen},
+                             "stroke_penalty": stroke_pen, "gap_penalty": gap_pen},
             "termination_reason": _REASONS_ARR[reason],
         }

@@ -47,7 +47,9 @@ def test_the_wrapper_reads_the_interval_mean_square_the_engine_integrates() -> N
     from capsule_gym.control.shaping_sb3 import RMSShapingVecEnv
     from capsule_gym.envs.sb3 import make_sb3_vec_env
 
-    quadratic_at_centre = {"env": {"reward": {"comfort_form": "quadratic",
+    # the mean-square form below its knee (1 m/s^2, which no interval reaches): linear
+    quadratic_at_centre = {"env": {"reward": {"comfort_form": "mean_square",
+                                              "acc_scale_m_s2": 1.0, "acc_max_m_s2": 1.0,
                                               "floor_points_m": [[0.0, 0.0, 0.0]]}}}
     venv = make_sb3_vec_env(2, design="B", speed_kmh=600.0, duration_s=0.3,
                             config=quadratic_at_centre)
@@ -56,7 +58,7 @@ def test_the_wrapper_reads_the_interval_mean_square_the_engine_integrates() -> N
     env.seed(3)
     env.reset()
     c_max = venv.venv.settings.env.reward.cost_bound
-    a_ref = venv.venv.settings.env.reward.acc_scale_m_s2  # the default env's knee
+    a_ref = venv.venv.settings.env.reward.acc_scale_m_s2  # the knee
     rng = np.random.default_rng(0)
     dones = 0
     for _ in range(70):  # 30 steps per episode: two autoresets on each sub-env
@@ -92,11 +94,10 @@ def test_a_shaping_file_entry_is_parsed_and_checked_before_any_work(tmp_path: Pa
     assert parts["rms_shaping"] == RMSShaping(weight=3.0, knee_m_s2=0.02)
     assert "rms_shaping" not in parts["algo_kwargs"]
     run = tmp_path / "never-made"
-    with pytest.raises(ConfigError, match="rms_shaping: needs the reward formulation 'offset'"):
+    with pytest.raises(ConfigError, match="rms_shaping: 'heavy' must be dict"):
         train("td3", "A", run, timesteps=100, conf_file=ROOT / "configs/agents/td3.yml",
               progress_bar=False, resume=False, select=False,
-              overrides={"rms_shaping": "dict(weight=1.0)"},
-              env_overrides={"config": {"env": {"reward": {"formulation": "penalty"}}}})
+              overrides={"rms_shaping": "heavy"})
     assert not run.exists()
 
 

@@ -342,10 +342,10 @@ W_V, W_L, W_F, W_S = 1.0, 0.7, 0.3, 0.2
 A_REF, A_MAX = 2e-3, 1.0
 
 
-def _reward_cfg(form: str, formulation: str, **extra: Any) -> dict[str, Any]:
+def _reward_cfg(form: str, **extra: Any) -> dict[str, Any]:
     rew = {"floor_points_m": POINTS, "vertical_weight": W_V, "lateral_weight": W_L,
            "force_weight": W_F, "stroke_weight": W_S, "comfort_form": form,
-           "acc_scale_m_s2": A_REF, "acc_max_m_s2": A_MAX, "formulation": formulation,
+           "acc_scale_m_s2": A_REF, "acc_max_m_s2": A_MAX,
            "stroke_free_fraction": 0.0}  # the stroke cost from zero (its free part: elsewhere)
     rew.update(extra)
     return {"env": {"reward": rew}}
@@ -353,28 +353,27 @@ def _reward_cfg(form: str, formulation: str, **extra: Any) -> dict[str, Any]:
 
 def _c(ms: np.ndarray | float, form: str, a_ref: float = A_REF, a_max: float = A_MAX
        ) -> np.ndarray:
-    """configs/env.yaml: c(ms) = log(1 + x), sqrt(x) ("rms") or x ("quadratic") of
-    x = min(ms, a_max^2) / a_ref^2."""
+    """configs/env.yaml: c(ms) = log(1 + x) ("log"), or x up to 1 and 1 + ln x above it
+    ("mean_square"), of x = min(ms, a_max^2) / a_ref^2."""
     x = np.minimum(np.asarray(ms, dtype=float), a_max ** 2) / a_ref ** 2
-    return {"log": np.log1p(x), "rms": np.sqrt(x), "quadratic": x}[form]
+    if form == "log":
+        return np.log1p(x)
+    return np.where(x <= 1.0, x, 1.0 + np.log(np.maximum(x, 1.0)))
 
 
 def _c_max(form: str, w_v: float = W_V, w_l: float = W_L, w_f: float = W_F,
            w_s: float = W_S, a_ref: float = A_REF, a_max: float = A_MAX) -> float:
-    """C_max = (w_v + w_l) c(a_max^2) + w_f + w_s (configs/env.yaml, formulation)."""
+    """C_max = (w_v + w_l) c(a_max^2) + w_f + w_s (configs/env.yaml)."""
     return float((w_v + w_l) * _c(a_max ** 2, form, a_ref, a_max) + w_f + w_s)
 
 
-@pytest.mark.parametrize(("form", "formulation"), [("log", "offset"), ("quadratic", "penalty"),
-                                                   ("rms", "offset")])
-def test_each_reward_term_on_a_constructed_state(form: str, formulation: str) -> None:
+@pytest.mark.parametrize("form", ["log", "mean_square"])
+def test_each_reward_term_on_a_constructed_state(form: str) -> None:
     """From a constructed state (the carbody displaced and moving in all 5 DOF, actuator
     forces applied), one control step: comfort from a DOP853 solve of the same interval
     and the floor points' kinematics, force and stroke penalties from the state at the
-    step's end; each term divided by C_max, the reward 1 - cost / C_max (offset) or
-    -cost / C_max (penalty)."""
-    env = CapsuleEDSEnv(control="active", duration_s=1.0, config=_reward_cfg(form, formulation),
-                        **QUIET)
+    step's end; each term divided by C_max, the reward 1 - cost / C_max."""
+    env = CapsuleEDSEnv(control="active", duration_s=1.0, config=_reward_cfg(form), **QUIET)
     env.reset(seed=0)
     b = env.batch
     s0 = np.zeros(core.NS)
@@ -422,18 +421,16 @@ def test_each_reward_term_on_a_constructed_state(form: str, formulation: str) ->
     assert terms["stroke_penalty"] == pytest.approx(stroke, rel=1e-9)
     np.testing.assert_allclose(info["secondary_stroke_m"], np.concatenate([sv, sl]),
                                rtol=1e-9, atol=1e-15)
-    assert terms["termination_penalty"] == 0.0 and not te and not tr
-    offset = 1.0 if formulation == "offset" else 0.0
-    assert terms["offset"] == offset
-    assert r == pytest.approx(offset + comfort + force + stroke, rel=3e-3, abs=1e-9)
-    if formulation == "offset":
-        assert 0.0 <= r <= 1.0
+    assert not te and not tr
+    assert terms["offset"] == 1.0
+    assert r == pytest.approx(1.0 + comfort + force + stroke, rel=3e-3, abs=1e-9)
+    assert 0.0 <= r <= 1.0
 
 
 def test_stroke_penalty_takes_the_largest_stroke_lateral_included() -> None:
     """With the carbody displaced sideways only, the lateral stroke is the largest of the
     six: the penalty is -w_s (s_l / l_l)^2 / C_max from the documented geometry."""
-    env = CapsuleEDSEnv(control="active", duration_s=1.0, config=_reward_cfg("log", "offset"),
+    env = CapsuleEDSEnv(control="active", duration_s=1.0, config=_reward_cfg("log"),
                         **QUIET)
     env.reset(seed=0)
     s0 = np.zeros(core.NS)
@@ -452,7 +449,7 @@ def test_comfort_cost_is_capped_at_a_max() -> None:
     """A mean square above a_max^2 costs c(a_max^2) per axis, the most a step can cost."""
     a_max = 1e-3  # far below the accelerations of the constructed state
     env = CapsuleEDSEnv(control="passive", duration_s=1.0,
-                        config=_reward_cfg("log", "offset", acc_max_m_s2=a_max), **QUIET)
+                        config=_reward_cfg("log", acc_max_m_s2=a_max), **QUIET)
     env.reset(seed=0)
     env.batch.fleet.states[0, [2, 5, 8]] = [8e-3, 6e-3, 2e-3]
     _, r, *_, info = env.step(np.zeros(0))
@@ -468,7 +465,7 @@ def test_iso_weighted_comfort_and_its_filter_reset_per_episode() -> None:
     w_l c(mean_pts(Wd(a_l)^2))) of the floor accelerations sampled at the control rate
     (ISO 2631-1: Wk vertical, Wd horizontal), the filters starting from rest at each
     episode (the reset sample included)."""
-    cfg = _reward_cfg("quadratic", "penalty", iso_weighting=True)
+    cfg = _reward_cfg("mean_square", iso_weighting=True)
     env = CapsuleEDSEnv(control="passive", duration_s=0.6, coil_ripple=False, config=cfg)
     hz = env.settings.control_hz
     pts = np.array(POINTS)
@@ -483,8 +480,8 @@ def test_iso_weighted_comfort_and_its_filter_reset_per_episode() -> None:
         av, al = _floor_acc(np.array(samples), pts)
         wv = signal.sosfilt(weighting_sos("Wk", hz), av, axis=0)[1:]
         wl = signal.sosfilt(weighting_sos("Wd", hz), al, axis=0)[1:]
-        want = -(W_V * _c(np.mean(wv ** 2, axis=1), "quadratic")
-                 + W_L * _c(np.mean(wl ** 2, axis=1), "quadratic")) / _c_max("quadratic")
+        want = -(W_V * _c(np.mean(wv ** 2, axis=1), "mean_square")
+                 + W_L * _c(np.mean(wl ** 2, axis=1), "mean_square")) / _c_max("mean_square")
         assert np.abs(al).max() > 0 and np.abs(av).max() > 0
         np.testing.assert_allclose(got, want, rtol=1e-9, atol=1e-12)
 
@@ -496,7 +493,7 @@ def _limits(**tiny: float) -> dict[str, Any]:
            "stroke_vertical_m": ENV.limits.stroke_vertical_m,
            "stroke_lateral_m": ENV.limits.stroke_lateral_m}
     lim.update(tiny)
-    cfg = _reward_cfg("log", "penalty")
+    cfg = _reward_cfg("log")
     cfg["env"]["limits"] = lim
     return cfg
 
@@ -530,8 +527,8 @@ REASONS = {"magnet_vertical_m": "magnet_gap_vertical", "magnet_lateral_m": "magn
 @pytest.mark.parametrize("which", list(REASONS))
 def test_each_limit_ends_the_episode_at_the_step_it_is_crossed(which: str) -> None:
     """A limit set between the quantity's values of an unlimited run ends the episode at
-    the first step the quantity exceeds it, with its reason and a penalty of
-    -(steps left) in the penalty formulation (configs/env.yaml)."""
+    the first step the quantity exceeds it, with its reason, and adds nothing to that
+    step's reward (in [0, 1])."""
     kw: dict[str, Any] = {"control": "passive", "duration_s": 1.0, "coil_ripple": False,
                           "irregularity": "paper"}
     free = CapsuleEDSEnv(config=_limits(), **kw)  # the default limits: never reached here
@@ -552,13 +549,12 @@ def test_each_limit_ends_the_episode_at_the_step_it_is_crossed(which: str) -> No
     for step in range(1, 101):
         _, r, te, tr, info = env.step(np.zeros(0))
         if step < k:
-            assert not te and info["reward_terms"]["termination_penalty"] == 0.0
+            assert not te
         else:
             break
-    assert te and not tr and step == k
+    assert te and not tr and step == k < n_steps
     assert info["termination_reason"] == REASONS[which]
-    assert info["reward_terms"]["termination_penalty"] == pytest.approx(
-        -1.0 * (n_steps - k), rel=1e-12)
+    assert 0.0 <= r <= 1.0 and "termination_penalty" not in info["reward_terms"]
     with pytest.raises(RuntimeError, match="reset"):
         env.step(np.zeros(0))
 
@@ -582,8 +578,6 @@ def test_non_finite_interval_is_rolled_back_and_terminates() -> None:
     assert np.all(np.isfinite(obs)) and np.isfinite(r)
     np.testing.assert_array_equal(obs, obs_before)
     assert info["reward_terms"]["comfort"] == 0.0
-    assert info["reward_terms"]["termination_penalty"] == pytest.approx(
-        -1.0 * (100 - 4), rel=1e-12)
     with pytest.raises(RuntimeError, match="episode has ended"):
         env.step(np.zeros(0))
 
@@ -729,16 +723,17 @@ def test_vector_reset_with_one_seed_seeds_sub_env_i_with_seed_plus_i() -> None:
     assert not np.array_equal(np.array(traj)[:, 0], np.array(traj)[:, 1])
 
 
-def test_offset_formulation_adds_nothing_on_termination() -> None:
-    """formulation offset: the reward stays in [0, 1] and termination adds nothing."""
-    cfg = _reward_cfg("log", "offset")
+def test_termination_adds_nothing_to_the_reward() -> None:
+    """The reward stays in [0, 1] and termination adds nothing."""
+    cfg = _reward_cfg("log")
     env = CapsuleEDSEnv(control="passive", duration_s=1.0, config=cfg, **QUIET)
     env.reset(seed=0)
     env.batch.fleet.states[0, NQ + core.ZF] = 1e150  # overflows within the interval
     _, r, te, _, info = env.step(np.zeros(0))
     assert te and info["termination_reason"] == "non_finite_state"
-    assert info["reward_terms"]["termination_penalty"] == 0.0
     assert info["reward_terms"]["offset"] == 1.0
+    assert 1.0 - r == pytest.approx(-sum(v for k, v in info["reward_terms"].items()
+                                          if k != "offset"), abs=1e-12)
     assert 0.0 <= r <= 1.0
 
 
@@ -753,7 +748,7 @@ def test_gap_penalty_takes_the_largest_magnet_gap_with_its_free_fraction() -> No
     w_g, d = 3.0, 0.5
     for z in (0.4 * lim.magnet_vertical_m, 0.8 * lim.magnet_vertical_m):
         env = CapsuleEDSEnv(control="active", duration_s=1.0, config=_reward_cfg(
-            "log", "offset", gap_weight=w_g, stroke_free_fraction=d), **QUIET)
+            "log", gap_weight=w_g, stroke_free_fraction=d), **QUIET)
         env.reset(seed=0)
         s0 = np.zeros(core.NS)
         s0[ZF] = z
@@ -766,7 +761,7 @@ def test_gap_penalty_takes_the_largest_magnet_gap_with_its_free_fraction() -> No
                           1.0) / cmax
         assert info["reward_terms"]["gap_penalty"] == pytest.approx(want, rel=1e-9, abs=1e-15)
         assert (want == 0.0) == (z < d * lim.magnet_vertical_m) and not te
-    env = CapsuleEDSEnv(control="active", duration_s=1.0, config=_reward_cfg("log", "offset"),
+    env = CapsuleEDSEnv(control="active", duration_s=1.0, config=_reward_cfg("log"),
                         **QUIET)
     env.reset(seed=0)
     s0 = np.zeros(core.NS)

@@ -20,8 +20,6 @@ import capsule_gym
 from capsule_gym import ENV_ID, OLD_ENV_IDS
 from capsule_gym.config import ConfigError
 from capsule_gym.control.hyperparams import load_hyperparams
-from capsule_gym.envs.params import load_env_params
-from capsule_gym.envs.task import reward_preset
 from capsule_gym.envs.versions import version_config
 
 V0 = "CapsuleEDS-v0"
@@ -76,7 +74,7 @@ def test_reward_is_the_documented_formula(env_id: str) -> None:
     """Each step's reward is 1 - cost / C_max with the id's documented cost, from the
     interval mean squares (probe envs: reward = 1 - ms of one axis) and the strokes and
     applied forces in ``info``; the trajectory is the same under either id."""
-    probe = {"comfort_form": "quadratic", "acc_scale_m_s2": 1.0, "acc_max_m_s2": 1.0,
+    probe = {"comfort_form": "mean_square", "acc_scale_m_s2": 1.0, "acc_max_m_s2": 1.0,
              "force_weight": 0.0, "stroke_weight": 0.0, "stroke_free_fraction": 0.0}
     ms = {ax: [1.0 - r for r, _ in _rollout(_make(ENV_ID, config={"env": {"reward": {
         **probe, "vertical_weight": float(ax == "v"), "lateral_weight": float(ax == "l")}}}))]
@@ -133,12 +131,6 @@ def test_old_id_merges_a_config_over_its_reward() -> None:
     assert env.unwrapped.settings.env.actuator.bandwidth_hz == 0.0
     with pytest.raises(ConfigError, match="older id"):
         version_config(ENV_ID, None)
-
-
-def test_ranking_preset_is_the_default() -> None:
-    assert reward_preset("ranking") == {}
-    assert load_env_params({"reward": reward_preset("ranking")}) == load_env_params()
-    assert load_env_params({"reward": reward_preset("v0")}).reward.comfort_form == "log"
 
 
 def test_hyperparameter_file_of_the_old_id_trains_on_its_reward(tmp_path) -> None:

@@ -1,7 +1,6 @@
-"""The ``ranking`` reward (CapsuleEDS-v1's default, configs/env.yaml; preset ``ranking`` of
-configs/reward_presets.yaml names it): its episode sum ranks acceleration records like
-their RMS, it stays bounded, ending early never pays, and it ranks the reference controllers
-as the benchmark's RMS does."""
+"""The ``ranking`` reward (CapsuleEDS-v1's default, configs/env.yaml): its episode sum
+ranks acceleration records like their RMS, it stays bounded, ending early never pays, and
+it ranks the reference controllers as the benchmark's RMS does."""
 
 from __future__ import annotations
 
@@ -13,15 +12,16 @@ import numpy as np
 import pytest
 from _reward_formulas import mean_square_cost
 
-from capsule_gym.config import ConfigError, config_dir, load_yaml, merge
+from capsule_gym.config import ConfigError, merge
 from capsule_gym.control.factory import controller_with_env
 from capsule_gym.envs.params import load_env_params
 from capsule_gym.envs.task import RewardParams, reward_preset
 from capsule_gym.envs.vector_env import CapsuleEDSVectorEnv
 
 ROOT = Path(__file__).resolve().parents[2]
-PRESET = load_yaml(config_dir() / "reward_presets.yaml")["ranking"]
-RANKING = load_env_params({"reward": PRESET}).reward
+#: the default reward (configs/env.yaml): no preset overrides
+PRESET: dict[str, object] = {}
+RANKING = load_env_params().reward
 KNEE2 = RANKING.acc_scale_m_s2 ** 2
 #: CapsuleEDS-v0's logarithmic reward
 LOG = load_env_params({"reward": reward_preset("v0")}).reward
@@ -98,7 +98,6 @@ def test_bad_values_refused() -> None:
         load_env_params({"reward": {"comfort_form": "mean"}})
     with pytest.raises(ConfigError, match="reward preset"):
         reward_preset("nope")
-    assert reward_preset("ranking") == {}  # docs/reward.md: the preset names the default
 
 
 def test_bounded_and_ending_early_never_pays() -> None:

@@ -26,15 +26,14 @@ C_MAX = ((RW["vertical_weight"] + RW["lateral_weight"])
          + RW["force_weight"] + RW["stroke_weight"])
 
 
-def _run(design: str, speed: float, duration: float, formulation: str = "offset"
+def _run(design: str, speed: float, duration: float
          ) -> tuple[list[str], np.ndarray, np.ndarray, np.ndarray, list[np.ndarray], int]:
     """Passive (row 0) and every adversary on the same guideway; returns names, returns,
     episode lengths, terminated flags, the per-step rewards and the episode length."""
-    cfg = {"env": {"reward": {"formulation": formulation}}}
     advs = adversaries(int(round(duration * 100)), 100.0)
     n = 1 + len(advs)
     venv = CapsuleEDSVectorEnv(num_envs=n, design=design, speed_kmh=speed,
-                               duration_s=duration, coil_ripple=False, config=cfg)
+                               duration_s=duration, coil_ripple=False)
     venv.reset(seed=[11] * n)
     steps = venv.batch.steps_per_episode
     ret = np.zeros(n)
@@ -64,7 +63,7 @@ def _run(design: str, speed: float, duration: float, formulation: str = "offset"
 @pytest.mark.parametrize("speed", [300.0, 600.0, 900.0])
 def test_ending_early_never_beats_passive(design: str, speed: float) -> None:
     """Every adversary that ends its episode scores below passive on the same guideway, and
-    every per-step reward lies in [0, 1] (offset formulation: 1 - cost / C_max), which is
+    every per-step reward lies in [0, 1] (1 - cost / C_max), which is
     what makes ending early unprofitable for any policy (the env docstring's proof)."""
     names, ret, length, term, per_step, steps = _run(design, speed, 10.0)
     r = np.array(per_step)
@@ -76,22 +75,6 @@ def test_ending_early_never_beats_passive(design: str, speed: float) -> None:
                                 f"{ret[i]:.1f} >= passive {ret[0]:.1f}"
         # the bound of the proof: what it earned while running, nothing after
         assert ret[i] <= length[i]
-
-
-def test_penalty_formulation_charges_c_max_per_step_left() -> None:
-    """formulation: penalty: reward = -cost / C_max in [-1, 0], and the terminating step
-    adds -(steps left); adversaries that end early again score below passive."""
-    names, ret, length, term, per_step, steps = _run("A", 600.0, 10.0, "penalty")
-    r = np.array(per_step)
-    assert term.sum() >= 3
-    for i in np.nonzero(term)[0]:
-        last = r[length[i] - 1, i]
-        # the last reward holds the step's own cost (>= -1) and the penalty
-        pen = -float(steps - length[i])
-        assert pen - 1.0 - 1e-9 <= last <= pen + 1e-9
-        assert ret[i] < ret[0], names[i]
-    alive_r = np.concatenate([r[: length[i] - 1, i] for i in range(r.shape[1])])
-    assert np.nanmin(alive_r) >= -1.0 and np.nanmax(alive_r) <= 0.0
 
 
 def test_standard_exploration_is_benign() -> None:
@@ -152,8 +135,8 @@ def test_a_policy_trained_with_other_settings_is_refused(tmp_path: Any) -> None:
         PolicyController(tmp_path, make_settings(design="A", duration_s=1.0))
     other = {"design": "A", "duration_s": 1.0,
              "config": {"env": {**old["config"]["env"],
-                                "reward": {"formulation": "penalty"}}}}
-    with pytest.raises(ConfigError, match=r"env\.reward\.formulation='offset'"):
+                                "reward": {"stroke_weight": 5.0}}}}
+    with pytest.raises(ConfigError, match=r"env\.reward\.stroke_weight=20\.0"):
         PolicyController(tmp_path, make_settings(**other), check_reward=True)
     with pytest.raises(ConfigError, match=r"control_hz=100\.0"):
         PolicyController(tmp_path, make_settings(**{**old, "control_hz": 50.0}))

@@ -41,7 +41,7 @@ CONTROLLERS = ("passive", "skyhook", "lqr", "preview_lqr", "policy", "policy_pre
 ROOT = Path(__file__).resolve().parents[2]
 #: reward variants compared (fields replaced in configs/env.yaml's reward)
 VARIANTS: dict[str, dict[str, Any]] = {"v0": reward_preset("v0"),
-                                       "ranking": reward_preset("ranking")}
+                                       "ranking": {}}  # the default reward (configs/env.yaml)
 
 
 def record(name: str, design: str, irregularity: str, seeds: list[int],
