@@ -8,7 +8,7 @@ arguments:                     # the defaults of gym.make("CapsuleEDS-v1"), kept
   duration_s: 30.0             # episode length: > 4 periods of the slowest mode, 0.14 Hz (docs/env.md)
   control_hz: 100.0            # 10x the actuator bandwidth, 13x the highest vehicle mode (docs/env.md)
   coil_ripple: true            # the coil-passing ripple of Eqs. 18 and 33
-  observation: full            # full, sensors, full_preview or sensors_preview (README, Observations)
+  observation: full            # full, sensors, full_preview, sensors_preview or privileged (README)
   variation: none              # the nominal vehicle; a preset of variation.yaml draws one per episode
 actuator:
   vertical_force_max_kN: 0.3   # per vertical actuator: ~2x skyhook's and the LQR's need (docs/env.md)

@@ -49,10 +49,9 @@ from ..config import (
     load_yaml,
 )
 from ..envs.params import force_limits_N
-from ..envs.sensors import point_acc_rows
 from ..envs.settings import EnvSettings
 from ..physics import core
-from ..physics.linear import linearize, stroke_matrix
+from ..physics.linear import linearize, point_acc_rows, stroke_matrix
 from ..physics.model import param_row
 from .estimation import LQGWeights, delay_line
 

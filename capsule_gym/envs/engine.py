@@ -67,6 +67,8 @@ class CapsuleBatch:
         self._draw_arrays = {k: np.array([np.asarray(v, dtype=np.float64)] * n)
                              for k, v in self.nominal.as_dict().items()}
         self._draw_snapshot: dict[str, np.ndarray] | None = None
+        self._nominal_arrays = {k: np.asarray(v, dtype=np.float64)
+                                for k, v in self.nominal.as_dict().items()}
         self._noise_groups = self.sensors.noise_layout(self.varied)
         # a placeholder vehicle fills every slot until its first reset; the guideway arrays
         # are sized for the longest episode track (the top speed)
@@ -240,4 +242,4 @@ class CapsuleBatch:
             force=self.applied_forces() / self.force_max, speed_kmh=self.speed_kmh,
             gaps_strokes=self._gaps_and_strokes, guideway=self.guideway_preview,
             noise=self.sensors.draw_noise(self.rngs, self._noise_groups),
-            draws=self._draw_arrays)
+            draws=self._draw_arrays, exc=self.fleet.exc, nominal=self._nominal_arrays)

@@ -150,6 +150,30 @@ class CapsuleEDSEnv(gym.Env[np.ndarray, np.ndarray]):
     | 43-74 | ``preview_vertical`` | 32 | m / gap_scale_m (with noise), rearmost to leading magnet |
     | 75-106 | ``preview_lateral`` | 32 | m / gap_scale_m (with noise), rearmost to leading magnet |
 
+    ``"privileged"`` (193): what no vehicle measures, for teachers, critics and contextual
+    policies (read the fields a deployable policy should not see by name, as CARL hides its
+    context): the ``"full"`` fields, the guideway under each of the 8 magnet positions
+    (vertical input and rate, lateral input and rate), the guideway at the preview's points
+    (exact, where the preview modes carry the gap sensors' noise) and
+    the vehicle's draw as numbers (``info["variation"]``, each (draw - nominal) / nominal;
+    0 is the nominal vehicle). The guideway beyond the leading magnet is not in it: each
+    episode's track ends a few metres past the leading magnet's last position.
+
+    | index | field | size | unit |
+    |---|---|---|---|
+    | 0-14 | ``q`` | 15 | m or rad / displacement_scale_m, rotation_scale_rad |
+    | 15-29 | ``dq`` | 15 | m/s or rad/s / velocity_scale_m_s, rotation_rate_scale_rad_s |
+    | 30-34 | ``carbody_acc`` | 5 | m/s^2 or rad/s^2 / acc_scale_m_s2, rotation_acc_scale_rad_s2 |
+    | 35-40 | ``actuator_force`` | 6 | applied force / its maximum |
+    | 41 | ``speed`` | 1 | km/h / speed_scale_kmh |
+    | 42-73 | ``guideway`` | 32 | m, m/s / gap_scale_m, velocity_scale_m_s: z, dz/dt, y, dy/dt |
+    | 74-105 | ``guideway_vertical`` | 32 | m / gap_scale_m (exact), rearmost to leading magnet |
+    | 106-137 | ``guideway_lateral`` | 32 | m / gap_scale_m (exact), rearmost to leading magnet |
+    | 138-192 | ``variation`` | 55 | (draw - nominal) / nominal (Sensors.variation_vector) |
+
+    ``"full"`` and ``"full_preview"`` are privileged too (no vehicle measures its state),
+    but not a superset of ``"sensors"``: they hold no guideway, which the gap sensors see.
+
     ## Rewards
 
     Per step ``reward = 1 - cost / C_max`` in [0, 1], nothing on termination; the cost is a
@@ -200,8 +224,8 @@ class CapsuleEDSEnv(gym.Env[np.ndarray, np.ndarray]):
     * ``duration_s``: episode length (s), a whole number of control intervals.
     * ``control_hz``: control rate (Hz).
     * ``coil_ripple``: the coil-passing ripple (Eqs. 18 and 33), on or off.
-    * ``observation``: ``"full"``, ``"sensors"``, ``"full_preview"`` or ``"sensors_preview"``
-      (with the guideway preview of the front bogie's gap sensors).
+    * ``observation``: ``"full"``, ``"sensors"``, ``"full_preview"``, ``"sensors_preview"``
+      (with the guideway preview of the front bogie's gap sensors) or ``"privileged"``.
     * ``variation``: the vehicle variation, ``"none"`` (the nominal vehicle); a preset of
       ``configs/variation.yaml`` (``"realistic"``: payload, secondary stiffness and damping
       per bogie, EDS primary damping, actuator bandwidth and delay, sensor noise and bias)

@@ -14,8 +14,39 @@ from typing import Any
 import numpy as np
 
 from ..config import check_nonnegative, check_positive, config_dir, from_dict, load_yaml, merge
-from .sensors import ObservationParams, SensorParams
 from .task import LimitParams, RewardParams
+
+
+@dataclass(frozen=True)
+class ObservationParams:
+    """The observation scales of ``configs/env.yaml`` (section ``observation``):
+    observation = value / scale, clipped to +-``clip``."""
+
+    clip: float
+    displacement_scale_m: float
+    rotation_scale_rad: float
+    velocity_scale_m_s: float
+    rotation_rate_scale_rad_s: float
+    acc_scale_m_s2: float
+    rotation_acc_scale_rad_s2: float
+    speed_scale_kmh: float
+    gap_scale_m: float
+    stroke_scale_m: float
+
+    def __post_init__(self) -> None:
+        check_positive(self, *[f for f in self.__dataclass_fields__])
+
+
+@dataclass(frozen=True)
+class SensorParams:
+    """The nominal sensors' 1-sigma white noise per sample (``env.sensors``)."""
+
+    accelerometer_noise_m_s2: float
+    gap_noise_m: float
+    stroke_noise_m: float
+
+    def __post_init__(self) -> None:
+        check_nonnegative(self, "accelerometer_noise_m_s2", "gap_noise_m", "stroke_noise_m")
 
 #: the actuator lag's RK4 step must stay below this many time constants (RK4 is stable on
 #: a first-order lag up to dt / tau = 2.79; at 1 its step response is accurate to ~1 %)

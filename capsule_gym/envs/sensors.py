@@ -2,11 +2,12 @@
 
 * **The fields** of each observation mode, published by name (:func:`observation_structure`,
   as MuJoCo's v5 environments publish theirs), their units and scales
-  (:class:`ObservationParams`, ``env.observation`` of ``configs/env.yaml``).
-* **The sensors**: their noise (:class:`SensorParams`, ``env.sensors``); biases come with
+  (:class:`~.params.ObservationParams`, ``env.observation`` of ``configs/env.yaml``).
+* **The sensors**: their noise (:class:`~.params.SensorParams`, ``env.sensors``); biases come with
   the vehicle draw (:mod:`capsule_gym.envs.variation`).
-* **The kinematics** of a carbody point's acceleration (:func:`point_acc_rows`: the
-  accelerometers and the reward's floor points), of the magnet gaps and strokes
+* **The kinematics** of a carbody point's acceleration
+  (:func:`~capsule_gym.physics.linear.point_acc_rows`: the accelerometers and the reward's
+  floor points), of the magnet gaps and strokes
   (:func:`sense_matrices`, the core's own) and the preview's track points
   (:func:`preview_offsets_m`).
 * :class:`Sensors`: all of it for one env, as an object controllers and estimators design
@@ -37,17 +38,18 @@ estimators and the engine each used to restate; split, they would have to meet a
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
-from ..config import ConfigError, check_nonnegative, check_positive
+from ..config import ConfigError
 from ..physics import core
 from ..physics.layout import ACTUATOR_NAMES, CARBODY, DOF_NAMES, NPOS, NQ
-from ..physics.linear import stroke_matrix
+from ..physics.linear import point_acc_rows, stroke_matrix
 from ..physics.model import param_row
 from ..physics.params import ModelConfig, VehicleParams
+from .params import ObservationParams, SensorParams
+from .variation import DRAW_LAYOUT
 
 #: the 5 carbody accelerations (bounce, lateral, roll, pitch, yaw) in the core's state
 CARBODY_IDX = np.array(CARBODY)
@@ -82,9 +84,22 @@ _FIELDS: dict[str, tuple[tuple[str, tuple[str, ...]], ...]] = {
 }
 _FIELDS["full_preview"] = _FIELDS["full"] + _PREVIEW
 _FIELDS["sensors_preview"] = _FIELDS["sensors"] + _PREVIEW
+#: what a teacher, a critic or a contextual policy may read and no vehicle measures: the
+#: full state, the guideway under every magnet (input and rate, position-major as the
+#: core's excitation) and at the preview's points (exact), and the vehicle's draw
+#: as numbers (``info["variation"]``, :data:`~.variation.DRAW_LAYOUT`)
+_FIELDS["privileged"] = _FIELDS["full"] + (
+    ("guideway", tuple(f"guideway {c} {j}" for j in range(NPOS)
+                       for c in ("z", "dz/dt", "y", "dy/dt"))),
+) + (
+    ("guideway_vertical", tuple(f"guideway z {k}" for k in range(PREVIEW_POINTS))),
+    ("guideway_lateral", tuple(f"guideway y {k}" for k in range(PREVIEW_POINTS))),
+    ("variation", tuple(name if size == 1 else f"{name} {k}"
+                        for name, size in DRAW_LAYOUT for k in range(size))),
+)
 OBSERVATION_MODES: tuple[str, ...] = tuple(_FIELDS)
 #: the modes that carry the mechanical state (privileged: no vehicle measures it)
-_FULL_STATE_MODES: tuple[str, ...] = ("full", "full_preview")
+_FULL_STATE_MODES: tuple[str, ...] = ("full", "full_preview", "privileged")
 
 #: unit and scale (the ``env.observation`` key dividing the value) of each field
 FIELD_UNITS: dict[str, str] = {
@@ -99,6 +114,10 @@ FIELD_UNITS: dict[str, str] = {
     "stroke": "m / stroke_scale_m (with noise)",
     "preview_vertical": "m / gap_scale_m (with noise), rearmost to leading magnet",
     "preview_lateral": "m / gap_scale_m (with noise), rearmost to leading magnet",
+    "guideway": "m, m/s / gap_scale_m, velocity_scale_m_s: z, dz/dt, y, dy/dt",
+    "guideway_vertical": "m / gap_scale_m (exact), rearmost to leading magnet",
+    "guideway_lateral": "m / gap_scale_m (exact), rearmost to leading magnet",
+    "variation": "(draw - nominal) / nominal (Sensors.variation_vector)",
 }
 
 
@@ -106,6 +125,12 @@ def has_preview(mode: str) -> bool:
     """Whether observation ``mode`` carries the guideway preview."""
     _check_mode(mode)
     return "preview_vertical" in dict(_FIELDS[mode])
+
+
+def has_variation(mode: str) -> bool:
+    """Whether observation ``mode`` carries the vehicle's draw (the privileged context)."""
+    _check_mode(mode)
+    return "variation" in dict(_FIELDS[mode])
 
 
 def is_full(mode: str) -> bool:
@@ -162,39 +187,6 @@ def observation_table(mode: str) -> str:
 
 
 
-# ---------------------------------------------------------------------- parameters
-@dataclass(frozen=True)
-class ObservationParams:
-    """The observation scales of ``configs/env.yaml`` (section ``observation``):
-    observation = value / scale, clipped to +-``clip``."""
-
-    clip: float
-    displacement_scale_m: float
-    rotation_scale_rad: float
-    velocity_scale_m_s: float
-    rotation_rate_scale_rad_s: float
-    acc_scale_m_s2: float
-    rotation_acc_scale_rad_s2: float
-    speed_scale_kmh: float
-    gap_scale_m: float
-    stroke_scale_m: float
-
-    def __post_init__(self) -> None:
-        check_positive(self, *[f for f in self.__dataclass_fields__])
-
-
-@dataclass(frozen=True)
-class SensorParams:
-    """The nominal sensors' 1-sigma white noise per sample (``env.sensors``)."""
-
-    accelerometer_noise_m_s2: float
-    gap_noise_m: float
-    stroke_noise_m: float
-
-    def __post_init__(self) -> None:
-        check_nonnegative(self, "accelerometer_noise_m_s2", "gap_noise_m", "stroke_noise_m")
-
-
 def full_obs_scale(op: ObservationParams) -> np.ndarray:
     """Scales of the first 35 "full" observations: 15 displacements, 15 rates, 5 carbody
     accelerations (observation = value / scale)."""
@@ -205,19 +197,6 @@ def full_obs_scale(op: ObservationParams) -> np.ndarray:
 
 
 # ---------------------------------------------------------------------- kinematics
-def point_acc_rows(points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """(V, L), each (k, 5): the vertical and lateral acceleration of ``k`` carbody points
-    (x, y, z) (m, from the carbody CoM) from the 5 carbody accelerations a = (bounce,
-    lateral, roll, pitch, yaw): vertical = V a, lateral = L a (small rotations: a point
-    moves by dz = roll y - pitch x, dy = yaw x - roll z). The reward's floor points and the
-    accelerometers both read it."""
-    pts = np.asarray(points, dtype=float).reshape(-1, 3)
-    k = len(pts)
-    vert = np.stack([np.ones(k), np.zeros(k), pts[:, 1], -pts[:, 0], np.zeros(k)], axis=1)
-    lat = np.stack([np.zeros(k), np.ones(k), -pts[:, 2], np.zeros(k), pts[:, 0]], axis=1)
-    return vert, lat
-
-
 def accelerometer_matrix(vehicle: VehicleParams) -> np.ndarray:
     """M (6 x 5): the 6 accelerometers (at the actuator points: 4 vertical, front left,
     front right, rear left, rear right; 2 lateral, front, rear, at the secondary's height)
@@ -314,6 +293,9 @@ class Sensors:
         The observation carries the vehicle's sensors (accelerometers, gaps, strokes).
     has_preview : bool
         The observation carries the guideway preview.
+    has_variation : bool
+        The observation carries the vehicle's draw and the exact guideway
+        (``privileged``: for teachers, critics and contextual policies).
     acc_scale, speed_scale, gap_scale, stroke_scale : float
         Observation scales of accelerations (m/s^2), speed (km/h), gaps and strokes (m).
     force_max : ndarray
@@ -337,6 +319,7 @@ class Sensors:
         self.is_full = is_full(mode)
         self.measures = "accelerometer" in self.fields
         self.has_preview = has_preview(mode)
+        self.has_variation = has_variation(mode)
         self.model = model
         self.scales = scales
         self.noise = noise
@@ -433,6 +416,24 @@ class Sensors:
                        ("preview_lateral", size("preview_lateral"))]
         return groups
 
+    def variation_vector(self, draws: dict[str, np.ndarray], nominal: dict[str, np.ndarray]
+                         ) -> np.ndarray:
+        """The draws as numbers (n, len(``variation``)), in :data:`~.variation.DRAW_LAYOUT`
+        order: (draw - nominal) / unit, the unit the nominal value's magnitude (0: the
+        nominal vehicle), or where the nominal is 0 the control interval (the delay) or the
+        sensor's observation scale (its biases, and a noise level of 0)."""
+        fallback = {"accelerometer": self.acc_scale, "gap": self.gap_scale,
+                    "stroke": self.stroke_scale, "actuator_delay": self.dt}
+        cols = []
+        for name, size in DRAW_LAYOUT:
+            d = np.asarray(draws[name], dtype=float).reshape(-1, size)
+            nom = np.broadcast_to(np.asarray(nominal[name], dtype=float), (size,))
+            unit = np.abs(nom).astype(float)
+            alt = next((v for k, v in fallback.items() if name.startswith(k)), 1.0)
+            unit[unit == 0.0] = alt
+            cols.append((d - nom) / unit)
+        return np.concatenate(cols, axis=1)
+
     @staticmethod
     def draw_noise(rngs: list[np.random.Generator], groups: list[tuple[str, int]]
                    ) -> dict[str, np.ndarray]:
@@ -454,7 +455,9 @@ class Sensors:
                 gaps_strokes: Callable[[], tuple[np.ndarray, np.ndarray, np.ndarray,
                                                  np.ndarray]],
                 guideway: Callable[[], tuple[np.ndarray, np.ndarray]],
-                noise: dict[str, np.ndarray], draws: dict[str, np.ndarray]) -> np.ndarray:
+                noise: dict[str, np.ndarray], draws: dict[str, np.ndarray],
+                exc: np.ndarray | None = None,
+                nominal: dict[str, np.ndarray] | None = None) -> np.ndarray:
         """Scaled, clipped float32 observations (n, size) from the engine's signals.
 
         Parameters
@@ -474,7 +477,12 @@ class Sensors:
         noise : dict
             This step's standard normal draws (:meth:`draw_noise`).
         draws : dict
-            Each vehicle's noise levels and biases (the draw's arrays, (n,) or (n, k)).
+            Each vehicle's draw (:meth:`~.variation.VehicleDraw.as_dict`, batched: (n,) or
+            (n, k) arrays): its noise levels and biases.
+        exc : ndarray, (n, NPOS, 5), optional
+            The core's guideway input under the magnets (``privileged`` only).
+        nominal : dict, optional
+            The nominal vehicle's draw (``privileged`` only).
         """
         op = self.scales
         st = self.fields
@@ -516,6 +524,14 @@ class Sensors:
                 yp += gn * noise["preview_lateral"]
             obs[:, st["preview_vertical"]] = zp / op.gap_scale_m
             obs[:, st["preview_lateral"]] = yp / op.gap_scale_m
+        if self.has_variation:
+            assert exc is not None and nominal is not None
+            g_scale = np.array([op.gap_scale_m, op.velocity_scale_m_s] * 2)
+            obs[:, st["guideway"]] = (exc[:, :, :4] / g_scale).reshape(n, -1)
+            zg, yg = guideway()  # the preview's points, exact
+            obs[:, st["guideway_vertical"]] = zg / op.gap_scale_m
+            obs[:, st["guideway_lateral"]] = yg / op.gap_scale_m
+            obs[:, st["variation"]] = self.variation_vector(draws, nominal)
         if not np.isfinite(obs).all():
             obs = np.nan_to_num(obs, nan=0.0, posinf=op.clip, neginf=-op.clip)
         return np.clip(obs, -op.clip, op.clip).astype(np.float32)

@@ -77,7 +77,7 @@ def env_default(name: str) -> Any:
 
 
 Control = Literal["passive", "active"]
-ObservationMode = Literal["full", "sensors", "full_preview", "sensors_preview"]
+ObservationMode = Literal["full", "sensors", "full_preview", "sensors_preview", "privileged"]
 CONTROLS: tuple[str, ...] = ("passive", "active")
 OBSERVATIONS: tuple[str, ...] = OBSERVATION_MODES
 

@@ -45,7 +45,7 @@ from ..config import (
     load_yaml,
 )
 from ..physics import core
-from .sensors import point_acc_rows
+from ..physics.linear import point_acc_rows
 
 #: comfort forms of the reward (``env.reward.comfort_form``): ``mean_square``, the default
 #: since CapsuleEDS-v1, and ``log``, CapsuleEDS-v0's (its reward preset ``v0``)

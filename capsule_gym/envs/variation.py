@@ -33,21 +33,16 @@ from typing import Any
 import numpy as np
 
 from ..config import ConfigError, config_dir, is_number, load_yaml
+from ..physics.layout import ACTUATOR_NAMES, NPOS
 from ..physics.params import ModelConfig
-from .sensors import observation_structure
-
-
-def _channels(*fields: str) -> int:
-    """Channels of the ``sensors`` observation's ``fields`` (its published structure)."""
-    structure = observation_structure("sensors")
-    return sum(structure[f].stop - structure[f].start for f in fields)
-
+from .params import load_env_params
 
 #: sensor channels, in the ``sensors`` observation's order: the accelerometers (at the
-#: actuator points), the vertical and lateral magnet gaps, the secondary strokes
-N_ACCELEROMETERS = _channels("accelerometer")
-N_GAPS = _channels("gap_vertical", "gap_lateral")
-N_STROKES = _channels("stroke")
+#: actuator points), the vertical (both sides) and lateral magnet gaps, the secondary
+#: strokes (:mod:`.sensors` publishes the same fields; a test checks the counts)
+N_ACCELEROMETERS = len(ACTUATOR_NAMES)
+N_GAPS = 2 * NPOS + NPOS
+N_STROKES = len(ACTUATOR_NAMES)
 
 
 @dataclass(frozen=True)
@@ -174,8 +169,6 @@ class VehicleDraw:
         """
         if None in (actuator_bandwidth_hz, accelerometer_noise_m_s2, gap_noise_m,
                     stroke_noise_m):  # configs/env.yaml's, validated
-            from .params import load_env_params
-
             env = load_env_params()
             if actuator_bandwidth_hz is None:
                 actuator_bandwidth_hz = env.actuator.bandwidth_hz
@@ -215,6 +208,14 @@ class VehicleDraw:
         """The draw as a JSON-able mapping (floats and tuples of floats), what
         ``info["variation"]`` reports."""
         return {f.name: getattr(self, f.name) for f in dataclasses.fields(self)}
+
+
+#: the draw as numbers (the ``privileged`` observation's ``variation`` field): each
+#: :class:`VehicleDraw` field and its length, in the draw's order (pairs: front, rear;
+#: biases: one per sensor channel, in the ``sensors`` observation's order)
+DRAW_LAYOUT: tuple[tuple[str, int], ...] = tuple(
+    (f.name, 2 if f.type == "Pair" else _CHANNELS.get(f.name, 1))
+    for f in dataclasses.fields(VehicleDraw))
 
 
 def _nominal_of(cfg_or_draw: ModelConfig | VehicleDraw | None) -> VehicleDraw:

@@ -145,3 +145,16 @@ def modes(cfg: ModelConfig, speed_kmh: float) -> list[Mode]:
         out.append(Mode(w / (2 * np.pi), float(zeta), dom, complex(lk)))
     out.sort(key=lambda md: md.frequency_hz)
     return out
+
+
+def point_acc_rows(points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(V, L), each (k, 5): the vertical and lateral acceleration of ``k`` carbody points
+    (x, y, z) (m, from the carbody CoM) from the 5 carbody accelerations a = (bounce,
+    lateral, roll, pitch, yaw): vertical = V a, lateral = L a (small rotations: a point
+    moves by dz = roll y - pitch x, dy = yaw x - roll z). The reward's floor points and the
+    accelerometers both read it."""
+    pts = np.asarray(points, dtype=float).reshape(-1, 3)
+    k = len(pts)
+    vert = np.stack([np.ones(k), np.zeros(k), pts[:, 1], -pts[:, 0], np.zeros(k)], axis=1)
+    lat = np.stack([np.zeros(k), np.ones(k), -pts[:, 2], np.zeros(k), pts[:, 0]], axis=1)
+    return vert, lat

@@ -780,9 +780,11 @@ def test_sensors_object_states_what_each_mode_carries() -> None:
 
     for mode in OBSERVATION_MODES:
         s = make_settings(observation=mode, duration_s=0.1).sensors
-        assert s.is_full == ("q" in s.fields) == mode.startswith("full")
+        assert s.is_full == ("q" in s.fields) == (mode != "sensors"
+                                                  and not mode.startswith("sensors_"))
         assert s.measures == ("accelerometer" in s.fields) == mode.startswith("sensors")
         assert s.has_preview == ("preview_vertical" in s.fields) == mode.endswith("_preview")
+        assert s.has_variation == (mode == "privileged")
     veh = make_settings(duration_s=0.1).model.vehicle
     m = make_settings(duration_s=0.1).sensors.acc_matrix
     lx, bs, hc = 0.5 * veh.bogie_spacing_m, veh.secondary_half_track_m, \
@@ -791,3 +793,30 @@ def test_sensors_object_states_what_each_mode_carries() -> None:
     want = [a[0] + y * a[2] - x * a[3] for x in (lx, -lx) for y in (bs, -bs)]
     want += [a[1] + x * a[4] - hc * a[2] for x in (lx, -lx)]
     assert np.allclose(m @ a, want)
+
+
+def test_privileged_observation_publishes_state_guideway_and_draw() -> None:
+    """``privileged``: the full state, the guideway under every magnet (the core's input),
+    the preview noise-free, and the draw as (value - nominal) / nominal, checked against
+    the core's arrays, info["variation"] and the nominal vehicle of configs/."""
+    import gymnasium as gym
+
+    env = gym.make("CapsuleEDS-v1", observation="privileged", variation="realistic",
+                   duration_s=0.2)
+    obs, info = env.reset(seed=3)
+    st = env.unwrapped.observation_structure  # type: ignore[attr-defined]
+    assert obs.shape == (st["variation"].stop,)
+    b = env.unwrapped.batch  # type: ignore[attr-defined]
+    op = ENV.observation
+    g = obs[st["guideway"]].reshape(-1, 4)
+    np.testing.assert_allclose(g[:, 0] * op.gap_scale_m, b.fleet.exc[0, :, 0], rtol=1e-6,
+                               atol=1e-9)
+    np.testing.assert_allclose(g[:, 3] * op.velocity_scale_m_s, b.fleet.exc[0, :, 3],
+                               rtol=1e-6, atol=1e-8)
+    zp, _ = b.guideway_preview()  # exact here, though the gap sensors are noisy
+    np.testing.assert_allclose(obs[st["guideway_vertical"]] * op.gap_scale_m, zp[0],
+                               rtol=1e-6, atol=1e-9)
+    v = obs[st["variation"]]
+    mass = info["variation"]["carbody_mass_kg"]
+    assert v[0] == pytest.approx(mass / VEH.carbody_mass_kg - 1.0, rel=1e-5)
+    env.close()
