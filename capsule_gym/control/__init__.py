@@ -2,7 +2,7 @@
 
 Owns the table of every controller, classical or learned (:mod:`.registry`: name -> class,
 observation, gains, whether learned), the classical controllers and their gains
-(:mod:`.controllers`: passive, skyhook, LQR, preview LQR), the one place that makes any of
+(:mod:`.controllers`: passive, LQR, preview LQR; :mod:`.skyhook`), the one place that makes any of
 them by name (:mod:`.factory`), trained policies (:mod:`.policy_format`: the safe file
 format and its checks against the env; :mod:`.sb3_export`: SB3 models to that format;
 :mod:`.policy`: running one, the controller wrapper), residual policies on the LQR

@@ -32,7 +32,6 @@ from .controllers import (
     LQRController,
     PassiveController,
     PreviewLQRController,
-    SkyhookController,
 )
 from .lqg import (
     KnownLQGController,
@@ -41,6 +40,7 @@ from .lqg import (
     PreviewLQGController,
     RobustLQRController,
 )
+from .skyhook import SkyhookController
 
 
 @dataclass(frozen=True)

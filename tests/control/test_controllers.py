@@ -28,16 +28,14 @@ from scipy.linalg import expm
 
 from capsule_gym import ENV_ID
 from capsule_gym.config import ConfigError
-from capsule_gym.control.controllers import (
-    LQRController,
+from capsule_gym.control.controllers import LQRController, load_gains, lqr_gain
+from capsule_gym.control.evaluate import run_episodes
+from capsule_gym.control.factory import make_controller
+from capsule_gym.control.skyhook import (
     SkyhookController,
     SkyhookGains,
     complementary_velocity_filter,
-    load_gains,
-    lqr_gain,
 )
-from capsule_gym.control.evaluate import run_episodes
-from capsule_gym.control.factory import make_controller
 from capsule_gym.envs.sensors import observation_size, observation_structure
 from capsule_gym.envs.settings import make_settings
 from capsule_gym.physics import core

@@ -10,10 +10,11 @@ import pytest
 
 from capsule_gym.config import ConfigError
 from capsule_gym.control import registry
-from capsule_gym.control.controllers import DesignGains, LQRWeights, SkyhookGains, load_gains
+from capsule_gym.control.controllers import DesignGains, LQRWeights, load_gains
 from capsule_gym.control.factory import controller_with_env, make_controller
 from capsule_gym.control.privileged import tell_vehicles, vehicle_draws
 from capsule_gym.control.residual import ResidualBase, ResidualSpec
+from capsule_gym.control.skyhook import SkyhookGains
 from capsule_gym.envs.settings import make_settings
 from capsule_gym.envs.vector_env import CapsuleEDSVectorEnv
 from capsule_gym.studies import benchmark_spec as benchmark

@@ -179,7 +179,8 @@ def test_no_dataclass_default_contradicts_the_shipped_yaml() -> None:
     import dataclasses
 
     from capsule_gym.config import config_dir
-    from capsule_gym.control.controllers import LQRWeights, SkyhookGains
+    from capsule_gym.control.controllers import LQRWeights
+    from capsule_gym.control.skyhook import SkyhookGains
     from capsule_gym.physics.params import DesignParams, SimulationParams, VehicleParams
 
     root = config_dir()

@@ -39,14 +39,9 @@ import yaml
 from tuning_draws import Runs, draw_runs, draw_summary, extra_ended, worst_ratio
 
 from capsule_gym.config import config_dir, load_yaml
-from capsule_gym.control.controllers import (
-    LQRController,
-    LQRWeights,
-    PreviewLQRController,
-    SkyhookController,
-    SkyhookGains,
-)
+from capsule_gym.control.controllers import LQRController, LQRWeights, PreviewLQRController
 from capsule_gym.control.evaluate import EpisodeMetrics, run_episodes
+from capsule_gym.control.skyhook import SkyhookController, SkyhookGains
 from capsule_gym.envs.settings import env_default, make_settings
 from capsule_gym.io import write_atomic
 
