@@ -10,7 +10,7 @@ from contextlib import contextmanager
 
 import numpy as np
 
-from capsule_gym.physics import core
+from capsule_gym.physics import core, pool
 from capsule_gym.physics.fleet import VehicleSlot, make_slot
 from capsule_gym.physics.guideway import resolve_irregularity
 from capsule_gym.physics.params import load_model_config
@@ -34,11 +34,11 @@ def paper_slots(n: int, duration_s: float, *, design: str = "A", speed_kmh: floa
 def threads_forced(k: int) -> Iterator[None]:
     """Run the block on ``k`` core threads with every call handed to the helpers
     (``PARALLEL_MIN_SUBSTEPS`` 0), then restore the threshold and the thread count."""
-    threshold, before = core.PARALLEL_MIN_SUBSTEPS, core.threads()
+    threshold, before = core.PARALLEL_MIN_SUBSTEPS, pool.threads()
     core.PARALLEL_MIN_SUBSTEPS = 0
-    core.set_threads(k)
+    pool.set_threads(k)
     try:
         yield
     finally:
         core.PARALLEL_MIN_SUBSTEPS = threshold
-        core.set_threads(before)
+        pool.set_threads(before)

@@ -32,7 +32,7 @@ from typing import Any
 import numpy as np
 from _common import paper_slots
 
-from capsule_gym.physics import core
+from capsule_gym.physics import core, pool
 from capsule_gym.physics.fleet import Fleet
 
 N, DESIGN, SPEED, INTERVAL = 256, "A", 600.0, 0.01
@@ -83,11 +83,11 @@ def _timings(repeats: int) -> dict[str, float]:
                 fleet.status)
 
     def one() -> None:
-        core.set_threads(1)
+        pool.set_threads(1)
         core.advance(*a)
 
     def counter() -> None:
-        core.set_threads(2)
+        pool.set_threads(2)
         core.advance(*a)
 
     def static() -> None:
@@ -118,7 +118,7 @@ def main() -> int:
         ap.error(f"--repeats: must be at least 1, got {args.repeats}")
     if not 0.0 < args.duty < 1.0:
         ap.error(f"--duty: must be in (0, 1), got {args.duty}")
-    if core.max_threads() < 2:
+    if pool.max_threads() < 2:
         ap.error("needs NUMBA_NUM_THREADS >= 2")
     on = 0.02
     load = [round(x, 2) for x in os.getloadavg()]

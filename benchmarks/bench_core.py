@@ -28,7 +28,7 @@ from pathlib import Path
 import numpy as np
 from scipy.integrate import solve_ivp
 
-from capsule_gym.physics import core
+from capsule_gym.physics import core, pool
 from capsule_gym.physics.fleet import Fleet, draw_episode
 from capsule_gym.physics.guideway import resolve_irregularity
 from capsule_gym.physics.model import param_row, step_plan
@@ -119,7 +119,7 @@ def main() -> int:
     substep_rate(1, 0.05, 1)  # compile / load the cache outside the timings
     rep = 3 if args.quick else 5
     out = {
-        "threads": core.threads(),
+        "threads": pool.threads(),
         "substeps_per_s": {
             "n1": substep_rate(1, 2.0 if args.quick else 10.0, rep),
             "n256": substep_rate(256, 0.1 if args.quick else 0.5, rep),
@@ -127,7 +127,7 @@ def main() -> int:
         "speedup_vs_solve_ivp": vs_solve_ivp(5.0 if args.quick else 30.0),
         "reproduce_wall_s": reproduce_wall(),
         "notes": "ripple on and resolved, design A, 600 km/h for the substep rate; "
-                 "threads: core.threads() (CAPSULE_GYM_THREADS=1 for one)",
+                 "threads: pool.threads() (CAPSULE_GYM_THREADS=1 for one)",
     }
     print(json.dumps(out, indent=2))
     return 0

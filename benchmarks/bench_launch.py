@@ -34,7 +34,7 @@ from _common import paper_slots, threads_forced
 
 import capsule_gym  # noqa: F401  (registers the env ids)
 from capsule_gym import ENV_ID
-from capsule_gym.physics import core
+from capsule_gym.physics import core, pool
 from capsule_gym.physics.fleet import Fleet
 
 PCTS = (0, 10, 50, 90)
@@ -134,7 +134,7 @@ def main() -> int:
         ap.error(f"--num-envs: must be at least 1, got {args.num_envs}")
     if args.steps < 4:
         ap.error(f"--steps: must be at least 4, got {args.steps}")
-    all_threads = core.threads()
+    all_threads = pool.threads()
     out = {"threads_all": all_threads,
            "handout_us": handout(all_threads, 2000),
            "env_core_call_us": env_core_call(args.num_envs, args.steps, all_threads),

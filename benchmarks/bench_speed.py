@@ -49,7 +49,7 @@ from numba import njit, prange
 import capsule_gym  # noqa: F401  (registers the env ids)
 from capsule_gym import ENV_ID
 from capsule_gym.io import write_atomic
-from capsule_gym.physics import core
+from capsule_gym.physics import pool
 from capsule_gym.physics.fleet import Fleet, VehicleSlot
 
 # the reference kernels below use numba's own pool; its workqueue layer sleeps between
@@ -76,9 +76,9 @@ def _alternate(fn_for: Callable[[], Callable[[], float]], repeats: int,
     many: list[float] = []
     for _ in range(repeats):
         for k, out in ((1, one), (all_threads, many)):
-            core.set_threads(k)
+            pool.set_threads(k)
             out.append(fn_for()())
-    core.set_threads(all_threads)
+    pool.set_threads(all_threads)
     m1, mk = statistics.median(one), statistics.median(many)
     return {"one_thread": m1, "all_threads": mk, "ratio": mk / m1}
 
@@ -191,7 +191,7 @@ def machine_ceiling(repeats: int, all_threads: int, quick: bool) -> dict[str, An
 
         def make(kern: Any = kern, reps: int = reps) -> Callable[[], float]:
             def timed() -> float:
-                k = core.threads()
+                k = pool.threads()
                 numba.set_num_threads(k)  # the kernels run in numba's pool, not core's
                 t0 = time.perf_counter()
                 kern(x[:k], reps)  # one row per thread: work grows with the threads
@@ -207,7 +207,7 @@ def cli_wall(args: list[str], threads: int, repeats: int) -> float | str:
     walls = []
     for _ in range(repeats):
         with tempfile.TemporaryDirectory() as d:
-            env = {**os.environ, core.THREADS_ENV: str(threads)}
+            env = {**os.environ, pool.THREADS_ENV: str(threads)}
             t0 = time.perf_counter()
             res = subprocess.run([str(exe), *args, "--out", d], env=env, text=True,
                                  stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
@@ -259,7 +259,7 @@ def main() -> int:
     args = ap.parse_args()
     if args.repeats < 1:
         ap.error(f"--repeats: must be at least 1, got {args.repeats}")
-    all_threads = core.threads()
+    all_threads = pool.threads()
     load0 = os.getloadavg()
     t0 = time.perf_counter()
     out: dict[str, Any] = {

@@ -92,16 +92,16 @@ def on_core_threads(monkeypatch: pytest.MonkeyPatch) -> Generator[Callable[[int]
     """``on_core_threads(n)``: the core runs on ``n`` threads for the rest of the test, every
     call handed to its helper threads when ``n > 1`` (the threshold set to 0); skipped where
     fewer threads are allowed; the thread count restored afterwards."""
-    from capsule_gym.physics import core
+    from capsule_gym.physics import core, pool
 
-    before = core.threads()
+    before = pool.threads()
 
     def use(threads: int) -> None:
-        if threads > core.max_threads():
+        if threads > pool.max_threads():
             pytest.skip("needs NUMBA_NUM_THREADS >= 2")
         if threads > 1:
             monkeypatch.setattr(core, "PARALLEL_MIN_SUBSTEPS", 0)
-        core.set_threads(threads)
+        pool.set_threads(threads)
 
     yield use
-    core.set_threads(before)
+    pool.set_threads(before)

@@ -31,7 +31,7 @@ import numpy as np
 from ..config import ConfigError
 from ..envs.settings import EnvSettings
 from ..envs.variation import VehicleDraw, apply_to_model
-from ..physics import core
+from ..physics import core, layout
 from ..physics.params import ModelConfig
 from .controllers import LQRController, LQRWeights, lqr_gain, preview_lqr_gain
 from .estimation import (
@@ -103,8 +103,8 @@ def guideway_relative_map(model: KalmanModel, cfg: ModelConfig, speed_kmh: float
     t = np.eye(ns)
     line = model.line
     nl = model.line_x.size
-    for col, dofs, block in ((0, (core.ZF, core.ZR, core.ZC), slice(0, nl)),
-                             (2, (core.YF, core.YR, core.YC), slice(nl, 2 * nl))):
+    for col, dofs, block in ((0, (core.ZF, layout.ZR, core.ZC), slice(0, nl)),
+                             (2, (core.YF, layout.YR, core.YC), slice(nl, 2 * nl))):
         mean_row = np.zeros(ns)
         mean_row[line] = g[col::4].mean(axis=0)  # mean over the magnets of z (or y)
         shift = np.zeros(ns)

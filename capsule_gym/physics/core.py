@@ -39,35 +39,8 @@ from numba import njit, types
 from numba.core import cgutils
 from numba.extending import intrinsic
 
-from .layout import (  # noqa: F401  (re-exported: core.ZC etc. are the names in use)
-    DOF_NAMES,
-    NPOS,
-    NQ,
-    NS,
-    NU,
-    PC,
-    PF,
-    PR,
-    RC,
-    RF,
-    RR,
-    WC,
-    WF,
-    WR,
-    YC,
-    YF,
-    YR,
-    ZC,
-    ZF,
-    ZR,
-)
-from .pool import (  # noqa: F401  (THREADS_ENV, max_threads, set_threads re-exported:
-    THREADS_ENV,  # advance's callers set its threads through core)
-    Helpers,
-    max_threads,
-    set_threads,
-    threads,
-)
+from .layout import NPOS, NQ, NS, NU, PC, PF, RC, RF, WC, WF, YC, YF, ZC, ZF
+from .pool import Helpers, threads
 
 #: carbody acceleration pairs (k, l), k <= l, over (bounce, lateral, roll, pitch, yaw),
 #: in the order :func:`advance` accumulates their products into ``msq``

@@ -13,7 +13,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from . import core
+from . import core, layout
 from .model import mass_vector, param_row
 from .params import ModelConfig
 
@@ -139,7 +139,7 @@ def modes(cfg: ModelConfig, speed_kmh: float) -> list[Mode]:
             continue  # keep one of each conjugate pair
         vel = vec[core.NQ:, k]
         energy = m * np.abs(vel) ** 2
-        dom = core.DOF_NAMES[int(np.argmax(energy))]
+        dom = layout.DOF_NAMES[int(np.argmax(energy))]
         w = abs(lk)
         zeta = -lk.real / w if w > 0 else 1.0
         out.append(Mode(w / (2 * np.pi), float(zeta), dom, complex(lk)))

@@ -51,7 +51,7 @@ from ..control.registry import controller_spec
 from ..envs.settings import env_default
 from ..envs.variation import variation_seeds
 from ..io import jsonable, write_atomic
-from ..physics import core
+from ..physics import pool
 from ..physics.params import check_design
 from .benchmark_report import (
     plot,
@@ -183,7 +183,7 @@ def run_benchmark(out: str | Path, designs: Sequence[str] = ("A", "B", "C"),
              for sc, c, d, v in keys]
     if jobs is None:
         steps = len(cells) * duration_s * float(env_default("control_hz"))
-        jobs = core.threads() if steps >= PROCESS_MIN_STEPS else 1
+        jobs = pool.threads() if steps >= PROCESS_MIN_STEPS else 1
     t0 = time.perf_counter()
     processes = min(jobs, len(cells))
     timed = _run_cells(cells, processes, _progress(len(cells)))
@@ -304,7 +304,7 @@ def worker_threads(jobs: int, cores: int | None = None) -> int:
     """Threads each of ``jobs`` processes running side by side may use on ``cores`` cores
     (default: the core's thread count, :func:`capsule_gym.physics.core.threads`):
     ``cores // jobs``, at least 1."""
-    return max(1, (core.threads() if cores is None else cores) // max(1, jobs))
+    return max(1, (pool.threads() if cores is None else cores) // max(1, jobs))
 
 
 def _init_worker(n_threads: int) -> None:
@@ -316,7 +316,7 @@ def _init_worker(n_threads: int) -> None:
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the parent's to handle
     for var in _POOL_VARS:
         os.environ[var] = str(n_threads)
-    core.set_threads(min(n_threads, core.max_threads()))
+    pool.set_threads(min(n_threads, pool.max_threads()))
     if "torch" in sys.modules:  # pragma: no cover - spawned workers import it later
         sys.modules["torch"].set_num_threads(n_threads)
 

@@ -20,7 +20,7 @@ import numpy as np
 from ..config import ConfigError
 from ..envs.settings import env_default, episode_steps
 from ..io import write_atomic
-from ..physics import core
+from ..physics import core, layout
 from ..physics.fleet import Fleet, check_work, make_slot
 from ..physics.guideway import resolve_irregularity
 from ..physics.model import check_speed
@@ -52,8 +52,8 @@ def channels(q: np.ndarray, acc: np.ndarray) -> dict[str, np.ndarray]:
     return {
         "bogie_front_vertical_mm": 1e3 * q[:, core.ZF],
         "bogie_front_lateral_mm": 1e3 * q[:, core.YF],
-        "bogie_rear_vertical_mm": 1e3 * q[:, core.ZR],
-        "bogie_rear_lateral_mm": 1e3 * q[:, core.YR],
+        "bogie_rear_vertical_mm": 1e3 * q[:, layout.ZR],
+        "bogie_rear_lateral_mm": 1e3 * q[:, layout.YR],
         "carbody_vertical_acc_mm_s2": 1e3 * acc[:, core.ZC],
         "carbody_lateral_acc_mm_s2": 1e3 * acc[:, core.YC],
     }

@@ -113,11 +113,11 @@ def _trainable(config: dict[str, Any]) -> None:
     from ray import tune
 
     from ..control.training import train
-    from ..physics import core
+    from ..physics import pool
 
     cfg = SweepConfig(**config["sweep"])
     # trials run side by side: each steps the core on its own share of the cores
-    core.set_threads(max(1, min(core.threads(), int(cfg.cpus_per_trial))))
+    pool.set_threads(max(1, min(pool.threads(), int(cfg.cpus_per_trial))))
     p = config["trial"]
     out = Path(config["out"]) / "trials" / _trial_name(p)
     out.mkdir(parents=True, exist_ok=True)

@@ -190,7 +190,7 @@ def test_guideway_relative_gain_ignores_a_common_shift(feedforward: bool) -> Non
     every lateral offset: no gap or stroke changes), while the plain LQR gain pushes; on a
     guideway whose mean under the magnets is zero the two gains agree."""
     from capsule_gym.control.lqg import lqg_design
-    from capsule_gym.physics import core
+    from capsule_gym.physics import core, layout
 
     st = make_settings(design="A", speed_kmh=600.0, observation="sensors")
     designs = {rel: lqg_design(st, LQGWeights(*LQR_W, guideway_feedforward=feedforward,
@@ -198,8 +198,8 @@ def test_guideway_relative_gain_ignores_a_common_shift(feedforward: bool) -> Non
                for rel in (False, True)}
     m = designs[True].model
     nl = m.line_x.size
-    for dofs, block in (((core.ZF, core.ZR, core.ZC), slice(0, nl)),
-                        ((core.YF, core.YR, core.YC), slice(nl, 2 * nl))):
+    for dofs, block in (((core.ZF, layout.ZR, core.ZC), slice(0, nl)),
+                        ((core.YF, layout.YR, core.YC), slice(nl, 2 * nl))):
         s = np.zeros(m.A.shape[0])
         s[list(dofs)] = 1e-3
         s[m.line.start + block.start:m.line.start + block.stop] = 1e-3

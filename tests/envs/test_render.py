@@ -25,7 +25,7 @@ def rend(cfg_a: ModelConfig) -> Iterator[CapsuleRenderer]:
 
 
 def _q(**dofs: float) -> np.ndarray:
-    from capsule_gym.physics.core import DOF_NAMES
+    from capsule_gym.physics.layout import DOF_NAMES
 
     q = np.zeros(15)
     for name, value in dofs.items():

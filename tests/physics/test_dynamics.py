@@ -11,7 +11,7 @@ import pytest
 from scipy.integrate import solve_ivp
 from scipy.signal import correlate
 
-from capsule_gym.physics import core
+from capsule_gym.physics import core, layout
 from capsule_gym.physics.fleet import Fleet, IntegrationError, draw_episode
 from capsule_gym.physics.guideway import resolve_irregularity
 from capsule_gym.physics.linear import linearize, modes
@@ -110,7 +110,7 @@ def test_rk4_matches_solve_ivp_and_converges(design: str, speed: float) -> None:
     ref_s = sol.y.T
     ref_a = np.array([core.rhs_at(t, s, p, prof, u)[core.NQ:2 * core.NQ]
                       for t, s in zip(t_eval, ref_s, strict=True)])
-    for idx in (core.ZF, core.ZR, core.YF, core.YR):
+    for idx in (core.ZF, layout.ZR, core.YF, layout.YR):
         assert _rms(rec_s[:, idx]) == pytest.approx(_rms(ref_s[:, idx]), rel=5e-3)
         assert _rms(rec_s[:, idx]) == pytest.approx(_rms(rec_s2[:, idx]), rel=1e-3)
     for idx in (core.ZC, core.YC):
@@ -122,7 +122,7 @@ def test_rear_bogie_lags_front_by_spacing_over_speed(cfg_a) -> None:
     speed = 300.0
     res = simulate("A", speed, 20.0, 4, "fra6", coil_ripple=False)
     f = res.q[:, core.ZF] - res.q[:, core.ZF].mean()
-    r = res.q[:, core.ZR] - res.q[:, core.ZR].mean()
+    r = res.q[:, layout.ZR] - res.q[:, layout.ZR].mean()
     xc = correlate(r, f, mode="full")
     lag = (np.argmax(xc) - (f.size - 1)) * res.summary["dt_s"]
     expected = cfg_a.vehicle.bogie_spacing_m / (speed / 3.6)

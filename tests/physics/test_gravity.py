@@ -10,7 +10,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from capsule_gym.physics import core
+from capsule_gym.physics import core, layout
 from capsule_gym.physics.linear import linearize
 from capsule_gym.physics.model import param_row
 from capsule_gym.physics.params import load_model_config
@@ -73,11 +73,11 @@ def test_pendulum_and_anti_roll_moments_by_hand() -> None:
     # the secondary presses m_c g / 2 down h_b above the bogie CoM; magnets at CoM height
     assert d[core.NQ + core.RF] * veh.bogie_roll_inertia_kg_m2 == pytest.approx(
         (0.5 * mc * g * h_b - k_ar) * phi, rel=1e-9)
-    assert d[core.NQ + core.RR] == 0.0
+    assert d[core.NQ + layout.RR] == 0.0
     assert d[core.NQ + core.RC] * veh.carbody_roll_inertia_kg_m2 == pytest.approx(
         k_ar * phi, rel=1e-9)
     # nothing else moves: the term is a roll moment only
-    others = [i for i in range(core.NQ) if i not in (core.RC, core.RF, core.RR)]
+    others = [i for i in range(core.NQ) if i not in (core.RC, core.RF, layout.RR)]
     assert np.all(d[core.NQ + np.array(others)] == 0.0)
     assert mb > 0
 

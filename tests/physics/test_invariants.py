@@ -24,7 +24,7 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
-from capsule_gym.physics import core
+from capsule_gym.physics import core, layout
 from capsule_gym.physics.eds import TravelingBody
 from capsule_gym.physics.fleet import Fleet, draw_episode
 from capsule_gym.physics.guideway import Profile, resolve_irregularity
@@ -411,11 +411,11 @@ def test_rk4_time_history_matches_dop853(design: str, speed: float) -> None:
     for idx in range(NQ):
         amp = np.abs(ref_s[:, idx]).max()
         err = np.abs(rec_s[0, :, idx] - ref_s[:, idx]).max()
-        assert err <= 2e-3 * amp, (core.DOF_NAMES[idx], err / amp)
+        assert err <= 2e-3 * amp, (layout.DOF_NAMES[idx], err / amp)
     for idx in (core.ZC, core.YC, core.RC, core.PC, core.WC, core.ZF, core.YF):
         amp = np.abs(ref_a[:, idx]).max()
         err = np.abs(rec_a[0, :, idx] - ref_a[:, idx]).max()
-        assert err <= 5e-3 * amp, (core.DOF_NAMES[idx], err / amp)
+        assert err <= 5e-3 * amp, (layout.DOF_NAMES[idx], err / amp)
     assert not math.isnan(float(rec_s.sum()))
 
 

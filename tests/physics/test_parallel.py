@@ -18,7 +18,7 @@ import numba
 import numpy as np
 import pytest
 
-from capsule_gym.physics import core
+from capsule_gym.physics import core, pool
 from capsule_gym.physics.fleet import Fleet, make_slot
 from capsule_gym.physics.guideway import resolve_irregularity
 from capsule_gym.physics.params import load_model_config
@@ -70,14 +70,14 @@ def fleet() -> Fleet:
 
 @pytest.fixture
 def two_threads(monkeypatch: pytest.MonkeyPatch):
-    if core.max_threads() < 2:
+    if pool.max_threads() < 2:
         pytest.skip("needs NUMBA_NUM_THREADS >= 2 (test_thread_count_from_the_environment "
                     "covers more threads in a subprocess)")
     # these batches are small: make sure they do take the parallel path
     monkeypatch.setattr(core, "PARALLEL_MIN_SUBSTEPS", 0)
-    before = core.threads()
+    before = pool.threads()
     yield
-    core.set_threads(before)
+    pool.set_threads(before)
 
 
 def test_small_calls_stay_on_the_calling_thread(fleet: Fleet, two_threads,
@@ -92,7 +92,7 @@ def test_small_calls_stay_on_the_calling_thread(fleet: Fleet, two_threads,
         real(k, args)
 
     monkeypatch.setattr(core._HELPERS, "run", counting)
-    core.set_threads(2)
+    pool.set_threads(2)
     work = int(fleet.nsub.sum()) * NOUT
     monkeypatch.setattr(core, "PARALLEL_MIN_SUBSTEPS", work + 1)
     serial = _run(fleet)
@@ -104,9 +104,9 @@ def test_small_calls_stay_on_the_calling_thread(fleet: Fleet, two_threads,
 
 
 def test_one_thread_and_two_threads_give_the_same_bits(fleet: Fleet, two_threads) -> None:
-    core.set_threads(1)
+    pool.set_threads(1)
     one = _run(fleet)
-    core.set_threads(2)
+    pool.set_threads(2)
     two = _run(fleet)
     _same(one, two)
     assert one[4][4] != 0 and np.count_nonzero(one[4]) == 1  # only the broken one failed
@@ -114,7 +114,7 @@ def test_one_thread_and_two_threads_give_the_same_bits(fleet: Fleet, two_threads
 
 
 def test_a_vehicle_alone_equals_the_vehicle_in_a_batch(fleet: Fleet, two_threads) -> None:
-    core.set_threads(2)
+    pool.set_threads(2)
     batch = _run(fleet)
     for i in range(len(CASES)):
         alone = _run(fleet, slice(i, i + 1))  # n = 1: the one-thread path
@@ -125,9 +125,9 @@ def test_concurrent_python_threads_agree(fleet: Fleet, two_threads) -> None:
     """Python threads stepping batches at the same time, each handing its call to the
     helpers (which serve the latest; every caller completes its own), give the serial
     bits, many times over."""
-    core.set_threads(1)
+    pool.set_threads(1)
     ref = _run(fleet)
-    core.set_threads(2)
+    pool.set_threads(2)
     out: list[list[list[np.ndarray]]] = [[], [], [], []]
 
     def work(k: int) -> None:
@@ -149,7 +149,7 @@ def test_a_forked_child_steps_with_its_own_helpers(fleet: Fleet, two_threads) ->
     which inherits no thread, starts its own and gets the same bits."""
     if not hasattr(os, "fork"):
         pytest.skip("no fork on this platform")
-    core.set_threads(2)
+    pool.set_threads(2)
     ref = _run(fleet)  # the parent's helpers are up
     r, w = os.pipe()
     pid = os.fork()
@@ -177,10 +177,10 @@ _CHILD = """
 import hashlib, sys
 sys.path.insert(0, {tests!r})
 from test_parallel import _fleet, _run
-from capsule_gym.physics import core
+from capsule_gym.physics import core, pool
 core.PARALLEL_MIN_SUBSTEPS = 0  # this small batch must take the parallel path
 f = _fleet()
-print(core.threads(), hashlib.sha256(b"".join(x.tobytes() for x in _run(f))).hexdigest())
+print(pool.threads(), hashlib.sha256(b"".join(x.tobytes() for x in _run(f))).hexdigest())
 """
 
 
@@ -190,17 +190,17 @@ def test_thread_count_from_the_environment() -> None:
     code = _CHILD.format(tests=os.path.dirname(__file__))
     outs = []
     for n in (1, 2, 3):
-        env = {**os.environ, "NUMBA_NUM_THREADS": "3", core.THREADS_ENV: str(n)}
+        env = {**os.environ, "NUMBA_NUM_THREADS": "3", pool.THREADS_ENV: str(n)}
         res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                              env=env, check=True)
         outs.append(res.stdout.split())
     assert [o[0] for o in outs] == ["1", "2", "3"]
     assert len({o[1] for o in outs}) == 1
-    env = {**os.environ, "NUMBA_NUM_THREADS": "2", core.THREADS_ENV: "9"}
+    env = {**os.environ, "NUMBA_NUM_THREADS": "2", pool.THREADS_ENV: "9"}
     res = subprocess.run([sys.executable, "-c", "import capsule_gym.physics.core"],
                          capture_output=True, text=True, env=env)
     assert res.returncode != 0
-    assert f"{core.THREADS_ENV}='9': must be an integer from 1 to 2" in res.stderr
+    assert f"{pool.THREADS_ENV}='9': must be an integer from 1 to 2" in res.stderr
 
 
 @numba.njit(nogil=True)
@@ -242,9 +242,9 @@ def test_an_error_reaches_the_caller_and_the_helpers_stay(fleet: Fleet, two_thre
     """Arguments numba refuses raise in the caller (the helper's same error is not lost in
     its thread, and does not kill it); the next call still uses the helper and gives the
     serial bits."""
-    core.set_threads(1)
+    pool.set_threads(1)
     ref = _run(fleet)
-    core.set_threads(2)
+    pool.set_threads(2)
     _run(fleet)  # the helper is up
     helpers = [t for t in threading.enumerate() if t.name.startswith("capsule-gym-core")]
     assert helpers

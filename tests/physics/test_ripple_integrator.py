@@ -15,7 +15,7 @@ import numpy as np
 import pytest
 
 from capsule_gym.config import ConfigError
-from capsule_gym.physics import core
+from capsule_gym.physics import core, layout
 from capsule_gym.physics.fleet import Fleet
 from capsule_gym.physics.guideway import Profile
 from capsule_gym.physics.model import param_row, step_plan
@@ -70,7 +70,7 @@ def test_bogie_ripple_amplitude_matches_the_resolved_run(runs, case) -> None:
     d, v = case
     res, smo, off = runs[case][2:]
     w = 2.0 * math.pi * v * KMH / load_model_config(d).design.pole_pitch_m
-    for dof in (core.ZF, core.ZR):
+    for dof in (core.ZF, layout.ZR):
         z_off = _lockin(off.acc[:, dof], off.t, w)
         a_res = abs(_lockin(res.acc[:, dof], res.t, w) - z_off)
         a_smo = abs(_lockin(smo.acc[:, dof], smo.t, w) - z_off)
@@ -126,7 +126,7 @@ def test_particular_solution_is_the_mass_dominated_response() -> None:
                                rtol=1e-9, atol=1e-12 * np.abs(a_r).max() / w ** 2)
     np.testing.assert_allclose(x[core.NQ:2 * core.NQ] - s[core.NQ:2 * core.NQ], -a_q / w,
                                rtol=1e-9, atol=1e-12 * np.abs(a_q).max() / w)
-    assert np.abs(a_r[[core.ZF, core.ZR]]).min() > 0.1  # the ripple acts on both bogies
+    assert np.abs(a_r[[core.ZF, layout.ZR]]).min() > 0.1  # the ripple acts on both bogies
     assert np.abs(a_r[[core.ZC, core.YC, core.RC, core.PC, core.WC]]).max() == 0.0
 
 

@@ -18,7 +18,7 @@ import numpy as np
 import pytest
 
 from capsule_gym.envs.settings import make_settings
-from capsule_gym.physics import core
+from capsule_gym.physics import core, layout
 from capsule_gym.physics.model import param_row
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -44,10 +44,10 @@ def test_the_gap_damper_reads_the_gaps_under_each_actuator(motion: str) -> None:
     p = param_row(make_settings(design="A", speed_kmh=600.0).model, 600.0, coil_ripple=False)
     states = np.zeros((1, core.NS))
     if motion == "heave":
-        states[0, core.ZF], states[0, core.ZR] = 1e-3, 3e-3
+        states[0, core.ZF], states[0, layout.ZR] = 1e-3, 3e-3
         ratio = 1.0
     else:
-        states[0, core.RF], states[0, core.RR] = 1e-3, -3e-3
+        states[0, core.RF], states[0, layout.RR] = 1e-3, -3e-3
         ratio = p[core.P_BM] / p[core.P_BS]
     exc = np.zeros((1, core.NPOS, 5))
     gz, gy = np.zeros((1, 2 * core.NPOS)), np.zeros((1, core.NPOS))

@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 from scipy import signal
 
-from capsule_gym.physics import core
+from capsule_gym.physics import core, layout
 from capsule_gym.physics.guideway import band_variance, resolve_irregularity
 from capsule_gym.studies.claims import (
     DESIGNS,
@@ -194,9 +194,9 @@ def _c3_significantly(lateral_600_factor: float) -> list[bool]:
     for d in DESIGNS:
         base = cases[(d, 300)].q
         q = cases[(d, 600)].q.copy()
-        for col in (core.ZF, core.ZR):
+        for col in (core.ZF, layout.ZR):
             q[:, col] = 1.2 * base[:, col]
-        for col in (core.YF, core.YR):
+        for col in (core.YF, layout.YR):
             q[:, col] = lateral_600_factor * base[:, col]
         r = cases[(d, 600)]
         cases[(d, 600)] = SimResult(r.t, q, r.dq, r.acc, {})

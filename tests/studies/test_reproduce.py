@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 from capsule_gym.config import ConfigError
-from capsule_gym.physics import core
+from capsule_gym.physics import core, layout
 from capsule_gym.physics.params import KMH
 from capsule_gym.studies.claims import (
     DESIGNS,
@@ -73,7 +73,8 @@ def _case(design: str, speed: int, seed: int, duration_s: float = DURATION_S) ->
     v = speed * KMH
     q = np.zeros((t.size, core.NQ))
     acc = np.zeros_like(q)
-    for col_f, col_r, amp, s in ((core.ZF, core.ZR, BOGIE_V, 0), (core.YF, core.YR, BOGIE_L, 1)):
+    for col_f, col_r, amp, s in ((core.ZF, layout.ZR, BOGIE_V, 0),
+                                 (core.YF, layout.YR, BOGIE_L, 1)):
         u = _profile(seed + 10 * s)
         front, rear = u(v * t + SPACING_M), u(v * t)  # the rear meets the same track later
         scale = amp[speed][design] / np.sqrt(np.mean(front * front))
@@ -125,12 +126,12 @@ def test_synthetic_all_claims_hold(good: Cases) -> None:
 def _rear_uncorrelated(c: Cases) -> None:
     r = c[("B", 300)]
     noise = np.random.default_rng(3).standard_normal(r.t.size)
-    c[("B", 300)] = _with(r, core.ZR, 1e-3 * 2.5 * noise)
+    c[("B", 300)] = _with(r, layout.ZR, 1e-3 * 2.5 * noise)
 
 
 def _rear_late(c: Cases) -> None:
     r = c[("A", 300)]
-    c[("A", 300)] = _with(r, core.YR, np.roll(r.q[:, core.YF], 50))  # 0.5 s, not 0.2 s
+    c[("A", 300)] = _with(r, layout.YR, np.roll(r.q[:, core.YF], 50))  # 0.5 s, not 0.2 s
 
 
 def _vertical_too_big(c: Cases) -> None:
@@ -144,20 +145,20 @@ def _lateral_600_not_much_larger(c: Cases) -> None:
     for d in DESIGNS:  # lateral grows by 1.1, less than the vertical's 1.2
         r = c[(d, 600)]
         k = BOGIE_L[300][d] * 1.1 / BOGIE_L[600][d]
-        c[(d, 600)] = _with(_with(r, core.YF, k * r.q[:, core.YF]), core.YR,
-                            k * r.q[:, core.YR])
+        c[(d, 600)] = _with(_with(r, core.YF, k * r.q[:, core.YF]), layout.YR,
+                            k * r.q[:, layout.YR])
 
 
 def _b_not_highest_vertical_900(c: Cases) -> None:
     r = c[("B", 900)]
     k = 3.2 / 3.6
-    c[("B", 900)] = _with(_with(r, core.ZF, k * r.q[:, core.ZF]), core.ZR, k * r.q[:, core.ZR])
+    c[("B", 900)] = _with(_with(r, core.ZF, k * r.q[:, core.ZF]), layout.ZR, k * r.q[:, layout.ZR])
 
 
 def _c_lateral_below_a_900(c: Cases) -> None:
     r = c[("C", 900)]
     k = 0.9 * BOGIE_L[900]["A"] / BOGIE_L[900]["C"]
-    c[("C", 900)] = _with(_with(r, core.YF, k * r.q[:, core.YF]), core.YR, k * r.q[:, core.YR])
+    c[("C", 900)] = _with(_with(r, core.YF, k * r.q[:, core.YF]), layout.YR, k * r.q[:, layout.YR])
 
 
 def _acc_spike(c: Cases) -> None:
@@ -182,7 +183,7 @@ def _lateral_acc_rises(c: Cases) -> None:
 def _a_worst_lateral_600(c: Cases) -> None:
     r = c[("A", 600)]
     k = 1.3 * BOGIE_L[600]["C"] / BOGIE_L[600]["A"]
-    c[("A", 600)] = _with(_with(r, core.YF, k * r.q[:, core.YF]), core.YR, k * r.q[:, core.YR])
+    c[("A", 600)] = _with(_with(r, core.YF, k * r.q[:, core.YF]), layout.YR, k * r.q[:, layout.YR])
 
 
 @pytest.mark.parametrize(("claim", "mutate"), [

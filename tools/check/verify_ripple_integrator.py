@@ -37,7 +37,7 @@ from typing import Any
 
 import numpy as np
 
-from capsule_gym.physics import core
+from capsule_gym.physics import core, layout, pool
 from capsule_gym.physics.params import KMH, load_model_config
 from capsule_gym.studies.simulate import RunSpec, SimResult, simulate_many
 
@@ -94,7 +94,7 @@ def ripple_amplitudes(design: str, speed: float, res: SimResult, smo: SimResult,
     w = ripple_omega(design, speed)
     out: dict[str, float] = {"ripple_hz": w / (2.0 * math.pi)}
     err = 0.0
-    for name, dof in (("front", core.ZF), ("rear", core.ZR)):
+    for name, dof in (("front", core.ZF), ("rear", layout.ZR)):
         z_off = lockin(off.acc[:, dof], off.t, w)
         a_res = abs(lockin(res.acc[:, dof], res.t, w) - z_off)
         a_smo = abs(lockin(smo.acc[:, dof], smo.t, w) - z_off)
@@ -181,7 +181,7 @@ def main() -> int:
     print("rest (flat guideway, A 600 km/h, 10 s): " + ", ".join(
         f"{k} {v:.3g}" for k, v in rest.items()))
     print(f"all pass: {all(r['pass'] for r in rows)}; wall {time.perf_counter() - t0:.0f} s; "
-          f"threads {core.threads()}")
+          f"threads {pool.threads()}")
     if args.json:
         print(json.dumps({"runs": rows, "rest": rest}, indent=2))
     return 0
