@@ -192,11 +192,16 @@ class CapsuleBatch:
                                  applied=applied, gaps_strokes=(z_gap, y_gap, sv, sl),
                                  status=self.fleet.status, step_count=self.step_count)
         t = np.maximum(self.fleet.times, 1e-12)
+        rms_v = np.sqrt(self.fleet.msq[:, core.MSQ_VV] / t)
+        rms_l = np.sqrt(self.fleet.msq[:, core.MSQ_LL] / t)
         return {
             "reward": out["reward"], "terminated": out["terminated"],
             "truncated": out["truncated"], "reward_terms": out["reward_terms"],
-            "rms_acc_vertical": np.sqrt(self.fleet.msq[:, core.MSQ_VV] / t),
-            "rms_acc_lateral": np.sqrt(self.fleet.msq[:, core.MSQ_LL] / t),
+            "rms_acc_vertical_m_s2": rms_v,
+            "rms_acc_lateral_m_s2": rms_l,
+            # the names before units were in the keys, kept for compatibility (m/s^2)
+            "rms_acc_vertical": rms_v.copy(),
+            "rms_acc_lateral": rms_l.copy(),
             "actuator_force_N": applied,
             "action_clipped": self.clipped.copy(),
             "termination_reason": out["termination_reason"],

@@ -127,6 +127,22 @@ def has_preview(mode: str) -> bool:
     return "preview_vertical" in dict(_FIELDS[mode])
 
 
+#: what a controller reads, by class: ``sensors`` (what a vehicle measures),
+#: ``sensors_preview`` (the same and the guideway its front gap sensors measured ahead) and
+#: ``privileged`` (the simulator's state, which no vehicle has); a controller is compared
+#: with the rivals of its own class (:func:`information_class`)
+INFORMATION_CLASSES: tuple[str, ...] = ("sensors", "sensors_preview", "privileged")
+
+
+def information_class(observation: str) -> str:
+    """The information class (:data:`INFORMATION_CLASSES`) of observation mode
+    ``observation``: ``sensors`` and ``sensors_preview`` are their own class; ``full``,
+    ``full_preview``, ``privileged`` and any mode reading the simulator's state are
+    ``privileged``. A one-line error names ``observation`` and the modes for anything else."""
+    _check_mode(observation)
+    return observation if observation in ("sensors", "sensors_preview") else "privileged"
+
+
 def has_variation(mode: str) -> bool:
     """Whether observation ``mode`` carries the vehicle's draw (the privileged context)."""
     _check_mode(mode)
@@ -320,6 +336,8 @@ class Sensors:
         self.measures = "accelerometer" in self.fields
         self.has_preview = has_preview(mode)
         self.has_variation = has_variation(mode)
+        #: the information class (:func:`information_class`)
+        self.information_class = information_class(mode)
         self.model = model
         self.scales = scales
         self.noise = noise

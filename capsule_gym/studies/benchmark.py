@@ -45,9 +45,10 @@ from typing import Any
 from ..config import ConfigError
 from ..control.evaluate import EpisodeMetrics, run_episodes
 from ..control.factory import controller_with_env
-from ..control.policy_format import is_sb3_zip, read_meta, shipped_policy_dir
+from ..control.policy_format import is_sb3_zip, read_meta, resolve_policy, shipped_policy_dir
 from ..control.privileged import context_channel
 from ..control.registry import controller_spec
+from ..envs.sensors import INFORMATION_CLASSES, information_class
 from ..envs.settings import env_default
 from ..envs.variation import variation_seeds
 from ..io import jsonable, write_atomic
@@ -70,6 +71,7 @@ from .benchmark_spec import (
     HELD_OUT_SEED0,
     SCENARIOS,
     Row,
+    cell_env_kwargs,
     default_controllers,
     scenario,
 )
@@ -157,6 +159,7 @@ def run_benchmark(out: str | Path, designs: Sequence[str] = ("A", "B", "C"),
                           f"got {n_seeds}")
     pdir = Path(policy_dir) if policy_dir else shipped_policy_dir()
     custom = _custom_policies(policies or {}, designs)
+    reads = {name: _reads(paths) for name, paths in custom.items()}  # their information
     seeds = [HELD_OUT_SEED0 + k for k in range(n_seeds)]
     scenarios = [p for sc in scenarios for p in (SCENARIOS[sc].parts or (sc,))]
     keys = [(sc, c, d, float(v)) for sc in scenarios
@@ -164,10 +167,8 @@ def run_benchmark(out: str | Path, designs: Sequence[str] = ("A", "B", "C"),
             for c in (*controllers, *custom) if c not in custom or d in custom[c]]
 
     def env_kwargs(sc: str, d: str, v: float) -> dict[str, Any]:
-        return {"design": d, "speed_kmh": v, "duration_s": duration_s,
-                "coil_ripple": coil_ripple, "irregularity": scenario(sc).irregularity,
-                "variation": scenario(sc).variation,
-                **({} if config is None else {"config": dict(config)})}
+        return cell_env_kwargs(d, v, scenario(sc).irregularity, scenario(sc).variation,
+                               duration_s, coil_ripple, config)
 
     def seeds_of(sc: str) -> list[int]:
         name = scenario(sc).seeds
@@ -200,7 +201,7 @@ def run_benchmark(out: str | Path, designs: Sequence[str] = ("A", "B", "C"),
     out.mkdir(parents=True, exist_ok=True)
     write_csv(rows, out / "benchmark.csv")
     tables = {sc: summarize([r for r in rows if r.scenario == sc]) for sc in scenarios}
-    md = report(tables, rows, seeds, duration_s, coil_ripple, wall, processes, failed)
+    md = report(tables, rows, seeds, duration_s, coil_ripple, wall, processes, failed, reads)
     write_atomic(out / "benchmark.md", md)
     summary = summary_json(tables, seeds, duration_s, coil_ripple, wall, processes)
     summary["cell_wall_s"] = [{"scenario": sc, "controller": c, "design": d, "speed_kmh": v,
@@ -212,10 +213,11 @@ def run_benchmark(out: str | Path, designs: Sequence[str] = ("A", "B", "C"),
     for sc in scenarios:
         if scenario(sc).seeds:  # vehicle draws: the robust summary's plot
             figs.update(plot_robust(robust_summary([r for r in rows if r.scenario == sc]),
-                                    out, designs, [*controllers, *custom], sc))
+                                    out, designs, [*controllers, *custom], sc, reads))
             continue
         figs.update(plot(tables[sc], out, designs, scenario(sc).speeds_kmh or speeds,
-                         [*controllers, *custom], suffix=f"_{sc}", title=sc))
+                         [*controllers, *custom], suffix=f"_{sc}", title=sc,
+                         observations=reads))
     if progress:
         learned = sum(sec for (_, c, _, _), sec in cell_s.items()
                       if c in custom or controller_spec(c).learned)
@@ -252,8 +254,7 @@ def _custom_policies(policies: Mapping[str, str | Path], designs: Sequence[str]
         if not name.isidentifier() or name in CONTROLLERS:
             raise ConfigError(f"policy: {name!r} cannot name a policy row; allowed: a new "
                               "identifier (not " + ", ".join(CONTROLLERS) + ")")
-        if not Path(path).exists():
-            raise ConfigError(f"policy: {name}={path}: no such file or folder")
+        path = resolve_policy(path, f"policy {name}")  # a path, or a shipped policy's name
         found = {d: p for d in designs if (p := policy_for_design(path, d)) is not None}
         if not found:
             raise ConfigError(f"policy: {name}={path} holds no policy for the designs run ("
@@ -261,6 +262,16 @@ def _custom_policies(policies: Mapping[str, str | Path], designs: Sequence[str]
                               "meta.json, an SB3 .zip, or a folder of <design>/ policies")
         out[name] = found
     return out
+
+
+def _reads(paths: Mapping[str, Path]) -> str:
+    """What a user's policy row reads: the observation recorded in its ``meta.json``
+    (``full`` when none is), the most informed of its designs' policies when they differ
+    (:func:`~.benchmark_spec.information_class`: privileged before sensors_preview before
+    sensors)."""
+    modes = [str(read_meta(p).get("observation", "full")) for p in paths.values()]
+    rank = {c: k for k, c in enumerate(INFORMATION_CLASSES)}
+    return max(modes, key=lambda m: rank[information_class(m)])
 
 
 class BenchmarkFailed(ConfigError):
