@@ -483,12 +483,14 @@ class _Deprecated(argparse.Action):
 BENCHMARK_CONTROLLERS: tuple[str, ...] = (
     "passive", "skyhook", "lqr", "preview_lqr", "policy", "policy_preview", "lqg",
     "preview_lqg", "robust_lqr", "robust_lqg", "robust_preview_lqg", "known_lqg",
-    "known_preview_lqg", "sensor_policy", "sensor_policy_preview")
+    "known_preview_lqg", "sensor_policy", "sensor_policy_preview", "mpc", "robust_mpc",
+    "preview_mpc", "robust_preview_mpc")
 BENCHMARK_VARIATION_TUNED: tuple[str, ...] = ("robust_lqr", "robust_lqg", "robust_preview_lqg")
 BENCHMARK_PRIVILEGED: tuple[str, ...] = ("known_lqg", "known_preview_lqg")
+BENCHMARK_OPT_IN: tuple[str, ...] = ("mpc", "robust_mpc", "preview_mpc", "robust_preview_mpc")
 BENCHMARK_DEFAULT_CONTROLLERS: tuple[str, ...] = tuple(
     c for c in BENCHMARK_CONTROLLERS
-    if c not in BENCHMARK_VARIATION_TUNED + BENCHMARK_PRIVILEGED)
+    if c not in BENCHMARK_VARIATION_TUNED + BENCHMARK_PRIVILEGED + BENCHMARK_OPT_IN)
 BENCHMARK_SCENARIOS: tuple[str, ...] = ("paper", "rough", "robust")
 BENCHMARK_DEFAULT_SCENARIOS: tuple[str, ...] = ("paper", "rough")
 #: levitation-coil designs (``capsule_gym.physics.params.DESIGNS``; a test keeps them equal)
@@ -624,7 +626,8 @@ def build_parser() -> argparse.ArgumentParser:
                          + " (default: all but " + ", ".join(BENCHMARK_VARIATION_TUNED)
                          + ", which are tuned on varied vehicles, and "
                          + ", ".join(BENCHMARK_PRIVILEGED) + ", which are told each "
-                           "vehicle's draw, unless --scenarios has robust)")
+                           "vehicle's draw, unless --scenarios has robust; never "
+                         + ", ".join(BENCHMARK_OPT_IN) + ", slow: name them)")
     sp.add_argument("--full", action="store_true",
                     help="every controller on every scenario (" + ", ".join(BENCHMARK_SCENARIOS)
                          + "), the default run's and the robust one's together")

@@ -27,12 +27,17 @@ VARIATION_TUNED: tuple[str, ...] = ("robust_lqr", "robust_lqg", "robust_preview_
 #: the known-vehicle LQG): their question is the varied vehicles' too, and on the nominal
 #: vehicle they are the nominal design (``known_lqg`` is ``lqg``)
 PRIVILEGED: tuple[str, ...] = tuple(c.name for c in REGISTRY if c.privileged)
+#: the slow rows, opt-in (named with ``--controllers``, or ``--controllers all``): the MPC
+#: solves a QP per vehicle per step, and a cell of it takes 4-22 times its LQG's CPU
+#: (docs/experiments.md, "MPC under the limits"): the four would take a default run past
+#: its 3 minutes
+OPT_IN: tuple[str, ...] = ("mpc", "robust_mpc", "preview_mpc", "robust_preview_mpc")
 #: what a run of the nominal-vehicle scenarios runs by default: every controller but
-#: :data:`VARIATION_TUNED` and :data:`PRIVILEGED`, so that the full-state (oracle) rows
-#: stand beside the sensor-based ones that a vehicle could run
-#: (:func:`default_controllers`; the CLI's ``--full`` runs everything)
+#: :data:`VARIATION_TUNED`, :data:`PRIVILEGED` and :data:`OPT_IN`, so that the full-state
+#: (oracle) rows stand beside the sensor-based ones that a vehicle could run
+#: (:func:`default_controllers`; the CLI's ``--full`` runs all but :data:`OPT_IN`)
 DEFAULT_CONTROLLERS: tuple[str, ...] = tuple(c for c in CONTROLLERS
-                                             if c not in VARIATION_TUNED + PRIVILEGED)
+                                             if c not in VARIATION_TUNED + PRIVILEGED + OPT_IN)
 #: controllers that read the simulator's full state, which no vehicle has: "oracle" rows
 #: (a learned one reads what it was trained on: the shipped policies, ``full`` /
 #: ``full_preview``, policies/*/meta.json); :func:`information_class` classes them
@@ -96,11 +101,12 @@ DEFAULT_SCENARIOS: tuple[str, ...] = ("paper", "rough")
 
 
 def default_controllers(scenarios: tuple[str, ...] | list[str]) -> tuple[str, ...]:
-    """The controllers run when none are named: every one (:data:`CONTROLLERS`) when a
+    """The controllers run when none are named: every one but :data:`OPT_IN` when a
     scenario of ``scenarios`` varies the vehicle (``robust``), else
     :data:`DEFAULT_CONTROLLERS`."""
     varied = any(scenario(sc).variation != "none" or scenario(sc).parts for sc in scenarios)
-    return CONTROLLERS if varied else DEFAULT_CONTROLLERS
+    return (tuple(c for c in CONTROLLERS if c not in OPT_IN) if varied
+            else DEFAULT_CONTROLLERS)
 
 
 def scenario(name: str) -> Scenario:
