@@ -243,7 +243,8 @@ def test_information_classes_follow_what_the_mode_reads() -> None:
         observation_structure,
     )
 
-    assert set(OBSERVATION_MODES) == {"full", "full_preview", "sensors", "sensors_preview"}
+    assert set(OBSERVATION_MODES) == {"full", "full_preview", "sensors", "sensors_preview",
+                                      "privileged"}
     for mode in OBSERVATION_MODES:
         fields = observation_structure(mode)
         want = ("privileged" if "q" in fields or "dq" in fields
