@@ -25,7 +25,8 @@ bogie the other way.
 Above ~500 lines on purpose: numba's on-disk cache is keyed to this file, so every compiled
 function of the hot loop and the compile-time constants they read (the parameter-row layout
 ``P_*``, the claim intrinsic) change together here; the Python side of the threads is in
-:mod:`.pool`.
+:mod:`.pool`. Split across files, a cached caller would keep running a changed callee's old
+code (measured: docs/experiments.md, 2026-12-24, "numba's cache across files").
 """
 
 from __future__ import annotations
