@@ -130,7 +130,7 @@ def _model_overrides(path: str | None) -> dict[str, Any] | None:
     if path is None:
         return None
     from .config import check_sections, load_yaml
-    from .envs.settings import load_env_params
+    from .envs.params import load_env_params
 
     data = check_sections(load_yaml(path), ("design", "vehicle", "simulation", "env"))
     env = data.pop("env", None)
@@ -246,7 +246,7 @@ def cmd_benchmark(args: argparse.Namespace) -> int:
         return items
 
     from .envs.settings import make_settings
-    from .studies.benchmark import CONTROLLERS, SCENARIOS, default_controllers
+    from .studies.benchmark_spec import CONTROLLERS, SCENARIOS, default_controllers
 
     try:
         speeds = [float(x) for x in _list(args.speeds, "speeds-kmh")]

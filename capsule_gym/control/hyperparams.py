@@ -23,8 +23,8 @@ import yaml
 
 from .. import ENV_ID, OLD_ENV_IDS
 from ..config import INT_RANGE, ConfigError, config_dir, is_number, show
-from .policy import algo_class
 from .residual import parse_residual
+from .sb3_export import algo_class
 from .shaping import parse_shaping
 
 

@@ -29,10 +29,9 @@ from collections.abc import Sequence
 import numpy as np
 
 from ..config import ConfigError
-from ..envs.observation import observation_structure
-from ..envs.settings import EnvSettings, force_limits_N
+from ..envs.settings import EnvSettings
 from ..envs.variation import VehicleDraw, apply_to_model
-from ..physics import core
+from ..physics import core, layout
 from ..physics.params import ModelConfig
 from .controllers import LQRController, LQRWeights, lqr_gain, preview_lqr_gain
 from .estimation import (
@@ -104,8 +103,8 @@ def guideway_relative_map(model: KalmanModel, cfg: ModelConfig, speed_kmh: float
     t = np.eye(ns)
     line = model.line
     nl = model.line_x.size
-    for col, dofs, block in ((0, (core.ZF, core.ZR, core.ZC), slice(0, nl)),
-                             (2, (core.YF, core.YR, core.YC), slice(nl, 2 * nl))):
+    for col, dofs, block in ((0, (core.ZF, layout.ZR, core.ZC), slice(0, nl)),
+                             (2, (core.YF, layout.YR, core.YC), slice(nl, 2 * nl))):
         mean_row = np.zeros(ns)
         mean_row[line] = g[col::4].mean(axis=0)  # mean over the magnets of z (or y)
         shift = np.zeros(ns)
@@ -123,21 +122,17 @@ class LQGController:
     preview = False
 
     def __init__(self, settings: EnvSettings, weights: LQGWeights) -> None:
-        want = "sensors_preview" if self.preview else "sensors"
-        if settings.observation != want:
-            raise ConfigError(f"controller {self.name}: needs observation={want!r} (the "
-                              "vehicle's sensors"
-                              + (" and the guideway preview" if self.preview else "")
-                              + f"), got {settings.observation!r}")
+        settings.sensors.require(f"controller {self.name}", full=False, measures=True,
+                                 preview=self.preview)
         lo, hi = settings.speed_kmh
         self.speeds = np.array(sorted({min(max(v, lo), hi) for v in weights.speeds_kmh}
                                       | {lo, hi}))
         self.settings, self.weights = settings, weights
         self.designs = self._design_grid()
-        st = observation_structure(settings.observation)
-        self.speed_index = st["speed"].start
-        self.speed_scale = settings.env.observation.speed_scale_kmh
-        self.force_max = force_limits_N(settings.env)
+        sensors = settings.sensors
+        self.speed_index = sensors.fields["speed"].start
+        self.speed_scale = sensors.speed_scale
+        self.force_max = sensors.force_max
         self.prior: list[np.ndarray | None] = []
         self.which: np.ndarray = np.zeros(0, dtype=np.int64)
 

@@ -58,19 +58,17 @@ from .hyperparams import (
     plain,
     split_hyperparams,
 )
-from .policy import (
-    PolicyController,
-    algo_class,
+from .policy import PolicyController
+from .policy_format import (
+    WEIGHTS_DIGEST,
     check_init_policy,
-    export_policy,
-    load_sb3,
     policy_env_kwargs,
     policy_meta,
     read_meta,
+    weights_digest,
 )
-from .policy_format import WEIGHTS_DIGEST, weights_digest
 from .residual import ResidualBase
-from .sb3_export import load_policy_weights
+from .sb3_export import algo_class, export_policy, load_policy_weights, load_sb3
 
 #: seeds of the checkpoint selection after training (disjoint from all others)
 VALID_SEED0 = 60_000
@@ -318,11 +316,6 @@ def _plan(algo: str, design: str, conf_file: str | Path | None, timesteps: int |
     settings = make_settings(**env_kwargs)
     # the residual's base controller, checked against the observation before any work
     base = ResidualBase(parts["residual"], settings) if parts["residual"] else None
-    shaping = parts["rms_shaping"]
-    if shaping is not None and settings.env.reward.formulation != "offset":
-        # its proof that ending early never pays needs per-step rewards >= 0
-        raise ConfigError("rms_shaping: needs the reward formulation 'offset', got "
-                          f"{settings.env.reward.formulation!r}")
     total = int(timesteps) if timesteps is not None else parts["n_timesteps"]
     if not 0 < total <= INT_RANGE[1]:  # SB3 takes its float: no OverflowError later
         raise ConfigError(f"timesteps: must be a positive integer up to 2**63 - 1, got "

@@ -11,6 +11,7 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
+from functools import cached_property
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, Literal, TypedDict, cast
 
@@ -21,14 +22,9 @@ if TYPE_CHECKING:
 
 from ..config import (
     ConfigError,
-    check_nonnegative,
-    check_positive,
-    check_range,
     check_sections,
     config_dir,
-    from_dict,
     load_yaml,
-    merge,
     number_problem,
     show,
 )
@@ -36,199 +32,14 @@ from ..physics.fleet import check_work
 from ..physics.guideway import IrregularitySpec, resolve_irregularity
 from ..physics.model import check_speed, step_plan
 from ..physics.params import MODEL_SECTIONS, ModelConfig, check_design, load_model_config
-from .observation import OBSERVATION_MODES
-from .variation import VariationSpec, apply_to_model, resolve_variation
-
-#: the actuator lag's RK4 step must stay below this many time constants (RK4 is stable on
-#: a first-order lag up to dt / tau = 2.79; at 1 its step response is accurate to ~1 %)
-ACTUATOR_LAG_MAX_STEP = 1.0
-
-
-@dataclass(frozen=True)
-class ActuatorParams:
-    vertical_force_max_kN: float
-    lateral_force_max_kN: float
-    bandwidth_hz: float
-
-    def __post_init__(self) -> None:
-        check_positive(self, "vertical_force_max_kN", "lateral_force_max_kN")
-        check_nonnegative(self, "bandwidth_hz")
-
-    @property
-    def tau_s(self) -> float:
-        """First-order lag time constant 1 / (2 pi f); 0 for an ideal actuator."""
-        return 0.0 if self.bandwidth_hz == 0 else 1.0 / (2.0 * math.pi * self.bandwidth_hz)
-
-
-#: comfort forms of the reward (``env.reward.comfort_form``) and its formulations
-COMFORT_FORMS: tuple[str, ...] = ("log", "rms", "quadratic", "mean_square")
-REWARD_FORMULATIONS: tuple[str, ...] = ("offset", "penalty")
-
-
-@dataclass(frozen=True)
-class RewardParams:
-    """The reward of ``configs/env.yaml`` (section ``reward``; formula in the env docstring)."""
-
-    comfort_form: str
-    acc_scale_m_s2: float
-    acc_max_m_s2: float
-    vertical_weight: float
-    lateral_weight: float
-    iso_weighting: bool
-    floor_points_m: tuple[tuple[float, float, float], ...]
-    force_weight: float
-    stroke_weight: float
-    stroke_free_fraction: float
-    formulation: str
-    #: w_g: weight of the magnet-gap cost (the stroke cost's form on the largest magnet gap
-    #: deviation over its limit); 0: the reward ignores the gaps until one ends the episode
-    gap_weight: float
-
-    def __post_init__(self) -> None:
-        check_positive(self, "acc_scale_m_s2", "acc_max_m_s2")
-        check_nonnegative(self, "vertical_weight", "lateral_weight", "force_weight",
-                          "stroke_weight", "gap_weight")
-        check_range(self, "stroke_free_fraction", 0.0, 1.0, hi_open=True)
-        if self.comfort_form not in COMFORT_FORMS:
-            raise ConfigError(f"comfort_form: {self.comfort_form!r} is not allowed; allowed "
-                              "values: " + ", ".join(COMFORT_FORMS))
-        if self.formulation not in REWARD_FORMULATIONS:
-            raise ConfigError(f"formulation: {self.formulation!r} is not allowed; allowed "
-                              "values: " + ", ".join(REWARD_FORMULATIONS))
-        if not self.floor_points_m:
-            raise ConfigError("floor_points_m: needs at least one (x, y, z) point")
-
-    def comfort_of(self, ms: np.ndarray) -> np.ndarray:
-        """Comfort cost of one axis from its mean square acceleration ``ms`` (m^2/s^4):
-        phi(x) of x = min(ms, a_max^2) / a_ref^2, phi = log1p (``log``), sqrt (``rms``),
-        the identity (``quadratic``) or, for ``mean_square``, x up to the knee x = 1 and
-        1 + ln x above it (continuous with its slope: linear in ms, so that an episode's sum
-        ranks like its mean square, for every interval below a_ref)."""
-        x = np.asarray(ms, dtype=np.float64) / self.acc_scale_m_s2 ** 2
-        cap = (self.acc_max_m_s2 / self.acc_scale_m_s2) ** 2
-        x = np.minimum(np.maximum(x, 0.0), cap)
-        if self.comfort_form == "log":
-            return np.log1p(x)
-        if self.comfort_form == "mean_square":
-            return np.where(x <= 1.0, x, 1.0 + np.log(np.maximum(x, 1.0)))
-        return np.sqrt(x) if self.comfort_form == "rms" else x
-
-    def stroke_cost(self, ratio_sq: np.ndarray) -> np.ndarray:
-        """Stroke cost in [0, 1] (before ``stroke_weight``) of ``ratio_sq``, the square of
-        the largest stroke over its limit: ``min(ratio_sq, 1)``, or with a free fraction
-        d = ``stroke_free_fraction`` > 0, ``min(max(r - d, 0)^2 / (1 - d)^2, 1)``, r the
-        ratio: strokes up to d of their limit cost nothing."""
-        if self.stroke_free_fraction == 0.0:
-            return np.minimum(ratio_sq, 1.0)
-        d = self.stroke_free_fraction
-        r = np.sqrt(np.maximum(ratio_sq, 0.0))
-        return np.minimum(np.square(np.maximum(r - d, 0.0) / (1.0 - d)), 1.0)
-
-    @property
-    def comfort_cap(self) -> float:
-        """Largest comfort cost of one axis (at ``acc_max_m_s2``)."""
-        return float(self.comfort_of(np.array(self.acc_max_m_s2 ** 2)))
-
-    @property
-    def cost_bound(self) -> float:
-        """C_max: the largest per-step cost (comfort of both axes at the cap, full force,
-        strokes and magnet gaps at their limits)."""
-        return ((self.vertical_weight + self.lateral_weight) * self.comfort_cap
-                + self.force_weight + self.stroke_weight + self.gap_weight)
-
-
-@dataclass(frozen=True)
-class LimitParams:
-    magnet_vertical_m: float
-    magnet_lateral_m: float
-    stroke_vertical_m: float
-    stroke_lateral_m: float
-
-    def __post_init__(self) -> None:
-        check_positive(self, "magnet_vertical_m", "magnet_lateral_m", "stroke_vertical_m",
-                       "stroke_lateral_m")
-
-
-@dataclass(frozen=True)
-class ObservationParams:
-    clip: float
-    displacement_scale_m: float
-    rotation_scale_rad: float
-    velocity_scale_m_s: float
-    rotation_rate_scale_rad_s: float
-    acc_scale_m_s2: float
-    rotation_acc_scale_rad_s2: float
-    speed_scale_kmh: float
-    gap_scale_m: float
-    stroke_scale_m: float
-
-    def __post_init__(self) -> None:
-        check_positive(self, *[f for f in self.__dataclass_fields__])
-
-
-@dataclass(frozen=True)
-class SensorParams:
-    accelerometer_noise_m_s2: float
-    gap_noise_m: float
-    stroke_noise_m: float
-
-    def __post_init__(self) -> None:
-        check_nonnegative(self, "accelerometer_noise_m_s2", "gap_noise_m", "stroke_noise_m")
-
-
-@dataclass(frozen=True)
-class EnvParams:
-    """Everything about the environment that is not the capsule's physics."""
-
-    actuator: ActuatorParams
-    reward: RewardParams
-    limits: LimitParams
-    observation: ObservationParams
-    sensors: SensorParams
-
-
-def load_env_params(overrides: Mapping[str, Any] | None = None) -> EnvParams:
-    """``configs/env.yaml`` (less its ``arguments``) with ``overrides`` merged in."""
-    data = load_yaml(config_dir() / "env.yaml")
-    data.pop("arguments", None)
-    return from_dict(EnvParams, merge(data, overrides), "env")
-
-
-def reward_preset(name: str) -> dict[str, Any]:
-    """The reward fields of preset ``name`` of ``configs/reward_presets.yaml``, to pass as
-    ``config={"env": {"reward": reward_preset(name)}}`` (e.g. ``ranking``).
-
-    Parameters
-    ----------
-    name : str
-        A preset of ``configs/reward_presets.yaml`` (``v0``, ``ranking``).
-
-    Returns
-    -------
-    dict
-        The fields that replace ``configs/env.yaml``'s reward (empty: its own).
-
-    Raises
-    ------
-    ConfigError
-        If ``name`` is not a preset (one line naming the allowed values).
-    """
-    presets = load_yaml(config_dir() / "reward_presets.yaml")
-    if not isinstance(name, str) or name not in presets:
-        raise ConfigError(f"reward preset: {name!r} is not allowed; allowed values: "
-                          + ", ".join(presets))
-    return dict(presets[name])
-
-
-#: the env's arguments, in the order of its signature (``render_mode`` aside)
-ENV_ARGUMENTS: tuple[str, ...] = ("design", "speed_kmh", "control", "irregularity",
-                                  "duration_s", "control_hz", "coil_ripple", "observation",
-                                  "variation", "config")
+from .params import ACTUATOR_LAG_MAX_STEP, EnvParams, force_limits_N, load_env_params
+from .sensors import OBSERVATION_MODES, Sensors
+from .variation import VariationSpec, VehicleDraw, apply_to_model, resolve_variation
 
 
 class EnvKwargs(TypedDict, total=False):
-    """The env's keyword arguments and their types (defaults: ``configs/env.yaml``,
-    section ``arguments``; see :func:`env_defaults`)."""
+    """The env's keyword arguments, their order and types: the one declaration of them
+    (defaults: ``configs/env.yaml``, section ``arguments``; see :func:`env_defaults`)."""
 
     design: str
     speed_kmh: float | Sequence[float]
@@ -240,6 +51,11 @@ class EnvKwargs(TypedDict, total=False):
     observation: str
     variation: str | Mapping[str, Any] | VariationSpec | None
     config: str | Path | Mapping[str, Any] | None
+
+
+#: the env's arguments, in the order of its signature (``render_mode`` aside): the one
+#: declaration is :class:`EnvKwargs` (a test checks the signature against it)
+ENV_ARGUMENTS: tuple[str, ...] = tuple(EnvKwargs.__annotations__)
 
 
 def env_defaults() -> dict[str, Any]:
@@ -262,7 +78,7 @@ def env_default(name: str) -> Any:
 
 
 Control = Literal["passive", "active"]
-ObservationMode = Literal["full", "sensors", "full_preview", "sensors_preview"]
+ObservationMode = Literal["full", "sensors", "full_preview", "sensors_preview", "privileged"]
 CONTROLS: tuple[str, ...] = ("passive", "active")
 OBSERVATIONS: tuple[str, ...] = OBSERVATION_MODES
 
@@ -289,39 +105,23 @@ class EnvSettings:
     def episode_steps(self) -> int:
         return max(1, round(self.duration_s * self.control_hz))
 
+    @cached_property
+    def nominal_vehicle(self) -> VehicleDraw:
+        """The nominal vehicle of this env (:meth:`~.variation.VehicleDraw.nominal`): the
+        validated model config with its actuator bandwidth and sensor noise, overrides
+        included."""
+        sen = self.env.sensors
+        return VehicleDraw.nominal(
+            self.model, actuator_bandwidth_hz=self.env.actuator.bandwidth_hz,
+            accelerometer_noise_m_s2=sen.accelerometer_noise_m_s2, gap_noise_m=sen.gap_noise_m,
+            stroke_noise_m=sen.stroke_noise_m)
 
-#: the actuator channels (and the six secondary strokes) by axis: 4 vertical (front bogie
-#: left/right, rear bogie left/right), then 2 lateral (front, rear)
-VERTICAL_CHANNELS = slice(0, 4)
-LATERAL_CHANNELS = slice(4, 6)
-
-
-def _by_axis(vertical: float, lateral: float) -> np.ndarray:
-    out = np.empty(LATERAL_CHANNELS.stop)
-    out[VERTICAL_CHANNELS] = vertical
-    out[LATERAL_CHANNELS] = lateral
-    return out
-
-
-def force_limits_N(env: EnvParams) -> np.ndarray:
-    """Maximum force of the 6 actuators (N): 4 vertical, then 2 lateral."""
-    act = env.actuator
-    return _by_axis(act.vertical_force_max_kN, act.lateral_force_max_kN) * 1e3
-
-
-def stroke_limits_m(env: EnvParams) -> np.ndarray:
-    """Limit of the 6 secondary strokes (m), in the actuators' order."""
-    return _by_axis(env.limits.stroke_vertical_m, env.limits.stroke_lateral_m)
-
-
-def full_obs_scale(env: EnvParams) -> np.ndarray:
-    """Scales of the first 35 "full" observations: 15 displacements, 15 rates, 5 carbody
-    accelerations (observation = value / scale)."""
-    op = env.observation
-    return np.array(
-        [op.displacement_scale_m] * 6 + [op.rotation_scale_rad] * 9
-        + [op.velocity_scale_m_s] * 6 + [op.rotation_rate_scale_rad_s] * 9
-        + [op.acc_scale_m_s2] * 2 + [op.rotation_acc_scale_rad_s2] * 3)
+    @cached_property
+    def sensors(self) -> Sensors:
+        """What this env's vehicle measures (:class:`~capsule_gym.envs.sensors.Sensors`):
+        the observation mode as an object, on the nominal vehicle at the lowest speed."""
+        return Sensors(self.observation, self.model, self.env.observation, self.env.sensors,
+                       force_limits_N(self.env), self.control_hz, self.speed_kmh[0])
 
 
 def _float(value: object) -> float:

@@ -13,7 +13,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from . import core
+from . import core, layout
 from .model import mass_vector, param_row
 from .params import ModelConfig
 
@@ -139,9 +139,22 @@ def modes(cfg: ModelConfig, speed_kmh: float) -> list[Mode]:
             continue  # keep one of each conjugate pair
         vel = vec[core.NQ:, k]
         energy = m * np.abs(vel) ** 2
-        dom = core.DOF_NAMES[int(np.argmax(energy))]
+        dom = layout.DOF_NAMES[int(np.argmax(energy))]
         w = abs(lk)
         zeta = -lk.real / w if w > 0 else 1.0
         out.append(Mode(w / (2 * np.pi), float(zeta), dom, complex(lk)))
     out.sort(key=lambda md: md.frequency_hz)
     return out
+
+
+def point_acc_rows(points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(V, L), each (k, 5): the vertical and lateral acceleration of ``k`` carbody points
+    (x, y, z) (m, from the carbody CoM) from the 5 carbody accelerations a = (bounce,
+    lateral, roll, pitch, yaw): vertical = V a, lateral = L a (small rotations: a point
+    moves by dz = roll y - pitch x, dy = yaw x - roll z). The reward's floor points and the
+    accelerometers both read it."""
+    pts = np.asarray(points, dtype=float).reshape(-1, 3)
+    k = len(pts)
+    vert = np.stack([np.ones(k), np.zeros(k), pts[:, 1], -pts[:, 0], np.zeros(k)], axis=1)
+    lat = np.stack([np.zeros(k), np.ones(k), -pts[:, 2], np.zeros(k), pts[:, 0]], axis=1)
+    return vert, lat

@@ -43,30 +43,20 @@ from pathlib import Path
 from typing import Any
 
 from ..config import ConfigError
-from ..control.controllers import Controller
 from ..control.evaluate import EpisodeMetrics, run_episodes
 from ..control.factory import controller_with_env
-from ..control.policy import (
-    PolicyController,
-    is_sb3_zip,
-    policy_env_kwargs,
-    read_meta,
-    resolve_policy,
-    shipped_policy_dir,
-)
+from ..control.policy_format import is_sb3_zip, read_meta, resolve_policy, shipped_policy_dir
 from ..control.privileged import context_channel
 from ..control.registry import controller_spec
-from ..envs.settings import env_default, make_settings
+from ..envs.sensors import INFORMATION_CLASSES, information_class
+from ..envs.settings import env_default
 from ..envs.variation import variation_seeds
 from ..io import jsonable, write_atomic
-from ..physics import core
+from ..physics import pool
 from ..physics.params import check_design
 from .benchmark_report import (
-    Table,
-    ci95,
     plot,
     plot_robust,
-    reduction,
     report,
     robust_summary,
     robust_targets,
@@ -77,38 +67,14 @@ from .benchmark_report import (
 from .benchmark_spec import (
     CONTROLLERS,
     CSV_COLUMNS,
-    CSV_UNITS,
-    DEFAULT_CONTROLLERS,
     DEFAULT_SCENARIOS,
     HELD_OUT_SEED0,
-    INFORMATION_CLASSES,
-    METRICS,
-    ORACLE,
-    PRIVILEGED,
-    SCENARIO_PARTS,
     SCENARIOS,
-    VARIATION_TUNED,
     Row,
-    Scenario,
     cell_env_kwargs,
-    controller_label,
     default_controllers,
-    information_class,
     scenario,
 )
-
-#: the benchmark's public names, defined in :mod:`.benchmark_spec` (what it runs) and
-#: :mod:`.benchmark_report` (its report) and used from here by the command line and scripts
-__all__ = [
-    "CONTROLLERS", "CSV_COLUMNS", "CSV_UNITS", "DEFAULT_CONTROLLERS", "DEFAULT_SCENARIOS",
-    "HELD_OUT_SEED0", "INFORMATION_CLASSES", "METRICS", "ORACLE", "PRIVILEGED",
-    "PROCESS_MIN_STEPS", "SCENARIOS", "SCENARIO_PARTS",
-    "Row", "Scenario", "Table", "ci95", "controller_label", "plot", "plot_robust",
-    "policy_for_design", "reduction", "report", "robust_summary", "robust_targets",
-    "VARIATION_TUNED", "default_controllers", "information_class",
-    "run_benchmark", "scenario", "summarize", "summary_json", "targets", "worker_threads",
-    "write_csv",
-]
 
 #: below this many control steps of all cells together (one step advances a cell's whole
 #: batch), the default ``jobs`` runs the cells in this process: a spawned worker's start-up
@@ -125,21 +91,6 @@ def policy_for_design(path: str | Path, design: str) -> Path | None:
     if (p / "meta.json").is_file() or is_sb3_zip(p):
         return p if read_meta(p).get("design") == design else None
     return p / design if (p / design / "meta.json").is_file() else None
-
-
-def _controller(name: str, design: str, env_kwargs: dict[str, Any], policy_dir: Path,
-                allow_pickle: bool = False, policy_path: Path | None = None
-                ) -> tuple[Controller, dict[str, Any]]:
-    """The controller ``name`` for ``design`` and the env arguments it runs with;
-    ``policy_path``: a policy of the user's (``--policy NAME=PATH``), run as ``name``.
-
-    ``allow_pickle`` lets a policy folder holding only SB3 pickles load (runs their code:
-    trusted folders only, see :data:`capsule_gym.control.policy.PICKLE_WARNING`)."""
-    if policy_path is not None:
-        kw = policy_env_kwargs(policy_path, **env_kwargs)
-        return PolicyController(policy_path, make_settings(**kw), allow_pickle=allow_pickle), kw
-    return controller_with_env(name, {**env_kwargs, "design": design}, policy_dir,
-                               allow_pickle)
 
 
 def run_benchmark(out: str | Path, designs: Sequence[str] = ("A", "B", "C"),
@@ -226,13 +177,14 @@ def run_benchmark(out: str | Path, designs: Sequence[str] = ("A", "B", "C"),
     # every controller (each policy folder: present, safe format, matching settings) loads
     # before any episode runs
     for sc, c, d, v in dict.fromkeys((keys[0][0], c, d, keys[0][3]) for _, c, d, _ in keys):
-        _controller(c, d, env_kwargs(sc, d, v), pdir, allow_pickle, custom.get(c, {}).get(d))
+        controller_with_env(c, env_kwargs(sc, d, v), pdir, allow_pickle,
+                            custom.get(c, {}).get(d))
     cells = [_Cell(c, d, env_kwargs(sc, d, v), pdir, allow_pickle, seeds_of(sc),
                    f"{sc} {c} {d} {v:g} km/h", custom.get(c, {}).get(d))
              for sc, c, d, v in keys]
     if jobs is None:
         steps = len(cells) * duration_s * float(env_default("control_hz"))
-        jobs = core.threads() if steps >= PROCESS_MIN_STEPS else 1
+        jobs = pool.threads() if steps >= PROCESS_MIN_STEPS else 1
     t0 = time.perf_counter()
     processes = min(jobs, len(cells))
     timed = _run_cells(cells, processes, _progress(len(cells)))
@@ -341,8 +293,8 @@ def _run_cell(cell: _Cell) -> CellResult:
     error's first line (the benchmark writes what finished and names it)."""
     t0 = time.perf_counter()
     try:
-        ctl, kw = _controller(cell.controller, cell.design, cell.env_kwargs, cell.policy_dir,
-                              cell.allow_pickle, cell.policy_path)
+        ctl, kw = controller_with_env(cell.controller, cell.env_kwargs, cell.policy_dir,
+                                      cell.allow_pickle, cell.policy_path)
         # a privileged row (known_lqg) is told each episode's vehicle draws
         ms = run_episodes(ctl.act, cell.seeds, kw, reset=ctl.reset,
                           context=context_channel(ctl))
@@ -363,7 +315,7 @@ def worker_threads(jobs: int, cores: int | None = None) -> int:
     """Threads each of ``jobs`` processes running side by side may use on ``cores`` cores
     (default: the core's thread count, :func:`capsule_gym.physics.core.threads`):
     ``cores // jobs``, at least 1."""
-    return max(1, (core.threads() if cores is None else cores) // max(1, jobs))
+    return max(1, (pool.threads() if cores is None else cores) // max(1, jobs))
 
 
 def _init_worker(n_threads: int) -> None:
@@ -375,7 +327,7 @@ def _init_worker(n_threads: int) -> None:
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the parent's to handle
     for var in _POOL_VARS:
         os.environ[var] = str(n_threads)
-    core.set_threads(min(n_threads, core.max_threads()))
+    pool.set_threads(min(n_threads, pool.max_threads()))
     if "torch" in sys.modules:  # pragma: no cover - spawned workers import it later
         sys.modules["torch"].set_num_threads(n_threads)
 

@@ -11,10 +11,7 @@ from typing import Any
 from ..control.evaluate import EpisodeMetrics
 from ..control.registry import CONTROLLERS as REGISTRY
 from ..control.registry import NAMES
-
-# the benchmark's information classes, defined beside the observation modes they class
-from ..envs.observation import INFORMATION_CLASSES as INFORMATION_CLASSES
-from ..envs.observation import information_class as information_class
+from ..envs.sensors import information_class
 
 #: the first of the benchmark's held-out irregularity seeds (seed k of a run is
 #: ``HELD_OUT_SEED0 + k``); the seeds that tune, train and validate controllers are chosen

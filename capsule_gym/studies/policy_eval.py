@@ -25,17 +25,13 @@ from typing import Any
 from ..config import ConfigError
 from ..control.evaluate import EpisodeMetrics, run_episodes
 from ..control.factory import controller_with_env
-from ..control.policy import (
-    PolicyController,
-    policy_env_kwargs,
-    read_meta,
-    resolve_policy,
-    shipped_policy_dir,
-)
+from ..control.policy import PolicyController
+from ..control.policy_format import policy_env_kwargs, read_meta, resolve_policy, shipped_policy_dir
+from ..envs.sensors import information_class
 from ..envs.settings import make_settings
 from ..envs.variation import variation_seeds
-from .benchmark import CSV_UNITS, HELD_OUT_SEED0, METRICS, ci95
-from .benchmark_spec import SCENARIOS, cell_env_kwargs, information_class
+from .benchmark_report import ci95
+from .benchmark_spec import CSV_UNITS, HELD_OUT_SEED0, METRICS, SCENARIOS, cell_env_kwargs
 
 
 def default_seed(variation: str = "none") -> int:
@@ -62,7 +58,7 @@ def evaluate(policy: str | Path, *, episodes: int = 5, seed: int | None = None,
     ----------
     policy : str or Path
         A path (policy folder, run, SB3 ``.zip``) or a shipped policy's name
-        (:func:`~capsule_gym.control.policy.resolve_policy`).
+        (:func:`~capsule_gym.control.policy_format.resolve_policy`).
     episodes : int
         Episodes, one per seed.
     seed : int, optional

@@ -19,11 +19,8 @@ pytest.importorskip("stable_baselines3")
 import capsule_gym  # noqa: E402,F401
 from capsule_gym import ENV_ID  # noqa: E402
 from capsule_gym.config import ConfigError  # noqa: E402
-from capsule_gym.control.policy import (  # noqa: E402
-    PolicyController,
-    policy_env_kwargs,
-    shipped_policy_dir,
-)
+from capsule_gym.control.policy import PolicyController  # noqa: E402
+from capsule_gym.control.policy_format import policy_env_kwargs, shipped_policy_dir  # noqa: E402
 
 SHIPPED = shipped_policy_dir() / "A"
 
@@ -222,8 +219,7 @@ def test_user_policies_are_classed_by_what_they_read(
     """A user's row is marked (oracle) exactly when the observation recorded in its
     meta.json holds the simulator's state (the ``q`` field of the full modes), as the
     built-in rows are: the shipped A (``full``) is, A_sensors (``sensors``) is not."""
-    from capsule_gym.envs.observation import observation_structure
-    from capsule_gym.studies.benchmark_spec import information_class
+    from capsule_gym.envs.sensors import information_class, observation_structure
 
     out, _ = named_benchmark
     md = (out / "benchmark.md").read_text()
@@ -240,10 +236,15 @@ def test_information_classes_follow_what_the_mode_reads() -> None:
     """Every observation mode's class: privileged iff it holds the simulator's state
     (``q``, ``dq``), else sensors with or without the preview as the mode has it; a bad
     mode is one line naming ``observation``."""
-    from capsule_gym.envs.observation import OBSERVATION_MODES, observation_structure
-    from capsule_gym.studies.benchmark_spec import INFORMATION_CLASSES, information_class
+    from capsule_gym.envs.sensors import (
+        INFORMATION_CLASSES,
+        OBSERVATION_MODES,
+        information_class,
+        observation_structure,
+    )
 
-    assert set(OBSERVATION_MODES) == {"full", "full_preview", "sensors", "sensors_preview"}
+    assert set(OBSERVATION_MODES) == {"full", "full_preview", "sensors", "sensors_preview",
+                                      "privileged"}
     for mode in OBSERVATION_MODES:
         fields = observation_structure(mode)
         want = ("privileged" if "q" in fields or "dq" in fields

@@ -389,7 +389,8 @@ def test_fuzz_policy_files() -> None:
     one line starting ``policy:``; a bare model.zip is always refused (pickles need
     --allow-pickle) in one line, whatever it holds."""
     from capsule_gym.config import show
-    from capsule_gym.control.policy import PolicyController, policy_env_kwargs
+    from capsule_gym.control.policy import PolicyController
+    from capsule_gym.control.policy_format import policy_env_kwargs
     from capsule_gym.envs.settings import make_settings
 
     counts: Counter[str] = Counter()

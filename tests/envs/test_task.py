@@ -5,6 +5,8 @@ from __future__ import annotations
 
 import json
 import math
+import sys
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -12,6 +14,9 @@ import pytest
 
 from capsule_gym.config import ConfigError, config_dir, load_yaml
 from capsule_gym.envs.vector_env import CapsuleEDSVectorEnv
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[2] / "tools" / "measure"))
+from adversaries import adversaries, adversary_actions  # noqa: E402
 
 ENV_YAML = load_yaml(config_dir() / "env.yaml")
 RW = ENV_YAML["reward"]
@@ -21,54 +26,14 @@ C_MAX = ((RW["vertical_weight"] + RW["lateral_weight"])
          + RW["force_weight"] + RW["stroke_weight"])
 
 
-#: actuator patterns: each channel alone, and the groups that drive one carbody mode
-#: (bounce, roll, pitch on the vertical channels; sway and yaw on the lateral ones)
-PATTERNS: dict[str, tuple[float, ...]] = {
-    **{f"ch{c}": tuple(float(c == k) for k in range(6)) for c in range(6)},
-    "bounce": (1, 1, 1, 1, 0, 0), "roll": (1, -1, 1, -1, 0, 0),
-    "pitch": (1, 1, -1, -1, 0, 0), "sway": (0, 0, 0, 0, 1, 1), "yaw": (0, 0, 0, 0, 1, -1),
-}
-
-
-def _adversaries(n_steps: int, hz: float) -> list[tuple[str, str, np.ndarray, np.ndarray]]:
-    """Policies that walk a stroke or a gap towards its limit, for every pattern: slow
-    ramps (0 to full scale in 4 s) and constant full-scale biases, both signs, and stroke
-    pumping (full force along the pattern's stroke rate: negative damping)."""
-    out = []
-    ramp = np.minimum(np.arange(1, n_steps + 1) / (4.0 * hz), 1.0)
-    for name, pat in PATTERNS.items():
-        vec = np.array(pat, dtype=float)
-        for sign in (1.0, -1.0):
-            out.append((f"ramp {name} {sign:+g}", "ramp", sign * vec, ramp))
-            out.append((f"bias {name} {sign:+g}", "bias", sign * vec, ramp))
-        out.append((f"pump {name}", "pump", vec, ramp))
-    return out
-
-
-def _adversary_actions(advs: list[tuple[str, str, np.ndarray, np.ndarray]], k: int,
-                       rate: np.ndarray) -> np.ndarray:
-    """Step ``k``'s actions (1 + len(advs), 6): row 0 passive, then each adversary, the
-    pumping ones from the last step's stroke change ``rate``."""
-    a = np.zeros((1 + len(advs), 6))
-    for i, (_, kind, vec, ramp) in enumerate(advs, start=1):
-        if kind == "ramp":
-            a[i] = vec * ramp[k]
-        elif kind == "bias":
-            a[i] = vec
-        else:  # the pattern's stroke rate, projected: push along it
-            a[i] = vec * (np.sign(vec @ rate[i]) if k > 1 else 1.0)
-    return a
-
-
-def _run(design: str, speed: float, duration: float, formulation: str = "offset"
+def _run(design: str, speed: float, duration: float
          ) -> tuple[list[str], np.ndarray, np.ndarray, np.ndarray, list[np.ndarray], int]:
     """Passive (row 0) and every adversary on the same guideway; returns names, returns,
     episode lengths, terminated flags, the per-step rewards and the episode length."""
-    cfg = {"env": {"reward": {"formulation": formulation}}}
-    advs = _adversaries(int(round(duration * 100)), 100.0)
+    advs = adversaries(int(round(duration * 100)), 100.0)
     n = 1 + len(advs)
     venv = CapsuleEDSVectorEnv(num_envs=n, design=design, speed_kmh=speed,
-                               duration_s=duration, coil_ripple=False, config=cfg)
+                               duration_s=duration, coil_ripple=False)
     venv.reset(seed=[11] * n)
     steps = venv.batch.steps_per_episode
     ret = np.zeros(n)
@@ -78,7 +43,7 @@ def _run(design: str, speed: float, duration: float, formulation: str = "offset"
     per_step: list[np.ndarray] = []
     strokes = [np.zeros((n, 6)), np.zeros((n, 6))]
     for k in range(steps):
-        a = _adversary_actions(advs, k, strokes[-1] - strokes[-2])
+        a = adversary_actions(advs, k, strokes[-1] - strokes[-2])
         _, r, te, tr, info = venv.step(a.astype(np.float32))
         strokes = [strokes[-1], np.asarray(info["secondary_stroke_m"]).copy()]
         per_step.append(np.where(alive, r, np.nan))
@@ -98,7 +63,7 @@ def _run(design: str, speed: float, duration: float, formulation: str = "offset"
 @pytest.mark.parametrize("speed", [300.0, 600.0, 900.0])
 def test_ending_early_never_beats_passive(design: str, speed: float) -> None:
     """Every adversary that ends its episode scores below passive on the same guideway, and
-    every per-step reward lies in [0, 1] (offset formulation: 1 - cost / C_max), which is
+    every per-step reward lies in [0, 1] (1 - cost / C_max), which is
     what makes ending early unprofitable for any policy (the env docstring's proof)."""
     names, ret, length, term, per_step, steps = _run(design, speed, 10.0)
     r = np.array(per_step)
@@ -110,22 +75,6 @@ def test_ending_early_never_beats_passive(design: str, speed: float) -> None:
                                 f"{ret[i]:.1f} >= passive {ret[0]:.1f}"
         # the bound of the proof: what it earned while running, nothing after
         assert ret[i] <= length[i]
-
-
-def test_penalty_formulation_charges_c_max_per_step_left() -> None:
-    """formulation: penalty: reward = -cost / C_max in [-1, 0], and the terminating step
-    adds -(steps left); adversaries that end early again score below passive."""
-    names, ret, length, term, per_step, steps = _run("A", 600.0, 10.0, "penalty")
-    r = np.array(per_step)
-    assert term.sum() >= 3
-    for i in np.nonzero(term)[0]:
-        last = r[length[i] - 1, i]
-        # the last reward holds the step's own cost (>= -1) and the penalty
-        pen = -float(steps - length[i])
-        assert pen - 1.0 - 1e-9 <= last <= pen + 1e-9
-        assert ret[i] < ret[0], names[i]
-    alive_r = np.concatenate([r[: length[i] - 1, i] for i in range(r.shape[1])])
-    assert np.nanmin(alive_r) >= -1.0 and np.nanmax(alive_r) <= 0.0
 
 
 def test_standard_exploration_is_benign() -> None:
@@ -167,7 +116,9 @@ def test_a_policy_trained_with_other_settings_is_refused(tmp_path: Any) -> None:
 
     from stable_baselines3 import SAC
 
-    from capsule_gym.control.policy import PolicyController, export_policy, policy_meta
+    from capsule_gym.control.policy import PolicyController
+    from capsule_gym.control.policy_format import policy_meta
+    from capsule_gym.control.sb3_export import export_policy
     from capsule_gym.envs.sb3 import make_sb3_vec_env
     from capsule_gym.envs.settings import make_settings
 
@@ -184,8 +135,8 @@ def test_a_policy_trained_with_other_settings_is_refused(tmp_path: Any) -> None:
         PolicyController(tmp_path, make_settings(design="A", duration_s=1.0))
     other = {"design": "A", "duration_s": 1.0,
              "config": {"env": {**old["config"]["env"],
-                                "reward": {"formulation": "penalty"}}}}
-    with pytest.raises(ConfigError, match=r"env\.reward\.formulation='offset'"):
+                                "reward": {"stroke_weight": 5.0}}}}
+    with pytest.raises(ConfigError, match=r"env\.reward\.stroke_weight=20\.0"):
         PolicyController(tmp_path, make_settings(**other), check_reward=True)
     with pytest.raises(ConfigError, match=r"control_hz=100\.0"):
         PolicyController(tmp_path, make_settings(**{**old, "control_hz": 50.0}))

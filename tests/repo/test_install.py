@@ -72,7 +72,7 @@ def test_gym_make_from_the_installed_wheel(installed: dict[str, Path]) -> None:
     r = _run(installed, "-c", (
         "import math, capsule_gym, gymnasium as gym\n"
         "from capsule_gym.config import config_dir\n"
-        "from capsule_gym.control.policy import shipped_policy_dir\n"
+        "from capsule_gym.control.policy_format import shipped_policy_dir\n"
         "print(capsule_gym.__file__); print(config_dir()); print(shipped_policy_dir())\n"
         f"env = gym.make({ENV_ID!r})\n"
         "obs, _ = env.reset(seed=0)\n"

@@ -34,7 +34,7 @@ import numpy as np  # noqa: E402
 
 import capsule_gym  # noqa: E402,F401  (registers the env ids)
 from capsule_gym import ENV_ID  # noqa: E402
-from capsule_gym.studies.benchmark import HELD_OUT_SEED0  # noqa: E402
+from capsule_gym.studies.benchmark_spec import HELD_OUT_SEED0  # noqa: E402
 
 ALGOS = ("sac", "td3", "ppo", "a2c", "ddpg")
 
@@ -43,7 +43,7 @@ def slew_step(rate_kN_s: float, settings: Any) -> np.ndarray:
     """The largest change per control interval of each actuator's normalised command at
     ``rate_kN_s`` (kN/s): ``rate * dt / F_max``, F_max of
     :func:`~capsule_gym.envs.settings.force_limits_N`."""
-    from capsule_gym.envs.settings import force_limits_N
+    from capsule_gym.envs.params import force_limits_N
 
     return np.asarray(rate_kN_s * 1e3 / settings.control_hz / force_limits_N(settings.env))
 
