@@ -613,7 +613,7 @@ def check_init_policy(run: str | Path, algo: str, settings: EnvSettings | None =
     from safetensors import SafetensorError
     from safetensors.numpy import load_file
 
-    from ..envs.observation import observation_size
+    from ..envs.sensors import observation_size
 
     p = Path(run)
     where = f"init_policy: {p}"
