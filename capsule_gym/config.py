@@ -313,3 +313,36 @@ def check_range(obj: Any, name: str, lo: float, hi: float, *, lo_open: bool = Fa
         lb = "(" if lo_open else "["
         rb = ")" if hi_open else "]"
         raise ConfigError(f"{name}: must be in {lb}{lo:g}, {hi:g}{rb}{unit}, got {v!r}")
+
+
+#: the seed roles of ``configs/seeds.yaml``, in the order of the work that reads them
+SEED_ROLES: tuple[str, ...] = ("tune", "train", "validate", "test")
+
+
+def seed_role(role: str, kind: str) -> list[int]:
+    """The episode seeds of ``role``'s entry ``kind`` in ``configs/seeds.yaml``.
+
+    Parameters
+    ----------
+    role : str
+        One of :data:`SEED_ROLES`: ``tune`` (gain tuning), ``train`` (training and its
+        evaluation), ``validate`` (policy selection, every ``tools/`` study, ``evaluate``'s
+        default), ``test`` (sealed: ``capsule-gym benchmark`` only).
+    kind : str
+        An entry of the role (``guideway``, ``vehicles``, ...; see the file).
+
+    Returns
+    -------
+    list of int
+        ``first, first + 1, ..., first + count - 1``.
+    """
+    roles = load_yaml(config_dir() / "seeds.yaml").get("roles")
+    if not isinstance(roles, Mapping) or role not in roles or role not in SEED_ROLES:
+        raise ConfigError(f"seed role: {role!r} is not known; allowed values: "
+                          + ", ".join(SEED_ROLES))
+    entries = roles[role]
+    if not isinstance(entries, Mapping) or kind not in entries:
+        raise ConfigError(f"seed role {role}: {kind!r} is not known; allowed values: "
+                          + ", ".join(entries or ()))
+    first, count = entries[kind]
+    return [int(first) + k for k in range(int(count))]

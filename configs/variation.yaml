@@ -27,6 +27,4 @@ presets:
     secondary_lateral_damping: [-0.30, 0.30]     # as realistic
     primary_damping_vertical: [-0.80, 1.00]      # as realistic
     primary_damping_lateral: [-0.80, 1.00]       # as realistic
-seeds:                                     # [first, count] of the episode seeds that draw the vehicles (and guideways)
-  robust_benchmark: [910000, 20]           # the `robust` benchmark scenario's held-out draws: no tuning, training or evaluation uses them
-  tuning: [810000, 20]                     # for tuning robust gains against the variation (not the benchmark's)
+# the seeds of the draws live in configs/seeds.yaml (roles tune, validate, test)

@@ -60,6 +60,10 @@ class ControllerSpec:
         replaced by the design.
     residual_base : bool
         Whether a residual policy may build on it (it then needs ``observation``).
+    privileged : bool
+        Whether it knows what no vehicle measures although its observation is a vehicle's
+        (e.g. a design on each vehicle draw's true model): the benchmark then classes it
+        ``privileged`` (:func:`capsule_gym.studies.benchmark_spec.row_class`).
     """
 
     name: str
@@ -69,6 +73,7 @@ class ControllerSpec:
     control: str = "active"
     policy_folder: str | None = None
     residual_base: bool = False
+    privileged: bool = False
 
     @property
     def learned(self) -> bool:

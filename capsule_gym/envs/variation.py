@@ -32,7 +32,7 @@ from typing import Any
 
 import numpy as np
 
-from ..config import ConfigError, config_dir, is_number, load_yaml
+from ..config import ConfigError, config_dir, is_number, load_yaml, seed_role
 from ..physics.params import ModelConfig
 from .observation import observation_structure
 
@@ -368,12 +368,20 @@ def variation_presets() -> dict[str, Any]:
     return dict(presets)
 
 
+#: the names :func:`variation_seeds` takes: (role, entry) of ``configs/seeds.yaml``
+VARIATION_SEED_SETS: dict[str, tuple[str, str]] = {
+    "tuning": ("tune", "vehicles"), "validation": ("validate", "vehicles")}
+
+
 def variation_seeds(name: str) -> list[int]:
-    """The seeds of ``configs/variation.yaml``'s ``seeds`` section ``name`` (``[first,
-    count]``): ``robust_benchmark`` (held out) or ``tuning`` (for robust gain tuning)."""
-    data = load_yaml(config_dir() / "variation.yaml").get("seeds", {})
-    first, count = data[name]
-    return [int(first) + k for k in range(int(count))]
+    """The vehicle-draw seeds of a non-test role (``configs/seeds.yaml``): ``tuning`` (for
+    robust gain tuning, role ``tune``) or ``validation`` (every study's held-out draws, role
+    ``validate``). The sealed test draws are the benchmark's alone
+    (:func:`capsule_gym.studies.benchmark_spec.sealed_seeds`)."""
+    if name not in VARIATION_SEED_SETS:
+        raise ConfigError(f"seeds: {name!r} is not known; allowed values: "
+                          + ", ".join(VARIATION_SEED_SETS))
+    return seed_role(*VARIATION_SEED_SETS[name])
 
 
 def resolve_variation(value: str | Mapping[str, Any] | VariationSpec | None,

@@ -55,7 +55,6 @@ from ..control.policy import (
 )
 from ..control.registry import controller_spec
 from ..envs.settings import env_default, make_settings
-from ..envs.variation import variation_seeds
 from ..io import write_atomic
 from ..physics import core
 from ..physics.params import check_design
@@ -67,7 +66,6 @@ from .benchmark_report import (
     reduction,
     report,
     robust_summary,
-    robust_targets,
     summarize,
     summary_json,
     targets,
@@ -79,6 +77,7 @@ from .benchmark_spec import (
     DEFAULT_CONTROLLERS,
     DEFAULT_SCENARIOS,
     HELD_OUT_SEED0,
+    INFORMATION_CLASSES,
     METRICS,
     ORACLE,
     SCENARIO_PARTS,
@@ -88,8 +87,12 @@ from .benchmark_spec import (
     Scenario,
     controller_label,
     default_controllers,
+    information_class,
+    row_class,
     scenario,
+    sealed_seeds,
 )
+from .benchmark_verdicts import verdict_stats
 
 #: the benchmark's public names, defined in :mod:`.benchmark_spec` (what it runs) and
 #: :mod:`.benchmark_report` (its report) and used from here by the command line and scripts
@@ -97,7 +100,8 @@ __all__ = [
     "CONTROLLERS", "CSV_COLUMNS", "CSV_UNITS", "DEFAULT_CONTROLLERS", "DEFAULT_SCENARIOS",
     "HELD_OUT_SEED0", "METRICS", "ORACLE", "PROCESS_MIN_STEPS", "SCENARIOS", "SCENARIO_PARTS",
     "Row", "Scenario", "Table", "ci95", "controller_label", "plot", "plot_robust",
-    "policy_for_design", "reduction", "report", "robust_summary", "robust_targets",
+    "policy_for_design", "reduction", "report", "robust_summary", "INFORMATION_CLASSES",
+    "information_class", "row_class", "sealed_seeds",
     "VARIATION_TUNED", "default_controllers",
     "run_benchmark", "scenario", "summarize", "summary_json", "targets", "worker_threads",
     "write_csv",
@@ -190,12 +194,14 @@ def run_benchmark(out: str | Path, designs: Sequence[str] = ("A", "B", "C"),
         if c not in CONTROLLERS:
             raise ConfigError(f"controllers: {c!r} is not known; allowed values: "
                               + ", ".join(CONTROLLERS))
-    if n_seeds < 2:
-        raise ConfigError(f"seeds: need at least 2 held-out seeds for a confidence interval, "
-                          f"got {n_seeds}")
+    test_guideways = sealed_seeds("guideway")
+    if not 2 <= n_seeds <= len(test_guideways):
+        raise ConfigError(f"seeds: need 2 to {len(test_guideways)} sealed test seeds (a "
+                          f"confidence interval needs 2; configs/seeds.yaml holds "
+                          f"{len(test_guideways)}), got {n_seeds}")
     pdir = Path(policy_dir) if policy_dir else shipped_policy_dir()
     custom = _custom_policies(policies or {}, designs)
-    seeds = [HELD_OUT_SEED0 + k for k in range(n_seeds)]
+    seeds = test_guideways[:n_seeds]
     scenarios = [p for sc in scenarios for p in (SCENARIOS[sc].parts or (sc,))]
     keys = [(sc, c, d, float(v)) for sc in scenarios
             for v in (scenario(sc).speeds_kmh or speeds) for d in designs
@@ -208,13 +214,21 @@ def run_benchmark(out: str | Path, designs: Sequence[str] = ("A", "B", "C"),
                 **({} if config is None else {"config": dict(config)})}
 
     def seeds_of(sc: str) -> list[int]:
-        name = scenario(sc).seeds
-        return variation_seeds(name) if name else seeds
+        kind = scenario(sc).seeds
+        return sealed_seeds(kind) if kind else seeds
 
     # every controller (each policy folder: present, safe format, matching settings) loads
     # before any episode runs
+    # each row's information class: from what it runs on (a policy's meta.json for a
+    # learned row), unless the registry flags it privileged
+    observed: dict[str, set[str]] = {}
     for sc, c, d, v in dict.fromkeys((keys[0][0], c, d, keys[0][3]) for _, c, d, _ in keys):
-        _controller(c, d, env_kwargs(sc, d, v), pdir, allow_pickle, custom.get(c, {}).get(d))
+        _, kw = _controller(c, d, env_kwargs(sc, d, v), pdir, allow_pickle,
+                            custom.get(c, {}).get(d))
+        observed.setdefault(c, set()).add(str(kw.get("observation") or ""))
+    classes = {c: max((row_class(c, o or None) for o in obs), key=INFORMATION_CLASSES.index)
+               for c, obs in observed.items()}
+    learned = {c: c in custom or controller_spec(c).learned for c in observed}
     cells = [_Cell(c, d, env_kwargs(sc, d, v), pdir, allow_pickle, seeds_of(sc),
                    f"{sc} {c} {d} {v:g} km/h", custom.get(c, {}).get(d))
              for sc, c, d, v in keys]
@@ -227,15 +241,17 @@ def run_benchmark(out: str | Path, designs: Sequence[str] = ("A", "B", "C"),
     wall = time.perf_counter() - t0
     results = [ms for ms, _ in timed]
     cell_s = {k: sec for k, (_, sec) in zip(keys, timed, strict=True)}
-    rows = [Row(c, d, v, m, sc) for (sc, c, d, v), ms in zip(keys, results, strict=True)
-            for m in ms]
+    rows = [Row(c, d, v, m, sc, classes[c], learned[c])
+            for (sc, c, d, v), ms in zip(keys, results, strict=True) for m in ms]
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     write_csv(rows, out / "benchmark.csv")
     tables = {sc: summarize([r for r in rows if r.scenario == sc]) for sc in scenarios}
-    md = report(tables, rows, seeds, duration_s, coil_ripple, wall, processes)
+    verdicts = {sc: verdict_stats([r for r in rows if r.scenario == sc]) for sc in scenarios}
+    md = report(tables, rows, seeds, duration_s, coil_ripple, wall, processes,
+                verdicts=verdicts)
     write_atomic(out / "benchmark.md", md)
-    summary = summary_json(tables, seeds, duration_s, coil_ripple, wall, processes)
+    summary = summary_json(tables, seeds, duration_s, coil_ripple, wall, processes, verdicts)
     summary["cell_wall_s"] = [{"scenario": sc, "controller": c, "design": d, "speed_kmh": v,
                                "wall_s": round(sec, 3)} for (sc, c, d, v), sec in cell_s.items()]
     write_atomic(out / "benchmark.json", json.dumps(summary, indent=1) + "\n")
@@ -258,7 +274,8 @@ def run_benchmark(out: str | Path, designs: Sequence[str] = ("A", "B", "C"),
     return {"csv": out / "benchmark.csv", "md": out / "benchmark.md",
             "json": out / "benchmark.json", "figures": figs,
             "tables": tables, "table": tables[scenarios[0]], "wall_s": wall,
-            "targets": targets(tables) + robust_targets(rows)}
+            "verdicts": verdicts,
+            "targets": [(t["target"], t["met"], t["measured"]) for t in summary["targets"]]}
 
 
 @dataclass(frozen=True)

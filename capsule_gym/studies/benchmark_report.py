@@ -15,18 +15,26 @@ from scipy import stats
 from ..control.evaluate import EpisodeMetrics
 from ..control.registry import CONTROLLERS as REGISTRY
 from ..envs.settings import env_default
-from ..envs.variation import variation_seeds
 from ..io import save_figure
 from .benchmark_spec import (
     CONTROLLERS,
     CSV_UNITS,
+    INFORMATION_CLASSES,
     METRICS,
-    SCENARIO_PARTS,
     Row,
-    Scenario,
     controller_label,
     scenario,
 )
+from .benchmark_stats import N_RESAMPLES, TAIL_SHARE
+from .benchmark_verdicts import (
+    GAP_REFERENCE,
+    GAP_START,
+    VStats,
+    verdict_lines,
+    verdict_stats,
+    verdicts_json,
+)
+from .benchmark_verdicts import targets as vtargets
 
 
 def ci95(values: Sequence[float]) -> tuple[float, float]:
@@ -71,68 +79,18 @@ def _rms(table: Table, c: str, d: str, v: float, ax: str) -> float:
     return float(table[(c, d, v)][f"rms_acc_{ax}"][0])
 
 
-def targets(tables: Mapping[str, Table]) -> list[tuple[str, bool, str]]:
-    """The issue's targets, computed from the benchmark tables (name, met, numbers).
+def targets(rows: Sequence[Row]) -> list[tuple[str, bool, str]]:
+    """The targets of every scenario the rows ran (:func:`.benchmark_verdicts.targets`):
+    each learned row ends no episode and beats every rival of its information class or
+    less, on the mean (and, on vehicle draws, the tail), by the intervals."""
+    by = _by_scenario(rows)
+    return vtargets(by, {sc: bool(scenario(sc).seeds) for sc in by})
 
-    * `paper`: the shipped policy beats skyhook in every cell, vertical and lateral RMS;
-    * `paper`, 600 km/h: the policy is within 1.25x of the LQR's RMS, both axes, per design;
-    * `paper`, 600 km/h: a learned policy with preview beats the LQR without preview;
-    * `rough`: the learned policy beats the LQR (whose linear law does not know the limits);
-    * the sensor-based policy (``sensor_policy``) ends no episode and beats skyhook in every
-      `paper` cell, and beats the LQG on `rough` (issue 22: it keeps the nominal targets on
-      the sensors a vehicle has). A rival that ended an episode is beaten by a policy that
-      ended none.
 
-    A target whose controllers were not run is left out.
-    """
-    out: list[tuple[str, bool, str]] = []
-    paper = tables.get("paper", {})
-    cells = sorted({(k[1], k[2]) for k in paper if k[0] == "policy"})
-
-    def pair(table: Table, a: str, b: str, d: str, v: float, factor: float = 1.0
-             ) -> tuple[bool, str]:
-        pv, pl = _rms(table, a, d, v, "vertical"), _rms(table, a, d, v, "lateral")
-        qv, ql = _rms(table, b, d, v, "vertical"), _rms(table, b, d, v, "lateral")
-        ok = pv < factor * qv and pl < factor * ql
-        return ok, (f"vertical {pv * 1e3:.3f} vs {qv * 1e3:.3f}, lateral {pl * 1e3:.3f} vs "
-                    f"{ql * 1e3:.3f} mm/s^2 (ratio {pv / qv:.2f} / {pl / ql:.2f})")
-
-    for d, v in cells:
-        if ("skyhook", d, v) in paper:
-            ok, txt = pair(paper, "policy", "skyhook", d, v)
-            out.append((f"paper {d} {v:g} km/h: policy beats skyhook (vertical and lateral)",
-                        ok, txt))
-    for d, v in cells:
-        if v == 600.0 and ("lqr", d, v) in paper:
-            ok, txt = pair(paper, "policy", "lqr", d, v, 1.25)
-            out.append((f"paper {d} 600 km/h: policy within 1.25x of the LQR (vertical and "
-                        "lateral)", ok, txt))
-    for d in sorted({k[1] for k in paper if k[0] == "policy_preview" and k[2] == 600.0}):
-        if ("lqr", d, 600.0) in paper:
-            ok, txt = pair(paper, "policy_preview", "lqr", d, 600.0)
-            out.append((f"paper {d} 600 km/h: learned policy with preview beats the LQR "
-                        "without preview", ok, txt))
-    rough = tables.get("rough", {})
-    for d, v in sorted({(k[1], k[2]) for k in rough if k[0] == "policy"}):
-        if ("lqr", d, v) in rough:
-            ok, txt = pair(rough, "policy", "lqr", d, v)
-            out.append((f"rough {d} {v:g} km/h: policy beats the LQR (vertical and lateral)",
-                        ok, txt))
-
-    def safe_pair(table: Table, a: str, b: str, d: str, v: float) -> tuple[bool, str]:
-        ok, txt = pair(table, a, b, d, v)
-        ea, eb = table[(a, d, v)]["terminated"], table[(b, d, v)]["terminated"]
-        ok = ea == 0 and (ok or eb > 0)
-        return ok, f"{txt}; ended {ea} vs {eb}"
-
-    sp = "sensor_policy"
-    for name, table, rival in (("paper", paper, "skyhook"), ("rough", rough, "lqg")):
-        for d, v in sorted({(k[1], k[2]) for k in table if k[0] == sp}):
-            if (rival, d, v) in table:
-                ok, txt = safe_pair(table, sp, rival, d, v)
-                out.append((f"{name} {d} {v:g} km/h: {sp} ends no episode and beats {rival} "
-                            "(vertical and lateral)", ok, txt))
-    return out
+def _by_scenario(rows: Sequence[Row]) -> dict[str, VStats]:
+    """scenario -> its verdict statistics (:func:`.benchmark_verdicts.verdict_stats`)."""
+    return {sc: verdict_stats([r for r in rows if r.scenario == sc])
+            for sc in dict.fromkeys(r.scenario for r in rows)}
 
 
 def _table_lines(table: Table) -> list[str]:
@@ -159,49 +117,96 @@ def _table_lines(table: Table) -> list[str]:
     return lines
 
 
+#: what the report says of the seed roles its rows ran on (``configs/seeds.yaml``)
+SEED_NOTES: dict[str, str] = {
+    "test": "the sealed test seeds (configs/seeds.yaml role `test`: no tuning, training, "
+            "selection or study reads them)",
+    "validate": "validation seeds (configs/seeds.yaml role `validate`)"}
+
+
 def report(tables: Mapping[str, Table] | Table, rows: Sequence[Row], seeds: Sequence[int],
-           duration_s: float, coil_ripple: bool, wall: float, processes: int = 1) -> str:
-    """The benchmark's markdown: one table per scenario (``tables``: scenario -> table, or
-    one table, taken as `paper`'s), then the targets."""
+           duration_s: float, coil_ripple: bool, wall: float, processes: int = 1,
+           seeds_role: str = "test", verdicts: Mapping[str, VStats] | None = None) -> str:
+    """The benchmark's markdown: per scenario the verdict table (classes, bootstrap
+    intervals, paired ratios, tail, gap closed) and the table of every metric (``tables``:
+    scenario -> table, or one table, taken as `paper`'s), then the targets.
+    ``seeds_role``: the role of ``seeds`` (:data:`SEED_NOTES`); ``verdicts``: the rows'
+    :func:`.benchmark_verdicts.verdict_stats` per scenario, if already computed."""
     if tables and isinstance(next(iter(tables)), tuple):
         tables = {"paper": cast(Table, tables)}
     by_scenario = cast(Mapping[str, Table], tables)
+    vs_all = dict(verdicts) if verdicts is not None else _by_scenario(rows)
     ran = {r.controller for r in rows}
+    classes = {c: e["class"] for v in vs_all.values() for (c, _, _), e in v.items()}
     lines = [
         "# capsule-gym benchmark: passive against active secondary suspension", "",
-        f"- held-out irregularity seeds: {list(seeds)} (vehicle-draw scenarios: their own, "
-        f"below), {duration_s:g} s episodes, coil "
+        f"- guideway seeds {list(seeds)}: {SEED_NOTES.get(seeds_role, seeds_role)}; "
+        f"vehicle-draw scenarios: their own draws, below; {duration_s:g} s episodes, coil "
         f"ripple {'on' if coil_ripple else 'off'}, control at "
         f"{env_default('control_hz'):g} Hz",
-        "- values: mean ± 95 % confidence half-width (Student t over seeds); accelerations "
-        "at the carbody centre in mm/s^2; ISO = ISO 2631-1 Wk (vertical) / Wd (lateral) "
-        "weighted RMS; Wz = Sperling ride index; stroke use = max |stroke| / limit; "
-        "RMS change vs passive: negative = lower than passive (-90 % = a tenth of it)",
+        "- information classes: " + ", ".join(
+            f"`{k}` ({', '.join(sorted(c for c, v in classes.items() if v == k)) or 'none'})"
+            for k in INFORMATION_CLASSES)
+        + ". `sensors`: what a vehicle measures; `sensors_preview`: and the guideway ahead; "
+        "`privileged`: what no vehicle measures (the simulator's state, `full` / "
+        "`full_preview`, which holds no guideway: not a superset of the sensors; or the "
+        "vehicle draw's true model). Passive reads nothing (`sensors`, the least).",
+        f"- verdict statistics: over the episodes run to the end, the mean with its 95 % "
+        f"percentile bootstrap interval ({N_RESAMPLES} resamples, fixed seed), the tail "
+        f"(mean of the worst {TAIL_SHARE:.0%} of seeds, at least one) and the worst seed; "
+        "ratios are paired (the same seeds for both rows; ratio of means over paired "
+        "resamples). An ended episode is counted, never averaged in; A beats B when A "
+        "ended no episode B ran to the end and the upper bound of every ratio's interval "
+        "(A over B) is below 1 (capsule_gym/studies/benchmark_stats.py)",
+        "- metric tables: mean ± 95 % confidence half-width (Student t over seeds, ended "
+        "episodes included); accelerations at the carbody centre in mm/s^2; ISO = ISO "
+        "2631-1 Wk (vertical) / Wd (lateral) weighted RMS; Wz = Sperling ride index; "
+        "stroke use = max |stroke| / limit; RMS change vs passive: negative = lower than "
+        "passive (-90 % = a tenth of it)",
         "- observations: " + ", ".join(f"{c.name} `{c.observation}`" for c in REGISTRY
                                        if c.observation is not None and c.name in ran)
-        + " (`sensors`: what a vehicle measures), policies as trained (see the meta.json "
-        "of policies/<design>/, <design>_preview/, <design>_sensors/ and "
-        "<design>_sensors_preview/)",
+        + ", policies as trained (see the meta.json of policies/<design>/, "
+        "<design>_preview/, <design>_sensors/ and <design>_sensors_preview/)",
         *(["- robust_*: weights tuned against vehicle variation (configs/controllers.yaml)"]
           if any(c.startswith("robust_") for c in ran) else []),
-        "- (oracle): the controller reads the simulator's full state, which no vehicle has",
         f"- {len(rows)} episodes in {wall:.0f} s wall time, in {processes} "
         f"process{'es' if processes > 1 else ''}",
     ]
-    for sc, table in by_scenario.items():
+    for sc in dict.fromkeys([*by_scenario, *vs_all]):
         scen = scenario(sc)
+        vs = vs_all.get(sc, {})
         lines += ["", f"## Scenario `{sc}`: {scen.about} (preset `{scen.irregularity}`)", ""]
-        if scen.seeds:  # vehicle draws: mean and worst draw, episodes ended
-            lines += _robust_lines(robust_summary([r for r in rows if r.scenario == sc]),
-                                   scen)
-            lines += ["", f"Figure: [RMS, mean and worst draw](benchmark_{sc}.png)"]
+        if scen.seeds:
+            seeds_v = sorted({r.m.seed for r in rows if r.scenario == sc})
+            lines += [f"Vehicles: variation `{scen.variation}`, one draw per seed "
+                      f"{seeds_v[0]}-{seeds_v[-1]} ({len(seeds_v)} draws, configs/seeds.yaml "
+                      "role `test`); the controllers are designed on the nominal vehicle "
+                      "and never told the draw (a `privileged` row may be).", ""]
+        lines += ["### Verdict statistics (RMS, mm/s^2)", ""]
+        lines += verdict_lines(vs, tail=bool(scen.seeds))
+        if any(c == GAP_REFERENCE for c, _, _ in vs):
+            lines += ["", f"Gap closed: (mean of {GAP_START} - mean of the row) / (mean of "
+                      f"{GAP_START} - mean of {GAP_REFERENCE}), over the draws all three ran "
+                      f"to the end: 1 = as good as knowing the vehicle, 0 = no better than "
+                      f"{GAP_START}."]
+        lines += _runs_lines([r for r in rows if r.scenario == sc])
+        lines += [""]
+        if scen.seeds:
+            lines += _robust_lines(robust_summary([r for r in rows if r.scenario == sc]))
+            lines += ["", f"Figure: [RMS over the draws](benchmark_{sc}.png)"]
             continue
-        lines += _table_lines(table)
+        if sc in by_scenario:
+            lines += ["### Every metric", ""]
+            lines += _table_lines(by_scenario[sc])
         lines += ["", f"Figures: [RMS](benchmark_rms_{sc}.png), "
                   f"[ISO weighted](benchmark_iso_{sc}.png)"]
-    tg = targets(by_scenario) + robust_targets(rows)
+    tg = vtargets(vs_all, {sc: bool(scenario(sc).seeds) for sc in vs_all})
     if tg:
-        lines += ["", "## Targets (computed from the tables above)", "",
+        lines += ["", "## Targets (computed from the verdict statistics above)", "",
+                  "Each learned row, in each cell: it ends no episode, and it beats every "
+                  "rival of its information class or less (every other row but passive whose "
+                  "class holds no more information) on the mean RMS, and on vehicle draws "
+                  "also the tail, vertical and lateral, by the rule above.", "",
                   "| target | met | measured |", "|---|---|---|"]
         lines += [f"| {name} | {'yes' if ok else 'no'} | {val} |" for name, ok, val in tg]
         lines += ["", f"{sum(ok for _, ok, _ in tg)} of {len(tg)} targets met."]
@@ -209,13 +214,43 @@ def report(tables: Mapping[str, Table] | Table, rows: Sequence[Row], seeds: Sequ
     return "\n".join(lines)
 
 
+def _runs_lines(rows: Sequence[Row]) -> list[str]:
+    """Learned rows over their training runs, where a row has more than one: per row and
+    cell the mean RMS of each run and the mean and spread (standard deviation) over the
+    runs."""
+    runs: dict[tuple[str, str, float], dict[str, list[Row]]] = {}
+    for r in rows:
+        runs.setdefault((r.controller, r.design, r.speed_kmh), {}).setdefault(
+            r.policy_run, []).append(r)
+    multi = {k: v for k, v in runs.items() if len(v) > 1}
+    if not multi:
+        return []
+    lines = ["", "Learned rows over their training runs (the row above is its first run): "
+             "mean RMS over the completed episodes per run, then the mean and standard "
+             "deviation over the runs (mm/s^2).", "",
+             "| controller | design | km/h | runs | vert per run | vert over runs | "
+             "lat per run | lat over runs |", "|---|---|---|---|---|---|---|---|"]
+    for (c, d, v), by_run in sorted(multi.items()):
+        cols = [c, d, f"{v:g}", ", ".join(k or "first" for k in by_run)]
+        for ax in ("vertical", "lateral"):
+            means = [float(np.mean([getattr(r.m, f"rms_acc_{ax}") for r in rs
+                                    if not r.m.terminated] or [math.nan]))
+                     for rs in by_run.values()]
+            cols += [", ".join(f"{m * 1e3:.3f}" for m in means),
+                     f"{np.nanmean(means) * 1e3:.3f} ± {np.nanstd(means, ddof=1) * 1e3:.3f}"]
+        lines.append("| " + " | ".join(cols) + " |")
+    return lines
+
+
 def summary_json(tables: Mapping[str, Table], seeds: Sequence[int], duration_s: float,
-                 coil_ripple: bool, wall: float, processes: int) -> dict[str, Any]:
+                 coil_ripple: bool, wall: float, processes: int,
+                 verdicts: Mapping[str, VStats] | None = None) -> dict[str, Any]:
     """The benchmark's tables and targets as JSON-ready numbers (``benchmark.json``,
     ``capsule-gym benchmark --json``): per scenario one entry per controller, design and
     speed with ``n``, ``terminated``, each metric's ``mean`` and ``ci95`` half-width in the
     CSV's units (:data:`CSV_UNITS`), and ``rms_change_vs_passive`` (vertical, lateral:
-    relative, negative = lower than passive)."""
+    relative, negative = lower than passive); ``verdicts``: per scenario the verdict
+    statistics (:func:`.benchmark_verdicts.verdicts_json`) and ``targets`` from them."""
     out: dict[str, Any] = {"seeds": list(seeds), "duration_s": duration_s,
                            "coil_ripple": coil_ripple, "wall_s": round(wall, 3),
                            "processes": processes, "scenarios": {}}
@@ -234,7 +269,10 @@ def summary_json(tables: Mapping[str, Table], seeds: Sequence[int], duration_s: 
                     for ax in ("vertical", "lateral")}
             entries.append(entry)
         out["scenarios"][sc] = entries
-    out["targets"] = [{"target": n, "met": ok, "measured": t} for n, ok, t in targets(tables)]
+    vs_all = dict(verdicts or {})
+    out["verdicts"] = {sc: verdicts_json(vs) for sc, vs in vs_all.items()}
+    out["targets"] = [{"target": n, "met": ok, "measured": t} for n, ok, t in
+                      vtargets(vs_all, {sc: bool(scenario(sc).seeds) for sc in vs_all})]
     return out
 
 
@@ -348,29 +386,19 @@ def robust_summary(rows: Sequence[Row]) -> dict[tuple[str, str, float], dict[str
     return out
 
 
-def _robust_lines(summary: Mapping[tuple[str, str, float], Mapping[str, Any]],
-                  scen: Scenario) -> list[str]:
-    seeds = variation_seeds(scen.seeds) if scen.seeds else []
-    lines = [f"Vehicles: variation `{scen.variation}`, one draw per seed "
-             f"{seeds[0]}-{seeds[-1]} (configs/variation.yaml); the controllers are "
-             "designed on the nominal vehicle and never told the draw. Mean and worst "
-             "draw over the episodes that ran to the end; the ended ones are counted, not "
-             "averaged in.", "",
-             "| controller | design | km/h | RMS vert mean | RMS vert worst | RMS lat mean | "
-             "RMS lat worst | ended | peak stroke use | peak force kN |",
-             "|---|---|---|---|---|---|---|---|---|---|"]
-
-    def mm(x: float | None) -> str:
-        return "-" if x is None else f"{x * 1e3:.3f}"
-
+def _robust_lines(summary: Mapping[tuple[str, str, float], Mapping[str, Any]]
+                  ) -> list[str]:
+    """The vehicle-draw scenario's peak stroke use and force over all draws (ended ones
+    included), per row."""
+    lines = ["### Peak stroke use and force over the draws (ended draws included)", "",
+             "| controller | design | km/h | ended | seeds ended | peak stroke use | "
+             "peak force kN |", "|---|---|---|---|---|---|---|"]
     order = {c: i for i, c in enumerate(CONTROLLERS)}
     for (c, d, v), e in sorted(summary.items(),
                                key=lambda kv: (kv[0][1], kv[0][2], order.get(kv[0][0], 99))):
-        lines.append(
-            f"| {controller_label(c)} | {d} | {v:g} | {mm(e['rms_vertical_mean'])} | "
-            f"{mm(e['rms_vertical_worst'])} | {mm(e['rms_lateral_mean'])} | "
-            f"{mm(e['rms_lateral_worst'])} | {e['ended']}/{e['n']} | "
-            f"{e['stroke_use_max']:.3f} | {e['peak_force_kN_max']:.3f} |")
+        ended = ", ".join(str(x) for x in e["seeds_ended"]) or "-"
+        lines.append(f"| {c} | {d} | {v:g} | {e['ended']}/{e['n']} | {ended} | "
+                     f"{e['stroke_use_max']:.3f} | {e['peak_force_kN_max']:.3f} |")
     return lines
 
 
@@ -420,51 +448,3 @@ def plot_robust(summary: Mapping[tuple[str, str, float], Mapping[str, Any]], out
     path = out / f"benchmark_{name}.png"
     save_figure(fig, path)
     return {path.name: path}
-
-
-#: the robust targets' rivals of each learned controller (issue 22, item 4), where run
-ROBUST_RIVALS: dict[str, tuple[str, ...]] = {
-    "sensor_policy": ("skyhook", "robust_lqg"),
-    "sensor_policy_preview": ("robust_preview_lqg",)}
-
-
-def robust_targets(rows: Sequence[Row]) -> list[tuple[str, bool, str]]:
-    """The issue's targets on the vehicle-draw scenarios, from the episodes: per part and
-    design, the learned controller ends no episode on any draw, and beats each rival that
-    was run on the mean and on the worst draw, vertical and lateral (a rival's ended
-    episodes count against it: its worst draw is then an ended one)."""
-    out: list[tuple[str, bool, str]] = []
-    for sc in dict.fromkeys(r.scenario for r in rows):
-        if sc not in SCENARIO_PARTS:
-            continue
-        summ = robust_summary([r for r in rows if r.scenario == sc])
-        for (c, d, v), e in sorted(summ.items()):
-            if c not in ROBUST_RIVALS:
-                continue
-            passive = summ.get(("passive", d, v))
-            out.append((f"{sc} {d} {v:g} km/h: {c} ends no episode", e["ended"] == 0,
-                        f"{e['ended']} of {e['n']} ended" + (
-                            "" if passive is None else
-                            f" (passive: {passive['ended']} of {passive['n']})")))
-            for rival in ROBUST_RIVALS[c]:
-                r_e = summ.get((rival, d, v))
-                if r_e is None:
-                    continue
-                ok, parts = e["ended"] == 0, []
-                for stat in ("mean", "worst"):
-                    for ax in ("vertical", "lateral"):
-                        a, b = e[f"rms_{ax}_{stat}"], r_e[f"rms_{ax}_{stat}"]
-                        rival_ended = stat == "worst" and r_e["ended"] > 0
-                        if a is None:
-                            ok = False
-                        elif b is not None and not rival_ended:
-                            ok = ok and a < b
-                        parts.append(f"{stat} {ax} " + ("ended" if a is None else
-                                                        f"{a * 1e3:.3f}") + " vs " +
-                                     ("ended" if b is None or rival_ended else
-                                      f"{b * 1e3:.3f}"))
-                out.append((f"{sc} {d} {v:g} km/h: {c} beats {rival} (mean and worst draw, "
-                            "vertical and lateral)", ok,
-                            "; ".join(parts) + f" mm/s^2; ended {e['ended']} vs "
-                            f"{r_e['ended']}"))
-    return out

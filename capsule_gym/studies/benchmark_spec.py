@@ -7,14 +7,27 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Any
 
+from ..config import seed_role
 from ..control.evaluate import EpisodeMetrics
+from ..control.registry import BY_NAME as _REG
 from ..control.registry import CONTROLLERS as REGISTRY
 from ..control.registry import NAMES
 
-#: the first of the benchmark's held-out irregularity seeds (seed k of a run is
-#: ``HELD_OUT_SEED0 + k``); the seeds that tune, train and validate controllers are chosen
-#: apart from them
-HELD_OUT_SEED0 = 900_000
+#: the first validation guideway seed (``configs/seeds.yaml``, role ``validate``): the
+#: nominal benchmark's first seed until issue 30, now the held-out guideways of every tool,
+#: study, sweep and ``evaluate`` (seed k of a run is ``HELD_OUT_SEED0 + k``); the benchmark
+#: itself runs on the sealed test seeds (:func:`sealed_seeds`)
+HELD_OUT_SEED0: int = seed_role("validate", "guideway")[0]
+
+
+def sealed_seeds(kind: str) -> list[int]:
+    """The benchmark's sealed test seeds (``configs/seeds.yaml``, role ``test``): ``guideway``
+    for the nominal scenarios (the first ``--seeds`` of them), ``vehicles`` for the draws of
+    the ``robust`` scenario. No code but the benchmark reads them
+    (tests/repo/test_seed_roles.py fails if any other names them)."""
+    return seed_role("test", kind)
+
+
 #: the controllers compared (:data:`capsule_gym.control.registry.CONTROLLERS`)
 CONTROLLERS: tuple[str, ...] = NAMES
 #: the classical controllers whose weights were tuned against vehicle variation
@@ -26,19 +39,53 @@ VARIATION_TUNED: tuple[str, ...] = ("robust_lqr", "robust_lqg", "robust_preview_
 #: sensor-based ones that a vehicle could run (:func:`default_controllers`; the CLI's
 #: ``--full`` runs everything)
 DEFAULT_CONTROLLERS: tuple[str, ...] = tuple(c for c in CONTROLLERS if c not in VARIATION_TUNED)
-#: controllers that read the simulator's full state, which no vehicle has: "oracle" rows
-#: (a learned one reads what it was trained on: the shipped policies, ``full`` /
-#: ``full_preview``, policies/*/meta.json)
-ORACLE: frozenset[str] = frozenset(
-    c.name for c in REGISTRY if c.control != "passive"
-    and (c.observation is None or c.observation.startswith("full")))
+#: the information classes of the benchmark's rows, from the least information to the most:
+#: ``sensors`` (what a vehicle measures), ``sensors_preview`` (and the guideway ahead, which
+#: a vehicle could survey), ``privileged`` (reads what no vehicle measures: the simulator's
+#: state, or the vehicle draw's true parameters)
+INFORMATION_CLASSES: tuple[str, ...] = ("sensors", "sensors_preview", "privileged")
 
 
-def controller_label(name: str) -> str:
-    """The controller's name in the benchmark's tables and plots, `` (oracle)`` appended
-    when it reads the full state (:data:`ORACLE`)."""
-    return f"{name} (oracle)" if name in ORACLE else name
+def information_class(observation: str) -> str:
+    """The information class (:data:`INFORMATION_CLASSES`) of a controller reading the
+    observation mode ``observation``: ``sensors`` and ``sensors_preview`` are their own
+    class; every other mode (``full``, ``full_preview``: the simulator's state, which no
+    vehicle measures) is ``privileged``."""
+    return observation if observation in ("sensors", "sensors_preview") else "privileged"
 
+
+def row_class(name: str, observation: str | None = None) -> str:
+    """The information class of the benchmark row ``name``: passive reads nothing
+    (``sensors``, the least); a registry row flagged ``privileged`` is privileged; else the
+    class of ``observation`` (what the row runs on, e.g. a policy's ``meta.json``), by
+    default the registry's observation. A row whose observation is not known (a learned
+    row before its policy is read) is ``privileged``, the conservative guess."""
+    spec = _REG.get(name)
+    if spec is not None and spec.control == "passive":
+        return "sensors"
+    if spec is not None and spec.privileged:
+        return "privileged"
+    obs = observation if observation is not None else (spec.observation if spec else None)
+    return "privileged" if obs is None else information_class(obs)
+
+
+def is_learned(name: str) -> bool:
+    """Whether the row ``name`` is a trained policy (a registry row without a class, or a
+    user's ``--policy`` row, which is always one)."""
+    spec = _REG.get(name)
+    return True if spec is None else spec.learned
+
+
+#: registry rows that read what no vehicle has (:func:`row_class` ``privileged``; the
+#: shipped learned rows without a fixed observation, ``policy`` and ``policy_preview``,
+#: read ``full`` / ``full_preview``, policies/*/meta.json)
+ORACLE: frozenset[str] = frozenset(c.name for c in REGISTRY if row_class(c.name) == "privileged")
+
+
+def controller_label(name: str, cls: str | None = None) -> str:
+    """The row's name in the benchmark's tables and plots, `` (privileged)`` appended when
+    its class (``cls``, default :func:`row_class`) is privileged."""
+    return f"{name} (privileged)" if (cls or row_class(name)) == "privileged" else name
 
 
 @dataclass(frozen=True)
@@ -50,7 +97,7 @@ class Scenario:
     speeds_kmh: tuple[float, ...] | None  # None: the benchmark's ``speeds``
     about: str
     variation: str = "none"  # the vehicle variation preset (configs/variation.yaml)
-    seeds: str | None = None  # its ``seeds`` section; None: the held-out benchmark seeds
+    seeds: str | None = None  # its sealed vehicle draws (:func:`sealed_seeds`); None: guideways
     parts: tuple[str, ...] = ()  # a group of scenarios (:data:`SCENARIO_PARTS`), run as them
 
 
@@ -62,18 +109,18 @@ SCENARIOS: dict[str, Scenario] = {
     "paper": Scenario("paper", "paper", None, "the guideway calibrated to the paper"),
     "rough": Scenario("rough", "german-low", (600.0,),
                       "German high-speed spectrum, low interference, full band 1.5-305 m"),
-    "robust": Scenario("robust", "paper", (600.0,), "held-out realistic vehicle draws on "
-                       "`paper` and `rough`", "realistic", "robust_benchmark",
+    "robust": Scenario("robust", "paper", (600.0,), "sealed realistic vehicle draws on "
+                       "`paper` and `rough`", "realistic", "vehicles",
                        ("robust_paper", "robust_rough")),
 }
 #: the parts of a scenario group (``robust``): each a guideway with the group's vehicles
 SCENARIO_PARTS: dict[str, Scenario] = {
-    "robust_paper": Scenario("robust_paper", "paper", (600.0,), "held-out realistic "
+    "robust_paper": Scenario("robust_paper", "paper", (600.0,), "sealed realistic "
                              "vehicle draws, the paper's guideway", "realistic",
-                             "robust_benchmark"),
-    "robust_rough": Scenario("robust_rough", "german-low", (600.0,), "held-out realistic "
+                             "vehicles"),
+    "robust_rough": Scenario("robust_rough", "german-low", (600.0,), "sealed realistic "
                              "vehicle draws, German low interference", "realistic",
-                             "robust_benchmark"),
+                             "vehicles"),
 }
 #: the scenarios of a default run (``robust`` is opt-in)
 DEFAULT_SCENARIOS: tuple[str, ...] = ("paper", "rough")
@@ -105,7 +152,8 @@ CSV_UNITS: dict[str, tuple[str, float]] = {
     "peak_force_kN": ("peak_force_kN", 1.0),
     "stroke_use": ("stroke_use_of_limit", 1.0),
 }
-CSV_COLUMNS: tuple[str, ...] = ("scenario", "controller", "design", "speed_kmh", "seed",
+CSV_COLUMNS: tuple[str, ...] = ("scenario", "controller", "information_class", "learned",
+                                "policy_run", "design", "speed_kmh", "seed",
                                 *(CSV_UNITS[m][0] for m in METRICS), "terminated",
                                 "termination_reason", "episode_reward", "steps")
 
@@ -127,6 +175,14 @@ class Row:
         The episode's metrics (SI).
     scenario : str
         The benchmark scenario's name.
+    information_class : str or None
+        The row's information class (:data:`INFORMATION_CLASSES`); None: the registry's
+        (:func:`row_class`).
+    learned : bool or None
+        Whether the row is a trained policy; None: the registry's (:func:`is_learned`).
+    policy_run : str
+        A learned row's training run beyond its first (a further ``--policy`` folder, or a
+        shipped ``<folder>_seed<k>``); empty for the row itself.
     """
 
     controller: str
@@ -134,6 +190,9 @@ class Row:
     speed_kmh: float
     m: EpisodeMetrics
     scenario: str = "paper"
+    information_class: str | None = None
+    learned: bool | None = None
+    policy_run: str = ""
 
     def as_csv(self) -> dict[str, Any]:
         """The episode as one row of the benchmark's CSV.
@@ -146,7 +205,10 @@ class Row:
         """
         d = self.m.as_dict()
         return {"scenario": self.scenario, "controller": self.controller,
-                "design": self.design, "speed_kmh": self.speed_kmh, "seed": d["seed"],
+                "information_class": self.information_class or row_class(self.controller),
+                "learned": is_learned(self.controller) if self.learned is None
+                else self.learned, "policy_run": self.policy_run, "design": self.design,
+                "speed_kmh": self.speed_kmh, "seed": d["seed"],
                 **{CSV_UNITS[k][0]: d[k] * CSV_UNITS[k][1] for k in METRICS},
                 **{k: d[k] for k in ("terminated", "termination_reason", "episode_reward",
                                      "steps")}}
