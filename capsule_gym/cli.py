@@ -253,7 +253,7 @@ def cmd_benchmark(args: argparse.Namespace) -> int:
         print("capsule-gym benchmark: note: added passive, the reference the others are "
               "compared with", file=sys.stderr)
     if args.episodes < 2:
-        raise ConfigError(f"episodes: need at least 2 held-out seeds for a confidence "
+        raise ConfigError(f"episodes: need at least 2 sealed test seeds for a confidence "
                           f"interval, got {args.episodes}")
     config = _env_config(args.config)
     for d in designs:  # every cell's env arguments, checked before the first episode
@@ -556,7 +556,7 @@ def build_parser() -> argparse.ArgumentParser:
     sp.set_defaults(func=cmd_reproduce)
 
     sp = command("benchmark", "passive vs classical controllers vs trained policies",
-                 "Passive against active suspension on held-out seeds: per scenario, design "
+                 "Passive against active suspension on sealed test seeds: per scenario, design "
                  "and speed,\nthe benchmark's metrics with 95 % confidence intervals, written "
                  "to --out as\nbenchmark.md, benchmark.csv, benchmark.json and plots.")
     sp.add_argument("--out", default="benchmark", help="output folder")
@@ -566,7 +566,7 @@ def build_parser() -> argparse.ArgumentParser:
                     help="speeds of the paper scenario in km/h, comma-separated")
     sp.add_argument("--speeds", dest="speeds", action=_Deprecated, new="--speeds-kmh")
     sp.add_argument("--episodes", dest="episodes", type=_positive_int, default=5,
-                    help="episodes per cell, one per held-out seed (>= 2)")
+                    help="episodes per cell, one per sealed test seed (2-20)")
     sp.add_argument("--seeds", dest="episodes", type=_positive_int, action=_Deprecated,
                     new="--episodes")
     sp.add_argument("--controllers", default=None,
@@ -585,7 +585,7 @@ def build_parser() -> argparse.ArgumentParser:
                     help="comma-separated (default: " + ",".join(BENCHMARK_DEFAULT_SCENARIOS)
                          + "): paper (the calibrated guideway, at --speeds-kmh), "
                          "rough (German low interference, full band, 600 km/h), robust "
-                         "(held-out realistic vehicle draws on both at 600 km/h, "
+                         "(sealed realistic vehicle draws on both at 600 km/h, "
                          "docs/variation.md)")
     duration(sp)
     sp.add_argument("--policy-dir", dest="policy_dir", default=None,
@@ -608,7 +608,7 @@ def build_parser() -> argparse.ArgumentParser:
     sp.add_argument("--policy", required=True, metavar="PATH",
                     help="policy folder (e.g. policies/A, runs/sac_A_seed0/best) or SB3 .zip")
     sp.add_argument("--episodes", type=_positive_int, default=5, help="episodes (seeds)")
-    seed(sp, 900_000, "first seed (900000: the benchmark's first held-out seed)")
+    seed(sp, 900_000, "first seed (900000: the first validation seed, configs/seeds.yaml)")
     sp.add_argument("--design", default=None, choices=DESIGNS,
                     help="check that the policy is this design's (default: the policy's own)")
     speed(sp, 600.0)

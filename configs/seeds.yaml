@@ -1,15 +1,17 @@
 # Seed roles (capsule_gym/config.py seed_role): which episode seeds each kind of work may read.
 # An episode seed draws the guideway (and, under a vehicle variation, the vehicle). Each entry
-# is [first, count]. The ranges are disjoint (tests/repo/test_seed_roles.py checks it, and that
-# no code but the benchmark names the test seeds). Work reads only its own role:
+# is [first, count]. `test` overlaps no other role and `validate` neither `tune` nor `train`
+# (tests/repo/test_seed_roles.py checks it, and that no code but the benchmark names the test
+# seeds); tune and train may share guideways (both fit, neither judges). Work reads its role:
 #   tune: gain tuning; train: training and the evaluation during it; validate: policy
 #   selection, every tools/ study, `evaluate`'s default, sweeps; test: `capsule-gym benchmark`.
 roles:
   tune:
+    calibration: [0, 5]                # the paper guideway's calibration and the reproduction (calibrate_paper_irregularity.py; seed 0 ships)
     guideway: [1000, 3]                # tools/regenerate/tune_classical.py and tune_lqg.py: nominal-vehicle gain tuning
     vehicles: [810000, 20]             # realistic draws for robust gain tuning and the sensor policies' training runs (tuning_draws.py, tune_lqg.py)
   train:
-    episodes: [0, 50000]               # training envs: env k of run seed s resets with seed s + k (capsule_gym/control/training.py)
+    episodes: [0, 1000]                # training envs: env k of run seed s resets with seed s + k (capsule_gym/control/training.py)
     eval: [50000, 10000]               # the evaluation env during training (EVAL_SEED0)
   validate:
     select: [60000, 10000]             # checkpoint selection after training (VALID_SEED0, select_best): a validation use

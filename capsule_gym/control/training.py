@@ -65,7 +65,7 @@ from .sb3_export import load_policy_weights
 #: seeds of the checkpoint selection after training (disjoint from all others)
 VALID_SEED0 = 60_000
 #: seeds of the evaluation env during training: disjoint from training (seed + i) and from
-#: the benchmark's held-out seeds (capsule_gym.studies.benchmark.HELD_OUT_SEED0)
+#: every other role of configs/seeds.yaml (role ``train``, entry ``eval``)
 EVAL_SEED0 = 50_000
 
 

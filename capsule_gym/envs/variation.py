@@ -369,8 +369,12 @@ def variation_presets() -> dict[str, Any]:
 
 
 #: the names :func:`variation_seeds` takes: (role, entry) of ``configs/seeds.yaml``
+#: (``robust_benchmark``: the name of the validation draws before issue 30, when the
+#: ``robust`` scenario ran on them; kept so that the dated commands of docs/experiments.md
+#: still run)
 VARIATION_SEED_SETS: dict[str, tuple[str, str]] = {
-    "tuning": ("tune", "vehicles"), "validation": ("validate", "vehicles")}
+    "tuning": ("tune", "vehicles"), "validation": ("validate", "vehicles"),
+    "robust_benchmark": ("validate", "vehicles")}
 
 
 def variation_seeds(name: str) -> list[int]:

@@ -149,8 +149,14 @@ def run_benchmark(out: str | Path, designs: Sequence[str] = ("A", "B", "C"),
                   scenarios: Sequence[str] = DEFAULT_SCENARIOS,
                   jobs: int | None = 1,
                   policies: Mapping[str, str | Path] | None = None,
-                  config: Mapping[str, Any] | None = None) -> dict[str, Any]:
+                  config: Mapping[str, Any] | None = None,
+                  seeds_role: str = "test") -> dict[str, Any]:
     """Run the benchmark and write its files; returns paths and the summary tables.
+
+    ``seeds_role``: ``test`` (the default), the sealed test seeds of ``configs/seeds.yaml``
+    (the first ``n_seeds`` guideways; the ``robust`` scenario's vehicle draws), which only
+    ``capsule-gym benchmark`` may read; ``validate``: the validation seeds, for every other
+    caller (a tool, a study, a check).
 
     ``speeds`` are the `paper` scenario's (a scenario with its own speeds keeps them).
     ``controllers`` defaults to :func:`~.benchmark_spec.default_controllers` of
@@ -194,7 +200,7 @@ def run_benchmark(out: str | Path, designs: Sequence[str] = ("A", "B", "C"),
         if c not in CONTROLLERS:
             raise ConfigError(f"controllers: {c!r} is not known; allowed values: "
                               + ", ".join(CONTROLLERS))
-    test_guideways = sealed_seeds("guideway")
+    test_guideways = sealed_seeds("guideway", seeds_role)
     if not 2 <= n_seeds <= len(test_guideways):
         raise ConfigError(f"seeds: need 2 to {len(test_guideways)} sealed test seeds (a "
                           f"confidence interval needs 2; configs/seeds.yaml holds "
@@ -215,7 +221,7 @@ def run_benchmark(out: str | Path, designs: Sequence[str] = ("A", "B", "C"),
 
     def seeds_of(sc: str) -> list[int]:
         kind = scenario(sc).seeds
-        return sealed_seeds(kind) if kind else seeds
+        return sealed_seeds(kind, seeds_role) if kind else seeds
 
     # every controller (each policy folder: present, safe format, matching settings) loads
     # before any episode runs
@@ -249,7 +255,7 @@ def run_benchmark(out: str | Path, designs: Sequence[str] = ("A", "B", "C"),
     tables = {sc: summarize([r for r in rows if r.scenario == sc]) for sc in scenarios}
     verdicts = {sc: verdict_stats([r for r in rows if r.scenario == sc]) for sc in scenarios}
     md = report(tables, rows, seeds, duration_s, coil_ripple, wall, processes,
-                verdicts=verdicts)
+                seeds_role=seeds_role, verdicts=verdicts)
     write_atomic(out / "benchmark.md", md)
     summary = summary_json(tables, seeds, duration_s, coil_ripple, wall, processes, verdicts)
     summary["cell_wall_s"] = [{"scenario": sc, "controller": c, "design": d, "speed_kmh": v,

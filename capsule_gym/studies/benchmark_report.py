@@ -93,7 +93,7 @@ def _by_scenario(rows: Sequence[Row]) -> dict[str, VStats]:
             for sc in dict.fromkeys(r.scenario for r in rows)}
 
 
-def _table_lines(table: Table) -> list[str]:
+def _table_lines(table: Table, classes: Mapping[str, str] | None = None) -> list[str]:
     lines = [
         "| controller | design | km/h | RMS vert | RMS lat | ISO vert | ISO lat | Wz vert | "
         "Wz lat | peak force kN | stroke use | RMS change vs passive (vert / lat) | "
@@ -109,7 +109,8 @@ def _table_lines(table: Table) -> list[str]:
             red = (f"{-100 * reduction(table, c, d, v, 'rms_acc_vertical'):+.0f} % / "
                    f"{-100 * reduction(table, c, d, v, 'rms_acc_lateral'):+.0f} %")
         lines.append(
-            f"| {controller_label(c)} | {d} | {v:g} | {_fmt(e['rms_acc_vertical'], 1e3)} | "
+            f"| {controller_label(c, (classes or {}).get(c))} | {d} | {v:g} | "
+            f"{_fmt(e['rms_acc_vertical'], 1e3)} | "
             f"{_fmt(e['rms_acc_lateral'], 1e3)} | {_fmt(e['iso_acc_vertical'], 1e3)} | "
             f"{_fmt(e['iso_acc_lateral'], 1e3)} | {_fmt(e['sperling_vertical'], 1, 2)} | "
             f"{_fmt(e['sperling_lateral'], 1, 2)} | {_fmt(e['peak_force_kN'], 1, 3)} | "
@@ -180,8 +181,8 @@ def report(tables: Mapping[str, Table] | Table, rows: Sequence[Row], seeds: Sequ
             seeds_v = sorted({r.m.seed for r in rows if r.scenario == sc})
             lines += [f"Vehicles: variation `{scen.variation}`, one draw per seed "
                       f"{seeds_v[0]}-{seeds_v[-1]} ({len(seeds_v)} draws, configs/seeds.yaml "
-                      "role `test`); the controllers are designed on the nominal vehicle "
-                      "and never told the draw (a `privileged` row may be).", ""]
+                      f"role `{seeds_role}`); the controllers are designed on the "
+                      "nominal vehicle and never told the draw (a `privileged` row may be).", ""]
         lines += ["### Verdict statistics (RMS, mm/s^2)", ""]
         lines += verdict_lines(vs, tail=bool(scen.seeds))
         if any(c == GAP_REFERENCE for c, _, _ in vs):
@@ -197,7 +198,7 @@ def report(tables: Mapping[str, Table] | Table, rows: Sequence[Row], seeds: Sequ
             continue
         if sc in by_scenario:
             lines += ["### Every metric", ""]
-            lines += _table_lines(by_scenario[sc])
+            lines += _table_lines(by_scenario[sc], classes)
         lines += ["", f"Figures: [RMS](benchmark_rms_{sc}.png), "
                   f"[ISO weighted](benchmark_iso_{sc}.png)"]
     tg = vtargets(vs_all, {sc: bool(scenario(sc).seeds) for sc in vs_all})

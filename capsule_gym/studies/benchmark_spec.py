@@ -7,7 +7,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Any
 
-from ..config import seed_role
+from ..config import ConfigError, seed_role
 from ..control.evaluate import EpisodeMetrics
 from ..control.registry import BY_NAME as _REG
 from ..control.registry import CONTROLLERS as REGISTRY
@@ -20,12 +20,22 @@ from ..control.registry import NAMES
 HELD_OUT_SEED0: int = seed_role("validate", "guideway")[0]
 
 
-def sealed_seeds(kind: str) -> list[int]:
-    """The benchmark's sealed test seeds (``configs/seeds.yaml``, role ``test``): ``guideway``
-    for the nominal scenarios (the first ``--seeds`` of them), ``vehicles`` for the draws of
-    the ``robust`` scenario. No code but the benchmark reads them
-    (tests/repo/test_seed_roles.py fails if any other names them)."""
-    return seed_role("test", kind)
+#: the seed roles a benchmark run may take (``configs/seeds.yaml``): ``test``, the sealed
+#: seeds of ``capsule-gym benchmark``; ``validate``, for any other run of the benchmark's
+#: machinery (a tool's, a study's, a check's)
+BENCHMARK_ROLES: tuple[str, ...] = ("test", "validate")
+
+
+def sealed_seeds(kind: str, role: str = "test") -> list[int]:
+    """The benchmark's seeds of ``kind``: ``guideway`` for the nominal scenarios (a run takes
+    the first ``--seeds`` of them), ``vehicles`` for the draws of the ``robust`` scenario.
+    ``role`` ``test`` (the default): the sealed test seeds, which no code but the benchmark
+    reads (tests/repo/test_seed_roles.py fails if any other names them); ``validate``: the
+    validation seeds, for runs that are not the benchmark's verdict."""
+    if role not in BENCHMARK_ROLES:
+        raise ConfigError(f"seeds_role: {role!r} is not allowed; allowed values: "
+                          + ", ".join(BENCHMARK_ROLES))
+    return seed_role(role, kind)
 
 
 #: the controllers compared (:data:`capsule_gym.control.registry.CONTROLLERS`)

@@ -186,7 +186,7 @@ def verdict_lines(vs: VStats, tail: bool) -> list[str]:
     :data:`GAP_START` -> :data:`GAP_REFERENCE` it closes)."""
     has_gap = any(c == GAP_REFERENCE for c, _, _ in vs)
     head = ["controller", "class", "learned", "design", "km/h", "ended"]
-    for ax, short in zip(AXES, ("vert", "lat"), strict=True):
+    for short in ("vert", "lat"):
         head += [f"RMS {short} mean [95 % CI]",
                  f"{short} tail [95 % CI]" if tail else f"{short} tail (worst 20 %)",
                  f"{short} worst"]

@@ -6,8 +6,10 @@ It runs with the settings it was trained with (:func:`~capsule_gym.control.polic
 policy_env_kwargs`) on the scenario given (speed, guideway, duration, config), one episode
 per seed, all in one batch, and is scored with the metrics of ``capsule-gym benchmark``
 (:data:`~capsule_gym.studies.benchmark.METRICS`: mean and 95 % confidence half-width over
-the episodes, in the benchmark CSV's units). The default seeds are the benchmark's held-out
-ones, so that the numbers compare with its table.
+the episodes, in the benchmark CSV's units). The default seeds are the validation guideways
+(``configs/seeds.yaml`` role ``validate``): the benchmark's verdict runs on sealed test seeds
+that no other command reads, so its table and ``evaluate`` agree only when given the same
+seeds.
 """
 
 from __future__ import annotations

@@ -177,7 +177,7 @@ def run_sweep(config_path: str | Path, out: str | Path, *, address: str | None =
             rows.append(Row(_trial_name(p), p["design"], cfg.eval_speed_kmh, m))
     write_csv(rows, out / "sweep.csv")
     md = report(summarize(rows), rows, [HELD_OUT_SEED0 + k for k in range(cfg.eval_seeds)],
-                cfg.eval_duration_s, True, math.nan)
+                cfg.eval_duration_s, True, math.nan, seeds_role="validate")
     write_atomic(out / "sweep.md",
                  md.replace("# capsule-gym benchmark", "# capsule-gym sweep", 1))
     progress(f"sweep: {len(grid)} trials, {len(errors)} failed; wrote {out / 'sweep.md'}")

@@ -301,11 +301,16 @@ def test_heavy_payload_below_lift_off_is_refused() -> None:
 
 
 def test_seed_ranges_are_disjoint_from_each_other_and_the_benchmark() -> None:
+    from capsule_gym.config import ConfigError
     from capsule_gym.studies.benchmark import HELD_OUT_SEED0
 
-    robust, tuning = set(variation_seeds("robust_benchmark")), set(variation_seeds("tuning"))
-    assert len(robust) == 20 and not robust & tuning
-    assert not (robust | tuning) & set(range(HELD_OUT_SEED0, HELD_OUT_SEED0 + 100))
+    valid, tuning = set(variation_seeds("validation")), set(variation_seeds("tuning"))
+    assert len(valid) == 20 and not valid & tuning
+    assert not (valid | tuning) & set(range(HELD_OUT_SEED0, HELD_OUT_SEED0 + 100))
+    assert variation_seeds("robust_benchmark") == sorted(valid)  # the name before issue 30
+    with pytest.raises(ConfigError, match="seeds: 'test' is not known; allowed values: "
+                                          "tuning, validation"):
+        variation_seeds("test")  # the sealed draws are the benchmark's alone
 
 
 # ------------------------------------------------------------------ the actuator delay

@@ -8,7 +8,15 @@ from pathlib import Path
 import pytest
 
 from capsule_gym.config import ConfigError
-from capsule_gym.studies.benchmark import CSV_COLUMNS, ci95, run_benchmark, targets
+from capsule_gym.control.evaluate import EpisodeMetrics
+from capsule_gym.studies.benchmark import (
+    CSV_COLUMNS,
+    Row,
+    ci95,
+    run_benchmark,
+    sealed_seeds,
+    targets,
+)
 
 
 def test_tiny_benchmark(tmp_path: Path) -> None:
@@ -23,10 +31,14 @@ def test_tiny_benchmark(tmp_path: Path) -> None:
         assert col in rows[0]
     assert {r["scenario"] for r in rows} == {"paper", "rough"}
     assert {r["controller"] for r in rows} == {"passive", "skyhook", "lqr", "preview_lqr"}
-    assert {r["seed"] for r in rows} == {"900000", "900001"}
+    assert {int(r["seed"]) for r in rows} == set(sealed_seeds("guideway")[:2])
+    cls = {r["controller"]: (r["information_class"], r["learned"]) for r in rows}
+    assert cls == {"passive": ("sensors", "False"), "skyhook": ("sensors", "False"),
+                   "lqr": ("privileged", "False"), "preview_lqr": ("privileged", "False")}
     md = (tmp_path / "benchmark.md").read_text()
     assert "## Scenario `paper`" in md and "## Scenario `rough`" in md
-    assert "| lqr (oracle) | A | 600 |" in md and "±" in md
+    assert "| lqr (privileged) | A | 600 |" in md and "±" in md
+    assert "| lqr | privileged | no | A | 600 | 0/2 |" in md  # the verdict table
     for sc in ("paper", "rough"):
         for png in (f"benchmark_rms_{sc}.png", f"benchmark_iso_{sc}.png"):
             assert (tmp_path / png).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
@@ -37,48 +49,96 @@ def test_tiny_benchmark(tmp_path: Path) -> None:
     # the rough guideway is rougher: passive RMS several times paper's (independent of
     # the code path: the two rows of the CSV)
     pr = {r["scenario"]: float(r["rms_vertical_mm_s2"]) for r in rows
-          if r["controller"] == "passive" and r["seed"] == "900000"}
+          if r["controller"] == "passive" and r["seed"] == rows[0]["seed"]}
     assert pr["rough"] > 3 * pr["paper"]
 
 
-def test_targets_are_computed_from_the_table() -> None:
-    """Each target compares the two controllers' RMS as the issue states it (strict beat,
-    or within the factor), per cell, and reports the numbers."""
-    def cell(v: float, lat: float) -> dict[str, object]:
-        return {"rms_acc_vertical": (v, 0.0), "rms_acc_lateral": (lat, 0.0)}
-
-    paper = {("passive", "A", 600.0): cell(5e-3, 4e-3),
-             ("skyhook", "A", 600.0): cell(1e-3, 1e-3),
-             ("lqr", "A", 600.0): cell(0.5e-3, 0.3e-3),
-             ("policy", "A", 600.0): cell(0.6e-3, 0.9e-3),
-             ("policy_preview", "A", 600.0): cell(0.4e-3, 0.2e-3)}
-    rough = {("lqr", "A", 600.0): cell(9e-3, 5e-3), ("policy", "A", 600.0): cell(8e-3, 6e-3)}
-    got = {name: ok for name, ok, _ in targets({"paper": paper, "rough": rough})}
-    assert got == {
-        "paper A 600 km/h: policy beats skyhook (vertical and lateral)": True,
-        "paper A 600 km/h: policy within 1.25x of the LQR (vertical and lateral)": False,
-        "paper A 600 km/h: learned policy with preview beats the LQR without preview": True,
-        "rough A 600 km/h: policy beats the LQR (vertical and lateral)": False,
-    }
+def _m(seed: int, v: float, lat: float, ended: bool = False) -> EpisodeMetrics:
+    return EpisodeMetrics(seed, 600.0, 100, ended, "secondary_stroke_vertical" if ended
+                          else "", v, lat, v, lat, 1.0, 1.0, 0.1, 0.1, 0.0)
 
 
-def test_sensor_policy_targets_count_ended_episodes() -> None:
-    """The sensor-based policy's nominal targets: it must end no episode, and a rival that
-    ended one is beaten by a policy that ended none whatever the RMS of its partial runs."""
-    def cell(v: float, lat: float, ended: int = 0) -> dict[str, object]:
-        return {"rms_acc_vertical": (v, 0.0), "rms_acc_lateral": (lat, 0.0), "terminated": ended,
-                "n": 5}
+def _rows(name: str, vert: list[float], lat: list[float], scenario: str = "paper",
+          ended: tuple[int, ...] = ()) -> list[Row]:
+    return [Row(name, "A", 600.0, _m(k, v, la, k in ended), scenario)
+            for k, (v, la) in enumerate(zip(vert, lat, strict=True))]
 
-    sp = "sensor_policy"
-    paper = {("skyhook", "A", 300.0): cell(1e-3, 1e-3), (sp, "A", 300.0): cell(0.9e-3, 0.8e-3),
-             ("skyhook", "A", 600.0): cell(1e-3, 1e-3), (sp, "A", 600.0): cell(0.9e-3, 0.8e-3, 1)}
-    rough = {("lqg", "A", 600.0): cell(4e-3, 2e-3, 5), (sp, "A", 600.0): cell(6e-3, 3e-3)}
-    got = {name: ok for name, ok, _ in targets({"paper": paper, "rough": rough})}
-    assert got == {
-        f"paper A 300 km/h: {sp} ends no episode and beats skyhook (vertical and lateral)": True,
-        f"paper A 600 km/h: {sp} ends no episode and beats skyhook (vertical and lateral)": False,
-        f"rough A 600 km/h: {sp} ends no episode and beats lqg (vertical and lateral)": True,
-    }
+
+BASE = [1.0e-3, 1.2e-3, 0.9e-3, 1.1e-3, 1.3e-3, 1.0e-3, 0.8e-3, 1.05e-3]
+
+
+def _scaled(f: float, wobble: float = 0.0) -> list[float]:
+    return [b * f * (1 + wobble * (-1) ** k) for k, b in enumerate(BASE)]
+
+
+def test_targets_compare_each_learned_row_with_every_rival_of_its_class_or_less() -> None:
+    """sensor_policy (sensors) is judged against skyhook and lqg (sensors), not against the
+    full-state lqr or the preview LQG (more information), and passes only when it beats
+    both; the privileged policy is judged against every row."""
+    rows = (_rows("passive", _scaled(5), _scaled(5)) + _rows("skyhook", _scaled(2), _scaled(2))
+            + _rows("lqg", _scaled(1.5), _scaled(1.5)) + _rows("lqr", _scaled(0.2), _scaled(0.2))
+            + _rows("preview_lqg", _scaled(0.1), _scaled(0.1))
+            + _rows("sensor_policy", _scaled(1.0), _scaled(1.0))
+            + _rows("policy", _scaled(0.15), _scaled(0.15)))
+    got = {n: (ok, t) for n, ok, t in targets(rows)}
+    sp = "paper A 600 km/h: sensor_policy (sensors) beats every rival of class sensors or " \
+         "less (mean, vertical and lateral)"
+    assert got[sp][0] and got[sp][1].startswith("rivals: skyhook, lqg;")
+    pol = "paper A 600 km/h: policy (privileged) beats every rival of class privileged or " \
+          "less (mean, vertical and lateral)"
+    assert not got[pol][0]  # the preview LQG (0.1) rides better than the policy (0.15)
+    assert "rivals: skyhook, lqr, lqg, preview_lqg, sensor_policy;" in got[pol][1]
+    assert "not beaten: preview_lqg" in got[pol][1]
+    assert got["paper A 600 km/h: sensor_policy (sensors) ends no episode"][0]
+    assert not any("passive (" in n or "lqg (" in n for n in got)  # classical rows: no target
+
+
+def test_a_target_is_met_by_the_interval_not_the_point_estimate() -> None:
+    """A row 0.5 % better on average but +-5 % from seed to seed (paired) does not beat its
+    rival: the ratio's interval reaches past 1; 10 % better with the same wobble does."""
+    rival = _rows("skyhook", _scaled(1.0), _scaled(1.0))
+    close = _rows("sensor_policy", _scaled(0.995, 0.05), _scaled(0.995, 0.05))
+    clear = _rows("sensor_policy", _scaled(0.90, 0.05), _scaled(0.90, 0.05))
+    name = "paper A 600 km/h: sensor_policy (sensors) beats every rival of class sensors or " \
+           "less (mean, vertical and lateral)"
+    point = sum(r.m.rms_acc_vertical for r in close) / sum(r.m.rms_acc_vertical for r in rival)
+    assert point < 1.0
+    assert not {n: ok for n, ok, _ in targets(rival + close)}[name]
+    assert {n: ok for n, ok, _ in targets(rival + clear)}[name]
+
+
+def test_ended_episodes_fail_the_targets_unless_the_rival_ended_them_too() -> None:
+    name = "paper A 600 km/h: sensor_policy (sensors) beats every rival of class sensors or " \
+           "less (mean, vertical and lateral)"
+    ends = "paper A 600 km/h: sensor_policy (sensors) ends no episode"
+    better = (_scaled(0.5), _scaled(0.5))
+    rival = _rows("skyhook", _scaled(1.0), _scaled(1.0))
+    got = {n: ok for n, ok, _ in targets(rival + _rows("sensor_policy", *better, ended=(3,)))}
+    assert not got[ends] and not got[name]  # it ended a draw the rival ran through
+    both = _rows("skyhook", _scaled(1.0), _scaled(1.0), ended=(3,))
+    got = {n: ok for n, ok, _ in targets(both + _rows("sensor_policy", *better, ended=(3,)))}
+    assert not got[ends] and got[name]  # the same draw ended both: compared on the others
+    # the rival's endings do not stand in for the ride: compared on the seeds both completed
+    worse = _rows("sensor_policy", _scaled(1.5), _scaled(1.5))
+    assert not {n: ok for n, ok, _ in targets(both + worse)}[name]
+
+
+def test_the_tail_is_judged_on_vehicle_draws() -> None:
+    """On a vehicle-draw scenario the learned row must also beat the rival's tail (the mean of
+    its worst 20 % of draws): better on the mean, worse on the worst draws, it fails there and
+    passes the nominal scenario's mean-only target."""
+    n = 30
+    rival = [1e-3] * n
+    mine = [0.7e-3] * (n - 6) + [1.4e-3] * 6  # mean 0.84 of the rival's, tail 1.4x
+    for sc, met in (("paper", True), ("robust_paper", False)):
+        rows = ([Row("skyhook", "A", 600.0, _m(k, v, v), sc) for k, v in enumerate(rival)]
+                + [Row("sensor_policy", "A", 600.0, _m(k, v * (1 + 1e-3 * (k % 3)),
+                                                       v * (1 + 1e-3 * (k % 3))), sc)
+                   for k, v in enumerate(mine)])
+        what = "mean and tail" if sc.startswith("robust") else "mean"
+        name = (f"{sc} A 600 km/h: sensor_policy (sensors) beats every rival of class sensors "
+                f"or less ({what}, vertical and lateral)")
+        assert {n: ok for n, ok, _ in targets(rows)}[name] is met, sc
 
 
 def test_ci95_matches_student_t() -> None:

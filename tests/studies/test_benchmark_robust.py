@@ -1,5 +1,5 @@
-"""The benchmark's `robust` scenario: held-out vehicle draws, mean and worst draw, ended
-episodes counted apart (never averaged in), its targets."""
+"""The benchmark's `robust` scenario: sealed vehicle draws, mean and worst draw, ended
+episodes counted apart (never averaged in)."""
 
 from __future__ import annotations
 
@@ -12,8 +12,8 @@ from capsule_gym.studies.benchmark import (
     DEFAULT_SCENARIOS,
     Row,
     robust_summary,
-    robust_targets,
     run_benchmark,
+    sealed_seeds,
 )
 
 
@@ -22,14 +22,15 @@ def test_robust_is_opt_in_and_runs_its_held_out_draws(tmp_path: Path) -> None:
     run_benchmark(tmp_path, designs=["A"], controllers=["passive"],
                   duration_s=0.2, coil_ripple=False, scenarios=["robust"])
     rows = list(csv.DictReader((tmp_path / "benchmark.csv").open()))
-    seeds = variation_seeds("robust_benchmark")
+    seeds = sealed_seeds("vehicles")
+    assert len(seeds) >= 30 and not set(seeds) & set(variation_seeds("validation"))
     assert {r["scenario"] for r in rows} == {"robust_paper", "robust_rough"}
     assert sorted({int(r["seed"]) for r in rows}) == seeds
     assert len(rows) == 2 * len(seeds)  # guideways x draws
     assert {r["speed_kmh"] for r in rows} == {"600.0"}
     md = (tmp_path / "benchmark.md").read_text()
     assert "## Scenario `robust_paper`" in md and "## Scenario `robust_rough`" in md
-    assert "| passive | A | 600 |" in md and "/20 |" in md
+    assert f"| passive | sensors | no | A | 600 | 0/{len(seeds)} |" in md
     for part in ("robust_paper", "robust_rough"):
         assert (tmp_path / f"benchmark_{part}.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     # the rough guideway is rougher than paper's on the same vehicles (the CSV's rows)
@@ -59,32 +60,3 @@ def test_ended_episodes_are_counted_not_averaged() -> None:
     assert e["stroke_use_max"] == 1.0 and e["peak_force_kN_max"] == 0.3  # ended included
     sky = s[("skyhook", "A", 600.0)]
     assert sky["ended"] == 1 and sky["rms_vertical_mean"] is None
-
-
-def test_robust_targets() -> None:
-    def rows(policy_ended: bool, sky_v: float) -> list[Row]:
-        return [Row("sensor_policy", "A", 600.0, _m(1, 1e-3, 1e-3), "robust_rough"),
-                Row("sensor_policy", "A", 600.0, _m(2, 2e-3, 1e-3, ended=policy_ended),
-                    "robust_rough"),
-                Row("skyhook", "A", 600.0, _m(1, sky_v, 3e-3), "robust_rough"),
-                Row("skyhook", "A", 600.0, _m(2, sky_v, 3e-3), "robust_rough")]
-
-    got = {n: ok for n, ok, _ in robust_targets(rows(False, 4e-3))}
-    assert got == {"robust_rough A 600 km/h: sensor_policy ends no episode": True,
-                   "robust_rough A 600 km/h: sensor_policy beats skyhook (mean and worst draw, "
-                   "vertical and lateral)": True}
-    # an ended episode fails both; a rival's worst draw below the policy's (2 mm/s^2, its
-    # mean 1.5 above the policy's) fails the beat
-    assert not any(ok for _, ok, _ in robust_targets(rows(True, 4e-3)))
-    got = dict((n, ok) for n, ok, _ in robust_targets(rows(False, 1.9e-3)))
-    assert got["robust_rough A 600 km/h: sensor_policy ends no episode"]
-    assert not got["robust_rough A 600 km/h: sensor_policy beats skyhook (mean and worst draw, "
-                   "vertical and lateral)"]
-
-    # the passive vehicle's endings are quoted beside the policy's (what no control prevents)
-    with_passive = rows(True, 4e-3) + [
-        Row("passive", "A", 600.0, _m(k, 5e-3, 5e-3, ended=k == 2), "robust_rough")
-        for k in (1, 2)]
-    txt = {n: t for n, _, t in robust_targets(with_passive)}
-    assert txt["robust_rough A 600 km/h: sensor_policy ends no episode"] == (
-        "1 of 2 ended (passive: 1 of 2)")

@@ -144,7 +144,7 @@ def benchmark() -> None:
     with tempfile.TemporaryDirectory() as tmp:
         run_benchmark(Path(tmp), designs=DESIGNS, speeds=(600.0,), n_seeds=2,
                       controllers=CONTROLLERS, duration_s=2.0, jobs=1,
-                      progress=None)
+                      progress=None, seeds_role="validate")
         rows = (Path(tmp) / "benchmark.csv").read_text()
     print(f"benchmark rows ({rows.count(chr(10)) - 1}) {digest([rows])}")
     for line in rows.splitlines()[1:]:

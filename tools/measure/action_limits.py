@@ -7,7 +7,7 @@ forces the controllers use against the forces that end episodes.
 Two measurements on design A at 600 km/h (seed 11, coil ripple off, 10 s, the env's
 defaults otherwise), written to ``--out`` (JSON) and printed as a table:
 
-* **what the controllers use** (the held-out seeds 900000-900001, 30 s, both benchmark
+* **what the controllers use** (the validation seeds 900000-900001, configs/seeds.yaml, 30 s, both benchmark
   guideways): the peak applied force and the 99th percentile and peak of its slew rate
   (kN/s, the change of ``info["actuator_force_N"]`` per control interval);
 * **what ends an episode**: the adversaries of ``tests/envs/test_task.py`` (constant
@@ -81,7 +81,7 @@ def adversaries(design: str, slew_kN_s: float | None, fmax_kN: float | None,
 
 
 def controller_use(design: str) -> list[dict[str, Any]]:
-    """Peak force and slew rate of the controllers on the held-out seeds."""
+    """Peak force and slew rate of the controllers on the validation seeds."""
     from capsule_gym.studies.benchmark import HELD_OUT_SEED0, _controller, shipped_policy_dir
 
     out = []

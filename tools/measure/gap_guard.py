@@ -9,7 +9,7 @@ the gap sensors), weighted by ``w = clip((r - t) / (1 - t), 0, 1)``, ``r`` the l
 over its limit (``env.limits.magnet_*_m``), for a threshold ``t`` > 0: it acts only as a gap
 nears its limit, so that it costs no comfort elsewhere (``t = 0``: ``w = 1``, always on).
 For each gain ``c`` (N s/m) and threshold of :data:`GUARDS`, it runs the draws ``--seeds``
-(``configs/variation.yaml``; ``tuning`` by default, not the benchmark's held-out draws) at
+(``configs/seeds.yaml``; ``tuning`` by default, or ``validation``) at
 600 km/h with variation ``realistic`` on ``german-low`` and ``paper``, and writes per design
 and guideway the episodes ended (and which draws), the mean and the worst-draw RMS of those
 that ran to the end, vertical and lateral (mm/s^2), as JSON, and prints a table.
@@ -104,7 +104,8 @@ def run(controller: str, design: str, irregularity: str, gain: float, threshold:
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--controller", default="skyhook")
-    ap.add_argument("--seeds", default="tuning", help="a seeds entry of configs/variation.yaml")
+    ap.add_argument("--seeds", default="tuning",
+                    help="a vehicle-draw seed set of configs/seeds.yaml (tuning, validation)")
     ap.add_argument("--designs", default="A,B,C")
     ap.add_argument("--out", default=None)
     args = ap.parse_args(argv)

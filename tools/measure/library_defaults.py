@@ -6,7 +6,7 @@
 
 Trains ``ALGO("MlpPolicy", gym.make(env_id, **env))`` with every hyperparameter at SB3's
 default (no tuned file, seed 0), on one env, for ``--steps`` steps, then runs the deterministic
-policy and passive on the benchmark's first two held-out irregularity seeds (30 s episodes)
+policy and passive on the first two validation guideway seeds (configs/seeds.yaml) (30 s episodes)
 and writes the RMS carbody acceleration (vertical, lateral), the episodes ended and their
 reason, the mean reward per step and the wall time to the JSON file ``--out``. Single-threaded
 (torch and the core) so that it can share the machine.

@@ -1,6 +1,6 @@
 """Can the secondary actuators keep a varied vehicle's magnet gaps within their limit?
 
-``python tools/measure/magnet_gap_limit.py [--designs A,B,C] [--seeds robust_benchmark]
+``python tools/measure/magnet_gap_limit.py [--designs A,B,C] [--seeds validation]
 [--gains 0,1e3,3e3,1e4,-1e3,-3e3,-1e4] [--out results/robustness/magnet_gap_limit.json]``
 
 On the `robust` scenario's `rough` part (``german-low``, 600 km/h, variation `realistic`) the
@@ -79,8 +79,8 @@ def bogie_damper(gain: float, settings: Any) -> Any:
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--designs", default="A,B,C")
-    ap.add_argument("--seeds", default="robust_benchmark",
-                    help="a seed set of configs/variation.yaml (robust_benchmark, tuning)")
+    ap.add_argument("--seeds", default="validation",
+                    help="a vehicle-draw seed set of configs/seeds.yaml (validation, tuning)")
     ap.add_argument("--gains", default="0,1e3,3e3,1e4,-1e3,-3e3,-1e4")
     ap.add_argument("--out", default=None)
     args = ap.parse_args(argv)

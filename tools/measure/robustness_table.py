@@ -4,12 +4,12 @@ that differ from it by one fixed amount each (the env's ``variation`` with fixed
 ``python tools/measure/robustness_table.py [--design A] [--speed 600] [--seeds 3]
 [--controllers passive,skyhook,lqr,policy] [--out results/robustness_A.json]``
 
-``--ablation``: instead, the `realistic` variation's parts one at a time on the `robust`
-benchmark's held-out draws (``configs/variation.yaml`` ``seeds.robust_benchmark``): which
-part of the variation ends which controller's episodes.
+``--ablation``: instead, the `realistic` variation's parts one at a time on the validation
+draws (``configs/seeds.yaml`` role ``validate``; the ``robust`` benchmark's draws until
+issue 30): which part of the variation ends which controller's episodes.
 
 Every controller is made from the nominal settings (:func:`capsule_gym.studies.benchmark`'s
-controller factory) and never told the vehicle; the benchmark's first held-out seeds,
+controller factory) and never told the vehicle; the first validation guideway seeds,
 `paper` guideway, 30 s, coil ripple on. Prints a markdown table of the mean RMS carbody
 acceleration (vertical / lateral, mm/s^2) over the episodes that ran to the end, and the
 episodes ended (counted apart, as in the benchmark's `robust` scenario), and writes
@@ -83,7 +83,7 @@ def main(argv: list[str] | None = None) -> int:
     seeds = [HELD_OUT_SEED0 + k for k in range(args.seeds)]
     vehicles = VEHICLES
     if args.ablation:
-        seeds, vehicles = variation_seeds("robust_benchmark"), ablation_vehicles()
+        seeds, vehicles = variation_seeds("validation"), ablation_vehicles()
     names = args.controllers.split(",")
     rows: list[dict[str, Any]] = []
     cells: dict[tuple[str, str], str] = {}

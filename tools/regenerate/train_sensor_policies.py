@@ -14,8 +14,8 @@ Procedure (reproducible; ``results/sensor_policies/summary.md`` is what the docs
   speed drawn from 300-900 km/h and the guideway from the file's list; the training seed is
   ``--seed``. The policy is chosen by ``select_best`` (validation seeds, used nowhere else);
 * the selected policy and its base controller then drive the *tuning* draws of the
-  variation (``configs/variation.yaml`` ``seeds.tuning``; not the benchmark's held-out
-  ``robust_benchmark`` draws) at 600 km/h on `paper` and on the `rough` benchmark guideway:
+  variation (``configs/seeds.yaml`` role ``tune``; neither the validation
+  nor the sealed test draws) at 600 km/h on `paper` and on the `rough` benchmark guideway:
   episodes ended, mean and worst-draw RMS, written with the training wall time per run to
   ``results/sensor_policies/summary.json`` and ``summary.md``;
 * ``--ship`` copies each selected policy (safe format) into
@@ -158,7 +158,7 @@ def summarise(results: list[dict[str, Any]], res_dir: Path) -> str:
              "TD3 residual on its base controller (same sensors), trained with "
              "`variation: realistic`. RMS carbody acceleration vertical / lateral in mm/s^2 "
              f"at {SPEED_KMH:g} km/h: mean (worst) over the {n_tuning} tuning draws of `realistic` "
-             "(not the benchmark's held-out draws) that ran to the end, ended episodes "
+             "(not the validation or test draws) that ran to the end, ended episodes "
              "counted; nominal: the nominal vehicle, seeds 70000-70001. Wall time: the "
              "training run on one core, with the choice of the policy (`select_best`).", "",
              "| design | policy | base | training wall (min) | guideway | policy, varied | "

@@ -4,7 +4,7 @@ Procedure (reproducible, no hand-picked constants):
 
 * skyhook (``sensors`` observations, the complementary velocity estimate of order
   ``SKY_ORDER``), against the vehicle variation: the tuning draws of ``realistic``
-  (``variation_seeds("tuning")``, disjoint from the benchmark's held-out draws) on
+  (``variation_seeds("tuning")``, role ``tune`` of configs/seeds.yaml) on
   ``paper`` and ``german-low``, 600 km/h, 30 s. A candidate may end no episode that the
   passive vehicle runs to the end (on ``german-low`` some draws end passive too: their magnet
   gaps pass the limit whatever the secondary does); its score is its worst draw's RMS in a

@@ -32,7 +32,7 @@ states: run ``--only bias`` after them. Each step reads the other controllers' g
 were).
 
 Tuning runs: 600 km/h, ``paper``, coil ripple on, ``DURATION_S`` episodes, seeds ``SEEDS``
-(disjoint from the benchmark's held-out seeds 900000+ and the training seeds).
+(role ``tune`` of configs/seeds.yaml, disjoint from every other role).
 
 Usage: python tools/regenerate/tune_lqg.py [--designs A,B,C] [--only nominal|robust|bias]
 [--dry-run]

@@ -2,7 +2,7 @@
 ``tune_lqg.py`` (the bias step) run and score them.
 
 A candidate runs on the sensors observation, on the draws ``variation_seeds("tuning")`` of a
-variation preset (disjoint from the benchmark's held-out draws), on each of some guideways,
+variation preset (role ``tune`` of configs/seeds.yaml), on each of some guideways,
 beside the passive vehicle on the same draws. Its comfort is compared through the worst draw
 that ran to the end, over the passive vehicle's worst; a guideway on which every passive
 episode ends gives no reference and is left out of the comparison (and a candidate that
