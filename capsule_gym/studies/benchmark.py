@@ -148,7 +148,7 @@ def run_benchmark(out: str | Path, designs: Sequence[str] = ("A", "B", "C"),
                   allow_pickle: bool = False,
                   scenarios: Sequence[str] = DEFAULT_SCENARIOS,
                   jobs: int | None = 1,
-                  policies: Mapping[str, str | Path] | None = None,
+                  policies: Mapping[str, str | Path | Sequence[str | Path]] | None = None,
                   config: Mapping[str, Any] | None = None,
                   seeds_role: str = "test") -> dict[str, Any]:
     """Run the benchmark and write its files; returns paths and the summary tables.
@@ -170,7 +170,10 @@ def run_benchmark(out: str | Path, designs: Sequence[str] = ("A", "B", "C"),
 
     ``config``: overrides of the shipped configs for every cell (the env's ``config``).
     ``policies``: further rows, name -> a policy (a folder or an SB3 ``.zip``: it runs on the
-    cells of its own design) or a folder of ``<design>/`` policies (:func:`policy_for_design`).
+    cells of its own design) or a folder of ``<design>/`` policies (:func:`policy_for_design`);
+    several (a sequence, or a comma-separated string): the row's training runs, the first
+    the row itself, the others reported as its further runs (mean and spread over the
+    runs). A shipped learned row's further runs: :func:`shipped_runs`.
 
     ``jobs``: processes the cells (scenario, controller, design, speed) are spread over;
     1 (the default) runs them in this process. A cell is a batch of a few vehicles stepped
@@ -212,6 +215,16 @@ def run_benchmark(out: str | Path, designs: Sequence[str] = ("A", "B", "C"),
     keys = [(sc, c, d, float(v)) for sc in scenarios
             for v in (scenario(sc).speeds_kmh or speeds) for d in designs
             for c in (*controllers, *custom) if c not in custom or d in custom[c]]
+    # each learned row's training runs: its first (the row itself, run "") and any further
+    runs: dict[tuple[str, str], list[tuple[str, Path | None]]] = {}
+    for c, d in dict.fromkeys((c, d) for _, c, d, _ in keys):
+        if c in custom:
+            paths = custom[c][d]
+            runs[(c, d)] = [("", paths[0]), *((str(p), p) for p in paths[1:])]
+        else:
+            runs[(c, d)] = [("", None), *((p.name, p) for p in shipped_runs(c, d, pdir))]
+    cell_keys = [(sc, c, d, v, run, path) for sc, c, d, v in keys
+                 for run, path in runs[(c, d)]]
 
     def env_kwargs(sc: str, d: str, v: float) -> dict[str, Any]:
         return {"design": d, "speed_kmh": v, "duration_s": duration_s,
@@ -228,16 +241,16 @@ def run_benchmark(out: str | Path, designs: Sequence[str] = ("A", "B", "C"),
     # each row's information class: from what it runs on (a policy's meta.json for a
     # learned row), unless the registry flags it privileged
     observed: dict[str, set[str]] = {}
-    for sc, c, d, v in dict.fromkeys((keys[0][0], c, d, keys[0][3]) for _, c, d, _ in keys):
-        _, kw = _controller(c, d, env_kwargs(sc, d, v), pdir, allow_pickle,
-                            custom.get(c, {}).get(d))
+    for c, d, path in dict.fromkeys((c, d, path) for _, c, d, _, _, path in cell_keys):
+        sc, v = keys[0][0], keys[0][3]
+        _, kw = _controller(c, d, env_kwargs(sc, d, v), pdir, allow_pickle, path)
         observed.setdefault(c, set()).add(str(kw.get("observation") or ""))
     classes = {c: max((row_class(c, o or None) for o in obs), key=INFORMATION_CLASSES.index)
                for c, obs in observed.items()}
     learned = {c: c in custom or controller_spec(c).learned for c in observed}
     cells = [_Cell(c, d, env_kwargs(sc, d, v), pdir, allow_pickle, seeds_of(sc),
-                   f"{sc} {c} {d} {v:g} km/h", custom.get(c, {}).get(d))
-             for sc, c, d, v in keys]
+                   f"{sc} {c}{' ' + run if run else ''} {d} {v:g} km/h", path)
+             for sc, c, d, v, run, path in cell_keys]
     if jobs is None:
         steps = len(cells) * duration_s * float(env_default("control_hz"))
         jobs = core.threads() if steps >= PROCESS_MIN_STEPS else 1
@@ -246,35 +259,38 @@ def run_benchmark(out: str | Path, designs: Sequence[str] = ("A", "B", "C"),
     timed = _run_cells(cells, processes, _progress(len(cells)))
     wall = time.perf_counter() - t0
     results = [ms for ms, _ in timed]
-    cell_s = {k: sec for k, (_, sec) in zip(keys, timed, strict=True)}
-    rows = [Row(c, d, v, m, sc, classes[c], learned[c])
-            for (sc, c, d, v), ms in zip(keys, results, strict=True) for m in ms]
+    cell_s = {k[:5]: sec for k, (_, sec) in zip(cell_keys, timed, strict=True)}
+    rows = [Row(c, d, v, m, sc, classes[c], learned[c], run)
+            for (sc, c, d, v, run, _), ms in zip(cell_keys, results, strict=True) for m in ms]
+    first = [r for r in rows if not r.policy_run]  # the rows' verdicts: each row's first run
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     write_csv(rows, out / "benchmark.csv")
-    tables = {sc: summarize([r for r in rows if r.scenario == sc]) for sc in scenarios}
-    verdicts = {sc: verdict_stats([r for r in rows if r.scenario == sc]) for sc in scenarios}
+    tables = {sc: summarize([r for r in first if r.scenario == sc]) for sc in scenarios}
+    verdicts = {sc: verdict_stats([r for r in first if r.scenario == sc]) for sc in scenarios}
     md = report(tables, rows, seeds, duration_s, coil_ripple, wall, processes,
                 seeds_role=seeds_role, verdicts=verdicts)
     write_atomic(out / "benchmark.md", md)
     summary = summary_json(tables, seeds, duration_s, coil_ripple, wall, processes, verdicts)
     summary["cell_wall_s"] = [{"scenario": sc, "controller": c, "design": d, "speed_kmh": v,
-                               "wall_s": round(sec, 3)} for (sc, c, d, v), sec in cell_s.items()]
+                               **({"policy_run": run} if run else {}),
+                               "wall_s": round(sec, 3)}
+                              for (sc, c, d, v, run), sec in cell_s.items()]
     write_atomic(out / "benchmark.json", json.dumps(summary, indent=1) + "\n")
     figs: dict[str, Path] = {}
     for sc in scenarios:
         if scenario(sc).seeds:  # vehicle draws: the robust summary's plot
-            figs.update(plot_robust(robust_summary([r for r in rows if r.scenario == sc]),
+            figs.update(plot_robust(robust_summary([r for r in first if r.scenario == sc]),
                                     out, designs, [*controllers, *custom], sc))
             continue
         figs.update(plot(tables[sc], out, designs, scenario(sc).speeds_kmh or speeds,
                          [*controllers, *custom], suffix=f"_{sc}", title=sc))
     if progress:
-        learned = sum(sec for (_, c, _, _), sec in cell_s.items()
+        learned_s = sum(sec for (_, c, _, _, _), sec in cell_s.items()
                       if c in custom or controller_spec(c).learned)
         progress(f"benchmark: cell wall times, summed over the processes: "
-                 f"{sum(cell_s.values()) - learned:.0f} s classical (passive included), "
-                 f"{learned:.0f} s learned policies")
+                 f"{sum(cell_s.values()) - learned_s:.0f} s classical (passive included), "
+                 f"{learned_s:.0f} s learned policies")
         progress(f"benchmark: {len(rows)} episodes in {wall:.0f} s "
                  f"({processes} process{'es' if processes > 1 else ''}); wrote {out}")
     return {"csv": out / "benchmark.csv", "md": out / "benchmark.md",
@@ -298,23 +314,44 @@ class _Cell:
     policy_path: Path | None = None
 
 
-def _custom_policies(policies: Mapping[str, str | Path], designs: Sequence[str]
-                     ) -> dict[str, dict[str, Path]]:
-    """name -> design -> policy path of the user's policies, checked up front."""
-    out: dict[str, dict[str, Path]] = {}
-    for name, path in policies.items():
+def _custom_policies(policies: Mapping[str, str | Path | Sequence[str | Path]],
+                     designs: Sequence[str]) -> dict[str, dict[str, list[Path]]]:
+    """name -> design -> policy paths of the user's policies (the row's first training run,
+    then its further runs), checked up front. A value is a path, a comma-separated string
+    of paths, or a sequence of paths."""
+    out: dict[str, dict[str, list[Path]]] = {}
+    for name, value in policies.items():
         if not name.isidentifier() or name in CONTROLLERS:
             raise ConfigError(f"policy: {name!r} cannot name a policy row; allowed: a new "
                               "identifier (not " + ", ".join(CONTROLLERS) + ")")
-        if not Path(path).exists():
-            raise ConfigError(f"policy: {name}={path}: no such file or folder")
-        found = {d: p for d in designs if (p := policy_for_design(path, d)) is not None}
-        if not found:
-            raise ConfigError(f"policy: {name}={path} holds no policy for the designs run ("
-                              + ", ".join(designs) + "); allowed: a policy folder with "
-                              "meta.json, an SB3 .zip, or a folder of <design>/ policies")
+        paths = ([p.strip() for p in value.split(",") if p.strip()] if isinstance(value, str)
+                 else [value] if isinstance(value, Path) else list(value))
+        found: dict[str, list[Path]] = {}
+        for path in paths:
+            if not Path(path).exists():
+                raise ConfigError(f"policy: {name}={path}: no such file or folder")
+            hits = {d: p for d in designs if (p := policy_for_design(path, d)) is not None}
+            if not hits:
+                raise ConfigError(f"policy: {name}={path} holds no policy for the designs "
+                                  "run (" + ", ".join(designs) + "); allowed: a policy folder "
+                                  "with meta.json, an SB3 .zip, or a folder of <design>/ "
+                                  "policies")
+            for d, p in hits.items():
+                found.setdefault(d, []).append(p)
         out[name] = found
     return out
+
+
+def shipped_runs(name: str, design: str, policy_dir: Path) -> list[Path]:
+    """The further training runs of a shipped learned row: the folders
+    ``<its folder>_seed<k>/`` (each a policy with ``meta.json``) beside its policy folder,
+    in name order; none for a classical row. Issue 31 ships them; a row without them is
+    one training run."""
+    spec = controller_spec(name)
+    if not spec.learned or spec.policy_folder is None:
+        return []
+    base = spec.policy_folder.format(design=design)
+    return sorted(p for p in policy_dir.glob(f"{base}_seed*") if (p / "meta.json").is_file())
 
 
 def _run_cell(cell: _Cell) -> tuple[list[EpisodeMetrics], float]:

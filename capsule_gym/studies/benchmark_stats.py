@@ -40,6 +40,8 @@ TAIL_SHARE = 0.2
 LEVEL = 0.95
 
 Interval = tuple[float, float]
+#: values: a sequence of numbers or a 1-D array
+Values = Sequence[float] | np.ndarray
 
 
 def tail_count(n: int) -> int:
@@ -63,7 +65,7 @@ def _mean(x: np.ndarray, axis: int = -1) -> np.ndarray:
 STATISTICS: dict[str, Callable[..., np.ndarray]] = {"mean": _mean, "tail": tail_mean}
 
 
-def bootstrap_interval(samples: Sequence[Sequence[float]],
+def bootstrap_interval(samples: Sequence[Values],
                        statistic: Callable[..., np.ndarray],
                        n_resamples: int = N_RESAMPLES, seed: int = BOOT_SEED
                        ) -> Interval | None:
@@ -81,7 +83,7 @@ def bootstrap_interval(samples: Sequence[Sequence[float]],
     return float(lo), float(hi)
 
 
-def summary(values: Sequence[float], n_resamples: int = N_RESAMPLES) -> dict[str, Any]:
+def summary(values: Values, n_resamples: int = N_RESAMPLES) -> dict[str, Any]:
     """Mean and tail of ``values`` (the episodes a row ran to the end), each with its
     interval, and the worst value; None throughout for no values."""
     x = np.asarray(values, dtype=float)
@@ -94,7 +96,7 @@ def summary(values: Sequence[float], n_resamples: int = N_RESAMPLES) -> dict[str
             "worst": float(x.max())}
 
 
-def paired_ratio(a: Sequence[float], b: Sequence[float], stat: str = "mean",
+def paired_ratio(a: Values, b: Values, stat: str = "mean",
                  n_resamples: int = N_RESAMPLES) -> dict[str, Any]:
     """``stat`` of ``a`` over ``stat`` of ``b`` (paired values: the same seeds), with the
     interval of the ratio over paired resamples (a ratio of means, not a mean of ratios)."""
@@ -112,7 +114,7 @@ def paired_ratio(a: Sequence[float], b: Sequence[float], stat: str = "mean",
             "n": int(x.size)}
 
 
-def gap_closed(x: Sequence[float], start: Sequence[float], reference: Sequence[float],
+def gap_closed(x: Values, start: Values, reference: Values,
                n_resamples: int = N_RESAMPLES) -> dict[str, Any]:
     """The share of the gap between ``start`` and ``reference`` (means over the same seeds)
     that ``x`` closes: ``(mean(start) - mean(x)) / (mean(start) - mean(reference))``; 1 =

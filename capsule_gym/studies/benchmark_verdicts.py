@@ -108,7 +108,8 @@ def gap(vs: VStats, c: str, d: str, v: float, ax: str) -> dict[str, Any] | None:
         return None
     vals = [vs[(n, d, v)]["_values"][ax] for n in (c, GAP_START, GAP_REFERENCE)]
     common = sorted(set(vals[0]) & set(vals[1]) & set(vals[2]))
-    return bs.gap_closed(*([x[s] for s in common] for x in vals))
+    x, start, ref = ([val[s] for s in common] for val in vals)
+    return bs.gap_closed(x, start, ref)
 
 
 def mm(x: float | None) -> str:

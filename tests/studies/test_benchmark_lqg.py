@@ -64,11 +64,19 @@ def test_a_custom_policy_is_classed_by_its_observation(tmp_path: Path) -> None:
     pdir = shipped_policy_dir()
     run_benchmark(tmp_path, designs=["A"], speeds=[600.0], n_seeds=2,
                   controllers=["passive", "skyhook"], duration_s=0.5, scenarios=["paper"],
-                  policies={"mine_full": pdir / "A", "mine_sensors": pdir / "A_sensors"})
+                  policies={"mine_full": pdir / "A",
+                            "mine_sensors": f"{pdir / 'A_sensors'},{pdir / 'A_sensors'}"})
     rows = list(csv.DictReader((tmp_path / "benchmark.csv").open()))
+    # the second path is the row's second training run: reported apart, the same policy
+    # giving the same episodes; the verdict rows are the first run's
+    first = [r for r in rows if r["controller"] == "mine_sensors" and not r["policy_run"]]
+    second = [r for r in rows if r["controller"] == "mine_sensors" and r["policy_run"]]
+    assert len(first) == len(second) == 2
+    assert [r["rms_vertical_mm_s2"] for r in first] == [r["rms_vertical_mm_s2"] for r in second]
     cls = {r["controller"]: (r["information_class"], r["learned"]) for r in rows}
     assert cls["mine_full"] == ("privileged", "True")
     assert cls["mine_sensors"] == ("sensors", "True")
     md = (tmp_path / "benchmark.md").read_text()
     assert "| mine_full | privileged | yes | A | 600 |" in md
     assert "mine_sensors (sensors) beats every rival of class sensors or less" in md
+    assert "| mine_sensors | A | 600 | first, " in md  # the table over training runs
