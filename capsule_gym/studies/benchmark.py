@@ -58,11 +58,10 @@ from ..envs.settings import env_default, make_settings
 from ..io import write_atomic
 from ..physics import core
 from ..physics.params import check_design
+from .benchmark_plots import plot, plot_robust
 from .benchmark_report import (
     Table,
     ci95,
-    plot,
-    plot_robust,
     reduction,
     report,
     robust_summary,
@@ -280,11 +279,12 @@ def run_benchmark(out: str | Path, designs: Sequence[str] = ("A", "B", "C"),
     figs: dict[str, Path] = {}
     for sc in scenarios:
         if scenario(sc).seeds:  # vehicle draws: the robust summary's plot
-            figs.update(plot_robust(robust_summary([r for r in first if r.scenario == sc]),
-                                    out, designs, [*controllers, *custom], sc))
+            figs.update(plot_robust(verdicts[sc], out, designs, [*controllers, *custom], sc,
+                                    classes))
             continue
         figs.update(plot(tables[sc], out, designs, scenario(sc).speeds_kmh or speeds,
-                         [*controllers, *custom], suffix=f"_{sc}", title=sc))
+                         [*controllers, *custom], suffix=f"_{sc}", title=sc,
+                         verdicts=verdicts[sc], classes=classes))
     if progress:
         learned_s = sum(sec for (_, c, _, _, _), sec in cell_s.items()
                       if c in custom or controller_spec(c).learned)

@@ -6,7 +6,6 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping, Sequence
-from pathlib import Path
 from typing import Any, cast
 
 import numpy as np
@@ -15,7 +14,6 @@ from scipy import stats
 from ..control.evaluate import EpisodeMetrics
 from ..control.registry import CONTROLLERS as REGISTRY
 from ..envs.settings import env_default
-from ..io import save_figure
 from .benchmark_spec import (
     CONTROLLERS,
     CSV_UNITS,
@@ -277,93 +275,6 @@ def summary_json(tables: Mapping[str, Table], seeds: Sequence[int], duration_s: 
     return out
 
 
-def controller_colors(n: int) -> list[Any]:
-    """One distinct colour per controller of a figure: matplotlib's ten-colour cycle
-    (``C0``-``C9``) for up to ten, else the twenty of ``tab20`` (the cycle would repeat).
-
-    Parameters
-    ----------
-    n : int
-        Number of controllers.
-
-    Returns
-    -------
-    list
-        ``n`` matplotlib colours, in the controllers' order.
-    """
-    import matplotlib
-
-    tab20 = matplotlib.colormaps["tab20"]
-    return [f"C{k}" if n <= 10 else tab20(k % 20) for k in range(n)]
-
-
-def plot(table: dict[tuple[str, str, float], dict[str, Any]], out: Path,
-         designs: Sequence[str], speeds: Sequence[float], controllers: Sequence[str],
-         suffix: str = "", title: str = "") -> dict[str, Path]:
-    """Bar charts of the RMS and ISO-weighted RMS carbody acceleration (mean and 95 % CI
-    over the seeds), vertical and lateral, per speed and design.
-
-    Parameters
-    ----------
-    table : dict
-        (controller, design, speed) to its aggregated metrics (each a (mean, ci95) pair).
-    out : Path
-        The folder the figures are written to.
-    designs, speeds, controllers : sequence
-        What the figures show, in order (one colour per controller,
-        :func:`controller_colors`).
-    suffix : str, optional
-        Appended to the file names (the scenario's, e.g. ``_rough``).
-    title : str, optional
-        Put before the figures' title.
-
-    Returns
-    -------
-    dict
-        File name to the path written (``benchmark_rms<suffix>.png``,
-        ``benchmark_iso<suffix>.png``).
-    """
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
-    from matplotlib.figure import Figure
-
-    colors = controller_colors(len(controllers))
-    figs = {}
-    for name, prefix, label in ((f"benchmark_rms{suffix}.png", "rms_acc", "RMS"),
-                                (f"benchmark_iso{suffix}.png", "iso_acc",
-                                 "ISO 2631 weighted RMS")):
-        fig = Figure(figsize=(4 * len(speeds), 6), dpi=100)
-        FigureCanvasAgg(fig)
-        axes = fig.subplots(2, len(speeds), squeeze=False)
-        width = 0.8 / max(1, len(controllers))
-        for row, ax_name in enumerate(("vertical", "lateral")):
-            for col, v in enumerate(speeds):
-                ax = axes[row][col]
-                for k, c in enumerate(controllers):
-                    xs, ms, cs = [], [], []
-                    for i, d in enumerate(designs):
-                        e = table.get((c, d, float(v)))
-                        if e is None:
-                            continue
-                        m, ci = e[f"{prefix}_{ax_name}"]
-                        xs.append(i + (k - (len(controllers) - 1) / 2) * width)
-                        ms.append(m * 1e3)
-                        cs.append(0.0 if math.isnan(ci) else ci * 1e3)
-                    ax.bar(xs, ms, width, yerr=cs, capsize=2, color=colors[k],
-                           label=controller_label(c))
-                ax.set_xticks(range(len(designs)), [f"design {d}" for d in designs])
-                ax.set_title(f"{ax_name}, {v:g} km/h", fontsize=10)
-                ax.set_ylabel(f"{label} (mm/s²)")
-                ax.grid(axis="y", alpha=0.3)
-        axes[0][0].legend(fontsize=8)
-        fig.suptitle(f"{title + ': ' if title else ''}carbody acceleration, {label}: mean "
-                     "and 95 % CI over held-out seeds")
-        fig.tight_layout()
-        path = out / name
-        save_figure(fig, path)
-        figs[name] = path
-    return figs
-
-
 def robust_summary(rows: Sequence[Row]) -> dict[tuple[str, str, float], dict[str, Any]]:
     """Per (controller, design, speed) over the vehicle draws: ``n``, ``ended`` (episodes
     terminated), the mean over the draws that ran to the end and the worst (largest) draw
@@ -401,51 +312,3 @@ def _robust_lines(summary: Mapping[tuple[str, str, float], Mapping[str, Any]]
         lines.append(f"| {c} | {d} | {v:g} | {e['ended']}/{e['n']} | {ended} | "
                      f"{e['stroke_use_max']:.3f} | {e['peak_force_kN_max']:.3f} |")
     return lines
-
-
-def plot_robust(summary: Mapping[tuple[str, str, float], Mapping[str, Any]], out: Path,
-                designs: Sequence[str], controllers: Sequence[str], name: str
-                ) -> dict[str, Path]:
-    """Bars of the mean RMS over the vehicle draws, a marker at the worst draw, and the
-    number of episodes ended written at the foot of the bar (vertical and lateral, per
-    design)."""
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
-    from matplotlib.figure import Figure
-    from matplotlib.patches import Patch
-
-    fig = Figure(figsize=(4 + 2 * len(designs), 6), dpi=100)
-    FigureCanvasAgg(fig)
-    axes = fig.subplots(2, 1, squeeze=False)
-    width = 0.8 / max(1, len(controllers))
-    colors = controller_colors(len(controllers))
-    for row, ax_name in enumerate(("vertical", "lateral")):
-        ax = axes[row][0]
-        for k, c in enumerate(controllers):
-            for i, d in enumerate(designs):
-                e = next((e for (cc, dd, _), e in summary.items() if cc == c and dd == d),
-                         None)
-                if e is None:
-                    continue
-                x = i + (k - (len(controllers) - 1) / 2) * width
-                mean, worst = e[f"rms_{ax_name}_mean"], e[f"rms_{ax_name}_worst"]
-                if mean is not None:
-                    ax.bar(x, mean * 1e3, width, color=colors[k])
-                    ax.plot(x, worst * 1e3, "v", color="black", ms=4)
-                if e["ended"]:  # at the foot of the bar, whatever its height
-                    ax.text(x, 0.02, f"{e['ended']}/{e['n']} ended", rotation=90, fontsize=7,
-                            ha="center", va="bottom", color="black",
-                            bbox={"facecolor": "white", "alpha": 0.7, "lw": 0, "pad": 1},
-                            transform=ax.get_xaxis_transform())
-        ax.set_xticks(range(len(designs)), [f"design {d}" for d in designs])
-        ax.set_ylabel(f"RMS {ax_name} (mm/s²)")
-        ax.grid(axis="y", alpha=0.3)
-    # every controller in the legend, also one whose episodes all ended (no bar)
-    axes[0][0].legend(handles=[Patch(color=colors[k], label=controller_label(c))
-                               for k, c in enumerate(controllers)],
-                      fontsize=7, ncol=3, loc="upper right")
-    fig.suptitle(f"{name}: carbody RMS over vehicle draws: mean (bar), worst draw (▼), "
-                 "episodes ended (n/N ended)", fontsize=10)
-    fig.tight_layout()
-    path = out / f"benchmark_{name}.png"
-    save_figure(fig, path)
-    return {path.name: path}

@@ -197,25 +197,36 @@ def test_jobs_must_be_a_positive_integer(tmp_path: Path) -> None:
                           controllers=["passive"], duration_s=0.5, jobs=bad)
 
 
-def test_every_controller_of_a_figure_has_its_own_colour(tmp_path: Path,
-                                                         monkeypatch: pytest.MonkeyPatch
-                                                         ) -> None:
-    """The benchmark's bar charts with all 13 controllers: 13 distinct bar colours (the
-    RMS and ISO figures took matplotlib's 10-colour cycle, which repeats)."""
+def test_the_charts_tell_every_row_and_class_apart(tmp_path: Path,
+                                                  monkeypatch: pytest.MonkeyPatch) -> None:
+    """The benchmark's bar charts with all the registry's rows and a custom one: a distinct
+    colour per row, the hatch of its class (privileged rows cross-hatched, sensor rows
+    plain), a log scale, and the legend outside every axes (issue 33, item 7)."""
     from matplotlib.colors import to_rgba
 
     from capsule_gym.control.registry import NAMES
-    from capsule_gym.studies import benchmark_report as br
+    from capsule_gym.studies import benchmark_plots as bp
+    from capsule_gym.studies.benchmark_spec import row_class
 
-    assert len(NAMES) == 13
     figs: list = []
-    monkeypatch.setattr(br, "save_figure", lambda fig, path: figs.append(fig))
+    monkeypatch.setattr(bp, "save_figure", lambda fig, path: figs.append(fig))
     entry = {f"{p}_{ax}": (1e-3, 1e-4) for p in ("rms_acc", "iso_acc")
              for ax in ("vertical", "lateral")}
-    table = {(c, "A", 600.0): entry for c in NAMES}
-    br.plot(table, tmp_path, ["A"], [600.0], list(NAMES))
+    names = [*NAMES, "mine"]
+    table = {(c, "A", 600.0): entry for c in names}
+    bp.plot(table, tmp_path, ["A"], [600.0], names, classes={"mine": "sensors"})
     assert len(figs) == 2
+    want_hatch = {"sensors": "", "sensors_preview": "///", "privileged": "xxx"}
     for fig in figs:
+        legend = fig.legends[0]
+        fig.canvas.draw()
+        right_of_axes = max(ax.get_window_extent().x1 for ax in fig.axes)
+        assert legend.get_window_extent().x0 >= right_of_axes
         for ax in fig.axes:
-            colours = {to_rgba(p.get_facecolor()) for p in ax.patches}
-            assert len(colours) == 13, len(colours)
+            assert ax.get_yscale() == "log"
+            bars = list(ax.patches)
+            assert len(bars) == len(names)
+            assert len({to_rgba(b.get_facecolor()) for b in bars}) == len(names)
+            for b, c in zip(bars, names, strict=True):  # drawn in the rows' order
+                cls = "sensors" if c == "mine" else row_class(c)
+                assert (b.get_hatch() or "") == want_hatch[cls], c

@@ -6,6 +6,8 @@ from __future__ import annotations
 import csv
 from pathlib import Path
 
+import pytest
+
 from capsule_gym.control.evaluate import EpisodeMetrics
 from capsule_gym.envs.variation import variation_seeds
 from capsule_gym.studies.benchmark import (
@@ -60,3 +62,27 @@ def test_ended_episodes_are_counted_not_averaged() -> None:
     assert e["stroke_use_max"] == 1.0 and e["peak_force_kN_max"] == 0.3  # ended included
     sky = s[("skyhook", "A", 600.0)]
     assert sky["ended"] == 1 and sky["rms_vertical_mean"] is None
+
+
+def test_robust_chart_ties_the_tail_to_its_bar_and_keeps_the_endings_off_the_bars(
+        tmp_path: Path, monkeypatch) -> None:  # type: ignore[no-untyped-def]
+    """Each tail marker sits on its bar's centre line; the n/N ended labels stand below the
+    axes (in axes coordinates y < 0), so no bar, interval or marker is printed over."""
+    from capsule_gym.studies import benchmark_plots as bp
+    from capsule_gym.studies.benchmark_verdicts import verdict_stats
+
+    rows = [Row(c, "A", 600.0, _m(k, f * (1 + 0.1 * k), f, ended=(c == "lqr" and k == 0)),
+                "robust_paper")
+            for c, f in (("passive", 3e-3), ("lqr", 1e-3), ("skyhook", 2e-3)) for k in range(5)]
+    figs: list = []
+    monkeypatch.setattr(bp, "save_figure", lambda fig, path: figs.append(fig))
+    bp.plot_robust(verdict_stats(rows), tmp_path, ["A"], ["passive", "lqr", "skyhook"],
+                   "robust_paper")
+    for ax in figs[0].axes:
+        centres = sorted(b.get_x() + b.get_width() / 2 for b in ax.patches)
+        markers = sorted(float(line.get_xdata()[0]) for line in ax.lines
+                         if line.get_marker() == "D")
+        assert markers == pytest.approx(centres)
+        labels = [t for t in ax.texts if t.get_text()]
+        assert [t.get_text() for t in labels] == ["1/5"]
+        assert labels[0].get_position()[1] < 0
