@@ -68,6 +68,10 @@ ENVPY = "capsule_gym/envs/env.py"
 CTRL = "capsule_gym/control/controllers.py"
 EVAL = "capsule_gym/control/evaluate.py"
 BENCH = "capsule_gym/studies/benchmark_report.py"
+BSTATS = "capsule_gym/studies/benchmark_stats.py"
+BVERD = "capsule_gym/studies/benchmark_verdicts.py"
+T_BSTATS = "tests/studies/test_benchmark_stats.py"
+T_BENCH = "tests/studies/test_benchmark.py"
 SB3 = "capsule_gym/envs/sb3.py"
 TD3 = "capsule_gym/control/td3.py"
 RESID = "capsule_gym/control/residual.py"
@@ -297,12 +301,20 @@ MUTANTS: tuple[Mutant, ...] = (
            "argmax(axis=1)\n        gains = self.gains[k]",
            "LQR picks the gain of the farthest speed", (T_CTRLX,)),
     # ---------------------------------------------------------------- studies
-    Mutant("targets-either-axis", BENCH, "ok = pv < factor * qv and pl < factor * ql",
-           "ok = pv < factor * qv or pl < factor * ql",
-           "a target met when only one axis is better", (T_MET,)),
-    Mutant("targets-lqr-factor", BENCH, 'pair(paper, "policy", "lqr", d, v, 1.25)',
-           'pair(paper, "policy", "lqr", d, v, 1.5)',
-           "within 1.25x of the LQR checked at 1.5x", (T_MET,)),
+    Mutant("targets-point-estimate", BSTATS,
+           'return all(r["ci"] is not None and r["ci"][1] < 1.0 for r in ratios)',
+           'return all(r["ratio"] is not None and r["ratio"] < 1.0 for r in ratios)',
+           "a target met by the ratio's point estimate, not its interval", (T_BSTATS, T_BENCH)),
+    Mutant("targets-ignore-endings", BSTATS, "    if not a_ended <= b_ended:\n        return False",
+           "    if False:\n        return False",
+           "a row that ended a draw its rival ran through still beats it", (T_BSTATS, T_BENCH)),
+    Mutant("targets-rivals-cross-class", BVERD,
+           'o not in (c, "passive") and rank(e["class"]) <= k)',
+           'o not in (c, "passive") and rank(e["class"]) <= k + 1)',
+           "a target compares a row with rivals of more information", (T_BENCH,)),
+    Mutant("tail-count-floor", BSTATS, "max(1, math.ceil(TAIL_SHARE * n - 1e-9))",
+           "max(1, math.floor(TAIL_SHARE * n - 1e-9))", "the tail averages too few draws",
+           (T_BSTATS,)),
     Mutant("evaluate-iso-vertical-wd", EVAL, 'comfort.weighted_rms(a[:, 0], fs, "Wk")',
            'comfort.weighted_rms(a[:, 0], fs, "Wd")', "ISO vertical metric weighted with Wd",
            (T_MET,)),
