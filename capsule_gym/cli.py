@@ -202,7 +202,7 @@ def _env_config(path: str | None) -> dict[str, Any] | None:
 
 
 def _named_paths(entries: Sequence[str] | None) -> dict[str, str]:
-    """``--policy NAME=PATH`` entries as name -> path (one-line errors)."""
+    """``--policy NAME=PATH[,PATH...]`` entries as name -> paths (one-line errors)."""
     out: dict[str, str] = {}
     for text in entries or ():
         name, sep, path = text.partition("=")
@@ -578,9 +578,11 @@ def build_parser() -> argparse.ArgumentParser:
                     help="every controller on every scenario (" + ", ".join(BENCHMARK_SCENARIOS)
                          + "), the default run's and the robust one's together")
     sp.add_argument("--policy", dest="policies", action="append", default=None,
-                    metavar="NAME=PATH",
+                    metavar="NAME=PATH[,PATH...]",
                     help="a further row NAME: a policy folder (meta.json), an SB3 .zip (with "
-                         "--allow-pickle) or a folder of <design>/ policies; repeatable")
+                         "--allow-pickle) or a folder of <design>/ policies; further PATHs: "
+                         "the row's other training runs (mean and spread over the runs); "
+                         "repeatable")
     sp.add_argument("--scenarios", default=None,
                     help="comma-separated (default: " + ",".join(BENCHMARK_DEFAULT_SCENARIOS)
                          + "): paper (the calibrated guideway, at --speeds-kmh), "

@@ -6,7 +6,9 @@ metrics :mod:`.signals`, the claims :mod:`.claims`), the reasons for the misses
 (:mod:`.diagnosis`), the reproduction report (:mod:`.reproduce`, its figures
 :mod:`.figures`, explanations :mod:`.explained` and tables :mod:`.markdown`), the
 passive-versus-active benchmark (:mod:`.benchmark`, what it runs
-:mod:`.benchmark_spec` and its report :mod:`.benchmark_report`), one policy scored with the
+:mod:`.benchmark_spec`, its report :mod:`.benchmark_report`, its statistics
+:mod:`.benchmark_stats`, verdicts :mod:`.benchmark_verdicts` and charts
+:mod:`.benchmark_plots`), one policy scored with the
 benchmark's metrics (:mod:`.policy_eval`), sweeps and hyperparameter search
 (:mod:`.sweep`), and the nominal designs on vehicles that differ: closed-loop stability
 and the robustness table (:mod:`.robustness`).

@@ -1,5 +1,6 @@
 """Write the generated reference pages: ``docs/cli.md``, ``docs/observation.md`` and the
-README's generated blocks (its observation-mode and command tables).
+README's generated blocks (its observation-mode and command tables, and the "which
+controller to start from" guide, from the benchmark's committed results).
 
 ``docs/cli.md`` is the command line's own help (``capsule-gym <command> --help`` of the
 argument parser, :func:`capsule_gym.cli.build_parser`) at a fixed width; ``docs/observation.md``
@@ -109,9 +110,96 @@ def _observation_block() -> str:
     return "\n".join(rows)
 
 
+#: the benchmark results the README's guide is generated from
+GUIDE_SOURCES = {"nominal": "results/benchmark/benchmark.json",
+                 "varied": "results/benchmark_robust/benchmark.json"}
+
+
+def _mean(xs: list[float]) -> float:
+    return sum(xs) / len(xs)
+
+
+def _which_block() -> str:
+    """The README's "which controller to start from" guide: per benchmark row its
+    information class, whether it is learned, its mean RMS on the nominal vehicle (`paper`,
+    600 km/h) and on the varied vehicles (`robust_paper`), averaged over the designs, and
+    the episodes it ended, from the verdicts of the committed benchmark results; then per
+    class the row to start from (fewest ended episodes on the varied vehicles, then the
+    lowest vertical plus lateral RMS there)."""
+    import json
+
+    from capsule_gym.control.registry import NAMES
+
+    data = {k: json.loads((ROOT / p).read_text()).get("verdicts", {})
+            for k, p in GUIDE_SOURCES.items()}
+    rows: dict[str, dict[str, list]] = {}
+    for kind, scenarios in data.items():
+        for sc, entries in scenarios.items():
+            for e in entries:
+                r = rows.setdefault(e["controller"], {"class": [e["information_class"]],
+                                                      "learned": [e["learned"]]})
+                r.setdefault(f"ended_{kind}", []).append((e["ended"], e["n"]))
+                if (sc, e["speed_kmh"]) in (("paper", 600.0), ("robust_paper", 600.0)):
+                    for ax in ("vertical", "lateral"):
+                        m = e[f"rms_{ax}_mm_s2"]["mean"]
+                        r.setdefault(f"{kind}_{ax}", []).append(m if m is not None
+                                                                else float("nan"))
+    if not rows:
+        return "(run `capsule-gym benchmark` and `--scenarios robust` to fill this guide)"
+    order = {n: i for i, n in enumerate(NAMES)}
+    names = sorted(rows, key=lambda n: (order.get(n, len(order)), n))
+
+    def rms(r: dict[str, list], kind: str) -> str:
+        if f"{kind}_vertical" not in r:
+            return "-"
+        return f"{_mean(r[f'{kind}_vertical']):.2f} / {_mean(r[f'{kind}_lateral']):.2f}"
+
+    def ended(r: dict[str, list], kind: str) -> str:
+        e = r.get(f"ended_{kind}")
+        return "-" if not e else f"{sum(a for a, _ in e)}/{sum(b for _, b in e)}"
+
+    lines = ["| controller | information class | learned | nominal vehicle: RMS vert / lat "
+             "(mm/s², `paper` 600 km/h) | varied vehicles: RMS vert / lat (`robust_paper`) | "
+             "episodes ended: nominal | varied |", "|---|---|---|---|---|---|---|"]
+    for n in names:
+        r = rows[n]
+        lines.append(f"| `{n}` | {r['class'][0]} | {'yes' if r['learned'][0] else 'no'} | "
+                     f"{rms(r, 'nominal')} | {rms(r, 'varied')} | {ended(r, 'nominal')} | "
+                     f"{ended(r, 'varied')} |")
+    def pick(cls: str, kind: str) -> str | None:
+        cands = [n for n in names if rows[n]["class"][0] == cls and n != "passive"
+                 and f"{kind}_vertical" in rows[n]]
+        if not cands:
+            return None
+
+        def key(n: str) -> tuple[int, float]:
+            r = rows[n]
+            return (sum(a for a, _ in r[f"ended_{kind}"]),
+                    _mean(r[f"{kind}_vertical"]) + _mean(r[f"{kind}_lateral"]))
+
+        return min(cands, key=key)
+
+    picks = []
+    for cls in ("sensors", "sensors_preview", "privileged"):
+        nom, var = pick(cls, "nominal"), pick(cls, "varied")
+        if nom or var:
+            picks.append(f"`{cls}`: **`{var or '-'}`** on varied vehicles, `{nom or '-'}` if "
+                         "the vehicle is the nominal one")
+    lines += ["", "Means over designs A, B and C of each design's mean over the episodes run "
+              "to the end; episodes ended summed over every cell (nominal: `paper` and "
+              "`rough`; varied: `robust_paper` and `robust_rough`). Start from, per "
+              "information class (fewest episodes ended, then the lowest vertical + lateral "
+              "RMS): " + "; ".join(picks) + ". A `privileged` row reads what no vehicle "
+              "measures: a reference, not a controller to fit. Intervals, paired ratios and "
+              "the targets: [results/benchmark/benchmark.md](results/benchmark/benchmark.md), "
+              "[results/benchmark_robust/benchmark.md](results/benchmark_robust/benchmark.md)."]
+    return "\n".join(lines)
+
+
 #: the README's generated blocks: name -> maker; each stands between
 #: ``<!-- begin generated: NAME (tools/regenerate/gen_docs.py) -->`` and ``<!-- end generated -->``
-README_BLOCKS = {"observation modes": _observation_block, "commands": _commands_block}
+README_BLOCKS = {"which controller": _which_block, "observation modes": _observation_block,
+                 "commands": _commands_block}
 
 
 def readme_page() -> str:
