@@ -86,3 +86,29 @@ def test_robust_chart_ties_the_tail_to_its_bar_and_keeps_the_endings_off_the_bar
         labels = [t for t in ax.texts if t.get_text()]
         assert [t.get_text() for t in labels] == ["1/5"]
         assert labels[0].get_position()[1] < 0
+
+
+def test_the_gap_closed_is_reported_when_the_known_vehicle_row_ran(monkeypatch) -> None:  # type: ignore[no-untyped-def]
+    """With a (privileged, classical) known_lqg row, each row's share of the gap from
+    robust_lqg to it: robust_lqg 2, known_lqg 1, a row at 1.5 closes half (by hand); without
+    the row the column is absent."""
+    import dataclasses
+
+    from capsule_gym.control import registry
+    from capsule_gym.studies import benchmark_spec
+    from capsule_gym.studies.benchmark_verdicts import verdict_lines, verdict_stats
+
+    known = dataclasses.replace(registry.BY_NAME["lqg"], name="known_lqg", privileged=True)
+    monkeypatch.setitem(benchmark_spec._REG, "known_lqg", known)
+    rows = [Row(c, "A", 600.0, _m(k, f * (1 + 0.05 * k), f * (1 + 0.05 * k)), "robust_paper")
+            for c, f in (("robust_lqg", 2e-3), ("known_lqg", 1e-3), ("lqg", 1.5e-3))
+            for k in range(6)]
+    lines = verdict_lines(verdict_stats(rows), tail=True)
+    assert "gap robust_lqg -> known_lqg closed" in lines[0]
+    lqg = next(line for line in lines if line.startswith("| lqg |"))
+    assert lqg.rstrip(" |").split("| ")[-1].startswith("0.50 [0.50, 0.50]; 0.50")
+    known_row = next(line for line in lines if line.startswith("| known_lqg |"))
+    assert "| privileged | no |" in known_row
+    without = verdict_lines(verdict_stats([r for r in rows if r.controller != "known_lqg"]),
+                            tail=True)
+    assert "gap" not in without[0]
