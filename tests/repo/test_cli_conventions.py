@@ -185,7 +185,8 @@ def test_csv_columns_carry_units_and_values_in_them(tmp_path: Path) -> None:
     assert float(row["iso_wk_vertical_mm_s2"]) == pytest.approx(1.0)
     assert float(row["peak_force_kN"]) == pytest.approx(0.2)
     for col in row:  # every measured column names its unit (or is a count / label / ratio)
-        assert col in ("scenario", "controller", "design", "seed", "terminated",
+        assert col in ("scenario", "controller", "information_class", "learned",
+                       "policy_run", "design", "seed", "terminated",
                        "termination_reason", "episode_reward", "steps") or any(
             col.endswith(u) for u in ("_mm_s2", "_kmh", "_kN", "_of_limit")) \
             or col.startswith("sperling_wz"), col

@@ -7,9 +7,9 @@ forces the controllers use against the forces that end episodes.
 Two measurements on design A at 600 km/h (seed 11, coil ripple off, 10 s, the env's
 defaults otherwise), written to ``--out`` (JSON) and printed as a table:
 
-* **what the controllers use** (the validation seeds 900000-900001, configs/seeds.yaml, 30 s, both benchmark
-  guideways): the peak applied force and the 99th percentile and peak of its slew rate
-  (kN/s, the change of ``info["actuator_force_N"]`` per control interval);
+* **what the controllers use** (the validation seeds 900000-900001, configs/seeds.yaml,
+  30 s, both benchmark guideways): the peak applied force and the 99th percentile and peak
+  of its slew rate (kN/s, the change of ``info["actuator_force_N"]`` per control interval);
 * **what ends an episode**: the adversaries of ``tests/envs/test_task.py`` (constant
   full-scale biases, 4 s ramps and stroke pumping on every actuator pattern) run through a
   rate limit (the action a force target that the command follows at at most R kN/s:
