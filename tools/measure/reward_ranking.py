@@ -5,15 +5,15 @@
 
 Runs passive, skyhook, LQR, preview LQR and the shipped policies (``policies/``, each on its
 recorded settings, as the benchmark runs them) on the first validation guideway seeds
-(configs/seeds.yaml) at 600 km/h, 30 s, and records per control interval the
-floor-averaged mean square carbody acceleration (vertical, lateral) and the force, stroke
-and magnet-gap terms (before their weights, as ``capsule_gym.envs.engine`` computes them).
-From these it computes the mean reward per step under each reward variant (``VARIANTS``:
-CapsuleEDS-v0's log reward, preset ``v0``, and the default since CapsuleEDS-v1, preset
-``ranking``; ``--config`` on top), beside the episode RMS at the carbody centre (the benchmark's metric), and the
-Kendall tau between each form's ranking and the RMS ranking
-(on the sum of the vertical and lateral mean squares), and the pairs in which a controller
-lower on both axes gets the lower reward. Writes the JSON file ``--out``.
+(configs/seeds.yaml) at 600 km/h, 30 s, and records per control interval the floor-averaged
+mean square carbody acceleration (vertical, lateral) and the force, stroke and magnet-gap
+terms (before their weights, as ``capsule_gym.envs.engine`` computes them). From these it
+computes the mean reward per step under each reward variant (``VARIANTS``: CapsuleEDS-v0's
+log reward, preset ``v0``, and the default since CapsuleEDS-v1, preset ``ranking``;
+``--config`` on top), beside the episode RMS at the carbody centre (the benchmark's metric),
+and the Kendall tau between each form's ranking and the RMS ranking (on the sum of the
+vertical and lateral mean squares), and the pairs in which a controller lower on both axes
+gets the lower reward. Writes the JSON file ``--out``.
 """
 
 from __future__ import annotations
