@@ -71,8 +71,8 @@ def _new(width: float, height: float, rows: int, cols: int) -> tuple[Any, Any]:
     FigureCanvasAgg(fig)
     axes = fig.subplots(rows, cols, squeeze=False)
     right = 1 - 2.3 / width  # room for the legend, outside the axes
-    fig.subplots_adjust(left=0.95 / width, right=right, top=1 - 0.6 / height,
-                        bottom=0.9 / height, hspace=0.45, wspace=0.3)
+    fig.subplots_adjust(left=0.95 / width, right=right, top=1 - 0.8 / height,
+                        bottom=0.6 / height, hspace=0.45, wspace=0.3)
     fig.legend_x = right + 0.1 / width  # type: ignore[attr-defined]
     return fig, axes
 
@@ -113,7 +113,7 @@ def plot(table: Mapping[tuple[str, str, float], Mapping[str, Any]], out: Path,
     for name, prefix, label in ((f"benchmark_rms{suffix}.png", "rms_acc", "RMS"),
                                 (f"benchmark_iso{suffix}.png", "iso_acc",
                                  "ISO 2631 weighted RMS")):
-        width = 3.2 * len(speeds) + 2.6
+        width = max(7.5, 3.2 * len(speeds) + 2.6)
         fig, axes = _new(width, 6.4, 2, len(speeds))
         bw = 0.8 / max(1, len(controllers))
         for row, ax_name in enumerate(("vertical", "lateral")):
@@ -146,7 +146,7 @@ def plot(table: Mapping[tuple[str, str, float], Mapping[str, Any]], out: Path,
         _legend(fig, controllers, col, cls)
         what = ("mean over the episodes run to the end, 95 % bootstrap interval"
                 if prefix == "rms_acc" and verdicts is not None else "mean, 95 % CI")
-        fig.suptitle(f"{title + ': ' if title else ''}carbody {label} ({what}); log scale",
+        fig.suptitle(f"{title + ': ' if title else ''}carbody {label}, log scale\n({what})",
                      fontsize=10)
         path = out / name
         save_figure(fig, path)
