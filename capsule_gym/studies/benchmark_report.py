@@ -125,11 +125,15 @@ SEED_NOTES: dict[str, str] = {
 
 def report(tables: Mapping[str, Table] | Table, rows: Sequence[Row], seeds: Sequence[int],
            duration_s: float, coil_ripple: bool, wall: float, processes: int = 1,
-           seeds_role: str = "test", verdicts: Mapping[str, VStats] | None = None) -> str:
+           failed: Sequence[str] = (), seeds_role: str = "test",
+           verdicts: Mapping[str, VStats] | None = None) -> str:
     """The benchmark's markdown: per scenario the verdict table (classes, bootstrap
     intervals, paired ratios, tail, gap closed) and the table of every metric (``tables``:
     scenario -> table, or one table, taken as `paper`'s), then the targets.
-    ``seeds_role``: the role of ``seeds`` (:data:`SEED_NOTES`); ``verdicts``: the rows'
+    ``failed``: one line per cell that failed (listed at the top; its rows are missing).
+    Metrics left NaN are named with the reason
+    (:attr:`~capsule_gym.control.evaluate.EpisodeMetrics.not_computed`). ``seeds_role``:
+    the role of ``seeds`` (:data:`SEED_NOTES`); ``verdicts``: the rows'
     :func:`.benchmark_verdicts.verdict_stats` per scenario, if already computed."""
     if tables and isinstance(next(iter(tables)), tuple):
         tables = {"paper": cast(Table, tables)}
@@ -171,6 +175,10 @@ def report(tables: Mapping[str, Table] | Table, rows: Sequence[Row], seeds: Sequ
         f"- {len(rows)} episodes in {wall:.0f} s wall time, in {processes} "
         f"process{'es' if processes > 1 else ''}",
     ]
+    why = [r.m.not_computed for r in rows if r.m.not_computed]
+    lines += [f"- not computed (nan) in {why.count(w)} of {len(rows)} episodes: {w}"
+              for w in sorted(set(why))]
+    lines += [f"- **failed cell** (no rows): {f}" for f in failed]
     for sc in dict.fromkeys([*by_scenario, *vs_all]):
         scen = scenario(sc)
         vs = vs_all.get(sc, {})

@@ -44,11 +44,16 @@ CONTROLLERS: tuple[str, ...] = NAMES
 #: (``configs/controllers.yaml``): their question is the varied vehicles', which the
 #: ``robust`` scenario asks
 VARIATION_TUNED: tuple[str, ...] = ("robust_lqr", "robust_lqg", "robust_preview_lqg")
+#: the privileged references (the registry's ``privileged``: told each vehicle's draw,
+#: the known-vehicle LQG): their question is the varied vehicles' too, and on the nominal
+#: vehicle they are the nominal design (``known_lqg`` is ``lqg``)
+PRIVILEGED: tuple[str, ...] = tuple(c.name for c in REGISTRY if c.privileged)
 #: what a run of the nominal-vehicle scenarios runs by default: every controller but
-#: :data:`VARIATION_TUNED`, so that the full-state (oracle) rows stand beside the
-#: sensor-based ones that a vehicle could run (:func:`default_controllers`; the CLI's
+#: :data:`VARIATION_TUNED` and :data:`PRIVILEGED`, so that the full-state rows stand beside
+#: the sensor-based ones that a vehicle could run (:func:`default_controllers`; the CLI's
 #: ``--full`` runs everything)
-DEFAULT_CONTROLLERS: tuple[str, ...] = tuple(c for c in CONTROLLERS if c not in VARIATION_TUNED)
+DEFAULT_CONTROLLERS: tuple[str, ...] = tuple(c for c in CONTROLLERS
+                                             if c not in VARIATION_TUNED + PRIVILEGED)
 #: the information classes of the benchmark's rows, from the least information to the most:
 #: ``sensors`` (what a vehicle measures), ``sensors_preview`` (and the guideway ahead, which
 #: a vehicle could survey), ``privileged`` (reads what no vehicle measures: the simulator's

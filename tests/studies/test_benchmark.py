@@ -163,7 +163,8 @@ def test_bad_benchmark_input(tmp_path: Path) -> None:
 def test_the_default_rows_leave_the_variation_tuned_controllers_to_the_robust_scenario(
         ) -> None:
     """A run of the nominal-vehicle scenarios leaves out exactly the controllers whose
-    gains are the variation-tuned ones (the ``robust_*`` fields of the tuned gains); a run
+    gains are the variation-tuned ones (the ``robust_*`` fields of the tuned gains) and the
+    privileged ones (told the vehicle's draw); a run
     with a varied-vehicle scenario runs every controller, so that the robust targets have
     their rivals."""
     from capsule_gym.control.registry import CONTROLLERS as REGISTRY
@@ -171,9 +172,13 @@ def test_the_default_rows_leave_the_variation_tuned_controllers_to_the_robust_sc
 
     nominal = default_controllers(["paper", "rough"])
     tuned = {c.name for c in REGISTRY if any(g.startswith("robust_") for g in c.gains)}
-    assert set(CONTROLLERS) - set(nominal) == tuned == {"robust_lqr", "robust_lqg",
-                                                         "robust_preview_lqg"}
-    assert list(nominal) == [c for c in CONTROLLERS if c not in tuned]  # the table's order
+    assert tuned == {"robust_lqr", "robust_lqg", "robust_preview_lqg"}
+    # and the privileged references, which on the nominal vehicle are its designs
+    privileged = {c.name for c in REGISTRY if c.privileged}
+    assert privileged == {"known_lqg", "known_preview_lqg"}
+    assert set(CONTROLLERS) - set(nominal) == tuned | privileged
+    assert list(nominal) == [c for c in CONTROLLERS
+                             if c not in tuned | privileged]  # the table's order
     for scenarios in (["robust"], ["paper", "robust"], ["robust_rough"]):
         assert default_controllers(scenarios) == CONTROLLERS
 
@@ -230,3 +235,64 @@ def test_the_charts_tell_every_row_and_class_apart(tmp_path: Path,
             for b, c in zip(bars, names, strict=True):  # drawn in the rows' order
                 cls = "sensors" if c == "mine" else row_class(c)
                 assert (b.get_hatch() or "") == want_hatch[cls], c
+
+
+def test_a_failed_cell_keeps_the_finished_ones(tmp_path: Path,
+                                               monkeypatch: pytest.MonkeyPatch,
+                                               capsys: pytest.CaptureFixture[str]) -> None:
+    """A cell that raises mid-run (here every 300 km/h cell's episodes) used to lose every
+    finished cell: now the files hold the finished cells' rows, the failed cell is named in
+    one line (benchmark.md, benchmark.json, the command's stderr) and the command exits 1.
+    The 600 km/h rows are those of a benchmark run at 600 km/h alone."""
+    import json
+
+    from capsule_gym.cli import main
+    from capsule_gym.studies import benchmark
+
+    real = benchmark.run_episodes
+
+    def diverges_at_300(act, seeds, kw, **more):  # type: ignore[no-untyped-def]
+        if kw["speed_kmh"] == 300.0:
+            raise FloatingPointError("the integrator diverged\nsecond line")
+        return real(act, seeds, kw, **more)
+
+    monkeypatch.setattr(benchmark, "run_episodes", diverges_at_300)
+    common = ["--designs", "A", "--episodes", "2", "--controllers", "passive",
+              "--scenarios", "paper", "--duration-s", "0.5", "--jobs", "1"]
+    assert main(["benchmark", *common, "--speeds-kmh", "300,600",
+                 "--out", str(tmp_path / "both")]) == 1
+    err = [ln for ln in capsys.readouterr().err.splitlines() if "error" in ln]
+    assert err == ["capsule-gym benchmark: error: cell paper passive A 300 km/h: "
+                   "FloatingPointError: the integrator diverged"]
+    assert main(["benchmark", *common, "--speeds-kmh", "600",
+                 "--out", str(tmp_path / "600")]) == 0
+    got, want = ((tmp_path / f / "benchmark.csv").read_text().splitlines()
+                 for f in ("both", "600"))
+    assert got == want and len(got) == 3  # header and the 2 episodes at 600 km/h
+    md = (tmp_path / "both" / "benchmark.md").read_text()
+    assert "**failed cell** (no rows): paper passive A 300 km/h: FloatingPointError" in md
+    assert json.loads((tmp_path / "both" / "benchmark.json").read_text())["failed_cells"] \
+        == [err[0].split("cell ", 1)[1]]
+
+
+def test_one_step_episodes_leave_benchmark_json_strict(tmp_path: Path) -> None:
+    """Episodes ended at their first step (a 1 um magnet-gap limit) crashed the benchmark;
+    now it writes its files, Sperling's Wz null in benchmark.json (strict JSON: no NaN) and
+    the reason in benchmark.md."""
+    import json
+    import math
+
+    run_benchmark(tmp_path, designs=["A"], speeds=[600.0], n_seeds=2,
+                  controllers=["passive"], duration_s=0.5, scenarios=["paper"],
+                  config={"env": {"limits": {"magnet_vertical_m": 1e-6}}})
+
+    def strict(text: str) -> float:
+        raise ValueError(f"{text} in benchmark.json")
+
+    data = json.loads((tmp_path / "benchmark.json").read_text(), parse_constant=strict)
+    rows = list(csv.DictReader((tmp_path / "benchmark.csv").open()))
+    assert [r["steps"] for r in rows] == ["1", "1"]
+    assert all(math.isnan(float(r["sperling_wz_vertical"])) for r in rows)
+    assert float(rows[0]["rms_vertical_mm_s2"]) > 0
+    assert "null" in json.dumps(data)
+    assert "Sperling's Wz needs at least 2 samples" in (tmp_path / "benchmark.md").read_text()

@@ -34,7 +34,8 @@ def test_every_registry_row_has_the_class_of_what_it_reads() -> None:
             "policy_preview": "privileged", "lqg": "sensors",
             "preview_lqg": "sensors_preview", "robust_lqr": "privileged",
             "robust_lqg": "sensors", "robust_preview_lqg": "sensors_preview",
-            "sensor_policy": "sensors", "sensor_policy_preview": "sensors_preview"}
+            "sensor_policy": "sensors", "sensor_policy_preview": "sensors_preview",
+            "known_lqg": "privileged", "known_preview_lqg": "privileged"}
     for spec in CONTROLLERS:
         if spec.name in want:
             assert row_class(spec.name) == want[spec.name], spec.name
