@@ -122,11 +122,28 @@ def cmd_forces(args: argparse.Namespace) -> int:
     return 0
 
 
+def _model_overrides(path: str | None) -> dict[str, Any] | None:
+    """The ``--config`` file of a command that builds the passive model (``equilibrium``,
+    ``modes``, ``simulate``): its sections design, vehicle and simulation; an ``env``
+    section (the same file as for ``train`` or ``benchmark``) is checked and left out, as it
+    does not change the passive model (one-line errors)."""
+    if path is None:
+        return None
+    from .config import check_sections, load_yaml
+    from .envs.settings import load_env_params
+
+    data = check_sections(load_yaml(path), ("design", "vehicle", "simulation", "env"))
+    env = data.pop("env", None)
+    if env:
+        load_env_params(env)  # its fields checked like an env's
+    return data
+
+
 def cmd_equilibrium(args: argparse.Namespace) -> int:
     from .physics.model import equilibrium
     from .physics.params import load_model_config
 
-    cfg = load_model_config(args.design, args.config)
+    cfg = load_model_config(args.design, _model_overrides(args.config))
     eq = equilibrium(cfg, args.speed_kmh)
     out = {
         "design": args.design, "speed_kmh": eq.speed_kmh, "force_law": cfg.simulation.force_law,
@@ -154,7 +171,7 @@ def cmd_modes(args: argparse.Namespace) -> int:
     from .physics.linear import modes
     from .physics.params import load_model_config
 
-    cfg = load_model_config(args.design, args.config)
+    cfg = load_model_config(args.design, _model_overrides(args.config))
     ms = modes(cfg, args.speed_kmh)
     if args.json:
         _print_json([m.as_dict() for m in ms])
@@ -172,7 +189,7 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     if args.out:
         check_out(args.out)
     res = simulate(args.design, args.speed_kmh, args.duration_s, args.seed, args.irregularity,
-                   args.config, coil_ripple=args.coil_ripple)
+                   _model_overrides(args.config), coil_ripple=args.coil_ripple)
     if args.out:
         write_result(res, Path(args.out))
     if args.json:
@@ -286,20 +303,29 @@ def cmd_benchmark(args: argparse.Namespace) -> int:
     return 1 if failed else 0
 
 
+def _policy_path(text: str, where: str = "policy") -> Path:
+    """``--policy``'s value as a path, a shipped policy's name resolved (one-line error),
+    before the commands import torch or build an env."""
+    from .control.policy_format import resolve_policy
+
+    return resolve_policy(text, where)
+
+
 def cmd_evaluate(args: argparse.Namespace) -> int:
+    _policy_path(args.policy)  # a missing policy fails here, before torch and the envs
+    if args.variation is not None:
+        from .envs.variation import resolve_variation
+
+        resolve_variation(args.variation)
     from .studies.policy_eval import evaluate, format_summary
 
     if args.video is not None:
         check_out(args.video, "--video")
-    scenario: dict[str, Any] = {"speed_kmh": args.speed_kmh, "irregularity": args.irregularity,
-                                "coil_ripple": True}
-    if args.duration_s is not None:
-        scenario["duration_s"] = args.duration_s
-    config = _env_config(args.config)
-    if config is not None:
-        scenario["config"] = config
     result = evaluate(args.policy, episodes=args.episodes, seed=args.seed, design=args.design,
-                      allow_pickle=args.allow_pickle, video=args.video, **scenario)
+                      allow_pickle=args.allow_pickle, video=args.video,
+                      speed_kmh=args.speed_kmh, irregularity=args.irregularity,
+                      variation=args.variation or "none", duration_s=args.duration_s,
+                      config=_env_config(args.config))
     if args.json:
         _print_json(result)
     else:
@@ -343,22 +369,36 @@ def cmd_hpo(args: argparse.Namespace) -> int:
 
 
 def cmd_train(args: argparse.Namespace) -> int:
-    from .control.training import train
     from .physics.params import check_design
 
     check_design(args.design)
-    out = args.out or f"runs/{args.algo}_{args.design}_seed{args.seed}"
+    # checked before the run folder exists and before torch and the envs load
+    init_policy = (None if args.init_policy is None
+                   else _policy_path(args.init_policy, "init-policy"))
+    if args.variation:
+        from .envs.variation import resolve_variation
+
+        resolve_variation(args.variation)
+    out = Path(args.out or f"runs/{args.algo}_{args.design}_seed{args.seed}")
     config = _env_config(args.config)
+    new = not out.exists()
     check_out(out)
     env_overrides = {**({} if config is None else {"config": config}),
                      **({"variation": args.variation} if args.variation else {})}
-    run = train(args.algo, args.design, out, seed=args.seed, timesteps=args.timesteps,
-                env_overrides=env_overrides or None,
-                conf_file=args.conf_file, progress_bar=not args.no_progress,
-                eval_freq=args.eval_freq, checkpoint_freq=args.eval_freq,
-                n_eval_episodes=args.eval_episodes,
-                command=["capsule-gym", *sys.argv[1:]], select=not args.no_select,
-                init_policy=args.init_policy, restart=args.restart)
+    from .control.training import train
+
+    try:
+        run = train(args.algo, args.design, out, seed=args.seed, timesteps=args.timesteps,
+                    env_overrides=env_overrides or None,
+                    conf_file=args.conf_file, progress_bar=not args.no_progress,
+                    eval_freq=args.eval_freq, checkpoint_freq=args.eval_freq,
+                    n_eval_episodes=args.eval_episodes,
+                    command=["capsule-gym", *sys.argv[1:]], select=not args.no_select,
+                    init_policy=init_policy, restart=args.restart)
+    except ConfigError:
+        if new and out.is_dir() and not any(out.iterdir()):
+            out.rmdir()  # refused before any work: no empty run folder left behind
+        raise
     print(f"wrote {run / 'policy.safetensors'}" + ("" if args.no_select else
                                           f" and the selected policy {run / 'best'}"))
     return 0
@@ -443,12 +483,14 @@ class _Deprecated(argparse.Action):
 BENCHMARK_CONTROLLERS: tuple[str, ...] = (
     "passive", "skyhook", "lqr", "preview_lqr", "policy", "policy_preview", "lqg",
     "preview_lqg", "robust_lqr", "robust_lqg", "robust_preview_lqg", "known_lqg",
-    "known_preview_lqg", "sensor_policy", "sensor_policy_preview")
+    "known_preview_lqg", "sensor_policy", "sensor_policy_preview", "mpc", "robust_mpc",
+    "preview_mpc", "robust_preview_mpc")
 BENCHMARK_VARIATION_TUNED: tuple[str, ...] = ("robust_lqr", "robust_lqg", "robust_preview_lqg")
 BENCHMARK_PRIVILEGED: tuple[str, ...] = ("known_lqg", "known_preview_lqg")
+BENCHMARK_OPT_IN: tuple[str, ...] = ("mpc", "robust_mpc", "preview_mpc", "robust_preview_mpc")
 BENCHMARK_DEFAULT_CONTROLLERS: tuple[str, ...] = tuple(
     c for c in BENCHMARK_CONTROLLERS
-    if c not in BENCHMARK_VARIATION_TUNED + BENCHMARK_PRIVILEGED)
+    if c not in BENCHMARK_VARIATION_TUNED + BENCHMARK_PRIVILEGED + BENCHMARK_OPT_IN)
 BENCHMARK_SCENARIOS: tuple[str, ...] = ("paper", "rough", "robust")
 BENCHMARK_DEFAULT_SCENARIOS: tuple[str, ...] = ("paper", "rough")
 #: levitation-coil designs (``capsule_gym.physics.params.DESIGNS``; a test keeps them equal)
@@ -584,16 +626,17 @@ def build_parser() -> argparse.ArgumentParser:
                          + " (default: all but " + ", ".join(BENCHMARK_VARIATION_TUNED)
                          + ", which are tuned on varied vehicles, and "
                          + ", ".join(BENCHMARK_PRIVILEGED) + ", which are told each "
-                           "vehicle's draw, unless --scenarios has robust)")
+                           "vehicle's draw, unless --scenarios has robust; never "
+                         + ", ".join(BENCHMARK_OPT_IN) + ", slow: name them)")
     sp.add_argument("--full", action="store_true",
                     help="every controller on every scenario (" + ", ".join(BENCHMARK_SCENARIOS)
                          + "), the default run's and the robust one's together")
     sp.add_argument("--policy", dest="policies", action="append", default=None,
                     metavar="NAME=PATH[,PATH...]",
-                    help="a further row NAME: a policy folder (meta.json), an SB3 .zip (with "
-                         "--allow-pickle) or a folder of <design>/ policies; further PATHs: "
-                         "the row's other training runs (mean and spread over the runs); "
-                         "repeatable")
+                    help="a further row NAME: a policy folder (meta.json), a shipped policy's "
+                         "name (e.g. mine=A_sensors), an SB3 .zip (with --allow-pickle) or a "
+                         "folder of <design>/ policies; further PATHs: the row's other "
+                         "training runs (mean and spread over the runs); repeatable")
     sp.add_argument("--scenarios", default=None,
                     help="comma-separated (default: " + ",".join(BENCHMARK_DEFAULT_SCENARIOS)
                          + "): paper (the calibrated guideway, at --speeds-kmh), "
@@ -614,18 +657,31 @@ def build_parser() -> argparse.ArgumentParser:
     sp.set_defaults(func=cmd_benchmark)
 
     sp = command("evaluate", "run one policy; print the benchmark's metrics; record a video",
-                 "Run a policy (a shipped policy folder, a training run folder or its best/, "
-                 "or with\n--allow-pickle an SB3 .zip) with the settings it was trained with, "
-                 "one episode per\nseed, and print the benchmark's metrics (mean and 95 % "
-                 "confidence half-width).")
-    sp.add_argument("--policy", required=True, metavar="PATH",
-                    help="policy folder (e.g. policies/A, runs/sac_A_seed0/best) or SB3 .zip")
+                 "Run a policy (a shipped policy's name, a training run folder or its best/, "
+                 "or with\n--allow-pickle an SB3 .zip) with the observation and actuator "
+                 "settings it was trained\nwith on the benchmark's cell (nominal vehicle, "
+                 "validation seeds, env episode length),\none episode per seed, and print the "
+                 "benchmark's metrics (mean and 95 % confidence\nhalf-width) beside passive's "
+                 "on the same seeds and the change against it.")
+    sp.add_argument("--policy", required=True, metavar="NAME|PATH",
+                    help="a shipped policy's name (A, A_sensors, A_sensors_preview, A_preview, "
+                         "B, ...; found from any folder), a policy folder (e.g. "
+                         "runs/sac_A_seed0/best) or an SB3 .zip")
     sp.add_argument("--episodes", type=_positive_int, default=5, help="episodes (seeds)")
-    seed(sp, 900_000, "first seed (900000: the first validation seed, configs/seeds.yaml)")
+    sp.add_argument("--seed", type=_seed, default=None,
+                    help="first seed (default: the validation seeds of configs/seeds.yaml: "
+                         "900000 on the nominal vehicle, the validation vehicle draws, "
+                         "910000, with --variation; the benchmark's sealed test seeds are "
+                         "its own)")
     sp.add_argument("--design", default=None, choices=DESIGNS,
                     help="check that the policy is this design's (default: the policy's own)")
     speed(sp, 600.0)
     irregularity(sp)
+    sp.add_argument("--variation", default=None, metavar="PRESET",
+                    help="vehicle variation drawn per episode, a preset of "
+                         "configs/variation.yaml (none, realistic, model); default: none, the "
+                         "nominal vehicle, as the benchmark's paper and rough rows, whatever "
+                         "the policy was trained on")
     duration(sp)
     sp.add_argument("--video", default=None, metavar="DIR",
                     help="also record the first episode as a video in DIR (needs moviepy)")

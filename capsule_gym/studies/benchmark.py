@@ -51,6 +51,7 @@ from ..control.policy import (
     is_sb3_zip,
     policy_env_kwargs,
     read_meta,
+    resolve_policy,
     shipped_policy_dir,
 )
 from ..control.privileged import context_channel
@@ -86,6 +87,7 @@ from .benchmark_spec import (
     VARIATION_TUNED,
     Row,
     Scenario,
+    cell_env_kwargs,
     controller_label,
     default_controllers,
     information_class,
@@ -235,10 +237,8 @@ def run_benchmark(out: str | Path, designs: Sequence[str] = ("A", "B", "C"),
                  for run, path in runs[(c, d)]]
 
     def env_kwargs(sc: str, d: str, v: float) -> dict[str, Any]:
-        return {"design": d, "speed_kmh": v, "duration_s": duration_s,
-                "coil_ripple": coil_ripple, "irregularity": scenario(sc).irregularity,
-                "variation": scenario(sc).variation,
-                **({} if config is None else {"config": dict(config)})}
+        return cell_env_kwargs(d, v, scenario(sc).irregularity, scenario(sc).variation,
+                               duration_s, coil_ripple, config)
 
     def seeds_of(sc: str) -> list[int]:
         kind = scenario(sc).seeds
@@ -345,8 +345,7 @@ def _custom_policies(policies: Mapping[str, str | Path | Sequence[str | Path]],
                  else [value] if isinstance(value, Path) else list(value))
         found: dict[str, list[Path]] = {}
         for path in paths:
-            if not Path(path).exists():
-                raise ConfigError(f"policy: {name}={path}: no such file or folder")
+            path = resolve_policy(path, f"policy {name}")  # a path, or a shipped name
             hits = {d: p for d in designs if (p := policy_for_design(path, d)) is not None}
             if not hits:
                 raise ConfigError(f"policy: {name}={path} holds no policy for the designs "

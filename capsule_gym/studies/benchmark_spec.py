@@ -4,6 +4,7 @@ scenarios, the metrics and the CSV's columns (:mod:`.benchmark` runs them,
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any
 
@@ -12,6 +13,10 @@ from ..control.evaluate import EpisodeMetrics
 from ..control.registry import BY_NAME as _REG
 from ..control.registry import CONTROLLERS as REGISTRY
 from ..control.registry import NAMES
+
+# the benchmark's information classes, defined beside the observation modes they class
+from ..envs.observation import INFORMATION_CLASSES as INFORMATION_CLASSES
+from ..envs.observation import information_class as information_class
 
 #: the first validation guideway seed (``configs/seeds.yaml``, role ``validate``): the
 #: nominal benchmark's first seed until issue 30, now the held-out guideways of every tool,
@@ -48,25 +53,17 @@ VARIATION_TUNED: tuple[str, ...] = ("robust_lqr", "robust_lqg", "robust_preview_
 #: the known-vehicle LQG): their question is the varied vehicles' too, and on the nominal
 #: vehicle they are the nominal design (``known_lqg`` is ``lqg``)
 PRIVILEGED: tuple[str, ...] = tuple(c.name for c in REGISTRY if c.privileged)
+#: the slow rows, opt-in (named with ``--controllers``, or ``--controllers all``): the MPC
+#: solves a QP per vehicle per step, and a cell of it takes 4-22 times its LQG's CPU
+#: (docs/experiments.md, "MPC under the limits"): the four would take a default run past
+#: its 3 minutes
+OPT_IN: tuple[str, ...] = ("mpc", "robust_mpc", "preview_mpc", "robust_preview_mpc")
 #: what a run of the nominal-vehicle scenarios runs by default: every controller but
-#: :data:`VARIATION_TUNED` and :data:`PRIVILEGED`, so that the full-state rows stand beside
-#: the sensor-based ones that a vehicle could run (:func:`default_controllers`; the CLI's
-#: ``--full`` runs everything)
+#: :data:`VARIATION_TUNED`, :data:`PRIVILEGED` and :data:`OPT_IN`, so that the full-state
+#: rows stand beside the sensor-based ones that a vehicle could run
+#: (:func:`default_controllers`; the CLI's ``--full`` runs all but :data:`OPT_IN`)
 DEFAULT_CONTROLLERS: tuple[str, ...] = tuple(c for c in CONTROLLERS
-                                             if c not in VARIATION_TUNED + PRIVILEGED)
-#: the information classes of the benchmark's rows, from the least information to the most:
-#: ``sensors`` (what a vehicle measures), ``sensors_preview`` (and the guideway ahead, which
-#: a vehicle could survey), ``privileged`` (reads what no vehicle measures: the simulator's
-#: state, or the vehicle draw's true parameters)
-INFORMATION_CLASSES: tuple[str, ...] = ("sensors", "sensors_preview", "privileged")
-
-
-def information_class(observation: str) -> str:
-    """The information class (:data:`INFORMATION_CLASSES`) of a controller reading the
-    observation mode ``observation``: ``sensors`` and ``sensors_preview`` are their own
-    class; every other mode (``full``, ``full_preview``: the simulator's state, which no
-    vehicle measures) is ``privileged``."""
-    return observation if observation in ("sensors", "sensors_preview") else "privileged"
+                                             if c not in VARIATION_TUNED + PRIVILEGED + OPT_IN)
 
 
 def row_class(name: str, observation: str | None = None) -> str:
@@ -142,16 +139,35 @@ DEFAULT_SCENARIOS: tuple[str, ...] = ("paper", "rough")
 
 
 def default_controllers(scenarios: tuple[str, ...] | list[str]) -> tuple[str, ...]:
-    """The controllers run when none are named: every one (:data:`CONTROLLERS`) when a
+    """The controllers run when none are named: every one but :data:`OPT_IN` when a
     scenario of ``scenarios`` varies the vehicle (``robust``), else
     :data:`DEFAULT_CONTROLLERS`."""
     varied = any(scenario(sc).variation != "none" or scenario(sc).parts for sc in scenarios)
-    return CONTROLLERS if varied else DEFAULT_CONTROLLERS
+    return (tuple(c for c in CONTROLLERS if c not in OPT_IN) if varied
+            else DEFAULT_CONTROLLERS)
 
 
 def scenario(name: str) -> Scenario:
     """The scenario (or scenario part) ``name``."""
     return SCENARIOS[name] if name in SCENARIOS else SCENARIO_PARTS[name]
+
+
+def cell_env_kwargs(design: str, speed_kmh: float, irregularity: str = "paper",
+                    variation: str = "none", duration_s: float | None = None,
+                    coil_ripple: bool = True, config: Mapping[str, Any] | None = None
+                    ) -> dict[str, Any]:
+    """The env arguments of a benchmark cell, on which every controller of the cell runs
+    (a policy with its own observation and actuator settings on top): the design, speed
+    (km/h), guideway preset, vehicle variation preset (``none``: the nominal vehicle),
+    episode length in s (None: the env's, ``configs/env.yaml``), coil ripple and config
+    overrides. ``capsule-gym evaluate`` runs on the same arguments, so its numbers are the
+    benchmark row's for the same seeds."""
+    from ..envs.settings import env_default
+
+    return {"design": design, "speed_kmh": float(speed_kmh),
+            "duration_s": float(env_default("duration_s")) if duration_s is None
+            else duration_s, "coil_ripple": coil_ripple, "irregularity": irregularity,
+            "variation": variation, **({} if config is None else {"config": dict(config)})}
 METRICS: tuple[str, ...] = (
     "rms_acc_vertical", "rms_acc_lateral", "iso_acc_vertical", "iso_acc_lateral",
     "sperling_vertical", "sperling_lateral", "peak_force_kN", "stroke_use",
