@@ -98,11 +98,11 @@ def test_benchmark_cell_from_the_installed_wheel(installed: dict[str, Path]) -> 
     with (installed["cwd"] / "bench" / "benchmark.csv").open() as fh:
         rows = list(csv.DictReader(fh))
     assert {r["controller"] for r in rows} == {"passive", "policy", "sens"}
-    for c in ("passive", "policy", "sens"):  # both held-out seeds of the cell
+    for c in ("passive", "policy", "sens"):  # both sealed test seeds of the cell
         assert len({r["seed"] for r in rows if r["controller"] == c}) == 2
     assert {r["design"] for r in rows} == {"A"} and {float(r["speed_kmh"]) for r in rows} == {600}
     md = (installed["cwd"] / "bench" / "benchmark.md").read_text()
-    assert "| policy (oracle) | A | 600 |" in md
+    assert "| policy (privileged) | A | 600 |" in md
 
 
 def test_ci_runs_the_readme_test_command_verbatim() -> None:
