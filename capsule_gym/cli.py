@@ -224,7 +224,7 @@ def _env_config(path: str | None) -> dict[str, Any] | None:
 
 
 def _named_paths(entries: Sequence[str] | None) -> dict[str, str]:
-    """``--policy NAME=PATH`` entries as name -> path (one-line errors)."""
+    """``--policy NAME=PATH[,PATH...]`` entries as name -> paths (one-line errors)."""
     out: dict[str, str] = {}
     for text in entries or ():
         name, sep, path = text.partition("=")
@@ -275,7 +275,7 @@ def cmd_benchmark(args: argparse.Namespace) -> int:
         print("capsule-gym benchmark: note: added passive, the reference the others are "
               "compared with", file=sys.stderr)
     if args.episodes < 2:
-        raise ConfigError(f"episodes: need at least 2 held-out seeds for a confidence "
+        raise ConfigError(f"episodes: need at least 2 sealed test seeds for a confidence "
                           f"interval, got {args.episodes}")
     config = _env_config(args.config)
     for d in designs:  # every cell's env arguments, checked before the first episode
@@ -630,7 +630,7 @@ def build_parser() -> argparse.ArgumentParser:
     sp.set_defaults(func=cmd_reproduce)
 
     sp = command("benchmark", "passive vs classical controllers vs trained policies",
-                 "Passive against active suspension on held-out seeds: per scenario, design "
+                 "Passive against active suspension on sealed test seeds: per scenario, design "
                  "and speed,\nthe benchmark's metrics with 95 % confidence intervals, written "
                  "to --out as\nbenchmark.md, benchmark.csv, benchmark.json and plots.")
     sp.add_argument("--out", default="benchmark", help="output folder")
@@ -640,7 +640,7 @@ def build_parser() -> argparse.ArgumentParser:
                     help="speeds of the paper scenario in km/h, comma-separated")
     sp.add_argument("--speeds", dest="speeds", action=_Deprecated, new="--speeds-kmh")
     sp.add_argument("--episodes", dest="episodes", type=_episodes, default=5,
-                    help="episodes per cell, one per held-out seed (>= 2)")
+                    help="episodes per cell, one per sealed test seed (>= 2)")
     sp.add_argument("--seeds", dest="episodes", type=_episodes, action=_Deprecated,
                     new="--episodes")
     sp.add_argument("--controllers", default=None,
@@ -654,15 +654,16 @@ def build_parser() -> argparse.ArgumentParser:
                     help="every controller on every scenario (" + ", ".join(BENCHMARK_SCENARIOS)
                          + "), the default run's and the robust one's together")
     sp.add_argument("--policy", dest="policies", action="append", default=None,
-                    metavar="NAME=PATH",
+                    metavar="NAME=PATH[,PATH...]",
                     help="a further row NAME: a policy folder (meta.json), a shipped policy's "
                          "name (e.g. mine=A_sensors), an SB3 .zip (with --allow-pickle) or a "
-                         "folder of <design>/ policies; repeatable")
+                         "folder of <design>/ policies; further PATHs: the row's other "
+                         "training runs (mean and spread over the runs); repeatable")
     sp.add_argument("--scenarios", default=None,
                     help="comma-separated (default: " + ",".join(BENCHMARK_DEFAULT_SCENARIOS)
                          + "): paper (the calibrated guideway, at --speeds-kmh), "
                          "rough (German low interference, full band, 600 km/h), robust "
-                         "(held-out realistic vehicle draws on both at 600 km/h, "
+                         "(sealed realistic vehicle draws on both at 600 km/h, "
                          "docs/variation.md)")
     duration(sp)
     sp.add_argument("--policy-dir", dest="policy_dir", default=None,
@@ -681,7 +682,7 @@ def build_parser() -> argparse.ArgumentParser:
                  "Run a policy (a shipped policy's name, a training run folder or its best/, "
                  "or with\n--allow-pickle an SB3 .zip) with the observation and actuator "
                  "settings it was trained\nwith on the benchmark's cell (nominal vehicle, "
-                 "held-out seeds, env episode length),\none episode per seed, and print the "
+                 "validation seeds, env episode length),\none episode per seed, and print the "
                  "benchmark's metrics (mean and 95 % confidence\nhalf-width) beside passive's "
                  "on the same seeds and the change against it.")
     sp.add_argument("--policy", required=True, metavar="NAME|PATH",
@@ -690,9 +691,10 @@ def build_parser() -> argparse.ArgumentParser:
                          "runs/sac_A_seed0/best) or an SB3 .zip")
     sp.add_argument("--episodes", type=_episodes, default=5, help="episodes (seeds)")
     sp.add_argument("--seed", type=_seed, default=None,
-                    help="first seed (default: the benchmark row's: 900000 on the nominal "
-                         "vehicle, the robust scenario's first vehicle draw, 910000, with "
-                         "--variation)")
+                    help="first seed (default: the validation seeds of configs/seeds.yaml: "
+                         "900000 on the nominal vehicle, the validation vehicle draws, "
+                         "910000, with --variation; the benchmark's sealed test seeds are "
+                         "its own)")
     sp.add_argument("--design", default=None, choices=DESIGNS,
                     help="check that the policy is this design's (default: the policy's own)")
     speed(sp, 600.0)

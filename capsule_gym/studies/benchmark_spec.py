@@ -8,15 +8,38 @@ from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any
 
+from ..config import ConfigError, seed_role
 from ..control.evaluate import EpisodeMetrics
+from ..control.registry import BY_NAME as _REG
 from ..control.registry import CONTROLLERS as REGISTRY
 from ..control.registry import NAMES
 from ..envs.sensors import information_class
 
-#: the first of the benchmark's held-out irregularity seeds (seed k of a run is
-#: ``HELD_OUT_SEED0 + k``); the seeds that tune, train and validate controllers are chosen
-#: apart from them
-HELD_OUT_SEED0 = 900_000
+#: the first validation guideway seed (``configs/seeds.yaml``, role ``validate``): the
+#: nominal benchmark's first seed until issue 30, now the held-out guideways of every tool,
+#: study, sweep and ``evaluate`` (seed k of a run is ``HELD_OUT_SEED0 + k``); the benchmark
+#: itself runs on the sealed test seeds (:func:`sealed_seeds`)
+HELD_OUT_SEED0: int = seed_role("validate", "guideway")[0]
+
+
+#: the seed roles a benchmark run may take (``configs/seeds.yaml``): ``test``, the sealed
+#: seeds of ``capsule-gym benchmark``; ``validate``, for any other run of the benchmark's
+#: machinery (a tool's, a study's, a check's)
+BENCHMARK_ROLES: tuple[str, ...] = ("test", "validate")
+
+
+def sealed_seeds(kind: str, role: str = "test") -> list[int]:
+    """The benchmark's seeds of ``kind``: ``guideway`` for the nominal scenarios (a run takes
+    the first ``--seeds`` of them), ``vehicles`` for the draws of the ``robust`` scenario.
+    ``role`` ``test`` (the default): the sealed test seeds, which no code but the benchmark
+    reads (tests/repo/test_seed_roles.py fails if any other names them); ``validate``: the
+    validation seeds, for runs that are not the benchmark's verdict."""
+    if role not in BENCHMARK_ROLES:
+        raise ConfigError(f"seeds_role: {role!r} is not allowed; allowed values: "
+                          + ", ".join(BENCHMARK_ROLES))
+    return seed_role(role, kind)
+
+
 #: the controllers compared (:data:`capsule_gym.control.registry.CONTROLLERS`)
 CONTROLLERS: tuple[str, ...] = NAMES
 #: the classical controllers whose weights were tuned against vehicle variation
@@ -34,32 +57,44 @@ PRIVILEGED: tuple[str, ...] = tuple(c.name for c in REGISTRY if c.privileged)
 OPT_IN: tuple[str, ...] = ("mpc", "robust_mpc", "preview_mpc", "robust_preview_mpc")
 #: what a run of the nominal-vehicle scenarios runs by default: every controller but
 #: :data:`VARIATION_TUNED`, :data:`PRIVILEGED` and :data:`OPT_IN`, so that the full-state
-#: (oracle) rows stand beside the sensor-based ones that a vehicle could run
+#: rows stand beside the sensor-based ones that a vehicle could run
 #: (:func:`default_controllers`; the CLI's ``--full`` runs all but :data:`OPT_IN`)
 DEFAULT_CONTROLLERS: tuple[str, ...] = tuple(c for c in CONTROLLERS
                                              if c not in VARIATION_TUNED + PRIVILEGED + OPT_IN)
-#: controllers that read the simulator's full state, which no vehicle has: "oracle" rows
-#: (a learned one reads what it was trained on: the shipped policies, ``full`` /
-#: ``full_preview``, policies/*/meta.json); :func:`information_class` classes them
-ORACLE: frozenset[str] = frozenset(
-    c.name for c in REGISTRY if c.control != "passive"
-    and (c.observation is None or information_class(c.observation) == "privileged"))
 
 
-def controller_label(name: str, observation: str | None = None) -> str:
-    """The controller's name in the benchmark's tables and plots, `` (oracle)`` appended
-    when it reads the simulator's state (:func:`information_class` ``privileged``,
-    :data:`ORACLE`), `` (privileged)`` when it is told the vehicle's draw
-    (:data:`PRIVILEGED`).
+def row_class(name: str, observation: str | None = None) -> str:
+    """The information class of the benchmark row ``name``: passive reads nothing
+    (``sensors``, the least); a registry row flagged ``privileged`` is privileged; else the
+    class of ``observation`` (what the row runs on, e.g. a policy's ``meta.json``), by
+    default the registry's observation. A row whose observation is not known (a learned
+    row before its policy is read) is ``privileged``, the conservative guess."""
+    spec = _REG.get(name)
+    if spec is not None and spec.control == "passive":
+        return "sensors"
+    if spec is not None and spec.privileged:
+        return "privileged"
+    obs = observation if observation is not None else (spec.observation if spec else None)
+    return "privileged" if obs is None else information_class(obs)
 
-    ``observation``: what the row reads, for a row the registry does not know (a user's
-    policy, ``--policy NAME=PATH``: its ``meta.json``'s observation); None: the registry's
-    :data:`ORACLE`."""
-    if name in PRIVILEGED:
-        return f"{name} (privileged)"
-    if observation is not None:
-        return f"{name} (oracle)" if information_class(observation) == "privileged" else name
-    return f"{name} (oracle)" if name in ORACLE else name
+
+def is_learned(name: str) -> bool:
+    """Whether the row ``name`` is a trained policy (a registry row without a class, or a
+    user's ``--policy`` row, which is always one)."""
+    spec = _REG.get(name)
+    return True if spec is None else spec.learned
+
+
+#: registry rows that read what no vehicle has (:func:`row_class` ``privileged``; the
+#: shipped learned rows without a fixed observation, ``policy`` and ``policy_preview``,
+#: read ``full`` / ``full_preview``, policies/*/meta.json)
+ORACLE: frozenset[str] = frozenset(c.name for c in REGISTRY if row_class(c.name) == "privileged")
+
+
+def controller_label(name: str, cls: str | None = None) -> str:
+    """The row's name in the benchmark's tables and plots, `` (privileged)`` appended when
+    its class (``cls``, default :func:`row_class`) is privileged."""
+    return f"{name} (privileged)" if (cls or row_class(name)) == "privileged" else name
 
 
 @dataclass(frozen=True)
@@ -71,7 +106,7 @@ class Scenario:
     speeds_kmh: tuple[float, ...] | None  # None: the benchmark's ``speeds``
     about: str
     variation: str = "none"  # the vehicle variation preset (configs/variation.yaml)
-    seeds: str | None = None  # its ``seeds`` section; None: the held-out benchmark seeds
+    seeds: str | None = None  # its sealed vehicle draws (:func:`sealed_seeds`); None: guideways
     parts: tuple[str, ...] = ()  # a group of scenarios (:data:`SCENARIO_PARTS`), run as them
 
 
@@ -83,18 +118,18 @@ SCENARIOS: dict[str, Scenario] = {
     "paper": Scenario("paper", "paper", None, "the guideway calibrated to the paper"),
     "rough": Scenario("rough", "german-low", (600.0,),
                       "German high-speed spectrum, low interference, full band 1.5-305 m"),
-    "robust": Scenario("robust", "paper", (600.0,), "held-out realistic vehicle draws on "
-                       "`paper` and `rough`", "realistic", "robust_benchmark",
+    "robust": Scenario("robust", "paper", (600.0,), "sealed realistic vehicle draws on "
+                       "`paper` and `rough`", "realistic", "vehicles",
                        ("robust_paper", "robust_rough")),
 }
 #: the parts of a scenario group (``robust``): each a guideway with the group's vehicles
 SCENARIO_PARTS: dict[str, Scenario] = {
-    "robust_paper": Scenario("robust_paper", "paper", (600.0,), "held-out realistic "
+    "robust_paper": Scenario("robust_paper", "paper", (600.0,), "sealed realistic "
                              "vehicle draws, the paper's guideway", "realistic",
-                             "robust_benchmark"),
-    "robust_rough": Scenario("robust_rough", "german-low", (600.0,), "held-out realistic "
+                             "vehicles"),
+    "robust_rough": Scenario("robust_rough", "german-low", (600.0,), "sealed realistic "
                              "vehicle draws, German low interference", "realistic",
-                             "robust_benchmark"),
+                             "vehicles"),
 }
 #: the scenarios of a default run (``robust`` is opt-in)
 DEFAULT_SCENARIOS: tuple[str, ...] = ("paper", "rough")
@@ -145,7 +180,8 @@ CSV_UNITS: dict[str, tuple[str, float]] = {
     "peak_force_kN": ("peak_force_kN", 1.0),
     "stroke_use": ("stroke_use_of_limit", 1.0),
 }
-CSV_COLUMNS: tuple[str, ...] = ("scenario", "controller", "design", "speed_kmh", "seed",
+CSV_COLUMNS: tuple[str, ...] = ("scenario", "controller", "information_class", "learned",
+                                "policy_run", "design", "speed_kmh", "seed",
                                 *(CSV_UNITS[m][0] for m in METRICS), "terminated",
                                 "termination_reason", "episode_reward", "steps")
 
@@ -167,6 +203,14 @@ class Row:
         The episode's metrics (SI).
     scenario : str
         The benchmark scenario's name.
+    information_class : str or None
+        The row's information class (:data:`INFORMATION_CLASSES`); None: the registry's
+        (:func:`row_class`).
+    learned : bool or None
+        Whether the row is a trained policy; None: the registry's (:func:`is_learned`).
+    policy_run : str
+        A learned row's training run beyond its first (a further ``--policy`` folder, or a
+        shipped ``<folder>_seed<k>``); empty for the row itself.
     """
 
     controller: str
@@ -174,6 +218,9 @@ class Row:
     speed_kmh: float
     m: EpisodeMetrics
     scenario: str = "paper"
+    information_class: str | None = None
+    learned: bool | None = None
+    policy_run: str = ""
 
     def as_csv(self) -> dict[str, Any]:
         """The episode as one row of the benchmark's CSV.
@@ -186,7 +233,10 @@ class Row:
         """
         d = self.m.as_dict()
         return {"scenario": self.scenario, "controller": self.controller,
-                "design": self.design, "speed_kmh": self.speed_kmh, "seed": d["seed"],
+                "information_class": self.information_class or row_class(self.controller),
+                "learned": is_learned(self.controller) if self.learned is None
+                else self.learned, "policy_run": self.policy_run, "design": self.design,
+                "speed_kmh": self.speed_kmh, "seed": d["seed"],
                 **{CSV_UNITS[k][0]: d[k] * CSV_UNITS[k][1] for k in METRICS},
                 **{k: d[k] for k in ("terminated", "termination_reason", "episode_reward",
                                      "steps")}}

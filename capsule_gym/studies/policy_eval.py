@@ -8,11 +8,13 @@ actuator settings it was trained with (:func:`~capsule_gym.control.policy.
 policy_env_kwargs`) on the benchmark's cell (:func:`~.benchmark_spec.cell_env_kwargs`): by
 default the nominal vehicle (``variation: none``, whatever the policy was trained on), the
 ``paper`` guideway at 600 km/h, the env's episode length, the coil ripple on, and the
-benchmark's held-out seeds, so that its numbers are the benchmark row's for the same seeds.
+validation seeds (below); on the benchmark's seeds its numbers are the benchmark row's.
 One episode per seed, all in one batch, scored with the metrics of ``capsule-gym benchmark``
 (:data:`~capsule_gym.studies.benchmark.METRICS`: mean and 95 % confidence half-width over
 the episodes, in the benchmark CSV's units), beside passive's on the same seeds and the
-change against it.
+change against it. The default seeds are the validation ones (``configs/seeds.yaml`` role
+``validate``): the benchmark's verdict runs on sealed test seeds that no other command
+reads, so ``evaluate`` gives the benchmark row's numbers only when given its seeds.
 """
 
 from __future__ import annotations
@@ -31,17 +33,17 @@ from ..envs.sensors import information_class
 from ..envs.settings import make_settings
 from ..envs.variation import variation_seeds
 from .benchmark_report import ci95
-from .benchmark_spec import CSV_UNITS, HELD_OUT_SEED0, METRICS, SCENARIOS, cell_env_kwargs
+from .benchmark_spec import CSV_UNITS, HELD_OUT_SEED0, METRICS, cell_env_kwargs
 
 
 def default_seed(variation: str = "none") -> int:
-    """The first seed of the benchmark's row for ``variation``: the held-out irregularity
-    seeds (:data:`~.benchmark_spec.HELD_OUT_SEED0`) on the nominal vehicle, the ``robust``
-    scenario's held-out vehicle draws (``configs/variation.yaml``) on a varied one."""
+    """The first default seed of ``evaluate`` for ``variation``: the validation guideways
+    (:data:`~.benchmark_spec.HELD_OUT_SEED0`, 900000) on the nominal vehicle, the
+    validation vehicle draws (``variation_seeds("validation")``, 910000) on a varied one;
+    never the benchmark's sealed test seeds (``configs/seeds.yaml``)."""
     if variation == "none":
         return HELD_OUT_SEED0
-    name = SCENARIOS["robust"].seeds
-    return variation_seeds(name)[0] if name else HELD_OUT_SEED0
+    return variation_seeds("validation")[0]
 
 
 def evaluate(policy: str | Path, *, episodes: int = 5, seed: int | None = None,

@@ -182,7 +182,7 @@ def named_benchmark(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, dic
         info = run_benchmark(out / "b", designs=["A", "B"], speeds=[600.0], n_seeds=2,
                              controllers=["passive"], duration_s=0.5, scenarios=["paper"],
                              policies={"mine": "A", "all": shipped_policy_dir(),
-                                       "sens": "A_sensors"})
+                                       "sens": "A_sensors"}, seeds_role="validate")
     finally:
         os.chdir(cwd)
     return out / "b", info
@@ -200,7 +200,8 @@ def test_benchmark_takes_named_policies_of_one_design(
     assert {("all", "A", 600.0), ("all", "B", 600.0)} <= keys
     # the named copy of the shipped A policy gives the rows of the built-in one
     ref = run_benchmark(tmp_path / "ref", designs=["A"], speeds=[600.0], n_seeds=2,
-                        controllers=["passive", "policy"], duration_s=0.5, scenarios=["paper"])
+                        controllers=["passive", "policy"], duration_s=0.5, scenarios=["paper"],
+                        seeds_role="validate")
     assert info["tables"]["paper"][("mine", "A", 600.0)]["rms_acc_vertical"] == \
         ref["tables"]["paper"][("policy", "A", 600.0)]["rms_acc_vertical"]
     js = json.loads((out / "benchmark.json").read_text())
@@ -216,7 +217,7 @@ def test_benchmark_takes_named_policies_of_one_design(
 
 def test_user_policies_are_classed_by_what_they_read(
         named_benchmark: tuple[Path, dict[str, Any]]) -> None:
-    """A user's row is marked (oracle) exactly when the observation recorded in its
+    """A user's row is marked (privileged) exactly when the observation recorded in its
     meta.json holds the simulator's state (the ``q`` field of the full modes), as the
     built-in rows are: the shipped A (``full``) is, A_sensors (``sensors``) is not."""
     from capsule_gym.envs.sensors import information_class, observation_structure
@@ -227,7 +228,7 @@ def test_user_policies_are_classed_by_what_they_read(
         obs = json.loads((shipped_policy_dir() / folder / "meta.json").read_text())[
             "observation"]
         reads_state = "q" in observation_structure(obs)
-        assert (f"| {name} (oracle) | A |" in md) is reads_state, (name, obs)
+        assert (f"| {name} (privileged) | A |" in md) is reads_state, (name, obs)
         assert (f"| {name} | A |" in md) is not reads_state, (name, obs)
         assert (information_class(obs) == "privileged") is reads_state
 
@@ -257,7 +258,8 @@ def test_information_classes_follow_what_the_mode_reads() -> None:
 def test_evaluate_defaults_give_the_benchmark_row(
         named_benchmark: tuple[Path, dict[str, Any]]) -> None:
     """``evaluate`` with its defaults (only the short duration given) gives the benchmark's
-    row of the same policy on the same seeds, and passive's row as its baseline, although
+    row of the same policy on the same seeds (the validation seeds: the benchmark's own
+    sealed test seeds are read by the benchmark alone), and passive's row as its baseline, although
     A_sensors was trained on varied vehicles (``variation: realistic``)."""
     from capsule_gym.studies.policy_eval import evaluate
 

@@ -1,16 +1,18 @@
-"""The benchmark's `robust` scenario: held-out vehicle draws, mean and worst draw, ended
-episodes counted apart (never averaged in), its targets."""
+"""The benchmark's `robust` scenario: sealed vehicle draws, mean and worst draw, ended
+episodes counted apart (never averaged in)."""
 
 from __future__ import annotations
 
 import csv
 from pathlib import Path
 
+import pytest
+
 from capsule_gym.control.evaluate import EpisodeMetrics
 from capsule_gym.envs.variation import variation_seeds
 from capsule_gym.studies.benchmark import run_benchmark
-from capsule_gym.studies.benchmark_report import robust_summary, robust_targets
-from capsule_gym.studies.benchmark_spec import DEFAULT_SCENARIOS, Row
+from capsule_gym.studies.benchmark_report import robust_summary
+from capsule_gym.studies.benchmark_spec import DEFAULT_SCENARIOS, Row, sealed_seeds
 
 
 def test_robust_is_opt_in_and_runs_its_held_out_draws(tmp_path: Path) -> None:
@@ -18,14 +20,15 @@ def test_robust_is_opt_in_and_runs_its_held_out_draws(tmp_path: Path) -> None:
     run_benchmark(tmp_path, designs=["A"], controllers=["passive"],
                   duration_s=0.2, coil_ripple=False, scenarios=["robust"])
     rows = list(csv.DictReader((tmp_path / "benchmark.csv").open()))
-    seeds = variation_seeds("robust_benchmark")
+    seeds = sealed_seeds("vehicles")
+    assert len(seeds) >= 30 and not set(seeds) & set(variation_seeds("validation"))
     assert {r["scenario"] for r in rows} == {"robust_paper", "robust_rough"}
     assert sorted({int(r["seed"]) for r in rows}) == seeds
     assert len(rows) == 2 * len(seeds)  # guideways x draws
     assert {r["speed_kmh"] for r in rows} == {"600.0"}
     md = (tmp_path / "benchmark.md").read_text()
     assert "## Scenario `robust_paper`" in md and "## Scenario `robust_rough`" in md
-    assert "| passive | A | 600 |" in md and "/20 |" in md
+    assert f"| passive | sensors | no | A | 600 | 0/{len(seeds)} |" in md
     for part in ("robust_paper", "robust_rough"):
         assert (tmp_path / f"benchmark_{part}.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     # the rough guideway is rougher than paper's on the same vehicles (the CSV's rows)
@@ -57,30 +60,51 @@ def test_ended_episodes_are_counted_not_averaged() -> None:
     assert sky["ended"] == 1 and sky["rms_vertical_mean"] is None
 
 
-def test_robust_targets() -> None:
-    def rows(policy_ended: bool, sky_v: float) -> list[Row]:
-        return [Row("sensor_policy", "A", 600.0, _m(1, 1e-3, 1e-3), "robust_rough"),
-                Row("sensor_policy", "A", 600.0, _m(2, 2e-3, 1e-3, ended=policy_ended),
-                    "robust_rough"),
-                Row("skyhook", "A", 600.0, _m(1, sky_v, 3e-3), "robust_rough"),
-                Row("skyhook", "A", 600.0, _m(2, sky_v, 3e-3), "robust_rough")]
+def test_robust_chart_ties_the_tail_to_its_bar_and_keeps_the_endings_off_the_bars(
+        tmp_path: Path, monkeypatch) -> None:  # type: ignore[no-untyped-def]
+    """Each tail marker sits on its bar's centre line; the n/N ended labels stand below the
+    axes (in axes coordinates y < 0), so no bar, interval or marker is printed over."""
+    from capsule_gym.studies import benchmark_plots as bp
+    from capsule_gym.studies.benchmark_verdicts import verdict_stats
 
-    got = {n: ok for n, ok, _ in robust_targets(rows(False, 4e-3))}
-    assert got == {"robust_rough A 600 km/h: sensor_policy ends no episode": True,
-                   "robust_rough A 600 km/h: sensor_policy beats skyhook (mean and worst draw, "
-                   "vertical and lateral)": True}
-    # an ended episode fails both; a rival's worst draw below the policy's (2 mm/s^2, its
-    # mean 1.5 above the policy's) fails the beat
-    assert not any(ok for _, ok, _ in robust_targets(rows(True, 4e-3)))
-    got = dict((n, ok) for n, ok, _ in robust_targets(rows(False, 1.9e-3)))
-    assert got["robust_rough A 600 km/h: sensor_policy ends no episode"]
-    assert not got["robust_rough A 600 km/h: sensor_policy beats skyhook (mean and worst draw, "
-                   "vertical and lateral)"]
+    rows = [Row(c, "A", 600.0, _m(k, f * (1 + 0.1 * k), f, ended=(c == "lqr" and k == 0)),
+                "robust_paper")
+            for c, f in (("passive", 3e-3), ("lqr", 1e-3), ("skyhook", 2e-3)) for k in range(5)]
+    figs: list = []
+    monkeypatch.setattr(bp, "save_figure", lambda fig, path: figs.append(fig))
+    bp.plot_robust(verdict_stats(rows), tmp_path, ["A"], ["passive", "lqr", "skyhook"],
+                   "robust_paper")
+    for ax in figs[0].axes:
+        centres = sorted(b.get_x() + b.get_width() / 2 for b in ax.patches)
+        markers = sorted(float(line.get_xdata()[0]) for line in ax.lines
+                         if line.get_marker() == "D")
+        assert markers == pytest.approx(centres)
+        labels = [t for t in ax.texts if t.get_text()]
+        assert [t.get_text() for t in labels] == ["1/5"]
+        assert labels[0].get_position()[1] < 0
 
-    # the passive vehicle's endings are quoted beside the policy's (what no control prevents)
-    with_passive = rows(True, 4e-3) + [
-        Row("passive", "A", 600.0, _m(k, 5e-3, 5e-3, ended=k == 2), "robust_rough")
-        for k in (1, 2)]
-    txt = {n: t for n, _, t in robust_targets(with_passive)}
-    assert txt["robust_rough A 600 km/h: sensor_policy ends no episode"] == (
-        "1 of 2 ended (passive: 1 of 2)")
+
+def test_the_gap_closed_is_reported_when_the_known_vehicle_row_ran(monkeypatch) -> None:  # type: ignore[no-untyped-def]
+    """With a (privileged, classical) known_lqg row, each row's share of the gap from
+    robust_lqg to it: robust_lqg 2, known_lqg 1, a row at 1.5 closes half (by hand); without
+    the row the column is absent."""
+    import dataclasses
+
+    from capsule_gym.control import registry
+    from capsule_gym.studies import benchmark_spec
+    from capsule_gym.studies.benchmark_verdicts import verdict_lines, verdict_stats
+
+    known = dataclasses.replace(registry.BY_NAME["lqg"], name="known_lqg", privileged=True)
+    monkeypatch.setitem(benchmark_spec._REG, "known_lqg", known)
+    rows = [Row(c, "A", 600.0, _m(k, f * (1 + 0.05 * k), f * (1 + 0.05 * k)), "robust_paper")
+            for c, f in (("robust_lqg", 2e-3), ("known_lqg", 1e-3), ("lqg", 1.5e-3))
+            for k in range(6)]
+    lines = verdict_lines(verdict_stats(rows), tail=True)
+    assert "gap robust_lqg -> known_lqg closed" in lines[0]
+    lqg = next(line for line in lines if line.startswith("| lqg |"))
+    assert lqg.rstrip(" |").split("| ")[-1].startswith("0.50 [0.50, 0.50]; 0.50")
+    known_row = next(line for line in lines if line.startswith("| known_lqg |"))
+    assert "| privileged | no |" in known_row
+    without = verdict_lines(verdict_stats([r for r in rows if r.controller != "known_lqg"]),
+                            tail=True)
+    assert "gap" not in without[0]
