@@ -640,7 +640,7 @@ def build_parser() -> argparse.ArgumentParser:
                     help="speeds of the paper scenario in km/h, comma-separated")
     sp.add_argument("--speeds", dest="speeds", action=_Deprecated, new="--speeds-kmh")
     sp.add_argument("--episodes", dest="episodes", type=_episodes, default=5,
-                    help="episodes per cell, one per sealed test seed (>= 2)")
+                    help="episodes per cell, one per sealed test seed (2-20)")
     sp.add_argument("--seeds", dest="episodes", type=_episodes, action=_Deprecated,
                     new="--episodes")
     sp.add_argument("--controllers", default=None,
