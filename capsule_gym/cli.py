@@ -130,7 +130,7 @@ def _model_overrides(path: str | None) -> dict[str, Any] | None:
     if path is None:
         return None
     from .config import check_sections, load_yaml
-    from .envs.settings import load_env_params
+    from .envs.params import load_env_params
 
     data = check_sections(load_yaml(path), ("design", "vehicle", "simulation", "env"))
     env = data.pop("env", None)
@@ -224,7 +224,7 @@ def _env_config(path: str | None) -> dict[str, Any] | None:
 
 
 def _named_paths(entries: Sequence[str] | None) -> dict[str, str]:
-    """``--policy NAME=PATH`` entries as name -> path (one-line errors)."""
+    """``--policy NAME=PATH[,PATH...]`` entries as name -> paths (one-line errors)."""
     out: dict[str, str] = {}
     for text in entries or ():
         name, sep, path = text.partition("=")
@@ -246,7 +246,7 @@ def cmd_benchmark(args: argparse.Namespace) -> int:
         return items
 
     from .envs.settings import make_settings
-    from .studies.benchmark import CONTROLLERS, SCENARIOS, default_controllers
+    from .studies.benchmark_spec import CONTROLLERS, SCENARIOS, default_controllers
 
     try:
         speeds = [float(x) for x in _list(args.speeds, "speeds-kmh")]
@@ -275,7 +275,7 @@ def cmd_benchmark(args: argparse.Namespace) -> int:
         print("capsule-gym benchmark: note: added passive, the reference the others are "
               "compared with", file=sys.stderr)
     if args.episodes < 2:
-        raise ConfigError(f"episodes: need at least 2 held-out seeds for a confidence "
+        raise ConfigError(f"episodes: need at least 2 sealed test seeds for a confidence "
                           f"interval, got {args.episodes}")
     config = _env_config(args.config)
     for d in designs:  # every cell's env arguments, checked before the first episode
@@ -404,33 +404,55 @@ def cmd_train(args: argparse.Namespace) -> int:
     return 0
 
 
+def _shown(text: str) -> str:
+    """``text`` to echo in an error: a long one cut (a 400-digit number is one line)."""
+    return repr(text if len(text) <= 40 else f"{text[:20]}... ({len(text)} characters)")
+
+
 def _positive(text: str) -> float:
     try:
         v = float(text)
     except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a positive number, got {text!r}") from None
+        raise argparse.ArgumentTypeError(f"expected a positive number, got {_shown(text)}"
+                                         ) from None
     if not (v > 0 and math.isfinite(v)):
-        raise argparse.ArgumentTypeError(f"expected a positive finite number, got {text!r}")
+        raise argparse.ArgumentTypeError(f"expected a positive finite number, got "
+                                         f"{_shown(text)}")
     return v
 
 
-def _int_at_least(lo: int, what: str) -> Callable[[str], int]:
-    """argparse type: an integer >= ``lo``, else a one-line error naming ``what``."""
+#: the largest count an option takes (steps, frequencies, trials): numpy's int64, which
+#: SB3 and numpy hold counts in (a larger one ends in an OverflowError inside SB3)
+INT_MAX = 2 ** 63 - 1
+#: the most episodes ``evaluate`` and ``benchmark`` run per cell: they run as one batch,
+#: holding every step's accelerations (10,000 episodes of the default 10 s at 100 Hz are
+#: 160 MB); a larger number is a typo, not a study
+EPISODES_MAX = 10_000
+#: the largest seed: numpy's legacy seeding, which SB3's set_random_seed uses, takes seeds
+#: below 2**32
+SEED_MAX = 2 ** 32 - 1
+
+
+def _int_at_least(lo: int, what: str, hi: int = INT_MAX) -> Callable[[str], int]:
+    """argparse type: an integer from ``lo`` to ``hi``, else a one-line error naming
+    ``what`` and the range (the text of a number too long to show is not echoed)."""
 
     def parse(text: str) -> int:
         try:
             v = int(text)
         except ValueError:
             v = lo - 1
-        if v < lo:
-            raise argparse.ArgumentTypeError(f"expected a {what} integer, got {text!r}")
+        if not lo <= v <= hi:
+            raise argparse.ArgumentTypeError(f"expected a {what} integer (at most {hi:,}), "
+                                             f"got {_shown(text)}")
         return v
 
     return parse
 
 
 _positive_int = _int_at_least(1, "positive")
-_seed = _int_at_least(0, "non-negative")
+_episodes = _int_at_least(1, "positive", EPISODES_MAX)
+_seed = _int_at_least(0, "non-negative", SEED_MAX)
 
 
 def _bool(text: str) -> bool:
@@ -608,7 +630,7 @@ def build_parser() -> argparse.ArgumentParser:
     sp.set_defaults(func=cmd_reproduce)
 
     sp = command("benchmark", "passive vs classical controllers vs trained policies",
-                 "Passive against active suspension on held-out seeds: per scenario, design "
+                 "Passive against active suspension on sealed test seeds: per scenario, design "
                  "and speed,\nthe benchmark's metrics with 95 % confidence intervals, written "
                  "to --out as\nbenchmark.md, benchmark.csv, benchmark.json and plots.")
     sp.add_argument("--out", default="benchmark", help="output folder")
@@ -617,9 +639,9 @@ def build_parser() -> argparse.ArgumentParser:
     sp.add_argument("--speeds-kmh", dest="speeds", default="300,600,900",
                     help="speeds of the paper scenario in km/h, comma-separated")
     sp.add_argument("--speeds", dest="speeds", action=_Deprecated, new="--speeds-kmh")
-    sp.add_argument("--episodes", dest="episodes", type=_positive_int, default=5,
-                    help="episodes per cell, one per held-out seed (>= 2)")
-    sp.add_argument("--seeds", dest="episodes", type=_positive_int, action=_Deprecated,
+    sp.add_argument("--episodes", dest="episodes", type=_episodes, default=5,
+                    help="episodes per cell, one per sealed test seed (2-20)")
+    sp.add_argument("--seeds", dest="episodes", type=_episodes, action=_Deprecated,
                     new="--episodes")
     sp.add_argument("--controllers", default=None,
                     help="rows, comma-separated, or all: " + ", ".join(BENCHMARK_CONTROLLERS)
@@ -632,15 +654,16 @@ def build_parser() -> argparse.ArgumentParser:
                     help="every controller on every scenario (" + ", ".join(BENCHMARK_SCENARIOS)
                          + "), the default run's and the robust one's together")
     sp.add_argument("--policy", dest="policies", action="append", default=None,
-                    metavar="NAME=PATH",
+                    metavar="NAME=PATH[,PATH...]",
                     help="a further row NAME: a policy folder (meta.json), a shipped policy's "
                          "name (e.g. mine=A_sensors), an SB3 .zip (with --allow-pickle) or a "
-                         "folder of <design>/ policies; repeatable")
+                         "folder of <design>/ policies; further PATHs: the row's other "
+                         "training runs (mean and spread over the runs); repeatable")
     sp.add_argument("--scenarios", default=None,
                     help="comma-separated (default: " + ",".join(BENCHMARK_DEFAULT_SCENARIOS)
                          + "): paper (the calibrated guideway, at --speeds-kmh), "
                          "rough (German low interference, full band, 600 km/h), robust "
-                         "(held-out realistic vehicle draws on both at 600 km/h, "
+                         "(sealed realistic vehicle draws on both at 600 km/h, "
                          "docs/variation.md)")
     duration(sp)
     sp.add_argument("--policy-dir", dest="policy_dir", default=None,
@@ -659,18 +682,19 @@ def build_parser() -> argparse.ArgumentParser:
                  "Run a policy (a shipped policy's name, a training run folder or its best/, "
                  "or with\n--allow-pickle an SB3 .zip) with the observation and actuator "
                  "settings it was trained\nwith on the benchmark's cell (nominal vehicle, "
-                 "held-out seeds, env episode length),\none episode per seed, and print the "
+                 "validation seeds, env episode length),\none episode per seed, and print the "
                  "benchmark's metrics (mean and 95 % confidence\nhalf-width) beside passive's "
                  "on the same seeds and the change against it.")
     sp.add_argument("--policy", required=True, metavar="NAME|PATH",
                     help="a shipped policy's name (A, A_sensors, A_sensors_preview, A_preview, "
                          "B, ...; found from any folder), a policy folder (e.g. "
                          "runs/sac_A_seed0/best) or an SB3 .zip")
-    sp.add_argument("--episodes", type=_positive_int, default=5, help="episodes (seeds)")
+    sp.add_argument("--episodes", type=_episodes, default=5, help="episodes (seeds)")
     sp.add_argument("--seed", type=_seed, default=None,
-                    help="first seed (default: the benchmark row's: 900000 on the nominal "
-                         "vehicle, the robust scenario's first vehicle draw, 910000, with "
-                         "--variation)")
+                    help="first seed (default: the validation seeds of configs/seeds.yaml: "
+                         "900000 on the nominal vehicle, the validation vehicle draws, "
+                         "910000, with --variation; the benchmark's sealed test seeds are "
+                         "its own)")
     sp.add_argument("--design", default=None, choices=DESIGNS,
                     help="check that the policy is this design's (default: the policy's own)")
     speed(sp, 600.0)
@@ -707,7 +731,7 @@ def build_parser() -> argparse.ArgumentParser:
                          "agent file's env_kwargs, else none")
     sp.add_argument("--eval-freq", dest="eval_freq", type=_positive_int, default=50_000,
                     help="steps between evaluations and checkpoints")
-    sp.add_argument("--eval-episodes", dest="eval_episodes", type=_positive_int, default=2,
+    sp.add_argument("--eval-episodes", dest="eval_episodes", type=_episodes, default=2,
                     help="episodes of each evaluation")
     sp.add_argument("--no-select", dest="no_select", action="store_true",
                     help="skip choosing the policy to ship (run/best) after training")

@@ -14,7 +14,7 @@ from typing import Any
 import numpy as np
 
 from .. import comfort
-from ..envs.settings import stroke_limits_m
+from ..envs.params import stroke_limits_m
 from ..envs.vector_env import CapsuleEDSVectorEnv
 from .privileged import ContextFn, vehicle_draws
 

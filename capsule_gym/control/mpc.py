@@ -27,7 +27,7 @@ Theory, Computation, and Design*, 2nd ed., 2017, ch. 1-2; Borrelli, Bemporad and
   plain ``mpc`` (whose LQG ignores the guideway) predicts the vehicle without guideway
   input, as its LQR does, but reads its magnet gaps against the guideway under the
   magnets that the filter has estimated, shifted along the horizon in the same way.
-* the strokes and gaps of :func:`~capsule_gym.control.estimation.sense_matrices` (the
+* the strokes and gaps of :func:`~capsule_gym.envs.sensors.sense_matrices` (the
   env's own kinematics), each normalised by its limit less the margin, at every
   ``constraint_stride``-th step and the last (step 0 is the estimate: no move changes
   it); one slack e_j >= 0 per sensor channel over
@@ -61,10 +61,11 @@ import osqp
 import scipy.sparse as sp
 
 from ..config import ConfigError, check_positive, check_range, config_dir, from_dict, load_yaml
-from ..envs.settings import EnvSettings, force_limits_N
+from ..envs.sensors import sense_matrices
+from ..envs.settings import EnvSettings
 from ..physics import core
 from .controllers import line_shift, lqr_problem, preview_lqr_solution
-from .estimation import LQGWeights, delay_line, sense_matrices
+from .estimation import LQGWeights, delay_line
 from .lqg import LQGController, guideway_relative_map, lqr_weights
 
 
@@ -231,7 +232,7 @@ class MPCProblem:
         self.T = np.linalg.solve(chol.T, np.eye(nc))
         #: linear cost in xi per unit of zeta0: 2 T' lin (0 where the LQR is optimal)
         self.q_zeta = 2.0 * self.T.T @ lin
-        self.force_max = force_limits_N(settings.env)
+        self.force_max = settings.sensors.force_max
         #: commands (N) over the horizon: U = Uz zeta0 + Ux xi
         self.uz, self.ux = fu, gu @ self.T
         # soft constraints: strokes and gaps, normalised by their limits less the margins

@@ -2,10 +2,9 @@
 
 The file format (what a policy folder holds, the settings it was trained on and the checks
 against an env) is :mod:`.policy_format`; writing and converting SB3 models is
-:mod:`.sb3_export`. Both are re-exported here, so ``from capsule_gym.control.policy import
-...`` keeps working for every name it had. Everything that evaluates a policy (the benchmark,
-``capsule-gym evaluate``, checkpoint selection after training, sweeps) goes through
-:func:`policy_env_kwargs` and :class:`PolicyController`.
+:mod:`.sb3_export` (import their names from there). Everything that evaluates a policy (the
+benchmark, ``capsule-gym evaluate``, checkpoint selection after training, sweeps) goes
+through :func:`~.policy_format.policy_env_kwargs` and :class:`PolicyController`.
 """
 
 from __future__ import annotations
@@ -17,39 +16,25 @@ from typing import Any
 import numpy as np
 
 from ..config import ConfigError
-from ..envs.observation import observation_size
+from ..envs.params import LATERAL_CHANNELS
 from ..envs.settings import EnvSettings
 from .policy_format import (
-    ACTIVATIONS,
-    ALGOS,
     PICKLE_WARNING,
     POLICY_FILE,
-    POLICY_FORMAT,
-    POLICY_FORMAT_VERSION,
-    POLICY_SECTIONS,
     WEIGHTS_FILE,
     check_env_settings,
-    env_settings_record,
+    check_weights,
+    check_weights_digest,
     is_sb3_zip,
-    policy_env_kwargs,
-    policy_meta,
     read_meta,
     read_spec,
-    resolve_policy,
     settings_of,
-    shipped_policy_dir,
-    shipped_policy_names,
 )
 from .residual import base_from_meta
-from .sb3_export import algo_class, convert_sb3_policy, export_policy, load_sb3
+from .sb3_export import load_sb3
 
-__all__ = [
-    "ACTIVATIONS", "ALGOS", "PICKLE_WARNING", "POLICY_FILE", "POLICY_FORMAT",
-    "POLICY_FORMAT_VERSION", "POLICY_SECTIONS", "WEIGHTS_FILE", "PolicyController",
-    "algo_class", "check_env_settings", "convert_sb3_policy", "env_settings_record",
-    "export_policy", "is_sb3_zip", "load_sb3", "policy_env_kwargs", "policy_meta", "read_meta",
-    "read_spec", "resolve_policy", "settings_of", "shipped_policy_dir", "shipped_policy_names",
-]
+#: the env's action size (the 6 actuators: 4 vertical, 2 lateral)
+ACTION_SIZE = LATERAL_CHANNELS.stop
 
 
 class _Network:
@@ -66,26 +51,19 @@ class _Network:
         except (SafetensorError, OSError, ValueError) as exc:
             raise ConfigError(f"policy: {run / WEIGHTS_FILE} is corrupt "
                               f"({type(exc).__name__})") from None
+        check_weights(run, spec, tensors)
         mods: list[Any] = []
-        try:
-            for layer in spec["layers"]:
-                op = layer["op"]
-                if op == "linear":
-                    lin = nn.Linear(int(layer["in"]), int(layer["out"]), bias="bias" in layer)
-                    state = {"weight": tensors[layer["weight"]]}
-                    if "bias" in layer:
-                        state["bias"] = tensors[layer["bias"]]
-                    lin.load_state_dict(state, strict=True)
-                    mods.append(lin)
-                elif op in ACTIVATIONS:
-                    mods.append(getattr(nn, op)())
-                else:
-                    raise ConfigError(f"policy: {run / POLICY_FILE}: unknown layer {op!r}; "
-                                      "allowed: linear, " + ", ".join(ACTIVATIONS))
-        except (KeyError, TypeError, RuntimeError) as exc:
-            raise ConfigError(f"policy: {run / POLICY_FILE} does not match "
-                              f"{WEIGHTS_FILE} ({type(exc).__name__}: {exc})".splitlines()[0]
-                              ) from None
+        for layer in spec["layers"]:  # read_spec checked the layers, check_weights the tensors
+            op = layer["op"]
+            if op == "linear":
+                lin = nn.Linear(int(layer["in"]), int(layer["out"]), bias="bias" in layer)
+                state = {"weight": tensors[layer["weight"]]}
+                if "bias" in layer:
+                    state["bias"] = tensors[layer["bias"]]
+                lin.load_state_dict(state, strict=True)
+                mods.append(lin)
+            else:
+                mods.append(getattr(nn, op)())
         self.net = nn.Sequential(*mods).eval()
         self.torch = torch
 
@@ -133,13 +111,18 @@ class PolicyController:
             check_env_settings(run, self.meta, settings, check_reward)
         # a residual policy's base controller (the LQR it was trained on), rebuilt from the
         # weights it recorded
-        self.base = (base_from_meta(self.meta, settings or settings_of(run))
-                     if "residual" in self.meta else None)
+        try:
+            self.base = (base_from_meta(self.meta, settings or settings_of(run))
+                         if "residual" in self.meta else None)
+        except ConfigError as exc:
+            where = run.parent / "meta.json" if zipped else run / "meta.json"
+            raise ConfigError(f"policy: {where}: {exc}") from None
         self.model: Any = None
         self.net: _Network | None = None
         if has_safe:
             spec = read_spec(run)
             self.net = _Network(run, spec)
+            check_weights_digest(run, self.meta)
             n_obs = int(spec["obs_dim"])
             self.low = np.asarray(spec["action_low"], dtype=spec.get("action_dtype", "float32"))
             self.high = np.asarray(spec["action_high"], dtype=self.low.dtype)
@@ -151,19 +134,29 @@ class PolicyController:
         elif not allow_pickle:
             raise ConfigError(f"policy: {run} holds only SB3 pickles "
                               f"({run.name if zipped else 'model.zip'}); "
-                              f"{PICKLE_WARNING}: pass allow_pickle=True (--allow-pickle) "
-                              "or convert it with capsule_gym.control.policy.convert_sb3_policy")
+                              f"{PICKLE_WARNING}: pass allow_pickle=True (--allow-pickle) or "
+                              "convert it with capsule_gym.control.sb3_export.convert_sb3_policy")
         else:
             self.model, vn = load_sb3(run)
             n_obs = int(self.model.observation_space.shape[0])
             self.norm = None
             if vn is not None and getattr(vn, "norm_obs", True):
                 self.norm = (vn.obs_rms.mean, vn.obs_rms.var, vn.epsilon, vn.clip_obs)
+        n_act = int(self.low.shape[0]) if self.net is not None else \
+            int(self.model.action_space.shape[0])
+        recorded = self.meta.get("obs_dim")
+        if recorded is not None and recorded != n_obs:
+            raise ConfigError(f"policy: {run / 'meta.json'}: obs_dim: {recorded}, but the "
+                              f"network takes {n_obs} observations (a mixed-up folder)")
         if settings is not None:
-            want = observation_size(settings.observation)
+            want = settings.sensors.size
             if n_obs != want:
                 raise ConfigError(f"policy: {run} expects {n_obs} observations, the "
                                   f"environment gives {want}")
+            takes = ACTION_SIZE if settings.control == "active" else 0
+            if n_act != takes:
+                raise ConfigError(f"policy: {run} gives {n_act} actions, the environment "
+                                  f"takes {takes}")
 
     def reset(self, n: int, mask: np.ndarray | None = None) -> None:
         """Start new episodes: all ``n`` (``mask`` None) or those where ``mask`` is true

@@ -32,7 +32,6 @@ from .controllers import (
     LQRController,
     PassiveController,
     PreviewLQRController,
-    SkyhookController,
 )
 from .lqg import (
     KnownLQGController,
@@ -42,6 +41,7 @@ from .lqg import (
     RobustLQRController,
 )
 from .mpc import MPCController, PreviewMPCController
+from .skyhook import SkyhookController
 
 
 @dataclass(frozen=True)

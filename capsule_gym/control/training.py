@@ -42,7 +42,7 @@ import numpy as np
 import yaml
 
 from .. import ENV_ID
-from ..config import ConfigError
+from ..config import INT_RANGE, ConfigError, show
 from ..envs.settings import EnvSettings
 from ..io import lock_folder, remove_stale_temporaries, write_atomic, write_bytes
 from .checkpoints import (
@@ -52,23 +52,28 @@ from .checkpoints import (
     save_checkpoint,
     zip_ok,
 )
-from .hyperparams import load_hyperparams_with_id, plain, split_hyperparams
-from .policy import (
-    PolicyController,
-    algo_class,
-    export_policy,
-    load_sb3,
+from .hyperparams import (
+    check_hyperparams,
+    load_hyperparams_with_id,
+    plain,
+    split_hyperparams,
+)
+from .policy import PolicyController
+from .policy_format import (
+    WEIGHTS_DIGEST,
+    check_init_policy,
     policy_env_kwargs,
     policy_meta,
     read_meta,
+    weights_digest,
 )
 from .residual import ResidualBase
-from .sb3_export import load_policy_weights
+from .sb3_export import algo_class, export_policy, load_policy_weights, load_sb3
 
 #: seeds of the checkpoint selection after training (disjoint from all others)
 VALID_SEED0 = 60_000
 #: seeds of the evaluation env during training: disjoint from training (seed + i) and from
-#: the benchmark's held-out seeds (capsule_gym.studies.benchmark.HELD_OUT_SEED0)
+#: every other role of configs/seeds.yaml (role ``train``, entry ``eval``)
 EVAL_SEED0 = 50_000
 
 
@@ -285,16 +290,21 @@ class _Plan:
 
 
 def _plan(algo: str, design: str, conf_file: str | Path | None, timesteps: int | None,
-          overrides: Mapping[str, Any] | None, env_overrides: Mapping[str, Any] | None
-          ) -> _Plan:
-    """Everything :func:`train` needs to know, checked: one-line errors before any work."""
+          overrides: Mapping[str, Any] | None, env_overrides: Mapping[str, Any] | None,
+          init_policy: str | Path | None = None) -> _Plan:
+    """Everything :func:`train` needs to know, checked: one-line errors before any work
+    (the init policy's files before torch is imported, its fit to the run before an env is
+    built)."""
     from ..envs.settings import make_settings
     from ..physics.params import check_design
 
-    cls = algo_class(algo)
     check_design(design)
+    if init_policy is not None:  # exists, loads, same algorithm: before torch is imported
+        check_init_policy(init_policy, algo)
+    cls = algo_class(algo)
     env_id, hp = load_hyperparams_with_id(algo, conf_file)
-    hp = {**hp, **dict(overrides or {})}
+    source = conf_file if conf_file else f"configs/agents/{algo}.yml"
+    hp = check_hyperparams(algo, {**hp, **dict(overrides or {})}, source)
     parts = split_hyperparams(hp)
     env_kwargs = {**parts["env_kwargs"], **dict(env_overrides or {}), "design": design}
     if env_id != ENV_ID:
@@ -306,14 +316,14 @@ def _plan(algo: str, design: str, conf_file: str | Path | None, timesteps: int |
     settings = make_settings(**env_kwargs)
     # the residual's base controller, checked against the observation before any work
     base = ResidualBase(parts["residual"], settings) if parts["residual"] else None
-    shaping = parts["rms_shaping"]
-    if shaping is not None and settings.env.reward.formulation != "offset":
-        # its proof that ending early never pays needs per-step rewards >= 0
-        raise ConfigError("rms_shaping: needs the reward formulation 'offset', got "
-                          f"{settings.env.reward.formulation!r}")
     total = int(timesteps) if timesteps is not None else parts["n_timesteps"]
-    if total <= 0:
-        raise ConfigError(f"timesteps: must be a positive integer, got {timesteps!r}")
+    if not 0 < total <= INT_RANGE[1]:  # SB3 takes its float: no OverflowError later
+        raise ConfigError(f"timesteps: must be a positive integer up to 2**63 - 1, got "
+                          f"{show(timesteps)}")
+    if init_policy is not None:  # its fit to the run's env, kind and network
+        pk = parts["algo_kwargs"].get("policy_kwargs") or {}
+        check_init_policy(init_policy, algo, settings, parts["residual"], parts["normalize"],
+                          pk.get("net_arch") if isinstance(pk, Mapping) else None)
     return _Plan(algo, cls, hp, parts, env_kwargs, settings, base, total, env_id)
 
 
@@ -444,6 +454,7 @@ def _write_run(run: Path, model: Any, vecnorm: Any, meta: dict[str, Any]) -> Non
         pickle_to(run / "vecnormalize.pkl", vecnorm)
     export_policy(model, vecnorm, run)
     meta["trained_timesteps"] = int(model.num_timesteps)
+    meta[WEIGHTS_DIGEST] = weights_digest(run)
     write_atomic(run / "meta.json", json.dumps(meta, indent=2) + "\n")
 
 
@@ -484,10 +495,11 @@ def train(algo: str, design: str, out: str | Path, *, seed: int = 0,
     evaluation's carbody RMS), with a line per evaluation; None: :data:`LOG_EVERY` when
     stdout is not a terminal (output to a file or a pipe), else none (0).
     """
+    plan = _plan(algo, design, conf_file, timesteps, overrides, env_overrides,
+                 init_policy)
     import torch
 
     torch.set_num_threads(1)  # small MLPs: one thread is fastest and keeps runs reproducible
-    plan = _plan(algo, design, conf_file, timesteps, overrides, env_overrides)
     run = Path(out)
     with lock_folder(run, "capsule-gym train"):  # one run per folder (FolderLocked)
         return _train_in(plan, run, seed=seed, conf_file=conf_file,
@@ -645,7 +657,9 @@ def select_best(run: str | Path, top: int = 5, episodes: int = 8,
     scores = []
     tmp = run / ".candidate"
     tmp.mkdir(exist_ok=True)
-    (tmp / "meta.json").write_text(json.dumps(meta))
+    # the candidates' weights are not the final ones: no digest to check them against
+    (tmp / "meta.json").write_text(json.dumps({k: v for k, v in meta.items()
+                                               if k != WEIGHTS_DIGEST}))
     for name, model_file, vn_file in cands:
         model, vn = load_sb3(run, model_file, vn_file)
         export_policy(model, vn, tmp)
@@ -666,6 +680,7 @@ def select_best(run: str | Path, top: int = 5, episodes: int = 8,
         "candidates": {n: sc for sc, n, _, _ in scores},
         "procedure": "capsule_gym.control.training.select_best (run by capsule-gym train)",
     }
+    meta[WEIGHTS_DIGEST] = weights_digest(best_dir)
     write_atomic(best_dir / "meta.json", json.dumps(meta, indent=2) + "\n")
     for f in tmp.iterdir():
         f.unlink()

@@ -92,7 +92,7 @@ class CapsuleEDSEnv(gym.Env[np.ndarray, np.ndarray]):
     ``configs/env.yaml``).
 
     The fields are published by name in ``env.unwrapped.observation_structure`` (field ->
-    slice, :func:`capsule_gym.envs.observation.observation_structure`); read them by name.
+    slice, :func:`capsule_gym.envs.sensors.observation_structure`); read them by name.
 
     ``"full"`` (42): the 15 displacements and 15 rates relative to equilibrium (order of
     Eq. 37), the 5 carbody accelerations (bounce, lateral, roll, pitch, yaw), the 6 applied
@@ -150,37 +150,41 @@ class CapsuleEDSEnv(gym.Env[np.ndarray, np.ndarray]):
     | 43-74 | ``preview_vertical`` | 32 | m / gap_scale_m (with noise), rearmost to leading magnet |
     | 75-106 | ``preview_lateral`` | 32 | m / gap_scale_m (with noise), rearmost to leading magnet |
 
+    ``"privileged"`` (193): what no vehicle measures, for teachers, critics and contextual
+    policies (read the fields a deployable policy should not see by name, as CARL hides its
+    context): the ``"full"`` fields, the guideway under each of the 8 magnet positions
+    (vertical input and rate, lateral input and rate), the guideway at the preview's points
+    (exact, where the preview modes carry the gap sensors' noise) and
+    the vehicle's draw as numbers (``info["variation"]``, each (draw - nominal) / nominal;
+    0 is the nominal vehicle). The guideway beyond the leading magnet is not in it: each
+    episode's track ends a few metres past the leading magnet's last position.
+
+    | index | field | size | unit |
+    |---|---|---|---|
+    | 0-14 | ``q`` | 15 | m or rad / displacement_scale_m, rotation_scale_rad |
+    | 15-29 | ``dq`` | 15 | m/s or rad/s / velocity_scale_m_s, rotation_rate_scale_rad_s |
+    | 30-34 | ``carbody_acc`` | 5 | m/s^2 or rad/s^2 / acc_scale_m_s2, rotation_acc_scale_rad_s2 |
+    | 35-40 | ``actuator_force`` | 6 | applied force / its maximum |
+    | 41 | ``speed`` | 1 | km/h / speed_scale_kmh |
+    | 42-73 | ``guideway`` | 32 | m, m/s / gap_scale_m, velocity_scale_m_s: z, dz/dt, y, dy/dt |
+    | 74-105 | ``guideway_vertical`` | 32 | m / gap_scale_m (exact), rearmost to leading magnet |
+    | 106-137 | ``guideway_lateral`` | 32 | m / gap_scale_m (exact), rearmost to leading magnet |
+    | 138-192 | ``variation`` | 55 | (draw - nominal) / nominal (Sensors.variation_vector) |
+
+    ``"full"`` and ``"full_preview"`` are privileged too (no vehicle measures its state),
+    but not a superset of ``"sensors"``: they hold no guideway, which the gap sensors see.
+
     ## Rewards
 
-    Per step, a cost in [0, C_max] (``env.reward`` in ``configs/env.yaml``; each term,
-    divided by C_max, in ``info["reward_terms"]``):
+    Per step ``reward = 1 - cost / C_max`` in [0, 1], nothing on termination; the cost is a
+    weighted sum of ride comfort (the mean square floor accelerations, vertical and
+    lateral), actuator force, secondary stroke and magnet gap terms; each term, divided by
+    C_max, in ``info["reward_terms"]``. The formula, its parameters (``env.reward`` in
+    ``configs/env.yaml``) and its bound C_max are stated once, in :mod:`capsule_gym.envs.task`.
 
-    * ``comfort``: ``w_v c(ms_v) + w_l c(ms_l)``, ms the mean square carbody vertical /
-      lateral acceleration over the control interval (m^2/s^4), averaged over
-      ``floor_points_m`` (integrated in the RK4 loop; with ``iso_weighting``, ISO 2631 Wk /
-      Wd weighted), ``c(ms) = x`` for ``x = min(ms, a_max^2) / a_ref^2 <= 1`` and
-      ``1 + ln x`` above (``comfort_form: mean_square``, the default: episode sums rank like
-      the RMS below the knee a_ref; ``log``, ``log(1 + x)``, is CapsuleEDS-v0's; ``rms`` and
-      ``quadratic`` are the alternatives), a_ref = ``acc_scale_m_s2``,
-      a_max = ``acc_max_m_s2``;
-    * ``force_penalty``: ``w_f mean(min((F / F_max)^2, 1))`` of the applied forces (w_f = 0
-      by default);
-    * ``stroke_penalty``: ``w_s min((max(r - d, 0) / (1 - d))^2, 1)``, r the largest of the
-      six secondary strokes over its limit, d = ``stroke_free_fraction`` (0.5 by default; 0:
-      ``w_s min(r^2, 1)``, CapsuleEDS-v0's);
-    * ``gap_penalty``: the same form with weight w_g = ``gap_weight`` on r the largest
-      magnet gap deviation over its limit (0 by default: the gaps cost nothing until one
-      ends the episode).
-
-    0 <= cost <= C_max = (w_v + w_l) c(a_max^2) + w_f + w_s + w_g
-    (``RewardParams.cost_bound``).
-    ``formulation: offset`` (default): ``reward = 1 - cost / C_max``, in [0, 1], nothing
-    extra on termination. ``formulation: penalty``: ``reward = -cost / C_max``, in [-1, 0],
-    and ``-(steps left)`` on termination.
-
-    **Contract: ending early never pays.** With either formulation, no policy scores more
-    (discounted or not) by ending an episode than by carrying on at the worst possible cost
-    (proof: ``docs/env.md``; ``tests/envs/test_task.py`` checks it). Per-step rewards of the
+    **Contract: ending early never pays.** No policy scores more (discounted or not) by
+    ending an episode than by carrying on at the worst possible cost (proof:
+    ``docs/env.md``; ``tests/envs/test_task.py`` checks it). Per-step rewards of the
     reference controllers are in ``docs/experiments.md``.
 
     ``info["rms_acc_vertical_m_s2"]`` and ``info["rms_acc_lateral_m_s2"]`` hold the
@@ -221,8 +225,8 @@ class CapsuleEDSEnv(gym.Env[np.ndarray, np.ndarray]):
     * ``duration_s``: episode length (s), a whole number of control intervals.
     * ``control_hz``: control rate (Hz).
     * ``coil_ripple``: the coil-passing ripple (Eqs. 18 and 33), on or off.
-    * ``observation``: ``"full"``, ``"sensors"``, ``"full_preview"`` or ``"sensors_preview"``
-      (with the guideway preview of the front bogie's gap sensors).
+    * ``observation``: ``"full"``, ``"sensors"``, ``"full_preview"``, ``"sensors_preview"``
+      (with the guideway preview of the front bogie's gap sensors) or ``"privileged"``.
     * ``variation``: the vehicle variation, ``"none"`` (the nominal vehicle); a preset of
       ``configs/variation.yaml`` (``"realistic"``: payload, secondary stiffness and damping
       per bogie, EDS primary damping, actuator bandwidth and delay, sensor noise and bias)

@@ -43,72 +43,35 @@ from pathlib import Path
 from typing import Any
 
 from ..config import ConfigError
-from ..control.controllers import Controller
 from ..control.evaluate import EpisodeMetrics, run_episodes
 from ..control.factory import controller_with_env
-from ..control.policy import (
-    PolicyController,
-    is_sb3_zip,
-    policy_env_kwargs,
-    read_meta,
-    resolve_policy,
-    shipped_policy_dir,
-)
+from ..control.policy_format import is_sb3_zip, read_meta, resolve_policy, shipped_policy_dir
 from ..control.privileged import context_channel
 from ..control.registry import controller_spec
-from ..envs.settings import env_default, make_settings
-from ..envs.variation import variation_seeds
+from ..envs.sensors import INFORMATION_CLASSES
+from ..envs.settings import env_default
 from ..io import jsonable, write_atomic
-from ..physics import core
+from ..physics import pool
 from ..physics.params import check_design
+from .benchmark_plots import plot, plot_robust
 from .benchmark_report import (
-    Table,
-    ci95,
-    plot,
-    plot_robust,
-    reduction,
     report,
-    robust_summary,
-    robust_targets,
     summarize,
     summary_json,
-    targets,
 )
 from .benchmark_spec import (
     CONTROLLERS,
     CSV_COLUMNS,
-    CSV_UNITS,
-    DEFAULT_CONTROLLERS,
     DEFAULT_SCENARIOS,
-    HELD_OUT_SEED0,
-    INFORMATION_CLASSES,
-    METRICS,
-    ORACLE,
-    PRIVILEGED,
-    SCENARIO_PARTS,
     SCENARIOS,
-    VARIATION_TUNED,
     Row,
-    Scenario,
     cell_env_kwargs,
-    controller_label,
     default_controllers,
-    information_class,
+    row_class,
     scenario,
+    sealed_seeds,
 )
-
-#: the benchmark's public names, defined in :mod:`.benchmark_spec` (what it runs) and
-#: :mod:`.benchmark_report` (its report) and used from here by the command line and scripts
-__all__ = [
-    "CONTROLLERS", "CSV_COLUMNS", "CSV_UNITS", "DEFAULT_CONTROLLERS", "DEFAULT_SCENARIOS",
-    "HELD_OUT_SEED0", "INFORMATION_CLASSES", "METRICS", "ORACLE", "PRIVILEGED",
-    "PROCESS_MIN_STEPS", "SCENARIOS", "SCENARIO_PARTS",
-    "Row", "Scenario", "Table", "ci95", "controller_label", "plot", "plot_robust",
-    "policy_for_design", "reduction", "report", "robust_summary", "robust_targets",
-    "VARIATION_TUNED", "default_controllers", "information_class",
-    "run_benchmark", "scenario", "summarize", "summary_json", "targets", "worker_threads",
-    "write_csv",
-]
+from .benchmark_verdicts import verdict_stats
 
 #: below this many control steps of all cells together (one step advances a cell's whole
 #: batch), the default ``jobs`` runs the cells in this process: a spawned worker's start-up
@@ -127,21 +90,6 @@ def policy_for_design(path: str | Path, design: str) -> Path | None:
     return p / design if (p / design / "meta.json").is_file() else None
 
 
-def _controller(name: str, design: str, env_kwargs: dict[str, Any], policy_dir: Path,
-                allow_pickle: bool = False, policy_path: Path | None = None
-                ) -> tuple[Controller, dict[str, Any]]:
-    """The controller ``name`` for ``design`` and the env arguments it runs with;
-    ``policy_path``: a policy of the user's (``--policy NAME=PATH``), run as ``name``.
-
-    ``allow_pickle`` lets a policy folder holding only SB3 pickles load (runs their code:
-    trusted folders only, see :data:`capsule_gym.control.policy.PICKLE_WARNING`)."""
-    if policy_path is not None:
-        kw = policy_env_kwargs(policy_path, **env_kwargs)
-        return PolicyController(policy_path, make_settings(**kw), allow_pickle=allow_pickle), kw
-    return controller_with_env(name, {**env_kwargs, "design": design}, policy_dir,
-                               allow_pickle)
-
-
 def run_benchmark(out: str | Path, designs: Sequence[str] = ("A", "B", "C"),
                   speeds: Sequence[float] = (300.0, 600.0, 900.0), n_seeds: int = 5,
                   controllers: Sequence[str] | None = None,
@@ -151,9 +99,15 @@ def run_benchmark(out: str | Path, designs: Sequence[str] = ("A", "B", "C"),
                   allow_pickle: bool = False,
                   scenarios: Sequence[str] = DEFAULT_SCENARIOS,
                   jobs: int | None = 1,
-                  policies: Mapping[str, str | Path] | None = None,
-                  config: Mapping[str, Any] | None = None) -> dict[str, Any]:
+                  policies: Mapping[str, str | Path | Sequence[str | Path]] | None = None,
+                  config: Mapping[str, Any] | None = None,
+                  seeds_role: str = "test") -> dict[str, Any]:
     """Run the benchmark and write its files; returns paths and the summary tables.
+
+    ``seeds_role``: ``test`` (the default), the sealed test seeds of ``configs/seeds.yaml``
+    (the first ``n_seeds`` guideways; the ``robust`` scenario's vehicle draws), which only
+    ``capsule-gym benchmark`` may read; ``validate``: the validation seeds, for every other
+    caller (a tool, a study, a check).
 
     ``speeds`` are the `paper` scenario's (a scenario with its own speeds keeps them).
     ``controllers`` defaults to :func:`~.benchmark_spec.default_controllers` of
@@ -167,7 +121,10 @@ def run_benchmark(out: str | Path, designs: Sequence[str] = ("A", "B", "C"),
 
     ``config``: overrides of the shipped configs for every cell (the env's ``config``).
     ``policies``: further rows, name -> a policy (a folder or an SB3 ``.zip``: it runs on the
-    cells of its own design) or a folder of ``<design>/`` policies (:func:`policy_for_design`).
+    cells of its own design) or a folder of ``<design>/`` policies (:func:`policy_for_design`);
+    several (a sequence, or a comma-separated string): the row's training runs, the first
+    the row itself, the others reported as its further runs (mean and spread over the
+    runs). A shipped learned row's further runs: :func:`shipped_runs`.
 
     ``jobs``: processes the cells (scenario, controller, design, speed) are spread over;
     1 (the default) runs them in this process. A cell is a batch of a few vehicles stepped
@@ -203,36 +160,56 @@ def run_benchmark(out: str | Path, designs: Sequence[str] = ("A", "B", "C"),
         if c not in CONTROLLERS:
             raise ConfigError(f"controllers: {c!r} is not known; allowed values: "
                               + ", ".join(CONTROLLERS))
-    if n_seeds < 2:
-        raise ConfigError(f"seeds: need at least 2 held-out seeds for a confidence interval, "
-                          f"got {n_seeds}")
+    test_guideways = sealed_seeds("guideway", seeds_role)
+    if not 2 <= n_seeds <= len(test_guideways):
+        raise ConfigError(f"seeds: need 2 to {len(test_guideways)} sealed test seeds (a "
+                          f"confidence interval needs 2; configs/seeds.yaml holds "
+                          f"{len(test_guideways)}), got {n_seeds}")
     pdir = Path(policy_dir) if policy_dir else shipped_policy_dir()
     custom = _custom_policies(policies or {}, designs)
-    reads = {name: _reads(paths) for name, paths in custom.items()}  # their information
-    seeds = [HELD_OUT_SEED0 + k for k in range(n_seeds)]
+    seeds = test_guideways[:n_seeds]
     scenarios = [p for sc in scenarios for p in (SCENARIOS[sc].parts or (sc,))]
     keys = [(sc, c, d, float(v)) for sc in scenarios
             for v in (scenario(sc).speeds_kmh or speeds) for d in designs
             for c in (*controllers, *custom) if c not in custom or d in custom[c]]
+    # each learned row's training runs: its first (the row itself, run "") and any further
+    runs: dict[tuple[str, str], list[tuple[str, Path | None]]] = {}
+    for c, d in dict.fromkeys((c, d) for _, c, d, _ in keys):
+        if c in custom:
+            paths = custom[c][d]
+            runs[(c, d)] = [("", paths[0]), *((str(p), p) for p in paths[1:])]
+        else:
+            runs[(c, d)] = [("", None), *((p.name, p) for p in shipped_runs(c, d, pdir))]
+    cell_keys = [(sc, c, d, v, run, path) for sc, c, d, v in keys
+                 for run, path in runs[(c, d)]]
 
     def env_kwargs(sc: str, d: str, v: float) -> dict[str, Any]:
         return cell_env_kwargs(d, v, scenario(sc).irregularity, scenario(sc).variation,
                                duration_s, coil_ripple, config)
 
     def seeds_of(sc: str) -> list[int]:
-        name = scenario(sc).seeds
-        return variation_seeds(name) if name else seeds
+        kind = scenario(sc).seeds
+        return sealed_seeds(kind, seeds_role) if kind else seeds
 
     # every controller (each policy folder: present, safe format, matching settings) loads
     # before any episode runs
-    for sc, c, d, v in dict.fromkeys((keys[0][0], c, d, keys[0][3]) for _, c, d, _ in keys):
-        _controller(c, d, env_kwargs(sc, d, v), pdir, allow_pickle, custom.get(c, {}).get(d))
+    # each row's information class: from what it runs on (a policy's meta.json for a
+    # learned row), unless the registry flags it privileged; every controller (each policy
+    # folder: present, safe format, matching settings) loads before any episode runs
+    observed: dict[str, set[str]] = {}
+    for c, d, path in dict.fromkeys((c, d, path) for _, c, d, _, _, path in cell_keys):
+        sc, v = keys[0][0], keys[0][3]
+        _, kw = controller_with_env(c, env_kwargs(sc, d, v), pdir, allow_pickle, path)
+        observed.setdefault(c, set()).add(str(kw.get("observation") or ""))
+    classes = {c: max((row_class(c, o or None) for o in obs), key=INFORMATION_CLASSES.index)
+               for c, obs in observed.items()}
+    learned = {c: c in custom or controller_spec(c).learned for c in observed}
     cells = [_Cell(c, d, env_kwargs(sc, d, v), pdir, allow_pickle, seeds_of(sc),
-                   f"{sc} {c} {d} {v:g} km/h", custom.get(c, {}).get(d))
-             for sc, c, d, v in keys]
+                   f"{sc} {c}{' ' + run if run else ''} {d} {v:g} km/h", path)
+             for sc, c, d, v, run, path in cell_keys]
     if jobs is None:
         steps = len(cells) * duration_s * float(env_default("control_hz"))
-        jobs = core.threads() if steps >= PROCESS_MIN_STEPS else 1
+        jobs = pool.threads() if steps >= PROCESS_MIN_STEPS else 1
     t0 = time.perf_counter()
     processes = min(jobs, len(cells))
     timed = _run_cells(cells, processes, _progress(len(cells)))
@@ -242,42 +219,50 @@ def run_benchmark(out: str | Path, designs: Sequence[str] = ("A", "B", "C"),
     if len(failed) == len(cells):
         raise BenchmarkFailed(f"every cell failed, nothing written; the first: {failed[0]}",
                               failed)
-    cell_s = {k: sec for k, (_, sec, err) in zip(keys, timed, strict=True) if err is None}
-    rows = [Row(c, d, v, m, sc) for (sc, c, d, v), (ms, _, _) in zip(keys, timed, strict=True)
+    cell_s = {k[:5]: sec for k, (_, sec, err) in zip(cell_keys, timed, strict=True)
+              if err is None}
+    rows = [Row(c, d, v, m, sc, classes[c], learned[c], run)
+            for (sc, c, d, v, run, _), (ms, _, _) in zip(cell_keys, timed, strict=True)
             for m in ms]
+    first = [r for r in rows if not r.policy_run]  # the rows' verdicts: each row's first run
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     write_csv(rows, out / "benchmark.csv")
-    tables = {sc: summarize([r for r in rows if r.scenario == sc]) for sc in scenarios}
-    md = report(tables, rows, seeds, duration_s, coil_ripple, wall, processes, failed, reads)
+    tables = {sc: summarize([r for r in first if r.scenario == sc]) for sc in scenarios}
+    verdicts = {sc: verdict_stats([r for r in first if r.scenario == sc]) for sc in scenarios}
+    md = report(tables, rows, seeds, duration_s, coil_ripple, wall, processes, failed,
+                seeds_role=seeds_role, verdicts=verdicts)
     write_atomic(out / "benchmark.md", md)
-    summary = summary_json(tables, seeds, duration_s, coil_ripple, wall, processes)
+    summary = summary_json(tables, seeds, duration_s, coil_ripple, wall, processes, verdicts)
     summary["cell_wall_s"] = [{"scenario": sc, "controller": c, "design": d, "speed_kmh": v,
-                               "wall_s": round(sec, 3)} for (sc, c, d, v), sec in cell_s.items()]
+                               **({"policy_run": run} if run else {}),
+                               "wall_s": round(sec, 3)}
+                              for (sc, c, d, v, run), sec in cell_s.items()]
     summary["failed_cells"] = failed
     # a metric not computed (NaN) as null: benchmark.json stays strict JSON
     write_atomic(out / "benchmark.json", json.dumps(jsonable(summary), indent=1) + "\n")
     figs: dict[str, Path] = {}
     for sc in scenarios:
         if scenario(sc).seeds:  # vehicle draws: the robust summary's plot
-            figs.update(plot_robust(robust_summary([r for r in rows if r.scenario == sc]),
-                                    out, designs, [*controllers, *custom], sc, reads))
+            figs.update(plot_robust(verdicts[sc], out, designs, [*controllers, *custom], sc,
+                                    classes))
             continue
         figs.update(plot(tables[sc], out, designs, scenario(sc).speeds_kmh or speeds,
                          [*controllers, *custom], suffix=f"_{sc}", title=sc,
-                         observations=reads))
+                         verdicts=verdicts[sc], classes=classes))
     if progress:
-        learned = sum(sec for (_, c, _, _), sec in cell_s.items()
+        learned_s = sum(sec for (_, c, _, _, _), sec in cell_s.items()
                       if c in custom or controller_spec(c).learned)
         progress(f"benchmark: cell wall times, summed over the processes: "
-                 f"{sum(cell_s.values()) - learned:.0f} s classical (passive included), "
-                 f"{learned:.0f} s learned policies")
+                 f"{sum(cell_s.values()) - learned_s:.0f} s classical (passive included), "
+                 f"{learned_s:.0f} s learned policies")
         progress(f"benchmark: {len(rows)} episodes in {wall:.0f} s "
                  f"({processes} process{'es' if processes > 1 else ''}); wrote {out}")
     return {"csv": out / "benchmark.csv", "md": out / "benchmark.md",
             "json": out / "benchmark.json", "figures": figs, "failed": failed,
             "tables": tables, "table": tables[scenarios[0]], "wall_s": wall,
-            "targets": targets(tables) + robust_targets(rows)}
+            "verdicts": verdicts,
+            "targets": [(t["target"], t["met"], t["measured"]) for t in summary["targets"]]}
 
 
 @dataclass(frozen=True)
@@ -294,32 +279,43 @@ class _Cell:
     policy_path: Path | None = None
 
 
-def _custom_policies(policies: Mapping[str, str | Path], designs: Sequence[str]
-                     ) -> dict[str, dict[str, Path]]:
-    """name -> design -> policy path of the user's policies, checked up front."""
-    out: dict[str, dict[str, Path]] = {}
-    for name, path in policies.items():
+def _custom_policies(policies: Mapping[str, str | Path | Sequence[str | Path]],
+                     designs: Sequence[str]) -> dict[str, dict[str, list[Path]]]:
+    """name -> design -> policy paths of the user's policies (the row's first training run,
+    then its further runs), checked up front. A value is a path, a comma-separated string
+    of paths, or a sequence of paths."""
+    out: dict[str, dict[str, list[Path]]] = {}
+    for name, value in policies.items():
         if not name.isidentifier() or name in CONTROLLERS:
             raise ConfigError(f"policy: {name!r} cannot name a policy row; allowed: a new "
                               "identifier (not " + ", ".join(CONTROLLERS) + ")")
-        path = resolve_policy(path, f"policy {name}")  # a path, or a shipped policy's name
-        found = {d: p for d in designs if (p := policy_for_design(path, d)) is not None}
-        if not found:
-            raise ConfigError(f"policy: {name}={path} holds no policy for the designs run ("
-                              + ", ".join(designs) + "); allowed: a policy folder with "
-                              "meta.json, an SB3 .zip, or a folder of <design>/ policies")
+        paths = ([p.strip() for p in value.split(",") if p.strip()] if isinstance(value, str)
+                 else [value] if isinstance(value, Path) else list(value))
+        found: dict[str, list[Path]] = {}
+        for path in paths:
+            path = resolve_policy(path, f"policy {name}")  # a path, or a shipped name
+            hits = {d: p for d in designs if (p := policy_for_design(path, d)) is not None}
+            if not hits:
+                raise ConfigError(f"policy: {name}={path} holds no policy for the designs "
+                                  "run (" + ", ".join(designs) + "); allowed: a policy folder "
+                                  "with meta.json, an SB3 .zip, or a folder of <design>/ "
+                                  "policies")
+            for d, p in hits.items():
+                found.setdefault(d, []).append(p)
         out[name] = found
     return out
 
 
-def _reads(paths: Mapping[str, Path]) -> str:
-    """What a user's policy row reads: the observation recorded in its ``meta.json``
-    (``full`` when none is), the most informed of its designs' policies when they differ
-    (:func:`~.benchmark_spec.information_class`: privileged before sensors_preview before
-    sensors)."""
-    modes = [str(read_meta(p).get("observation", "full")) for p in paths.values()]
-    rank = {c: k for k, c in enumerate(INFORMATION_CLASSES)}
-    return max(modes, key=lambda m: rank[information_class(m)])
+def shipped_runs(name: str, design: str, policy_dir: Path) -> list[Path]:
+    """The further training runs of a shipped learned row: the folders
+    ``<its folder>_seed<k>/`` (each a policy with ``meta.json``) beside its policy folder,
+    in name order; none for a classical row. Issue 31 ships them; a row without them is
+    one training run."""
+    spec = controller_spec(name)
+    if not spec.learned or spec.policy_folder is None:
+        return []
+    base = spec.policy_folder.format(design=design)
+    return sorted(p for p in policy_dir.glob(f"{base}_seed*") if (p / "meta.json").is_file())
 
 
 class BenchmarkFailed(ConfigError):
@@ -341,8 +337,8 @@ def _run_cell(cell: _Cell) -> CellResult:
     error's first line (the benchmark writes what finished and names it)."""
     t0 = time.perf_counter()
     try:
-        ctl, kw = _controller(cell.controller, cell.design, cell.env_kwargs, cell.policy_dir,
-                              cell.allow_pickle, cell.policy_path)
+        ctl, kw = controller_with_env(cell.controller, cell.env_kwargs, cell.policy_dir,
+                                      cell.allow_pickle, cell.policy_path)
         # a privileged row (known_lqg) is told each episode's vehicle draws
         ms = run_episodes(ctl.act, cell.seeds, kw, reset=ctl.reset,
                           context=context_channel(ctl))
@@ -363,7 +359,7 @@ def worker_threads(jobs: int, cores: int | None = None) -> int:
     """Threads each of ``jobs`` processes running side by side may use on ``cores`` cores
     (default: the core's thread count, :func:`capsule_gym.physics.core.threads`):
     ``cores // jobs``, at least 1."""
-    return max(1, (core.threads() if cores is None else cores) // max(1, jobs))
+    return max(1, (pool.threads() if cores is None else cores) // max(1, jobs))
 
 
 def _init_worker(n_threads: int) -> None:
@@ -375,7 +371,7 @@ def _init_worker(n_threads: int) -> None:
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the parent's to handle
     for var in _POOL_VARS:
         os.environ[var] = str(n_threads)
-    core.set_threads(min(n_threads, core.max_threads()))
+    pool.set_threads(min(n_threads, pool.max_threads()))
     if "torch" in sys.modules:  # pragma: no cover - spawned workers import it later
         sys.modules["torch"].set_num_threads(n_threads)
 

@@ -30,7 +30,9 @@ from ..config import ConfigError, config_dir, from_dict, load_yaml, redact_url
 from ..control.evaluate import EpisodeMetrics
 from ..envs.settings import env_default
 from ..io import write_atomic
-from .benchmark import HELD_OUT_SEED0, Row, report, summarize, write_csv
+from .benchmark import write_csv
+from .benchmark_report import report, summarize
+from .benchmark_spec import HELD_OUT_SEED0, Row
 
 
 def _need(module: str) -> Any:
@@ -95,7 +97,8 @@ def _trial_name(p: Mapping[str, Any]) -> str:
 
 def _evaluate_run(run: Path, design: str, cfg: SweepConfig) -> list[EpisodeMetrics]:
     from ..control.evaluate import run_episodes
-    from ..control.policy import PolicyController, policy_env_kwargs
+    from ..control.policy import PolicyController
+    from ..control.policy_format import policy_env_kwargs
     from ..envs.settings import make_settings
 
     kw = policy_env_kwargs(run, speed_kmh=cfg.eval_speed_kmh,
@@ -110,11 +113,11 @@ def _trainable(config: dict[str, Any]) -> None:
     from ray import tune
 
     from ..control.training import train
-    from ..physics import core
+    from ..physics import pool
 
     cfg = SweepConfig(**config["sweep"])
     # trials run side by side: each steps the core on its own share of the cores
-    core.set_threads(max(1, min(core.threads(), int(cfg.cpus_per_trial))))
+    pool.set_threads(max(1, min(pool.threads(), int(cfg.cpus_per_trial))))
     p = config["trial"]
     out = Path(config["out"]) / "trials" / _trial_name(p)
     out.mkdir(parents=True, exist_ok=True)
@@ -177,7 +180,7 @@ def run_sweep(config_path: str | Path, out: str | Path, *, address: str | None =
             rows.append(Row(_trial_name(p), p["design"], cfg.eval_speed_kmh, m))
     write_csv(rows, out / "sweep.csv")
     md = report(summarize(rows), rows, [HELD_OUT_SEED0 + k for k in range(cfg.eval_seeds)],
-                cfg.eval_duration_s, True, math.nan)
+                cfg.eval_duration_s, True, math.nan, seeds_role="validate")
     write_atomic(out / "sweep.md",
                  md.replace("# capsule-gym benchmark", "# capsule-gym sweep", 1))
     progress(f"sweep: {len(grid)} trials, {len(errors)} failed; wrote {out / 'sweep.md'}")

@@ -9,8 +9,8 @@ import pytest
 
 from capsule_gym.control.factory import controller_with_env
 from capsule_gym.control.registry import CONTROLLERS
-from capsule_gym.envs.observation import observation_size, observation_structure
-from capsule_gym.studies.benchmark import SCENARIOS
+from capsule_gym.envs.sensors import observation_size, observation_structure
+from capsule_gym.studies.benchmark_spec import SCENARIOS
 
 #: the privileged ones (known_lqg, known_preview_lqg) design on each vehicle as it comes:
 #: on the nominal vehicle lqg's and preview_lqg's designs (tests/control/test_known_lqg.py)

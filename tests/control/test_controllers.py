@@ -28,17 +28,15 @@ from scipy.linalg import expm
 
 from capsule_gym import ENV_ID
 from capsule_gym.config import ConfigError
-from capsule_gym.control.controllers import (
-    LQRController,
+from capsule_gym.control.controllers import LQRController, load_gains, lqr_gain
+from capsule_gym.control.evaluate import run_episodes
+from capsule_gym.control.factory import make_controller
+from capsule_gym.control.skyhook import (
     SkyhookController,
     SkyhookGains,
     complementary_velocity_filter,
-    load_gains,
-    lqr_gain,
 )
-from capsule_gym.control.evaluate import run_episodes
-from capsule_gym.control.factory import make_controller
-from capsule_gym.envs.observation import observation_size, observation_structure
+from capsule_gym.envs.sensors import observation_size, observation_structure
 from capsule_gym.envs.settings import make_settings
 from capsule_gym.physics import core
 from capsule_gym.physics.linear import linearize
@@ -136,7 +134,8 @@ def test_shipped_policy_lowers_rms_against_passive(design: str) -> None:
     pytest.importorskip("stable_baselines3")
     import json
 
-    from capsule_gym.control.policy import PolicyController, policy_env_kwargs
+    from capsule_gym.control.policy import PolicyController
+    from capsule_gym.control.policy_format import policy_env_kwargs
 
     meta = json.loads((POLICIES / design / "meta.json").read_text())
     assert design.split("_")[0] == meta["design"] and "train" in meta["command"]

@@ -191,7 +191,8 @@ def test_the_benchmark_tells_a_privileged_row_its_vehicles(tmp_path) -> None:
     not act): on the nominal vehicle its rows are ``lqg``'s, and it is labelled privileged."""
     import csv
 
-    from capsule_gym.studies.benchmark import controller_label, run_benchmark
+    from capsule_gym.studies.benchmark import run_benchmark
+    from capsule_gym.studies.benchmark_spec import controller_label
 
     run_benchmark(tmp_path, designs=["A"], speeds=[600.0], n_seeds=2,
                   controllers=["lqg", "known_lqg"], duration_s=0.5, scenarios=["paper"],

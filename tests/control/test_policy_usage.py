@@ -19,11 +19,8 @@ pytest.importorskip("stable_baselines3")
 import capsule_gym  # noqa: E402,F401
 from capsule_gym import ENV_ID  # noqa: E402
 from capsule_gym.config import ConfigError  # noqa: E402
-from capsule_gym.control.policy import (  # noqa: E402
-    PolicyController,
-    policy_env_kwargs,
-    shipped_policy_dir,
-)
+from capsule_gym.control.policy import PolicyController  # noqa: E402
+from capsule_gym.control.policy_format import policy_env_kwargs, shipped_policy_dir  # noqa: E402
 
 SHIPPED = shipped_policy_dir() / "A"
 
@@ -185,7 +182,7 @@ def named_benchmark(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, dic
         info = run_benchmark(out / "b", designs=["A", "B"], speeds=[600.0], n_seeds=2,
                              controllers=["passive"], duration_s=0.5, scenarios=["paper"],
                              policies={"mine": "A", "all": shipped_policy_dir(),
-                                       "sens": "A_sensors"})
+                                       "sens": "A_sensors"}, seeds_role="validate")
     finally:
         os.chdir(cwd)
     return out / "b", info
@@ -203,7 +200,8 @@ def test_benchmark_takes_named_policies_of_one_design(
     assert {("all", "A", 600.0), ("all", "B", 600.0)} <= keys
     # the named copy of the shipped A policy gives the rows of the built-in one
     ref = run_benchmark(tmp_path / "ref", designs=["A"], speeds=[600.0], n_seeds=2,
-                        controllers=["passive", "policy"], duration_s=0.5, scenarios=["paper"])
+                        controllers=["passive", "policy"], duration_s=0.5, scenarios=["paper"],
+                        seeds_role="validate")
     assert info["tables"]["paper"][("mine", "A", 600.0)]["rms_acc_vertical"] == \
         ref["tables"]["paper"][("policy", "A", 600.0)]["rms_acc_vertical"]
     js = json.loads((out / "benchmark.json").read_text())
@@ -219,11 +217,10 @@ def test_benchmark_takes_named_policies_of_one_design(
 
 def test_user_policies_are_classed_by_what_they_read(
         named_benchmark: tuple[Path, dict[str, Any]]) -> None:
-    """A user's row is marked (oracle) exactly when the observation recorded in its
+    """A user's row is marked (privileged) exactly when the observation recorded in its
     meta.json holds the simulator's state (the ``q`` field of the full modes), as the
     built-in rows are: the shipped A (``full``) is, A_sensors (``sensors``) is not."""
-    from capsule_gym.envs.observation import observation_structure
-    from capsule_gym.studies.benchmark_spec import information_class
+    from capsule_gym.envs.sensors import information_class, observation_structure
 
     out, _ = named_benchmark
     md = (out / "benchmark.md").read_text()
@@ -231,7 +228,7 @@ def test_user_policies_are_classed_by_what_they_read(
         obs = json.loads((shipped_policy_dir() / folder / "meta.json").read_text())[
             "observation"]
         reads_state = "q" in observation_structure(obs)
-        assert (f"| {name} (oracle) | A |" in md) is reads_state, (name, obs)
+        assert (f"| {name} (privileged) | A |" in md) is reads_state, (name, obs)
         assert (f"| {name} | A |" in md) is not reads_state, (name, obs)
         assert (information_class(obs) == "privileged") is reads_state
 
@@ -240,10 +237,15 @@ def test_information_classes_follow_what_the_mode_reads() -> None:
     """Every observation mode's class: privileged iff it holds the simulator's state
     (``q``, ``dq``), else sensors with or without the preview as the mode has it; a bad
     mode is one line naming ``observation``."""
-    from capsule_gym.envs.observation import OBSERVATION_MODES, observation_structure
-    from capsule_gym.studies.benchmark_spec import INFORMATION_CLASSES, information_class
+    from capsule_gym.envs.sensors import (
+        INFORMATION_CLASSES,
+        OBSERVATION_MODES,
+        information_class,
+        observation_structure,
+    )
 
-    assert set(OBSERVATION_MODES) == {"full", "full_preview", "sensors", "sensors_preview"}
+    assert set(OBSERVATION_MODES) == {"full", "full_preview", "sensors", "sensors_preview",
+                                      "privileged"}
     for mode in OBSERVATION_MODES:
         fields = observation_structure(mode)
         want = ("privileged" if "q" in fields or "dq" in fields
@@ -256,7 +258,8 @@ def test_information_classes_follow_what_the_mode_reads() -> None:
 def test_evaluate_defaults_give_the_benchmark_row(
         named_benchmark: tuple[Path, dict[str, Any]]) -> None:
     """``evaluate`` with its defaults (only the short duration given) gives the benchmark's
-    row of the same policy on the same seeds, and passive's row as its baseline, although
+    row of the same policy on the same seeds (the validation seeds: the benchmark's own
+    sealed test seeds are read by the benchmark alone), and passive's row as its baseline, although
     A_sensors was trained on varied vehicles (``variation: realistic``)."""
     from capsule_gym.studies.policy_eval import evaluate
 
@@ -342,13 +345,19 @@ def test_finetune_starts_from_the_shipped_actor(tmp_path: Path) -> None:
     assert set(mine) == set(theirs)
     for k in theirs:
         assert np.array_equal(mine[k], theirs[k]), k
-    assert json.loads((run / "meta.json").read_text())["init_policy"]
+    meta = json.loads((run / "meta.json").read_text())
+    assert meta["init_policy"]
+    import hashlib  # the run records its weights' digest (a mixed-up meta.json is refused)
+
+    assert meta["weights_sha256"] == hashlib.sha256(
+        (run / "policy.safetensors").read_bytes()).hexdigest()
 
 
 def test_finetune_refuses_another_architecture(tmp_path: Path) -> None:
     from capsule_gym.control.training import train
 
-    with pytest.raises(ConfigError, match="init_policy: .* has layers"):
+    with pytest.raises(ConfigError, match="init_policy: .* has hidden layers"):
         train("td3", "A", tmp_path / "ft", init_policy=SHIPPED, timesteps=16,
-              progress_bar=False, select=False, overrides={"policy_kwargs": "dict(net_arch=[8])"},
+              conf_file=SHIPPED / "config.yml", progress_bar=False, select=False,
+              overrides={"policy_kwargs": "dict(net_arch=[8])"},
               env_overrides={"duration_s": 0.5}, eval_freq=10**9, checkpoint_freq=10**9)

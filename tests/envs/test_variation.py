@@ -301,11 +301,16 @@ def test_heavy_payload_below_lift_off_is_refused() -> None:
 
 
 def test_seed_ranges_are_disjoint_from_each_other_and_the_benchmark() -> None:
-    from capsule_gym.studies.benchmark import HELD_OUT_SEED0
+    from capsule_gym.config import ConfigError
+    from capsule_gym.studies.benchmark_spec import HELD_OUT_SEED0
 
-    robust, tuning = set(variation_seeds("robust_benchmark")), set(variation_seeds("tuning"))
-    assert len(robust) == 20 and not robust & tuning
-    assert not (robust | tuning) & set(range(HELD_OUT_SEED0, HELD_OUT_SEED0 + 100))
+    valid, tuning = set(variation_seeds("validation")), set(variation_seeds("tuning"))
+    assert len(valid) == 20 and not valid & tuning
+    assert not (valid | tuning) & set(range(HELD_OUT_SEED0, HELD_OUT_SEED0 + 100))
+    assert variation_seeds("robust_benchmark") == sorted(valid)  # the name before issue 30
+    with pytest.raises(ConfigError, match="seeds: 'test' is not known; allowed values: "
+                                          "tuning, validation"):
+        variation_seeds("test")  # the sealed draws are the benchmark's alone
 
 
 # ------------------------------------------------------------------ the actuator delay
@@ -381,3 +386,19 @@ def test_autoreset_draws_a_new_vehicle_and_final_info_keeps_the_old() -> None:
         _, _, _, _, info2 = nxt.step(np.zeros((2, 6)))
     # the same streams: the second episode's vehicles are the same in both modes
     assert np.array_equal(info2["variation"]["carbody_mass_kg"], new)
+
+
+def test_every_draw_field_is_set_by_exactly_one_parameter() -> None:
+    """The spec's parameters name the draw fields they set (one table): every field of
+    VehicleDraw but none twice, and a relative one scales its fields by 1 + value."""
+    import dataclasses
+
+    from capsule_gym.envs.variation import PARAMETERS
+
+    named = [f for p in PARAMETERS.values() for f in p.fields]
+    assert sorted(named) == sorted(f.name for f in dataclasses.fields(VehicleDraw))
+    cfg = load_model_config("A")
+    nominal = VehicleDraw.nominal(cfg)
+    d = resolve_variation({"primary_damping_lateral": 0.5}).draw(np.random.default_rng(0), nominal)
+    assert math.isclose(d.primary_damping_ratio_lateral,
+                        1.5 * _yaml_vehicle()["primary_damping_ratio_lateral"])

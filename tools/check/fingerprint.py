@@ -33,7 +33,7 @@ import numpy as np
 
 import capsule_gym  # noqa: F401  (registers the env ids)
 from capsule_gym import ENV_ID
-from capsule_gym.envs.observation import OBSERVATION_MODES
+from capsule_gym.envs.sensors import OBSERVATION_MODES
 
 DESIGNS = ("A", "B", "C")
 STEPS = 60          # control steps per fingerprinted episode
@@ -139,12 +139,13 @@ def controllers() -> None:
 
 
 def benchmark() -> None:
-    from capsule_gym.studies.benchmark import CONTROLLERS, run_benchmark
+    from capsule_gym.studies.benchmark import run_benchmark
+    from capsule_gym.studies.benchmark_spec import CONTROLLERS
 
     with tempfile.TemporaryDirectory() as tmp:
         run_benchmark(Path(tmp), designs=DESIGNS, speeds=(600.0,), n_seeds=2,
                       controllers=CONTROLLERS, duration_s=2.0, jobs=1,
-                      progress=None)
+                      progress=None, seeds_role="validate")
         rows = (Path(tmp) / "benchmark.csv").read_text()
     print(f"benchmark rows ({rows.count(chr(10)) - 1}) {digest([rows])}")
     for line in rows.splitlines()[1:]:

@@ -29,11 +29,11 @@ from typing import Any
 import numpy as np
 
 from capsule_gym.control.evaluate import EpisodeMetrics, run_episodes
-from capsule_gym.control.policy import shipped_policy_dir
+from capsule_gym.control.factory import controller_with_env
+from capsule_gym.control.policy_format import shipped_policy_dir
 from capsule_gym.control.privileged import context_channel
 from capsule_gym.envs.variation import variation_seeds
 from capsule_gym.io import write_atomic
-from capsule_gym.studies.benchmark import _controller
 
 #: the sealed test draws are the benchmark's alone: only validation sections are allowed
 ALLOWED_DRAWS: tuple[str, ...] = ("robust_benchmark", "tuning")
@@ -96,7 +96,7 @@ def main(argv: list[str] | None = None) -> int:
                 base = {"design": design, "speed_kmh": args.speed,
                         "irregularity": args.irregularity}
                 ctl: Any
-                ctl, kw = _controller(c, design, base, shipped_policy_dir())
+                ctl, kw = controller_with_env(c, base, shipped_policy_dir())
                 cost = _timed_designs(ctl) if getattr(ctl, "privileged", False) else None
                 t0 = time.perf_counter()
                 ms = run_episodes(ctl.act, seeds, {**kw, "variation": "realistic"},

@@ -6,7 +6,7 @@
 
 Trains ``ALGO("MlpPolicy", gym.make(env_id, **env))`` with every hyperparameter at SB3's
 default (no tuned file, seed 0), on one env, for ``--steps`` steps, then runs the deterministic
-policy and passive on the benchmark's first two held-out irregularity seeds (30 s episodes)
+policy and passive on the first two validation guideway seeds (configs/seeds.yaml) (30 s episodes)
 and writes the RMS carbody acceleration (vertical, lateral), the episodes ended and their
 reason, the mean reward per step and the wall time to the JSON file ``--out``. Single-threaded
 (torch and the core) so that it can share the machine.
@@ -34,7 +34,7 @@ import numpy as np  # noqa: E402
 
 import capsule_gym  # noqa: E402,F401  (registers the env ids)
 from capsule_gym import ENV_ID  # noqa: E402
-from capsule_gym.studies.benchmark import HELD_OUT_SEED0  # noqa: E402
+from capsule_gym.studies.benchmark_spec import HELD_OUT_SEED0  # noqa: E402
 
 ALGOS = ("sac", "td3", "ppo", "a2c", "ddpg")
 
@@ -43,7 +43,7 @@ def slew_step(rate_kN_s: float, settings: Any) -> np.ndarray:
     """The largest change per control interval of each actuator's normalised command at
     ``rate_kN_s`` (kN/s): ``rate * dt / F_max``, F_max of
     :func:`~capsule_gym.envs.settings.force_limits_N`."""
-    from capsule_gym.envs.settings import force_limits_N
+    from capsule_gym.envs.params import force_limits_N
 
     return np.asarray(rate_kN_s * 1e3 / settings.control_hz / force_limits_N(settings.env))
 

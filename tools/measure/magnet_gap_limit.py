@@ -1,6 +1,6 @@
 """Can the secondary actuators keep a varied vehicle's magnet gaps within their limit?
 
-``python tools/measure/magnet_gap_limit.py [--designs A,B,C] [--seeds robust_benchmark]
+``python tools/measure/magnet_gap_limit.py [--designs A,B,C] [--seeds validation]
 [--gains 0,1e3,3e3,1e4,-1e3,-3e3,-1e4] [--out results/robustness/magnet_gap_limit.json]``
 
 On the `robust` scenario's `rough` part (``german-low``, 600 km/h, variation `realistic`) the
@@ -25,11 +25,12 @@ from typing import Any
 import numpy as np
 
 from capsule_gym.control.evaluate import run_episodes
-from capsule_gym.envs.observation import observation_structure
-from capsule_gym.envs.settings import force_limits_N, make_settings
+from capsule_gym.envs.params import force_limits_N
+from capsule_gym.envs.sensors import observation_structure
+from capsule_gym.envs.settings import make_settings
 from capsule_gym.envs.variation import variation_seeds
 from capsule_gym.io import write_atomic
-from capsule_gym.studies.benchmark import SCENARIOS
+from capsule_gym.studies.benchmark_spec import SCENARIOS
 
 
 def bogie_side_gaps(gap_z: np.ndarray, gap_y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -60,7 +61,7 @@ def bogie_side_gaps(gap_z: np.ndarray, gap_y: np.ndarray) -> tuple[np.ndarray, n
 def bogie_damper(gain: float, settings: Any) -> Any:
     """The act function of the gap-rate damper (sensors observation)."""
     fields = observation_structure("sensors")
-    gap_scale = settings.env.observation.gap_scale_m
+    gap_scale = settings.sensors.gap_scale
     force_max = force_limits_N(settings.env)
     dt = 1.0 / settings.control_hz
     prev: dict[str, np.ndarray] = {}
@@ -79,8 +80,8 @@ def bogie_damper(gain: float, settings: Any) -> Any:
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--designs", default="A,B,C")
-    ap.add_argument("--seeds", default="robust_benchmark",
-                    help="a seed set of configs/variation.yaml (robust_benchmark, tuning)")
+    ap.add_argument("--seeds", default="validation",
+                    help="a vehicle-draw seed set of configs/seeds.yaml (validation, tuning)")
     ap.add_argument("--gains", default="0,1e3,3e3,1e4,-1e3,-3e3,-1e4")
     ap.add_argument("--out", default=None)
     args = ap.parse_args(argv)

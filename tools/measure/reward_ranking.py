@@ -4,16 +4,16 @@
 [--out results/reward_ranking.json]``
 
 Runs passive, skyhook, LQR, preview LQR and the shipped policies (``policies/``, each on its
-recorded settings, as the benchmark runs them) on the benchmark's first held-out seeds at
-600 km/h, 30 s, and records per control interval the floor-averaged mean square carbody
-acceleration (vertical, lateral) and the force, stroke and magnet-gap terms (before their
-weights, as ``capsule_gym.envs.engine`` computes them). From these it computes the
-mean reward per step under each reward variant (``VARIANTS``: CapsuleEDS-v0's log reward,
-preset ``v0``, and the default since CapsuleEDS-v1, preset ``ranking``; ``--config`` on
-top), beside the episode RMS at the carbody centre (the benchmark's metric), and the
-Kendall tau between each form's ranking and the RMS ranking
-(on the sum of the vertical and lateral mean squares), and the pairs in which a controller
-lower on both axes gets the lower reward. Writes the JSON file ``--out``.
+recorded settings, as the benchmark runs them) on the first validation guideway seeds
+(configs/seeds.yaml) at 600 km/h, 30 s, and records per control interval the floor-averaged
+mean square carbody acceleration (vertical, lateral) and the force, stroke and magnet-gap
+terms (before their weights, as ``capsule_gym.envs.engine`` computes them). From these it
+computes the mean reward per step under each reward variant (``VARIANTS``: CapsuleEDS-v0's
+log reward, preset ``v0``, and the default since CapsuleEDS-v1, preset ``ranking``;
+``--config`` on top), beside the episode RMS at the carbody centre (the benchmark's metric),
+and the Kendall tau between each form's ranking and the RMS ranking (on the sum of the
+vertical and lateral mean squares), and the pairs in which a controller lower on both axes
+gets the lower reward. Writes the JSON file ``--out``.
 """
 
 from __future__ import annotations
@@ -31,16 +31,17 @@ import numpy as np  # noqa: E402
 from scipy.stats import kendalltau  # noqa: E402
 
 from capsule_gym.control.factory import controller_with_env  # noqa: E402
-from capsule_gym.envs.settings import load_env_params, reward_preset  # noqa: E402
+from capsule_gym.envs.params import load_env_params  # noqa: E402
+from capsule_gym.envs.task import reward_preset  # noqa: E402
 from capsule_gym.envs.vector_env import CapsuleEDSVectorEnv  # noqa: E402
 from capsule_gym.io import write_atomic  # noqa: E402
-from capsule_gym.studies.benchmark import HELD_OUT_SEED0, SCENARIOS  # noqa: E402
+from capsule_gym.studies.benchmark_spec import HELD_OUT_SEED0, SCENARIOS  # noqa: E402
 
 CONTROLLERS = ("passive", "skyhook", "lqr", "preview_lqr", "policy", "policy_preview")
 ROOT = Path(__file__).resolve().parents[2]
 #: reward variants compared (fields replaced in configs/env.yaml's reward)
 VARIANTS: dict[str, dict[str, Any]] = {"v0": reward_preset("v0"),
-                                       "ranking": reward_preset("ranking")}
+                                       "ranking": {}}  # the default reward (configs/env.yaml)
 
 
 def record(name: str, design: str, irregularity: str, seeds: list[int],
@@ -92,8 +93,8 @@ def record(name: str, design: str, irregularity: str, seeds: list[int],
         obs, reward, te, tr, info = venv.step(np.asarray(act, dtype=np.float32))
         d = eng.fleet.msq - before
         nan = np.full(n, np.nan)
-        rows["ms_v"].append(np.where(alive, (d * eng.msq_to_vert).sum(1) / eng.interval, nan))
-        rows["ms_l"].append(np.where(alive, (d * eng.msq_to_lat).sum(1) / eng.interval, nan))
+        rows["ms_v"].append(np.where(alive, (d * eng.task.msq_to_vert).sum(1) / eng.interval, nan))
+        rows["ms_l"].append(np.where(alive, (d * eng.task.msq_to_lat).sum(1) / eng.interval, nan))
         # the terms before their weights (the engine's evaluate()): the mean over the
         # actuators of min((F / F_max)^2, 1), the largest (stroke / limit)^2 and the
         # largest (magnet gap / limit)^2 (the engine's gaps of the state just evaluated)

@@ -4,12 +4,12 @@ that differ from it by one fixed amount each (the env's ``variation`` with fixed
 ``python tools/measure/robustness_table.py [--design A] [--speed 600] [--seeds 3]
 [--controllers passive,skyhook,lqr,policy] [--out results/robustness_A.json]``
 
-``--ablation``: instead, the `realistic` variation's parts one at a time on the `robust`
-benchmark's held-out draws (``configs/variation.yaml`` ``seeds.robust_benchmark``): which
-part of the variation ends which controller's episodes.
+``--ablation``: instead, the `realistic` variation's parts one at a time on the validation
+draws (``configs/seeds.yaml`` role ``validate``; the ``robust`` benchmark's draws until
+issue 30): which part of the variation ends which controller's episodes.
 
 Every controller is made from the nominal settings (:func:`capsule_gym.studies.benchmark`'s
-controller factory) and never told the vehicle; the benchmark's first held-out seeds,
+controller factory) and never told the vehicle; the first validation guideway seeds,
 `paper` guideway, 30 s, coil ripple on. Prints a markdown table of the mean RMS carbody
 acceleration (vertical / lateral, mm/s^2) over the episodes that ran to the end, and the
 episodes ended (counted apart, as in the benchmark's `robust` scenario), and writes
@@ -27,10 +27,11 @@ from typing import Any
 import numpy as np
 
 from capsule_gym.control.evaluate import run_episodes
-from capsule_gym.control.policy import shipped_policy_dir
+from capsule_gym.control.factory import controller_with_env
+from capsule_gym.control.policy_format import shipped_policy_dir
 from capsule_gym.envs.variation import variation_presets, variation_seeds
 from capsule_gym.io import write_atomic
-from capsule_gym.studies.benchmark import HELD_OUT_SEED0, _controller
+from capsule_gym.studies.benchmark_spec import HELD_OUT_SEED0
 
 #: (label, variation spec): one parameter off its nominal value per row
 VEHICLES: tuple[tuple[str, dict[str, Any] | str], ...] = (
@@ -83,7 +84,7 @@ def main(argv: list[str] | None = None) -> int:
     seeds = [HELD_OUT_SEED0 + k for k in range(args.seeds)]
     vehicles = VEHICLES
     if args.ablation:
-        seeds, vehicles = variation_seeds("robust_benchmark"), ablation_vehicles()
+        seeds, vehicles = variation_seeds("validation"), ablation_vehicles()
     names = args.controllers.split(",")
     rows: list[dict[str, Any]] = []
     cells: dict[tuple[str, str], str] = {}
@@ -92,7 +93,7 @@ def main(argv: list[str] | None = None) -> int:
             base = {"design": args.design, "speed_kmh": args.speed,
                     "irregularity": args.irregularity}
             # the controller is made on the nominal settings, the env varies the vehicle
-            ctl, kw = _controller(c, args.design, base, shipped_policy_dir())
+            ctl, kw = controller_with_env(c, base, shipped_policy_dir())
             ms = run_episodes(ctl.act, seeds, {**kw, "variation": variation}, reset=ctl.reset)
             ended = sum(m.terminated for m in ms)
             ran = [m for m in ms if not m.terminated]

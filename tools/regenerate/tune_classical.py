@@ -4,7 +4,7 @@ Procedure (reproducible, no hand-picked constants):
 
 * skyhook (``sensors`` observations, the complementary velocity estimate of order
   ``SKY_ORDER``), against the vehicle variation: the tuning draws of ``realistic``
-  (``variation_seeds("tuning")``, disjoint from the benchmark's held-out draws) on
+  (``variation_seeds("tuning")``, role ``tune`` of configs/seeds.yaml) on
   ``paper`` and ``german-low``, 600 km/h, 30 s. A candidate may end no episode that the
   passive vehicle runs to the end (on ``german-low`` some draws end passive too: their magnet
   gaps pass the limit whatever the secondary does); its score is its worst draw's RMS in a
@@ -39,14 +39,9 @@ import yaml
 from tuning_draws import Runs, draw_runs, draw_summary, extra_ended, worst_ratio
 
 from capsule_gym.config import config_dir, load_yaml
-from capsule_gym.control.controllers import (
-    LQRController,
-    LQRWeights,
-    PreviewLQRController,
-    SkyhookController,
-    SkyhookGains,
-)
+from capsule_gym.control.controllers import LQRController, LQRWeights, PreviewLQRController
 from capsule_gym.control.evaluate import EpisodeMetrics, run_episodes
+from capsule_gym.control.skyhook import SkyhookController, SkyhookGains
 from capsule_gym.envs.settings import env_default, make_settings
 from capsule_gym.io import write_atomic
 
