@@ -249,7 +249,7 @@ def run_baselines(n_draws: int) -> dict[str, Any]:
     """The classical rows and the shipped ``sensor_policy`` on the pilot's episodes."""
     from capsule_gym.control.evaluate import run_episodes
     from capsule_gym.control.factory import controller_with_env
-    from capsule_gym.control.policy import shipped_policy_dir
+    from capsule_gym.control.policy_format import shipped_policy_dir
 
     out: dict[str, Any] = {}
     for name in BASELINES:
