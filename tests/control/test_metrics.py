@@ -13,7 +13,6 @@ from capsule_gym.comfort import sperling_wz, weighted_rms
 from capsule_gym.control.evaluate import run_episodes
 from capsule_gym.envs.env import CapsuleEDSEnv
 from capsule_gym.envs.params import load_env_params
-from capsule_gym.studies.benchmark_report import targets
 
 ENV = load_env_params()
 
@@ -99,42 +98,6 @@ def test_run_episodes_metrics_equal_their_definitions(terminating: bool) -> None
 def _e(v_mm: float, l_mm: float) -> dict[str, Any]:
     return {"rms_acc_vertical": (v_mm * 1e-3, 0.0), "rms_acc_lateral": (l_mm * 1e-3, 0.0),
             "n": 2, "terminated": 0}
-
-
-def test_targets_on_constructed_tables() -> None:
-    """Each target of the docstring on RMS values chosen by hand (mm/s^2):
-
-    * paper, beats skyhook in every cell: A 600 (2, 3) vs (2.5, 3.1) met; A 300 (2, 3) vs
-      (2.5, 2.9) missed (lateral);
-    * paper 600, within 1.25x of the LQR: A (2, 3) vs (1.7, 2.5), ratios 1.18 / 1.2, met;
-      B (2.6, 2) vs (2, 2), ratio 1.3, missed;
-    * paper 600, policy with preview beats the LQR: A (1.5, 2) vs (1.7, 2.5) met;
-    * rough, policy beats the LQR: A 600 (10, 12) vs (11, 11) missed (lateral).
-    """
-    paper = {("policy", "A", 600.0): _e(2, 3), ("skyhook", "A", 600.0): _e(2.5, 3.1),
-             ("policy", "A", 300.0): _e(2, 3), ("skyhook", "A", 300.0): _e(2.5, 2.9),
-             ("lqr", "A", 600.0): _e(1.7, 2.5), ("policy_preview", "A", 600.0): _e(1.5, 2),
-             ("policy", "B", 600.0): _e(2.6, 2), ("lqr", "B", 600.0): _e(2, 2),
-             ("passive", "A", 600.0): _e(9, 9)}
-    rough = {("policy", "A", 600.0): _e(10, 12), ("lqr", "A", 600.0): _e(11, 11)}
-    got = {name: ok for name, ok, _ in targets({"paper": paper, "rough": rough})}
-    assert got == {
-        "paper A 300 km/h: policy beats skyhook (vertical and lateral)": False,
-        "paper A 600 km/h: policy beats skyhook (vertical and lateral)": True,
-        "paper A 600 km/h: policy within 1.25x of the LQR (vertical and lateral)": True,
-        "paper B 600 km/h: policy within 1.25x of the LQR (vertical and lateral)": False,
-        "paper A 600 km/h: learned policy with preview beats the LQR without preview": True,
-        "rough A 600 km/h: policy beats the LQR (vertical and lateral)": False,
-    }
-
-
-def test_targets_leave_out_what_was_not_run() -> None:
-    assert targets({"paper": {("passive", "A", 600.0): _e(1, 1)}}) == []
-    only = targets({"paper": {("policy", "A", 600.0): _e(1, 1), ("lqr", "A", 450.0): _e(1, 1)}})
-    assert only == []
-    # the numbers reported with a verdict are the table's
-    (row,) = targets({"rough": {("policy", "C", 900.0): _e(1, 2), ("lqr", "C", 900.0): _e(2, 1)}})
-    assert row[1] is False and "1.000 vs 2.000" in row[2] and "2.000 vs 1.000" in row[2]
 
 
 @pytest.mark.parametrize("case", ["one_step", "ends_at_first_step"])

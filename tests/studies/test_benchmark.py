@@ -88,6 +88,14 @@ def test_targets_compare_each_learned_row_with_every_rival_of_its_class_or_less(
     assert not any("passive (" in n or "lqg (" in n for n in got)  # classical rows: no target
 
 
+def test_rows_without_a_learned_controller_have_no_targets() -> None:
+    """Targets judge learned rows only: classical rows, however many, give none."""
+    rows = (_rows("passive", _scaled(5), _scaled(5)) + _rows("skyhook", _scaled(2), _scaled(2))
+            + _rows("lqg", _scaled(1.5), _scaled(1.5)))
+    assert targets(rows) == []
+    assert targets([]) == []
+
+
 def test_a_target_is_met_by_the_interval_not_the_point_estimate() -> None:
     """A row 0.5 % better on average but +-5 % from seed to seed (paired) does not beat its
     rival: the ratio's interval reaches past 1; 10 % better with the same wobble does."""
