@@ -349,7 +349,7 @@ class KnownPreviewLQGController(KnownLQGController):
 
 
 class RobustLQRController(LQRController):
-    """The full-state LQR with the weights tuned against the vehicle variation (an oracle:
+    """The full-state LQR with the weights tuned against the vehicle variation (privileged:
     it reads the full state)."""
 
     name = "robust_lqr"
