@@ -594,19 +594,15 @@ def build_parser() -> argparse.ArgumentParser:
     json_flag(sp, "print JSON rows")
     sp.set_defaults(func=cmd_forces)
 
-    sp = command("equilibrium", "running height, stiffness, lift-off speed")
-    design(sp)
-    speed(sp, 300.0)
-    config(sp)
-    json_flag(sp)
-    sp.set_defaults(func=cmd_equilibrium)
-
-    sp = command("modes", "modes of the linearised capsule")
-    design(sp)
-    speed(sp, 600.0)
-    config(sp)
-    json_flag(sp)
-    sp.set_defaults(func=cmd_modes)
+    for name, what, speed_kmh, func in (
+            ("equilibrium", "running height, stiffness, lift-off speed", 300.0, cmd_equilibrium),
+            ("modes", "modes of the linearised capsule", 600.0, cmd_modes)):
+        sp = command(name, what)
+        design(sp)
+        speed(sp, speed_kmh)
+        config(sp)
+        json_flag(sp)
+        sp.set_defaults(func=func)
 
     sp = command("simulate", "one passive run; summary and time histories")
     design(sp)

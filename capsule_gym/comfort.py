@@ -39,10 +39,6 @@ constant 4.42 of Wz = 4.42 a_w^0.3 is (100 sqrt 2)^0.3: Sperling's Wz = (A B)^0.
 amplitude A in cm/s^2 rewritten for an RMS in m/s^2. The scales in
 :func:`iso2631_comfort_label` (Annex C) and the EN 12299 / Sperling scales in the notes are
 quoted, not independently verified.
-
-Above ~500 lines as one idea, comfort metrics by the standards: each weighting is written
-out stage by stage beside the clause it comes from, and the three standards share the
-digital filters.
 """
 
 from __future__ import annotations

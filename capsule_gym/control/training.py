@@ -19,6 +19,9 @@ SIGINT and SIGTERM stop training at the next step, save a checkpoint and raise
 :class:`TrainingInterrupted` (the CLI prints its one line and exits with 130 / 143); a
 second signal stops it at once and says how many steps since the last checkpoint are lost.
 One run holds its folder at a time (:func:`capsule_gym.io.lock_folder`).
+
+Above ~500 lines, and not split yet: the SB3 callbacks (:func:`_callbacks`, about 100
+lines) and :func:`select_best` (about 70) could each have a module of their own.
 """
 
 from __future__ import annotations

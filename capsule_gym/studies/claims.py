@@ -20,7 +20,7 @@ Conventions
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 
 import numpy as np
@@ -213,6 +213,27 @@ def _c2(results: Results) -> ClaimVerdict:
         "lateral fluctuates slightly more than vertical.", checks)
 
 
+def _lateral_over_a(results: Results, speed: int,
+                    judge: Callable[[str, float], Check]) -> list[Check]:
+    """The bogie lateral RMS of designs B and C over A's at ``speed`` km/h, each judged."""
+    a = bogie_rms_mm(_get(results, "A", speed), "lateral")
+    return [judge(f"{speed} km/h bogie lateral RMS {d} / A",
+                  bogie_rms_mm(_get(results, d, speed), "lateral") / a) for d in ("B", "C")]
+
+
+def _stands_out(what: str, values: Mapping[str, float], design: str, *,
+                highest: bool) -> Check:
+    """``design``'s value of ``what`` against the other designs': over their largest when it
+    should be the highest, their smallest over it when the lowest; larger than 1 either way."""
+    others = [d for d in values if d != design]
+    names = ", ".join(others)
+    if highest:
+        return _larger(f"{what} {design} / max({names}) ({design} highest)",
+                       values[design] / max(values[d] for d in others))
+    return _larger(f"{what} min({names}) / {design} ({design} lowest)",
+                   min(values[d] for d in others) / values[design])
+
+
 def _c3(results: Results) -> ClaimVerdict:
     lo, mid = SPEEDS_KMH[0], SPEEDS_KMH[1]
 
@@ -228,10 +249,7 @@ def _c3(results: Results) -> ClaimVerdict:
         checks.append(_significantly(
             f"{d} bogie lateral RMS {mid}/{lo} km/h over vertical RMS {mid}/{lo} km/h",
             lat / vert, f"lateral {mid}/{lo} = {fmt(lat)}, vertical {fmt(vert)}"))
-    a = bogie_rms_mm(_get(results, "A", mid), "lateral")
-    for d in ("B", "C"):
-        checks.append(_slightly(f"{mid} km/h bogie lateral RMS {d} / A",
-                                bogie_rms_mm(_get(results, d, mid), "lateral") / a))
+    checks += _lateral_over_a(results, mid, _slightly)
     return make_verdict(
         "C3", f"At {mid} km/h bogie vertical is slightly larger than at {lo} km/h, lateral "
         "significantly larger; lateral of B and C slightly larger than A.", checks)
@@ -242,10 +260,7 @@ def _c4(results: Results) -> ClaimVerdict:
     vert = [bogie_rms_mm(_get(results, d, s), "vertical") for d in DESIGNS]
     checks = [_similar(f"{s} km/h bogie vertical RMS max/min over designs",
                        max(vert) / min(vert))]
-    a = bogie_rms_mm(_get(results, "A", s), "lateral")
-    for d in ("B", "C"):
-        checks.append(_larger(f"{s} km/h bogie lateral RMS {d} / A",
-                              bogie_rms_mm(_get(results, d, s), "lateral") / a))
+    checks += _lateral_over_a(results, s, _larger)
     return make_verdict(
         "C4", f"At {s} km/h bogie vertical is similar for all designs; lateral of B and C "
         "larger than A.", checks)
@@ -264,14 +279,11 @@ def _c5(results: Results) -> ClaimVerdict:
                                max(vert) / min(vert)))
     s = SPEEDS_KMH[2]
     vb = {d: bogie_rms_mm(_get(results, d, s), "vertical") for d in DESIGNS}
-    checks.append(_larger(f"{s} km/h bogie vertical RMS B / max(A, C) (B highest)",
-                          vb["B"] / max(vb["A"], vb["C"])))
+    checks.append(_stands_out(f"{s} km/h bogie vertical RMS", vb, "B", highest=True))
     for s in SPEEDS_KMH:
         lat = {d: bogie_rms_mm(_get(results, d, s), "lateral") for d in DESIGNS}
-        checks.append(_larger(f"{s} km/h bogie lateral RMS C / max(A, B) (C highest)",
-                              lat["C"] / max(lat["A"], lat["B"])))
-        checks.append(_larger(f"{s} km/h bogie lateral RMS min(B, C) / A (A lowest)",
-                              min(lat["B"], lat["C"]) / lat["A"]))
+        checks.append(_stands_out(f"{s} km/h bogie lateral RMS", lat, "C", highest=True))
+        checks.append(_stands_out(f"{s} km/h bogie lateral RMS", lat, "A", highest=False))
     return make_verdict(
         "C5", "RMS bogie displacement (vertical and lateral) grows with speed for every "
         "design; vertical alike over designs up to 600 km/h, B highest at 900 km/h; lateral: "
@@ -350,11 +362,9 @@ def _c7(results: Results) -> ClaimVerdict:
                 acc_rms(d, s1, "lateral") / acc_rms(d, s0, "lateral"), "< 1 (falls with speed)",
                 lambda r: r < 1.0))
     lat = {d: acc_rms(d, mid, "lateral") for d in DESIGNS}
-    checks.append(_larger(f"{mid} km/h carbody lateral acc RMS A / max(B, C) (A highest)",
-                          lat["A"] / max(lat["B"], lat["C"])))
+    checks.append(_stands_out(f"{mid} km/h carbody lateral acc RMS", lat, "A", highest=True))
     lat = {d: acc_rms(d, hi, "lateral") for d in DESIGNS}
-    checks.append(_larger(f"{hi} km/h carbody lateral acc RMS min(B, C) / A (A lowest)",
-                          min(lat["B"], lat["C"]) / lat["A"]))
+    checks.append(_stands_out(f"{hi} km/h carbody lateral acc RMS", lat, "A", highest=False))
     return make_verdict(
         "C7", "RMS carbody vertical acceleration rises by about 0.6 mm/s^2 from 300 to 600 km/h "
         "and falls by about 0.65 mm/s^2 from 600 to 900 km/h; RMS lateral acceleration falls "

@@ -20,28 +20,14 @@ from capsule_gym.physics.params import load_model_config
 SHORT = {"design": "A", "speed_kmh": 600.0, "irregularity": "paper", "duration_s": 1.0}
 
 
-def _vector_actions(name: str, seeds: list[int], kw: dict) -> np.ndarray:
-    """Every action of controller ``name`` on a vector env of ``seeds`` (one episode)."""
+def _actions(name: str, seeds: list[int] | int, kw: dict) -> np.ndarray:
+    """Every action of controller ``name`` in one episode: on a vector env of ``seeds`` (a
+    list), or on the single env (one seed)."""
     ctl = make_controller(name, make_settings(**kw))
-    venv = CapsuleEDSVectorEnv(num_envs=len(seeds), **kw)
-    obs, info = venv.reset(seed=seeds)
-    ctl.reset(len(seeds))
-    if getattr(ctl, "privileged", False):
-        tell_vehicles(ctl, vehicle_draws(info["variation"]))
-    out = []
-    for _ in range(venv.batch.steps_per_episode):
-        a = ctl.act(obs)
-        out.append(a)
-        obs, *_ = venv.step(a)
-    return np.array(out)
-
-
-def _single_actions(name: str, seed: int, kw: dict) -> np.ndarray:
-    """The same on the single env."""
-    ctl = make_controller(name, make_settings(**kw))
-    env = CapsuleEDSEnv(**kw)
-    obs, info = env.reset(seed=seed)
-    ctl.reset(1)
+    env = (CapsuleEDSVectorEnv(num_envs=len(seeds), **kw) if isinstance(seeds, list)
+           else CapsuleEDSEnv(**kw))
+    obs, info = env.reset(seed=seeds)
+    ctl.reset(len(seeds) if isinstance(seeds, list) else 1)
     if getattr(ctl, "privileged", False):
         tell_vehicles(ctl, vehicle_draws(info["variation"]))
     out = []
@@ -58,13 +44,13 @@ def test_on_the_nominal_vehicle_the_known_designs_are_the_nominal_ones() -> None
     episode (vector env, and single env), to 1e-12, though the known design is made
     afresh from the vehicle's draw (it holds no nominal design of its own)."""
     kw = {**SHORT, "observation": "sensors"}
-    lqg = _vector_actions("lqg", [900_000, 900_001], kw)
-    known = _vector_actions("known_lqg", [900_000, 900_001], kw)
+    lqg = _actions("lqg", [900_000, 900_001], kw)
+    known = _actions("known_lqg", [900_000, 900_001], kw)
     assert np.abs(lqg).max() > 0.01  # the controller acts
     assert np.abs(known - lqg).max() <= 1e-12
     kw = {**SHORT, "observation": "sensors_preview"}
-    prev = _single_actions("preview_lqg", 900_002, kw)
-    known = _single_actions("known_preview_lqg", 900_002, kw)
+    prev = _actions("preview_lqg", 900_002, kw)
+    known = _actions("known_preview_lqg", 900_002, kw)
     assert np.abs(prev).max() > 0.01
     assert np.abs(known - prev).max() <= 1e-12
     assert not KnownLQGController(make_settings(**{**SHORT, "observation": "sensors"}),

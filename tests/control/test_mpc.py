@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import dataclasses
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pytest
@@ -190,27 +191,20 @@ def test_a_vector_episode_runs_and_is_deterministic(mpc_sensors: MPCController) 
     ctl = mpc_sensors
     kw = {**SHORT, "observation": "sensors", "irregularity": "german-low"}
 
-    def vector() -> np.ndarray:
-        venv = CapsuleEDSVectorEnv(num_envs=2, **kw)
-        obs, _ = venv.reset(seed=[11, 12])
-        ctl.reset(2)
+    def actions(env: Any, seed: Any, n: int) -> np.ndarray:
+        obs, _ = env.reset(seed=seed)
+        ctl.reset(n)
         acts = []
         for _ in range(30):
             a = ctl.act(obs)
             acts.append(a)
-            obs, *_ = venv.step(a)
-        venv.close()
+            obs, *_ = env.step(a)
+        env.close()
         return np.array(acts)
 
-    first, second = vector(), vector()
+    first = actions(CapsuleEDSVectorEnv(num_envs=2, **kw), [11, 12], 2)
+    second = actions(CapsuleEDSVectorEnv(num_envs=2, **kw), [11, 12], 2)
     np.testing.assert_array_equal(first, second)
     assert np.abs(first).max() > 0.0
-    env = CapsuleEDSEnv(**kw)
-    obs, _ = env.reset(seed=11)
-    ctl.reset(1)
-    single = []
-    for _ in range(30):
-        a = ctl.act(obs)
-        single.append(a)
-        obs, *_ = env.step(a)
-    np.testing.assert_allclose(np.array(single), first[:, 0], rtol=0, atol=1e-6)
+    single = actions(CapsuleEDSEnv(**kw), 11, 1)
+    np.testing.assert_allclose(single, first[:, 0], rtol=0, atol=1e-6)

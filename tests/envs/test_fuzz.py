@@ -71,6 +71,18 @@ def fixed_and_fresh(body: Callable[..., None], n_fixed: int, n_fresh: int,
     hypothesis.seed(SEED)(fresh)()
 
 
+def tally(what: str, counts: Counter[str], failures: list[str],
+          at_least: dict[str, int]) -> None:
+    """Print a fuzz run's counts and its first failures; fail unless every outcome of
+    ``at_least`` came up that often (both sides exercised) and nothing failed."""
+    print(f"\nfuzz {what}: " + ", ".join(f"{k} {n}" for k, n in counts.items()))
+    for f in failures[:20]:
+        print("  FAIL", f)
+    for outcome, n in at_least.items():
+        assert counts[outcome] >= n, (outcome, counts[outcome], n)
+    assert not failures, (REPLAY, failures[:5])
+
+
 def tagged(good: list[Any], bad: list[Any]) -> Any:
     """Values with a validity tag: (value, True) fits the argument, (value, False) not."""
     return st.one_of(st.sampled_from([(v, True) for v in good]),
@@ -263,15 +275,8 @@ def test_fuzz_env_arguments_and_configs() -> None:
                     config=st.one_of(st.none(), configs()),
                     variation=st.one_of(st.none(), st.none(), variations()),
                     actions=st.lists(st.floats(-3.0, 3.0), min_size=6, max_size=6))
-    print(f"\nfuzz: tried {counts['tried']}, clean errors {counts['clean error']}, "
-          f"accepted {counts['accepted']} (metrics of {counts['metrics']}), failures "
-          f"{counts['failure']}")
-    for f in failures[:20]:
-        print("  FAIL", f)
-    assert counts["tried"] >= 300
-    assert counts["accepted"] >= 30 and counts["clean error"] >= 30  # both sides exercised
-    assert counts["metrics"] >= 30
-    assert not failures, (REPLAY, failures[:5])
+    tally("env arguments", counts, failures,
+          {"tried": 300, "accepted": 30, "clean error": 30, "metrics": 30})
 
 
 # ------------------------------------------------------------------ policy files (issue 32)
@@ -440,12 +445,7 @@ def test_fuzz_policy_files() -> None:
                         which=st.sampled_from([0, 0, 0, 1, 2]))
     finally:
         shutil.rmtree(root, ignore_errors=True)
-    print(f"\nfuzz policy files: tried {counts['tried']}, clean errors {counts['clean error']}, "
-          f"accepted {counts['accepted']}, failures {counts['failure']}")
-    for f in failures[:20]:
-        print("  FAIL", f)
-    assert counts["clean error"] >= 40 and counts["accepted"] >= 10
-    assert not failures, (REPLAY, failures[:5])
+    tally("policy files", counts, failures, {"clean error": 40, "accepted": 10})
 
 
 # ------------------------------------------------------------------ the command line
@@ -536,9 +536,4 @@ def test_fuzz_command_line() -> None:
         fixed_and_fresh(command_line, 40, 20, argv=command_lines())
     finally:
         shutil.rmtree(root, ignore_errors=True)
-    print(f"\nfuzz command line: tried {counts['tried']}, ok {counts['ok']}, clean errors "
-          f"{counts['clean error']}, failures {counts['failure']}")
-    for f in failures[:20]:
-        print("  FAIL", f)
-    assert counts["ok"] >= 5 and counts["clean error"] >= 20
-    assert not failures, (REPLAY, failures[:5])
+    tally("command line", counts, failures, {"ok": 5, "clean error": 20})

@@ -275,10 +275,8 @@ def tune_bias(design: str, noise: float, lqg: dict[str, Any] | None = None) -> d
 
     Parameters
     ----------
-    design : str
-        The design (A, B, C).
-    noise : float
-        The filter's model noise (m/s^2), the nominal LQG's.
+    design, noise : str, float
+        As in :func:`tune_robust`: the design (A, B, C), the filter's model noise (m/s^2).
     lqg : dict, optional
         The nominal LQG's entry as tuned (``configs/controllers.yaml``'s form); default:
         the file's.
