@@ -13,7 +13,7 @@ from typing import Any
 
 import numpy as np
 
-from .. import comfort
+from .. import comfort, ride_indices
 from ..envs.params import stroke_limits_m
 from ..envs.vector_env import CapsuleEDSVectorEnv
 from .privileged import ContextFn, vehicle_draws
@@ -48,14 +48,14 @@ class EpisodeMetrics:
 
 
 #: samples Sperling's Wz needs (its weighting acts on the record's spectrum,
-#: :func:`capsule_gym.comfort.sperling_wz`); a shorter episode's Wz is NaN
+#: :func:`capsule_gym.ride_indices.sperling_wz`); a shorter episode's Wz is NaN
 SPERLING_MIN_SAMPLES = 2
 
 
-def _sperling(a: np.ndarray, fs: float, direction: comfort.SperlingDirection) -> float:
+def _sperling(a: np.ndarray, fs: float, direction: ride_indices.SperlingDirection) -> float:
     if a.size < SPERLING_MIN_SAMPLES:
         return math.nan
-    return float(comfort.sperling_wz(a, fs, direction))
+    return float(ride_indices.sperling_wz(a, fs, direction))
 
 
 def run_episodes(act: ActFn, seeds: Sequence[int], env_kwargs: dict[str, Any],

@@ -10,5 +10,5 @@ variation drawn per episode (:mod:`.variation`) and the older env ids kept regis
 their defaults (:mod:`.versions`).
 
 May import: :mod:`capsule_gym.physics`, gymnasium and the shared leaves (config, comfort,
-io). Never controllers, training or studies.
+ride_indices, io). Never controllers, training or studies.
 """

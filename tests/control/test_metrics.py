@@ -9,10 +9,11 @@ from typing import Any
 import numpy as np
 import pytest
 
-from capsule_gym.comfort import sperling_wz, weighted_rms
+from capsule_gym.comfort import weighted_rms
 from capsule_gym.control.evaluate import run_episodes
 from capsule_gym.envs.env import CapsuleEDSEnv
 from capsule_gym.envs.params import load_env_params
+from capsule_gym.ride_indices import sperling_wz
 
 ENV = load_env_params()
 

@@ -206,14 +206,14 @@ def _episode_metrics(acc: list[np.ndarray], hz: float) -> list[float]:
     """The benchmark's comfort metrics of an episode's carbody accelerations (vertical,
     lateral): RMS, ISO 2631-1 weighted RMS, Sperling Wz (as control/evaluate.py computes
     them)."""
-    from capsule_gym import comfort
+    from capsule_gym import comfort, ride_indices
 
     a = np.asarray(acc, dtype=np.float64)
     return [float(np.sqrt(np.mean(a[:, 0] ** 2))), float(np.sqrt(np.mean(a[:, 1] ** 2))),
             float(comfort.weighted_rms(a[:, 0], hz, "Wk")),
             float(comfort.weighted_rms(a[:, 1], hz, "Wd")),
-            float(comfort.sperling_wz(a[:, 0], hz, "vertical")),
-            float(comfort.sperling_wz(a[:, 1], hz, "lateral"))]
+            float(ride_indices.sperling_wz(a[:, 0], hz, "vertical")),
+            float(ride_indices.sperling_wz(a[:, 1], hz, "lateral"))]
 
 
 def test_fuzz_env_arguments_and_configs() -> None:

@@ -10,20 +10,22 @@ from scipy import signal
 
 from capsule_gym.comfort import (
     WEIGHTINGS,
-    SperlingDirection,
     StreamingWeighting,
     Weighting,
-    en12299_nmv,
-    iso2631_av,
-    iso2631_comfort_label,
     rms,
-    sperling_weighting,
-    sperling_wz,
     weighted,
     weighted_rms,
     weighted_rms_psd,
     weighting_response,
     weighting_sos,
+)
+from capsule_gym.ride_indices import (
+    SperlingDirection,
+    en12299_nmv,
+    iso2631_av,
+    iso2631_comfort_label,
+    sperling_weighting,
+    sperling_wz,
 )
 
 # --- analog weightings: test vectors of the notes (= ISO 2631-1 Table 3) -------------------

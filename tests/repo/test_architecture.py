@@ -21,7 +21,7 @@ PKG = ROOT / "capsule_gym"
 
 #: layer rank: a module may import only from its own rank or below; leaves from leaves
 LAYERS = {"physics": 1, "envs": 2, "control": 3, "studies": 4}
-LEAVES = {"config", "comfort", "io"}
+LEAVES = {"config", "comfort", "ride_indices", "io"}
 TOP = {"cli", "__main__", "__init__"}
 
 
@@ -88,7 +88,8 @@ def _violations(me: tuple[str, int], imports: set[str]) -> list[str]:
 
 
 def test_imports_run_one_way() -> None:
-    """studies -> control -> envs -> physics, with config, comfort and io as shared leaves."""
+    """studies -> control -> envs -> physics, with config, comfort, ride_indices and io as
+    shared leaves."""
     bad = []
     for path in _modules():
         me = _rank(_dotted(path)) if path != PKG / "__init__.py" else ("__init__", 9)

@@ -63,6 +63,7 @@ class Mutant:
 CORE = "capsule_gym/physics/core.py"
 MODEL = "capsule_gym/physics/model.py"
 COMFORT = "capsule_gym/comfort.py"
+RIDE = "capsule_gym/ride_indices.py"
 ENGINE = "capsule_gym/envs/engine.py"
 SENSORS = "capsule_gym/envs/sensors.py"
 TASK = "capsule_gym/envs/task.py"
@@ -182,11 +183,11 @@ MUTANTS: tuple[Mutant, ...] = (
            (T_W, T_COMF)),
     Mutant("wd-f1", COMFORT, '"Wd": _WeightingParams(0.4,', '"Wd": _WeightingParams(0.5,',
            "Wd high-pass corner 0.4 -> 0.5 Hz", (T_W,)),
-    Mutant("sperling-lateral-factor", COMFORT, "b = 1.25 * b", "b = 1.0 * b",
+    Mutant("sperling-lateral-factor", RIDE, "b = 1.25 * b", "b = 1.0 * b",
            "Sperling B_y = B_z instead of 1.25 B_z", (T_COMF,)),
-    Mutant("en12299-vertical-weighting", COMFORT, '(z, "Wb"))', '(z, "Wk"))',
+    Mutant("en12299-vertical-weighting", RIDE, '(z, "Wb"))', '(z, "Wk"))',
            "EN 12299 N_MV weights vertical with Wk instead of Wb", (T_COMF,)),
-    Mutant("en12299-factor", COMFORT, "return 6.0 * math.sqrt(sum(v * v for v in p95))",
+    Mutant("en12299-factor", RIDE, "return 6.0 * math.sqrt(sum(v * v for v in p95))",
            "return 5.0 * math.sqrt(sum(v * v for v in p95))", "EN 12299 N_MV factor 6 -> 5",
            (T_COMF,)),
     Mutant("streaming-recursion", COMFORT, "zi[i, :, 0] = b1 * cur - a1 * out + z1",
