@@ -223,15 +223,13 @@ def _lateral_over_a(results: Results, speed: int,
 
 def _stands_out(what: str, values: Mapping[str, float], design: str, *,
                 highest: bool) -> Check:
-    """``design``'s value of ``what`` against the other designs': over their largest when it
-    should be the highest, their smallest over it when the lowest; larger than 1 either way."""
-    others = [d for d in values if d != design]
-    names = ", ".join(others)
+    """``design``'s ``what`` over the other designs' largest, or their smallest over it."""
+    rest = {d: v for d, v in values.items() if d != design}
     if highest:
-        return _larger(f"{what} {design} / max({names}) ({design} highest)",
-                       values[design] / max(values[d] for d in others))
-    return _larger(f"{what} min({names}) / {design} ({design} lowest)",
-                   min(values[d] for d in others) / values[design])
+        return _larger(f"{what} {design} / max({', '.join(rest)}) ({design} highest)",
+                       values[design] / max(rest.values()))
+    return _larger(f"{what} min({', '.join(rest)}) / {design} ({design} lowest)",
+                   min(rest.values()) / values[design])
 
 
 def _c3(results: Results) -> ClaimVerdict:
