@@ -44,6 +44,7 @@ from ..config import (
     whole_int,
 )
 from ..envs.settings import EnvParams, EnvSettings, make_settings
+from ..envs.task import REWARD_RENAMED, renamed_fields
 from .algorithms import ALGOS
 
 POLICY_FILE = "policy.json"
@@ -199,7 +200,7 @@ def check_meta(path: str | Path, meta: Mapping[str, Any]) -> EnvSettings:
         settings = make_settings(**run_kw)
     except ConfigError as exc:
         raise ConfigError(f"{where}: env_kwargs.{exc}") from None
-    rec = meta.get("env_settings") or {}
+    rec = current_record(meta.get("env_settings") or {}, where)
     for key in ("design", "observation", "control"):
         have = getattr(settings, key)
         for field, want in ((key, meta.get(key)), (f"env_settings.{key}", rec.get(key))):
@@ -464,6 +465,22 @@ def env_settings_record(settings: EnvSettings) -> dict[str, Any]:
     return dict(json.loads(json.dumps(rec)))
 
 
+#: the former dotted names of ``env_settings`` (reward fields renamed since): former -> current
+RECORD_RENAMED: dict[str, str] = {f"env.reward.{old}": f"env.reward.{new}"
+                                  for old, new in REWARD_RENAMED.items()}
+
+
+def current_record(rec: Mapping[str, Any], where: str) -> dict[str, Any]:
+    """A recorded ``env_settings`` (:func:`env_settings_record`) under the current names: a
+    ``meta.json`` written before a reward field was renamed (``env.reward.acc_scale_m_s2``,
+    now ``env.reward.comfort_knee_m_s2``) is compared field for field as it was meant.
+    Both names with different values: a one-line :class:`ConfigError` (``where`` first)."""
+    try:
+        return renamed_fields(rec, "env_settings", RECORD_RENAMED)
+    except ConfigError as exc:
+        raise ConfigError(f"{where}: {exc}") from None
+
+
 def policy_meta(settings: EnvSettings, env_kwargs: Mapping[str, Any]) -> dict[str, Any]:
     """The env part of ``meta.json``: the env arguments, the settings a policy depends on
     (:func:`env_settings_record`), the scenario it was trained on and every resolved env
@@ -548,6 +565,8 @@ def check_env_settings(run: str | Path, meta: Mapping[str, Any], settings: EnvSe
     what a deterministic policy does, and a benchmark scores every controller with one
     reward, so it is not checked by default)."""
     rec = meta.get("env_settings")
+    if isinstance(rec, Mapping):
+        rec = current_record(rec, f"policy: {Path(run)}")
     have = env_settings_record(settings)
     sections = (*POLICY_SECTIONS, *(("reward",) if check_reward else ()))
     if isinstance(rec, Mapping):

@@ -14,7 +14,7 @@ from typing import Any
 import numpy as np
 
 from ..config import check_nonnegative, check_positive, config_dir, from_dict, load_yaml, merge
-from .task import LimitParams, RewardParams
+from .task import LimitParams, RewardParams, renamed_fields
 
 
 @dataclass(frozen=True)
@@ -80,11 +80,21 @@ class EnvParams:
     sensors: SensorParams
 
 
+def with_current_names(env: Mapping[str, Any] | None) -> Mapping[str, Any] | None:
+    """An ``env`` section (``configs/env.yaml``'s form) with the reward's former field names
+    replaced by the current ones (:func:`~.task.renamed_fields`); anything else as is."""
+    if not isinstance(env, Mapping) or not isinstance(env.get("reward"), Mapping):
+        return env
+    return {**env, "reward": renamed_fields(env["reward"], "env.reward")}
+
+
 def load_env_params(overrides: Mapping[str, Any] | None = None) -> EnvParams:
-    """``configs/env.yaml`` (less its ``arguments``) with ``overrides`` merged in."""
-    data = load_yaml(config_dir() / "env.yaml")
+    """``configs/env.yaml`` (less its ``arguments``) with ``overrides`` merged in; in both,
+    a reward field's former name (``acc_scale_m_s2``) reads as its current one
+    (``comfort_knee_m_s2``), and giving both with different values is a one-line error."""
+    data = dict(with_current_names(load_yaml(config_dir() / "env.yaml")) or {})
     data.pop("arguments", None)
-    return from_dict(EnvParams, merge(data, overrides), "env")
+    return from_dict(EnvParams, merge(data, with_current_names(overrides)), "env")
 
 
 #: the actuator channels (and the six secondary strokes) by axis: 4 vertical (front bogie

@@ -13,7 +13,7 @@
   interval (m^2/s^4), averaged over ``floor_points_m`` (integrated in the RK4 loop; with
   ``iso_weighting``, ISO 2631-1 Wk / Wd weighted), the comfort cost
   c(ms) = phi(min(ms, a_max^2) / a_ref^2) (:meth:`RewardParams.comfort_of`; a_ref the knee
-  ``acc_scale_m_s2``, a_max ``acc_max_m_s2``) and the stroke cost
+  ``comfort_knee_m_s2``, a_max ``acc_max_m_s2``) and the stroke cost
   (:meth:`RewardParams.stroke_cost`) with its free fraction d = ``stroke_free_fraction``.
   Every term is at least 0 and at most its bound, so
   0 <= cost <= C_max = (w_v + w_l) c(a_max^2) + w_f + w_s + w_g
@@ -31,6 +31,7 @@ increments, carbody accelerations, applied forces, gaps and strokes, the core's 
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any
 
@@ -43,6 +44,7 @@ from ..config import (
     check_range,
     config_dir,
     load_yaml,
+    show,
 )
 from ..physics import core
 from ..physics.linear import point_acc_rows
@@ -52,12 +54,65 @@ from ..physics.linear import point_acc_rows
 COMFORT_FORMS: tuple[str, ...] = ("log", "mean_square")
 
 
+#: former names of reward fields (``env.reward``), still read from configs, reward presets
+#: and policies' ``meta.json``: former name -> current name
+REWARD_RENAMED: dict[str, str] = {"acc_scale_m_s2": "comfort_knee_m_s2"}
+
+
+def renamed_fields(data: Mapping[str, Any], path: str = "env.reward",
+                   renamed: Mapping[str, str] | None = None) -> dict[str, Any]:
+    """``data`` (reward fields) with each former name of :data:`REWARD_RENAMED` (or
+    ``renamed``) replaced by its current name: an old config or ``meta.json`` means what it
+    meant.
+
+    Parameters
+    ----------
+    data : mapping
+        Fields by name.
+    path : str, optional
+        Where ``data`` sits, for the error message.
+    renamed : mapping, optional
+        Former name -> current name (default :data:`REWARD_RENAMED`).
+
+    Returns
+    -------
+    dict
+        A copy of ``data`` under the current names.
+
+    Raises
+    ------
+    ConfigError
+        If a former name and its current name are both given with different values (one
+        line naming both).
+    """
+    out = dict(data)
+    for old, new in (REWARD_RENAMED if renamed is None else renamed).items():
+        if old not in out:
+            continue
+        val = out.pop(old)
+        if new in out and not _same(out[new], val):
+            raise ConfigError(f"{path}.{old}: {show(val)}, under the former name of "
+                              f"{path}.{new}, which is {show(out[new])}; allowed: one of the "
+                              "two names (or both equal)")
+        out.setdefault(new, val)
+    return out
+
+
+def _same(a: Any, b: Any) -> bool:
+    try:
+        return bool(a == b)
+    except (TypeError, ValueError):  # e.g. arrays
+        return False
+
+
 @dataclass(frozen=True)
 class RewardParams:
     """The reward of ``configs/env.yaml`` (section ``reward``; formula in :mod:`.task`)."""
 
     comfort_form: str
-    acc_scale_m_s2: float
+    #: a_ref, the comfort cost's knee (m/s^2 RMS); formerly ``acc_scale_m_s2``, a name
+    #: still read (:data:`REWARD_RENAMED`) but no longer shared with the observation scale
+    comfort_knee_m_s2: float
     acc_max_m_s2: float
     vertical_weight: float
     lateral_weight: float
@@ -71,7 +126,7 @@ class RewardParams:
     gap_weight: float
 
     def __post_init__(self) -> None:
-        check_positive(self, "acc_scale_m_s2", "acc_max_m_s2")
+        check_positive(self, "comfort_knee_m_s2", "acc_max_m_s2")
         check_nonnegative(self, "vertical_weight", "lateral_weight", "force_weight",
                           "stroke_weight", "gap_weight")
         check_range(self, "stroke_free_fraction", 0.0, 1.0, hi_open=True)
@@ -87,8 +142,8 @@ class RewardParams:
         x = 1 and 1 + ln x above it (continuous with its slope: linear in ms, so that an
         episode's sum ranks like its mean square, for every interval below a_ref); for
         ``log``, log1p(x)."""
-        x = np.asarray(ms, dtype=np.float64) / self.acc_scale_m_s2 ** 2
-        cap = (self.acc_max_m_s2 / self.acc_scale_m_s2) ** 2
+        x = np.asarray(ms, dtype=np.float64) / self.comfort_knee_m_s2 ** 2
+        cap = (self.acc_max_m_s2 / self.comfort_knee_m_s2) ** 2
         x = np.minimum(np.maximum(x, 0.0), cap)
         if self.comfort_form == "log":
             return np.log1p(x)
@@ -154,7 +209,7 @@ def reward_preset(name: str) -> dict[str, Any]:
     if not isinstance(name, str) or name not in presets:
         raise ConfigError(f"reward preset: {name!r} is not allowed; allowed values: "
                           + ", ".join(presets))
-    return dict(presets[name])
+    return renamed_fields(presets[name], f"reward preset {name}")
 
 
 

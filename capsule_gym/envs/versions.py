@@ -16,7 +16,7 @@ from typing import Any
 from .. import OLD_ENV_IDS
 from ..config import ConfigError, load_yaml
 from .env import CapsuleEDSEnv
-from .task import reward_preset
+from .task import renamed_fields, reward_preset
 from .vector_env import CapsuleEDSVectorEnv
 
 
@@ -60,7 +60,8 @@ def version_config(env_id: str, config: Any) -> Any:
     own = env.get("reward") or {}
     if not isinstance(own, Mapping):
         return out
-    env["reward"] = {**reward_preset(OLD_ENV_IDS[env_id]), **own}
+    # the config's own fields under their current names, so that an old name wins too
+    env["reward"] = {**reward_preset(OLD_ENV_IDS[env_id]), **renamed_fields(own, "env.reward")}
     out["env"] = env
     return out
 

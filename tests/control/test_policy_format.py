@@ -6,6 +6,7 @@ from __future__ import annotations
 import json
 import os
 import pickle
+import shutil
 import subprocess
 import sys
 from pathlib import Path
@@ -244,7 +245,7 @@ def test_a_recorded_training_reward_is_not_the_scenarios(sb3_run: Path, tmp_path
     assert st.env.actuator.bandwidth_hz == 0.0  # what the policy does: its own
     PolicyController(safe, st)
     own = make_settings(**policy_env_kwargs(safe, as_trained=True, **TINY_ENV)).env
-    assert (own.reward.comfort_form, own.reward.acc_scale_m_s2, own.reward.force_weight) == (
+    assert (own.reward.comfort_form, own.reward.comfort_knee_m_s2, own.reward.force_weight) == (
         "log", 2e-4, 0.5)
     assert own.limits.stroke_vertical_m == 0.04 and own.sensors.gap_noise_m == 3e-4
     # a scenario's config replaces the record: its reward is the one used
@@ -333,3 +334,28 @@ def test_hyperparameter_yaml_keeps_rl_zoo3_scalar_tags(tmp_path: Path) -> None:
     assert isinstance(hp["n_timesteps"], float)
     for algo in ("ppo", "sac", "td3"):  # the shipped files read with the safe loader
         assert load_hyperparams(algo, ROOT / "configs" / "agents" / f"{algo}.yml")
+
+
+def test_a_shipped_record_of_the_knees_former_name_is_still_checked(tmp_path: Path) -> None:
+    """The shipped ``meta.json`` files record the reward's knee as
+    ``env.reward.acc_scale_m_s2`` (its name before ``comfort_knee_m_s2``): they load as
+    they are, and ``check_reward`` still compares the knee under its new name (accepted in
+    the env it was trained in, refused in one line with another knee); a record giving both
+    names with different values is refused in one line."""
+    ship = shipped_policy_dir() / "A_sensors"
+    meta = json.loads((ship / "meta.json").read_text())
+    knee = meta["env_settings"]["env.reward.acc_scale_m_s2"]  # the record's own, unedited
+    assert "env.reward.comfort_knee_m_s2" not in meta["env_settings"]
+    env = {**TINY_ENV, "observation": "sensors"}
+    PolicyController(ship, make_settings(**env), check_reward=True)
+    other = make_settings(**env, config={"env": {"reward": {"comfort_knee_m_s2": knee / 5}}})
+    PolicyController(ship, other)  # the reward is not checked by default
+    with pytest.raises(ConfigError, match=f"trained for env.reward.comfort_knee_m_s2={knee!r}"):
+        PolicyController(ship, other, check_reward=True)
+    bad = tmp_path / "both"
+    shutil.copytree(ship, bad)
+    meta["env_settings"]["env.reward.comfort_knee_m_s2"] = knee / 5
+    (bad / "meta.json").write_text(json.dumps(meta))
+    with pytest.raises(ConfigError, match="env_settings.env.reward.acc_scale_m_s2") as exc:
+        PolicyController(bad, make_settings(**env))
+    assert "\n" not in str(exc.value) and str(bad) in str(exc.value)

@@ -49,7 +49,7 @@ def test_the_wrapper_reads_the_interval_mean_square_the_engine_integrates() -> N
 
     # the mean-square form below its knee (1 m/s^2, which no interval reaches): linear
     quadratic_at_centre = {"env": {"reward": {"comfort_form": "mean_square",
-                                              "acc_scale_m_s2": 1.0, "acc_max_m_s2": 1.0,
+                                              "comfort_knee_m_s2": 1.0, "acc_max_m_s2": 1.0,
                                               "floor_points_m": [[0.0, 0.0, 0.0]]}}}
     venv = make_sb3_vec_env(2, design="B", speed_kmh=600.0, duration_s=0.3,
                             config=quadratic_at_centre)
@@ -58,7 +58,7 @@ def test_the_wrapper_reads_the_interval_mean_square_the_engine_integrates() -> N
     env.seed(3)
     env.reset()
     c_max = venv.venv.settings.env.reward.cost_bound
-    a_ref = venv.venv.settings.env.reward.acc_scale_m_s2  # the knee
+    a_ref = venv.venv.settings.env.reward.comfort_knee_m_s2  # the knee
     rng = np.random.default_rng(0)
     dones = 0
     for _ in range(70):  # 30 steps per episode: two autoresets on each sub-env

@@ -234,7 +234,7 @@ def test_action_clipped_and_counted() -> None:
     ({"irregularity": "rough"}, "irregularity: 'rough' is not a preset"),
     ({"duration_s": -1}, "duration_s: must be a positive"),
     ({"control_hz": 0}, "control_hz: must be a positive"),
-    ({"config": {"env": {"reward": {"acc_scale_m_s2": "big"}}}}, "env.reward.acc_scale_m_s2"),
+    ({"config": {"env": {"reward": {"comfort_knee_m_s2": "big"}}}}, "env.reward.comfort_knee_m_s2"),
     ({"config": {"vehicle": {"bogie_mass_kg": -1.0}}}, "vehicle.bogie_mass_kg"),
     ({"config": {"wheels": {}}}, "config.wheels: unknown key"),
 ])
@@ -349,7 +349,7 @@ A_REF, A_MAX = 2e-3, 1.0
 def _reward_cfg(form: str, **extra: Any) -> dict[str, Any]:
     rew = {"floor_points_m": POINTS, "vertical_weight": W_V, "lateral_weight": W_L,
            "force_weight": W_F, "stroke_weight": W_S, "comfort_form": form,
-           "acc_scale_m_s2": A_REF, "acc_max_m_s2": A_MAX,
+           "comfort_knee_m_s2": A_REF, "acc_max_m_s2": A_MAX,
            "stroke_free_fraction": 0.0}  # the stroke cost from zero (its free part: elsewhere)
     rew.update(extra)
     return {"env": {"reward": rew}}

@@ -74,7 +74,7 @@ def test_reward_is_the_documented_formula(env_id: str) -> None:
     """Each step's reward is 1 - cost / C_max with the id's documented cost, from the
     interval mean squares (probe envs: reward = 1 - ms of one axis) and the strokes and
     applied forces in ``info``; the trajectory is the same under either id."""
-    probe = {"comfort_form": "mean_square", "acc_scale_m_s2": 1.0, "acc_max_m_s2": 1.0,
+    probe = {"comfort_form": "mean_square", "comfort_knee_m_s2": 1.0, "acc_max_m_s2": 1.0,
              "force_weight": 0.0, "stroke_weight": 0.0, "stroke_free_fraction": 0.0}
     ms = {ax: [1.0 - r for r, _ in _rollout(_make(ENV_ID, config={"env": {"reward": {
         **probe, "vertical_weight": float(ax == "v"), "lateral_weight": float(ax == "l")}}}))]
@@ -126,7 +126,7 @@ def test_old_id_merges_a_config_over_its_reward() -> None:
     env = _make(V0, config={"env": {"reward": {"stroke_weight": 10.0},
                                     "actuator": {"bandwidth_hz": 0.0}}})
     rew = env.unwrapped.settings.env.reward
-    assert (rew.comfort_form, rew.acc_scale_m_s2, rew.force_weight, rew.stroke_weight) == (
+    assert (rew.comfort_form, rew.comfort_knee_m_s2, rew.force_weight, rew.stroke_weight) == (
         "log", 2e-4, 0.5, 10.0)
     assert env.unwrapped.settings.env.actuator.bandwidth_hz == 0.0
     with pytest.raises(ConfigError, match="older id"):
@@ -158,7 +158,7 @@ def test_hyperparameter_file_of_the_old_id_trains_on_its_reward(tmp_path) -> Non
                                      "sensors": {"gap_noise_m": 2e-4}}}})
     rew = plan.settings.env.reward
     assert plan.env_id == V0
-    assert (rew.comfort_form, rew.acc_scale_m_s2, rew.force_weight, rew.stroke_free_fraction,
+    assert (rew.comfort_form, rew.comfort_knee_m_s2, rew.force_weight, rew.stroke_free_fraction,
             rew.stroke_weight) == ("log", 2e-4, 0.5, 0.0, 7.0)
     assert plan.settings.env.sensors.gap_noise_m == 2e-4
     assert plan.env_kwargs["config"]["env"]["reward"]["comfort_form"] == "log"  # meta.json's
@@ -166,3 +166,32 @@ def test_hyperparameter_file_of_the_old_id_trains_on_its_reward(tmp_path) -> Non
     f.write_text(f"{ENV_ID}: {{n_envs: 1}}\n{V0}: {{n_envs: 1}}\n")
     with pytest.raises(ConfigError, match="needs one top-level key"):
         load_hyperparams("td3", f)
+
+
+def test_the_reward_knees_former_name_reads_as_its_new_one(tmp_path) -> None:
+    """``env.reward.acc_scale_m_s2`` (the knee's name before ``comfort_knee_m_s2``) in a
+    user's YAML config gives the rewards of the new name, step for step, and not those of
+    the default knee (so it is not ignored); given to v0, it replaces v0's knee too."""
+    old = tmp_path / "old.yaml"
+    old.write_text("env:\n  reward:\n    acc_scale_m_s2: 1.0e-3\n")
+    got = [r for r, _ in _rollout(_make(ENV_ID, config=str(old)))]
+    new = [r for r, _ in _rollout(_make(ENV_ID, config={
+        "env": {"reward": {"comfort_knee_m_s2": 1e-3}}}))]
+    default = [r for r, _ in _rollout(_make(ENV_ID))]
+    assert got == new
+    assert all(abs(a - b) > 1e-6 for a, b in zip(got, default, strict=True))
+    rew = _make(V0, config=str(old)).unwrapped.settings.env.reward
+    assert (rew.comfort_form, rew.comfort_knee_m_s2, rew.force_weight) == ("log", 1e-3, 0.5)
+
+
+@pytest.mark.parametrize("env_id", [ENV_ID, V0])
+def test_both_names_of_the_knee_must_agree(env_id: str) -> None:
+    """Both names with different values: one line naming both; with one value: accepted."""
+    both = {"acc_scale_m_s2": 1e-3, "comfort_knee_m_s2": 2e-3}
+    with pytest.raises(ConfigError, match="env.reward.acc_scale_m_s2: 0.001.*"
+                       "env.reward.comfort_knee_m_s2, which is 0.002") as exc:
+        _make(env_id, config={"env": {"reward": both}})
+    assert "\n" not in str(exc.value)
+    same = {"acc_scale_m_s2": 1e-3, "comfort_knee_m_s2": 1e-3}
+    rew = _make(env_id, config={"env": {"reward": same}}).unwrapped.settings.env.reward
+    assert rew.comfort_knee_m_s2 == 1e-3

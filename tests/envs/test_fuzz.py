@@ -122,7 +122,7 @@ CONFIG_FIELDS = {
                    "irregularity_fade_in_m", "speed_kmh_max"],
 }
 ENV_FIELDS = {"actuator": ["bandwidth_hz", "vertical_force_max_kN"],
-              "reward": ["acc_scale_m_s2", "force_weight"],
+              "reward": ["comfort_knee_m_s2", "force_weight"],
               "limits": ["stroke_vertical_m", "magnet_vertical_m"],
               "observation": ["clip", "gap_scale_m"],
               "sensors": ["gap_noise_m"]}

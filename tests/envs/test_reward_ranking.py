@@ -22,7 +22,7 @@ ROOT = Path(__file__).resolve().parents[2]
 #: the default reward (configs/env.yaml): no preset overrides
 PRESET: dict[str, object] = {}
 RANKING = load_env_params().reward
-KNEE2 = RANKING.acc_scale_m_s2 ** 2
+KNEE2 = RANKING.comfort_knee_m_s2 ** 2
 #: CapsuleEDS-v0's logarithmic reward
 LOG = load_env_params({"reward": reward_preset("v0")}).reward
 
@@ -34,11 +34,11 @@ def _episode_reward(rp: RewardParams, ms: np.ndarray) -> float:
 
 def test_mean_square_form_matches_its_formula() -> None:
     for ms in (0.0, 0.3 * KNEE2, KNEE2, 1.0000001 * KNEE2, math.e * KNEE2, 40 * KNEE2, 1.0):
-        want = mean_square_cost(ms, RANKING.acc_scale_m_s2, RANKING.acc_max_m_s2)
+        want = mean_square_cost(ms, RANKING.comfort_knee_m_s2, RANKING.acc_max_m_s2)
         assert float(RANKING.comfort_of(np.array(ms))) == pytest.approx(want, rel=1e-12)
     # bounded by its value at a_max, continuous at the knee
     assert RANKING.comfort_cap == pytest.approx(
-        1.0 + math.log((RANKING.acc_max_m_s2 / RANKING.acc_scale_m_s2) ** 2))
+        1.0 + math.log((RANKING.acc_max_m_s2 / RANKING.comfort_knee_m_s2) ** 2))
     below = float(RANKING.comfort_of(np.array(KNEE2 * (1 - 1e-9))))
     above = float(RANKING.comfort_of(np.array(KNEE2 * (1 + 1e-9))))
     assert abs(above - below) < 1e-8

@@ -22,7 +22,7 @@ ENV_YAML = load_yaml(config_dir() / "env.yaml")
 RW = ENV_YAML["reward"]
 #: C_max from configs/env.yaml by the documented formula (not the code's cost_bound)
 C_MAX = ((RW["vertical_weight"] + RW["lateral_weight"])
-         * math.log1p((RW["acc_max_m_s2"] / RW["acc_scale_m_s2"]) ** 2)
+         * math.log1p((RW["acc_max_m_s2"] / RW["comfort_knee_m_s2"]) ** 2)
          + RW["force_weight"] + RW["stroke_weight"])
 
 
