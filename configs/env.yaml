@@ -16,7 +16,7 @@ actuator:
   bandwidth_hz: 10.0           # first-order lag, tau = 1 / (2 pi f): electro-hydraulic actuators; 0 = ideal
 reward:                        # per-step cost in [0, C_max], reward 1 - cost / C_max: formula and proof in docs/env.md
   comfort_form: mean_square    # linear in the mean square below the knee: sums rank like the RMS (docs/reward.md)
-  comfort_knee_m_s2: 5.0e-3    # the knee (formerly acc_scale_m_s2): above passive's 600 km/h paper RMS; lower knees mis-rank rough (docs/reward.md)
+  comfort_knee_m_s2: 5.0e-3    # the reward's knee (formerly acc_scale_m_s2), above passive's paper RMS (docs/reward.md)
   acc_max_m_s2: 0.1            # a_max: caps the mean square, bounding c at 1 + ln(20^2) = 6.99 (docs/env.md)
   vertical_weight: 1.0
   lateral_weight: 1.0

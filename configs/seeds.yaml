@@ -7,18 +7,18 @@
 #   selection, every tools/ study, `evaluate`'s default, sweeps; test: `capsule-gym benchmark`.
 roles:
   tune:
-    calibration: [0, 5]                # the paper guideway's calibration and the reproduction (calibrate_paper_irregularity.py; seed 0 ships)
+    calibration: [0, 5]                # the paper guideway's calibration and the reproduction (seed 0 ships)
     guideway: [1000, 3]                # tools/regenerate/tune_classical.py and tune_lqg.py: nominal-vehicle gain tuning
-    vehicles: [810000, 20]             # realistic draws for robust gain tuning and the sensor policies' training runs (tuning_draws.py, tune_lqg.py)
+    vehicles: [810000, 20]             # realistic draws: robust gain tuning and the sensor policies' training runs
   train:
-    episodes: [0, 1000]                # training envs: env k of run seed s resets with seed s + k (capsule_gym/control/training.py)
+    episodes: [0, 1000]                # training envs: env k of run seed s resets with seed s + k (training.py)
     eval: [50000, 10000]               # the evaluation env during training (EVAL_SEED0)
   validate:
     select: [60000, 10000]             # checkpoint selection after training (VALID_SEED0, select_best): a validation use
     curves: [70000, 2]                 # learning curves and the sensor policies' nominal check (train_policies.py)
     diagnosis: [80000, 100]            # tools/measure/diagnose_saturation.py
-    guideway: [900000, 20]             # the nominal benchmark's seeds until issue 30; now every tool's and study's held-out guideways (robustness_table, action_limits, library_defaults, reward_ranking, sweeps, evaluate)
-    vehicles: [910000, 20]             # the robust scenario's draws until issue 30: read by the ablation, gap-guard, magnet-gap studies and the sensor policy's base choice, so validation
-  test:                                # sealed: read by `capsule-gym benchmark` only (a fresh range no file named before issue 30)
+    guideway: [900000, 20]             # the nominal benchmark's seeds before issue 30: now the studies' held-out guideways
+    vehicles: [910000, 20]             # the robust draws before issue 30: read by studies and the base choice, so validation
+  test:                                # sealed: read by `capsule-gym benchmark` only (a range no file named before)
     guideway: [4700000, 20]            # the nominal scenarios' guideways (`paper`, `rough`): the first --seeds of them (default 5)
-    vehicles: [4710000, 30]            # the `robust` scenario's vehicle draws: 30 per design, enough for a tail of 6 draws (worst 20 %)
+    vehicles: [4710000, 30]            # the `robust` scenario's draws: 30 per design, a tail of 6 (worst 20 %)
