@@ -363,13 +363,6 @@ class MPCController(LQGController):
         #: the last solve of each vehicle: (zeta0, x), for checks of its prediction
         self.last: list[tuple[np.ndarray, np.ndarray] | None] = []
 
-    @classmethod
-    def robust(cls, settings: EnvSettings, weights: LQGWeights) -> MPCController:
-        """The same controller with the variation-tuned LQG weights, ``robust_<name>``."""
-        ctl = cls(settings, weights)
-        ctl.name = f"robust_{cls.name}"
-        return ctl
-
     def problem(self, k: int) -> MPCProblem:
         """The QP of design speed ``k`` (built on first use)."""
         if k not in self.problems:
@@ -388,9 +381,6 @@ class MPCController(LQGController):
                 self.warm[int(i)] = None
 
     def _command(self, i: int, post: np.ndarray) -> np.ndarray:
-        if len(self.warm) != len(self.prior):
-            self.warm = [None] * len(self.prior)
-            self.last = [None] * len(self.prior)
         k = int(self.which[i])
         d = self.designs[k]
         t = self.relative[k]

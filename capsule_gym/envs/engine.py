@@ -67,6 +67,8 @@ class CapsuleBatch:
         self._draw_arrays = {k: np.array([np.asarray(v, dtype=np.float64)] * n)
                              for k, v in self.nominal.as_dict().items()}
         self._draw_snapshot: dict[str, np.ndarray] | None = None
+        # the ``privileged`` observation's draw numbers: built at a reset, not every step
+        self._variation_obs: np.ndarray | None = None
         self._nominal_arrays = {k: np.asarray(v, dtype=np.float64)
                                 for k, v in self.nominal.as_dict().items()}
         self._noise_groups = self.sensors.noise_layout(self.varied)
@@ -126,6 +128,7 @@ class CapsuleBatch:
             for key, val in drawn[0].as_dict().items():
                 self._draw_arrays[key][i] = val
             self._draw_snapshot = None
+            self._variation_obs = None
         else:
             slot = make_slot(self.cfg, speed, self.interval, duration, spec, rng,
                              coil_ripple=self.settings.coil_ripple, actuator_tau_s=self.tau)
@@ -247,4 +250,15 @@ class CapsuleBatch:
             force=self.applied_forces() / self.force_max, speed_kmh=self.speed_kmh,
             gaps_strokes=self._gaps_and_strokes, guideway=self.guideway_preview,
             noise=self.sensors.draw_noise(self.rngs, self._noise_groups),
-            draws=self._draw_arrays, exc=self.fleet.exc, nominal=self._nominal_arrays)
+            draws=self._draw_arrays, exc=self.fleet.exc, variation=self._variation())
+
+    def _variation(self) -> np.ndarray | None:
+        """The ``privileged`` observation's draw numbers
+        (:meth:`~capsule_gym.envs.sensors.Sensors.variation_vector`), rebuilt only after a
+        reset drew a vehicle; None for the other modes."""
+        if not self.sensors.has_variation:
+            return None
+        if self._variation_obs is None:
+            self._variation_obs = self.sensors.variation_vector(self._draw_arrays,
+                                                                self._nominal_arrays)
+        return self._variation_obs

@@ -475,7 +475,7 @@ class Sensors:
                 guideway: Callable[[], tuple[np.ndarray, np.ndarray]],
                 noise: dict[str, np.ndarray], draws: dict[str, np.ndarray],
                 exc: np.ndarray | None = None,
-                nominal: dict[str, np.ndarray] | None = None) -> np.ndarray:
+                variation: np.ndarray | None = None) -> np.ndarray:
         """Scaled, clipped float32 observations (n, size) from the engine's signals.
 
         Parameters
@@ -499,8 +499,9 @@ class Sensors:
             (n, k) arrays): its noise levels and biases.
         exc : ndarray, (n, NPOS, 5), optional
             The core's guideway input under the magnets (``privileged`` only).
-        nominal : dict, optional
-            The nominal vehicle's draw (``privileged`` only).
+        variation : ndarray, (n, len(``variation``)), optional
+            The draws as numbers (:meth:`variation_vector`, ``privileged`` only): they change
+            at a reset only, so the engine builds them then.
         """
         op = self.scales
         st = self.fields
@@ -543,13 +544,13 @@ class Sensors:
             obs[:, st["preview_vertical"]] = zp / op.gap_scale_m
             obs[:, st["preview_lateral"]] = yp / op.gap_scale_m
         if self.has_variation:
-            assert exc is not None and nominal is not None
+            assert exc is not None and variation is not None
             g_scale = np.array([op.gap_scale_m, op.velocity_scale_m_s] * 2)
             obs[:, st["guideway"]] = (exc[:, :, :4] / g_scale).reshape(n, -1)
             zg, yg = guideway()  # the preview's points, exact
             obs[:, st["guideway_vertical"]] = zg / op.gap_scale_m
             obs[:, st["guideway_lateral"]] = yg / op.gap_scale_m
-            obs[:, st["variation"]] = self.variation_vector(draws, nominal)
+            obs[:, st["variation"]] = variation
         if not np.isfinite(obs).all():
             obs = np.nan_to_num(obs, nan=0.0, posinf=op.clip, neginf=-op.clip)
         return np.clip(obs, -op.clip, op.clip).astype(np.float32)
