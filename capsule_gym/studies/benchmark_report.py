@@ -73,10 +73,6 @@ def reduction(table: dict[tuple[str, str, float], dict[str, Any]], c: str, d: st
 Table = dict[tuple[str, str, float], dict[str, Any]]
 
 
-def _rms(table: Table, c: str, d: str, v: float, ax: str) -> float:
-    return float(table[(c, d, v)][f"rms_acc_{ax}"][0])
-
-
 def targets(rows: Sequence[Row]) -> list[tuple[str, bool, str]]:
     """The targets of every scenario the rows ran (:func:`.benchmark_verdicts.targets`):
     each learned row ends no episode and beats every rival of its information class or
@@ -199,7 +195,9 @@ def report(tables: Mapping[str, Table] | Table, rows: Sequence[Row], seeds: Sequ
         lines += _runs_lines([r for r in rows if r.scenario == sc])
         lines += [""]
         if scen.seeds:
-            lines += _robust_lines(robust_summary([r for r in rows if r.scenario == sc]))
+            # each row's first training run, as the verdicts (the other runs: _runs_lines)
+            lines += _robust_lines(robust_summary([r for r in rows if r.scenario == sc
+                                                   and not r.policy_run]))
             lines += ["", f"Figure: [RMS over the draws](benchmark_{sc}.png)"]
             continue
         if sc in by_scenario:
