@@ -14,6 +14,7 @@ from typing import Any
 
 from ..config import ConfigError, from_dict
 from ..envs.settings import EnvSettings, make_settings
+from .adaptive import is_adaptive_folder, load_adaptive
 from .controllers import Controller, DesignGains, load_gains
 from .policy import PolicyController
 from .policy_format import policy_env_kwargs
@@ -34,7 +35,7 @@ def make_controller(name: str, settings: EnvSettings,
     if spec.learned:
         if policy is None:
             raise ConfigError(f"controller {name}: needs the policy folder (policy=...)")
-        return PolicyController(policy, settings)
+        return load_policy(policy, settings)
     if not spec.gains:
         return spec.build(settings)
     if gains is None:
@@ -44,6 +45,16 @@ def make_controller(name: str, settings: EnvSettings,
     else:
         g = from_dict(DesignGains, gains, "gains")
     return spec.build(settings, spec.gains_of(g))
+
+
+def load_policy(policy: str | Path, settings: EnvSettings, allow_pickle: bool = False
+                ) -> Controller:
+    """The learned controller of a policy folder: an adaptive LQG's (its
+    ``identifier.json``, :mod:`capsule_gym.control.adaptive`) or a network policy's
+    (:class:`~capsule_gym.control.policy.PolicyController`)."""
+    if is_adaptive_folder(policy):
+        return load_adaptive(policy, settings)
+    return PolicyController(policy, settings, allow_pickle=allow_pickle)
 
 
 def controller_with_env(name: str, env_kwargs: Mapping[str, Any], policy_dir: str | Path,
@@ -59,7 +70,7 @@ def controller_with_env(name: str, env_kwargs: Mapping[str, Any], policy_dir: st
     the settings it records."""
     if policy_path is not None:
         kw = policy_env_kwargs(policy_path, **env_kwargs)
-        return PolicyController(policy_path, make_settings(**kw), allow_pickle=allow_pickle), kw
+        return load_policy(policy_path, make_settings(**kw), allow_pickle), kw
     spec = controller_spec(name, "controllers")
     if spec.policy_folder is not None:
         design = env_kwargs["design"]
@@ -71,6 +82,6 @@ def controller_with_env(name: str, env_kwargs: Mapping[str, Any], policy_dir: st
         if spec.observation is not None and kw["observation"] != spec.observation:
             raise ConfigError(f"{name}: the policy in {run} reads observation "
                               f"{kw['observation']!r}; {name} must read {spec.observation!r}")
-        return PolicyController(run, make_settings(**kw), allow_pickle=allow_pickle), kw
+        return load_policy(run, make_settings(**kw), allow_pickle), kw
     kw = spec.env_kwargs(env_kwargs)
     return make_controller(name, make_settings(**kw)), kw

@@ -147,6 +147,9 @@ CONTROLLERS: tuple[ControllerSpec, ...] = (
     ControllerSpec("sensor_policy", None, "sensors", policy_folder="{design}_sensors"),
     ControllerSpec("sensor_policy_preview", None, "sensors_preview",
                    policy_folder="{design}_sensors_preview"),
+    # a learned identifier of the vehicle scheduling the LQG designed on it
+    # (capsule_gym.control.adaptive; tools/regenerate/train_adaptive.py)
+    ControllerSpec("adaptive_lqg", None, "sensors", policy_folder="{design}_adaptive"),
     # model predictive control under the force, stroke and gap limits on the LQG's filter,
     # with the LQG's weights (configs/mpc.yaml: horizon and solver)
     ControllerSpec("mpc", MPCController, "sensors", gains=("lqg",)),

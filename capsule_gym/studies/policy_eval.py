@@ -25,9 +25,9 @@ from pathlib import Path
 from typing import Any
 
 from ..config import ConfigError
+from ..control.controllers import Controller
 from ..control.evaluate import EpisodeMetrics, run_episodes
-from ..control.factory import controller_with_env
-from ..control.policy import PolicyController
+from ..control.factory import controller_with_env, load_policy
 from ..control.policy_format import policy_env_kwargs, read_meta, resolve_policy, shipped_policy_dir
 from ..envs.sensors import information_class
 from ..envs.settings import make_settings
@@ -98,13 +98,14 @@ def evaluate(policy: str | Path, *, episodes: int = 5, seed: int | None = None,
                            coil_ripple, config)
     kw = policy_env_kwargs(path, **cell)
     settings = make_settings(**kw)
-    ctl = PolicyController(path, settings, allow_pickle=allow_pickle)
+    ctl = load_policy(path, settings, allow_pickle)
     first = default_seed(variation) if seed is None else seed
     seeds = [first + k for k in range(episodes)]
     ms = run_episodes(ctl.act, seeds, kw, reset=ctl.reset)
     observation = str(kw["observation"])
     out: dict[str, Any] = {"policy": str(policy), "path": str(path), "design": own,
-                           "algo": meta.get("algo"), "observation": observation,
+                           "algo": meta.get("algo", meta.get("controller")),
+                           "observation": observation,
                            "information": information_class(observation),
                            "env_kwargs": {k: v for k, v in kw.items() if k != "config"},
                            "duration_s": settings.duration_s,
@@ -148,7 +149,7 @@ def summary(ms: Sequence[EpisodeMetrics]) -> dict[str, dict[str, float | None]]:
     return out
 
 
-def record_video(ctl: PolicyController, env_kwargs: Mapping[str, Any], seed: int,
+def record_video(ctl: Controller, env_kwargs: Mapping[str, Any], seed: int,
                  folder: Path) -> Path:
     """Run one episode of ``ctl`` in ``gym.make("CapsuleEDS-v1", render_mode="rgb_array")``
     wrapped in Gymnasium's ``RecordVideo``; returns the folder the video is in. An empty

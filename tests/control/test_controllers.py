@@ -128,13 +128,13 @@ POLICIES = Path(__file__).resolve().parents[2] / "policies"
 @pytest.mark.parametrize("design", sorted(p.name for p in POLICIES.iterdir() if p.is_dir())
                          if POLICIES.is_dir() else [])
 def test_shipped_policy_lowers_rms_against_passive(design: str) -> None:
-    """Each shipped policy folder (``<design>``, ``<design>_preview`` and the sensor-based
-    ``<design>_sensors[_preview]``) runs in the env it was trained for and lowers the RMS
+    """Each shipped policy folder (``<design>``, ``<design>_preview``, the sensor-based
+    ``<design>_sensors[_preview]`` and the adaptive LQGs ``<design>_adaptive[_seed<k>]``) runs in the env it was trained for and lowers the RMS
     against passive."""
     pytest.importorskip("stable_baselines3")
     import json
 
-    from capsule_gym.control.policy import PolicyController
+    from capsule_gym.control.factory import load_policy
     from capsule_gym.control.policy_format import policy_env_kwargs
 
     meta = json.loads((POLICIES / design / "meta.json").read_text())
@@ -147,8 +147,8 @@ def test_shipped_policy_lowers_rms_against_passive(design: str) -> None:
     passive = _mean_rms(run_episodes(make_controller("passive", make_settings(**kw_p)).act,
                                      [7, 8], kw_p))
     kw = policy_env_kwargs(POLICIES / design, **base)
-    pol = PolicyController(POLICIES / design, make_settings(**kw))
-    v, lat = _mean_rms(run_episodes(pol.act, [7, 8], kw))
+    pol = load_policy(POLICIES / design, make_settings(**kw))
+    v, lat = _mean_rms(run_episodes(pol.act, [7, 8], kw, reset=pol.reset))
     assert v < 0.8 * passive[0] and lat < 0.8 * passive[1]
 
 

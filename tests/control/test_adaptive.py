@@ -1,0 +1,173 @@
+"""The adaptive LQG (capsule_gym.control.adaptive): its features against separately written
+statistics, the identifier's file format, and the controller against the robust LQG it
+runs before its first design."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from capsule_gym.config import ConfigError
+from capsule_gym.control.adaptive import (
+    IDENTIFIER_FILE,
+    IDENTIFIER_WEIGHTS,
+    PARAMETERS,
+    AdaptiveLQGController,
+    FeatureMap,
+    Identifier,
+    draw_vector,
+    fit_identifier,
+    with_parameters,
+)
+from capsule_gym.control.controllers import load_gains
+from capsule_gym.control.factory import controller_with_env
+from capsule_gym.control.lqg import LQGController
+from capsule_gym.control.policy_format import shipped_policy_dir
+from capsule_gym.envs.settings import make_settings
+from capsule_gym.envs.variation import resolve_variation
+from capsule_gym.envs.vector_env import CapsuleEDSVectorEnv
+
+KW = {"design": "A", "speed_kmh": 600.0, "observation": "sensors", "irregularity": "paper",
+      "variation": "realistic", "duration_s": 0.5}
+
+
+@pytest.fixture(scope="module")
+def settings():  # type: ignore[no-untyped-def]
+    return make_settings(**KW)
+
+
+def test_parameters_round_trip_and_inertias_follow_the_mass(settings) -> None:  # type: ignore[no-untyped-def]
+    draw = resolve_variation("realistic").draw(np.random.default_rng(3),
+                                               settings.nominal_vehicle)
+    assert with_parameters(draw, draw_vector(draw)) == draw
+    theta = draw_vector(draw)
+    theta[0] *= 1.1  # 10 % heavier
+    theta[2] = 12345.0  # rear vertical stiffness
+    new = with_parameters(draw, theta)
+    assert new.carbody_mass_kg == pytest.approx(draw.carbody_mass_kg * 1.1)
+    assert new.carbody_pitch_inertia_kg_m2 == pytest.approx(draw.carbody_pitch_inertia_kg_m2 * 1.1)
+    assert new.secondary_vertical_stiffness_N_m == (draw.secondary_vertical_stiffness_N_m[0],
+                                                    12345.0)
+    assert len(theta) == len(PARAMETERS)
+
+
+def test_features_are_the_window_statistics_written_out(settings) -> None:  # type: ignore[no-untyped-def]
+    rng = np.random.default_rng(0)
+    t = 64
+    obs = rng.normal(size=(2, t, settings.sensors.size))
+    act = rng.normal(size=(2, t, 6))
+    fm = FeatureMap(settings)
+    feats = fm(obs, act)
+    assert feats.shape == (2, FeatureMap.size)
+    f = settings.sensors.fields
+    # the channels, written separately for vehicle 0
+    o, a = obs[0], act[0]
+    gv = o[:, f["gap_vertical"]].reshape(t, 4, 4).mean(-1)
+    gl = o[:, f["gap_lateral"]].reshape(t, 2, 4).mean(-1)
+    st = o[:, f["stroke"]]
+    gap = np.hstack([gv, gl])
+    ch = np.hstack([o[2:-2, f["accelerometer"]], st[2:-2], (st[4:] - st[:-4]) / 4,
+                    o[2:-2, f["actuator_force"]], a[2:-2], gap[2:-2],
+                    (gap[4:] - gap[:-4]) / 4])
+    c = FeatureMap.n_channels
+    assert np.allclose(feats[0, :c], np.log(ch.std(axis=0)))
+    r = np.corrcoef(ch.T)
+    iu = np.triu_indices(c, 1)
+    assert np.allclose(feats[0, c:c + len(iu[0])], r[iu], atol=1e-9)
+    # scale-free: a channel in other units changes its log deviation only
+    obs2 = obs.copy()
+    obs2[..., f["accelerometer"].start] *= 7.0
+    f2 = fm(obs2, act)
+    assert np.allclose(f2[:, 1:c], feats[:, 1:c])
+    assert np.allclose(f2[:, 0] - feats[:, 0], np.log(7.0))
+    assert np.allclose(f2[:, c:], feats[:, c:])
+
+
+def test_ridge_recovers_a_linear_map_and_never_leaves_the_training_range() -> None:
+    rng = np.random.default_rng(1)
+    nominal = np.linspace(1.0, 2.0, len(PARAMETERS))
+    x = rng.normal(size=(4000, FeatureMap.size))
+    true_w = rng.normal(size=(FeatureMap.size, len(PARAMETERS))) * 0.01
+    rel = x @ true_w
+    ident = fit_identifier(x, nominal * (1 + rel), nominal, 300, ridge=1e-6)
+    assert np.allclose(ident.relative(x[:50]), rel[:50], atol=1e-6)
+    far = ident.relative(x[:5] * 100)
+    assert (far <= rel.max(0) + 1e-12).all() and (far >= rel.min(0) - 1e-12).all()
+
+
+@pytest.fixture(scope="module")
+def saved(tmp_path_factory):  # type: ignore[no-untyped-def]
+    rng = np.random.default_rng(2)
+    nominal = np.ones(len(PARAMETERS))
+    x = rng.normal(size=(300, FeatureMap.size))
+    ident = fit_identifier(x, 1 + 0.01 * rng.normal(size=(300, len(PARAMETERS))), nominal,
+                           300, hidden=(8,), epochs=2)
+    folder = tmp_path_factory.mktemp("ident")
+    ident.save(folder, {"kind": "test"})
+    return folder, ident, x
+
+
+def test_an_identifier_reads_back_as_it_was_written(saved) -> None:  # type: ignore[no-untyped-def]
+    folder, ident, x = saved
+    back, spec = Identifier.load(folder)
+    assert spec["kind"] == "test" and back.layers == ["linear", "ELU", "linear"]
+    assert np.allclose(back.relative(x[:10]), ident.relative(x[:10]), atol=1e-5)
+
+
+@pytest.mark.parametrize("damage", ["weights", "format", "layer"])
+def test_a_changed_identifier_is_refused_in_one_line(saved, tmp_path: Path, damage: str
+                                                     ) -> None:  # type: ignore[no-untyped-def]
+    folder = saved[0]
+    for name in (IDENTIFIER_FILE, IDENTIFIER_WEIGHTS):
+        (tmp_path / name).write_bytes((folder / name).read_bytes())
+    spec = json.loads((tmp_path / IDENTIFIER_FILE).read_text())
+    if damage == "weights":
+        blob = bytearray((tmp_path / IDENTIFIER_WEIGHTS).read_bytes())
+        blob[-1] ^= 1
+        (tmp_path / IDENTIFIER_WEIGHTS).write_bytes(bytes(blob))
+    elif damage == "format":
+        spec["format"] = "pickle"
+    else:
+        spec["layers"] = ["linear", "exec", "linear"]
+    (tmp_path / IDENTIFIER_FILE).write_text(json.dumps(spec))
+    with pytest.raises(ConfigError) as e:
+        Identifier.load(tmp_path)
+    assert "\n" not in str(e.value) and str(tmp_path) in str(e.value)
+
+
+def test_before_its_first_design_it_is_the_robust_lqg(settings, saved) -> None:  # type: ignore[no-untyped-def]
+    g = load_gains("A")
+    ident = saved[1]
+    ident = Identifier(ident.t, ident.layers, draw_vector(settings.nominal_vehicle), 20)
+    ctl = AdaptiveLQGController(settings, ident, g.robust_lqg, g.lqg, [20])
+    ref = LQGController.robust(settings, g.robust_lqg)
+    venv = CapsuleEDSVectorEnv(num_envs=2, **KW)
+    obs, _ = venv.reset(seed=[5, 6])
+    ctl.reset(2)
+    ref.reset(2)
+    for k in range(30):
+        a = ctl.act(obs)
+        if k < 20:  # the identification phase: robust_lqg's commands to the last digit
+            assert np.array_equal(a, ref.act(obs))
+        else:
+            assert ctl.design[0] is not None and ctl.designs_made == 2
+        obs, *_ = venv.step(a)
+    with pytest.raises(ConfigError, match="design_steps"):
+        AdaptiveLQGController(settings, ident, g.robust_lqg, g.lqg, [30])
+
+
+@pytest.mark.parametrize("design", ["A", "B", "C"])
+def test_the_shipped_adaptive_lqg_loads_by_name_and_runs(design: str) -> None:
+    ctl, kw = controller_with_env("adaptive_lqg", {**KW, "design": design},
+                                  shipped_policy_dir())
+    assert isinstance(ctl, AdaptiveLQGController) and kw["observation"] == "sensors"
+    venv = CapsuleEDSVectorEnv(num_envs=1, **kw)
+    obs, _ = venv.reset(seed=[7])
+    ctl.reset(1)
+    for _ in range(5):
+        a = ctl.act(obs)
+        assert a.shape == (1, 6) and np.isfinite(a).all()
+        obs, *_ = venv.step(a)
