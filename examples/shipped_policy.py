@@ -29,7 +29,8 @@ from stable_baselines3.common.vec_env import VecMonitor
 
 import capsule_gym  # registers capsule_gym.ENV_ID, CapsuleEDS-v1
 from capsule_gym.control.policy import PolicyController
-from capsule_gym.control.policy_format import policy_env_kwargs, shipped_policy_dir
+from capsule_gym.control.policy_env import policy_env_kwargs
+from capsule_gym.control.policy_format import shipped_policy_dir
 from capsule_gym.envs.sb3 import make_sb3_vec_env
 
 
@@ -85,7 +86,7 @@ def main(argv: list[str] | None = None) -> dict[str, float]:
 
 
 def meta_algo(run: object) -> str:
-    from capsule_gym.control.policy_format import read_meta
+    from capsule_gym.control.policy_env import read_meta
 
     return str(read_meta(run)["algo"])  # type: ignore[arg-type]
 

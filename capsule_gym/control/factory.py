@@ -16,7 +16,7 @@ from ..config import ConfigError, from_dict
 from ..envs.settings import EnvSettings, make_settings
 from .controllers import Controller, DesignGains, load_gains
 from .policy import PolicyController
-from .policy_format import policy_env_kwargs
+from .policy_env import policy_env_kwargs
 from .registry import controller_spec
 
 

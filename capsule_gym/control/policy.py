@@ -1,10 +1,10 @@
 """Running a trained policy: :class:`PolicyController`, observation in, action out.
 
-The file format (what a policy folder holds, the settings it was trained on and the checks
-against an env) is :mod:`.policy_format`; writing and converting SB3 models is
+The file format (what a policy folder holds) is :mod:`.policy_format`, what it was trained on
+and the checks against an env :mod:`.policy_env`; writing and converting SB3 models is
 :mod:`.sb3_export` (import their names from there). Everything that evaluates a policy (the
 benchmark, ``capsule-gym evaluate``, checkpoint selection after training, sweeps) goes
-through :func:`~.policy_format.policy_env_kwargs` and :class:`PolicyController`.
+through :func:`~.policy_env.policy_env_kwargs` and :class:`PolicyController`.
 """
 
 from __future__ import annotations
@@ -18,20 +18,18 @@ import numpy as np
 from ..config import ConfigError
 from ..envs.params import LATERAL_CHANNELS
 from ..envs.settings import EnvSettings
+from .policy_env import check_env_settings, read_meta, settings_of
 from .policy_format import (
     PICKLE_WARNING,
     POLICY_FILE,
     WEIGHTS_FILE,
-    check_env_settings,
     check_weights,
     check_weights_digest,
-    is_sb3_zip,
-    read_meta,
     read_spec,
-    settings_of,
 )
 from .residual import base_from_meta
 from .sb3_export import load_sb3
+from .sb3_zip import is_sb3_zip
 
 #: the env's action size (the 6 actuators: 4 vertical, 2 lateral)
 ACTION_SIZE = LATERAL_CHANNELS.stop

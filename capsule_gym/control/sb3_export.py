@@ -4,6 +4,8 @@
 observation statistics) as ``policy.safetensors`` + ``policy.json``; :func:`load_sb3` loads
 SB3's own pickled files, which RUNS CODE they carry (:data:`~.policy_format.PICKLE_WARNING`:
 trusted files only); :func:`convert_sb3_policy` turns such a folder into the safe format once.
+The start of a fine-tuning run: :func:`check_init_policy` checks the policy it starts from
+before any work (without torch), :func:`load_policy_weights` loads it into the new model.
 """
 
 from __future__ import annotations
@@ -11,27 +13,30 @@ from __future__ import annotations
 import json
 import pickle
 import zipfile
+from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from ..config import ConfigError
+from ..envs.settings import EnvSettings
 from ..io import write_atomic, write_bytes
+from .algorithms import ALGOS
+from .policy_env import read_meta
 from .policy_format import (
     ACTIVATIONS,
-    ALGOS,
     POLICY_FILE,
     POLICY_FORMAT,
     POLICY_FORMAT_VERSION,
     WEIGHTS_DIGEST,
     WEIGHTS_FILE,
-    is_sb3_zip,
-    read_meta,
+    check_weights,
+    check_weights_digest,
     read_spec,
-    sb3_zip_files,
     weights_digest,
 )
+from .sb3_zip import is_sb3_zip, sb3_zip_files
 
 
 def algo_class(algo: str) -> Any:
@@ -43,7 +48,6 @@ def algo_class(algo: str) -> Any:
     from .td3 import RegularisedTD3  # SB3's TD3 plus an optional actor penalty
 
     return {"sac": sb3.SAC, "ppo": sb3.PPO, "td3": RegularisedTD3}[algo]
-
 
 
 def _layers_of(model: Any) -> tuple[list[tuple[str, Any]], str]:
@@ -136,6 +140,78 @@ def export_policy(model: Any, norm: Any, out: str | Path) -> None:
     write_atomic(out / POLICY_FILE, json.dumps(spec, indent=1) + "\n")
 
 
+def check_init_policy(run: str | Path, algo: str, settings: EnvSettings | None = None,
+                      residual: Any = None, normalize: Mapping[str, Any] | None = None,
+                      net_arch: Any = None) -> None:
+    """Check a policy to fine-tune from (``train(init_policy=...)``) before any work, without
+    torch: it exists, is in the safe format and loads (:func:`read_meta`, :func:`read_spec`,
+    :func:`check_weights`), was trained with ``algo``; with ``settings`` (the run's env),
+    for its design, observation mode, observation size and action size, and of the same
+    kind: residual (``residual``: the run's :class:`~.residual.ResidualSpec`, same base
+    controller) or plain, with observation normalisation or without (``normalize``: the
+    run's VecNormalize arguments), and, where the run's ``net_arch`` is given, with its
+    hidden layers. One-line :class:`ConfigError` naming ``init_policy``."""
+    from safetensors import SafetensorError
+    from safetensors.numpy import load_file
+
+    from ..envs.sensors import observation_size
+
+    p = Path(run)
+    where = f"init_policy: {p}"
+    if not p.exists():
+        raise ConfigError(f"{where}: no such folder; allowed: a policy folder in the safe "
+                          "format (policy.json, policy.safetensors, meta.json), e.g. policies/A")
+    if is_sb3_zip(p) or not all((p / f).is_file() for f in (POLICY_FILE, WEIGHTS_FILE,
+                                                             "meta.json")):
+        raise ConfigError(f"{where} is not a policy folder in the safe format (needs "
+                          f"{POLICY_FILE}, {WEIGHTS_FILE} and meta.json; convert SB3 files "
+                          "with capsule_gym.control.sb3_export.convert_sb3_policy)")
+    meta = read_meta(p)
+    spec = read_spec(p)
+    try:
+        tensors = load_file(str(p / WEIGHTS_FILE))
+    except (SafetensorError, OSError, ValueError) as exc:
+        raise ConfigError(f"{where}/{WEIGHTS_FILE} is corrupt ({type(exc).__name__})") from None
+    check_weights(p, spec, tensors)
+    check_weights_digest(p, meta)
+    if meta.get("algo") != algo:
+        raise ConfigError(f"{where} was trained with {meta.get('algo')!r}; this run trains "
+                          f"{algo!r} (an actor of one algorithm does not start another's)")
+    if settings is None:
+        return
+    for key in ("design", "observation"):
+        if meta.get(key) != getattr(settings, key):
+            raise ConfigError(f"{where} was trained for {key}={meta.get(key)!r}; this run "
+                              f"trains {key}={getattr(settings, key)!r}")
+    n_obs = observation_size(settings.observation)
+    n_act = 6 if settings.control == "active" else 0
+    if spec["obs_dim"] != n_obs or len(spec["action_low"]) != n_act:
+        raise ConfigError(f"{where} maps {spec['obs_dim']} observations to "
+                          f"{len(spec['action_low'])} actions; this run's env has {n_obs} "
+                          f"and {n_act}")
+    rec = meta.get("residual")
+    if (rec is None) != (residual is None):
+        raise ConfigError(f"{where} is a {'plain' if rec is None else 'residual'} policy; this "
+                          f"run trains a {'plain' if residual is None else 'residual'} one "
+                          "(use the policy's own config.yml as --conf-file)")
+    if rec is not None and isinstance(rec, Mapping) \
+            and rec.get("controller") != residual.controller:
+        raise ConfigError(f"{where} is a residual on {rec.get('controller')!r}; this run's "
+                          f"base is {residual.controller!r}")
+    has_norm = spec.get("normalization") is not None
+    wants_norm = normalize is not None and bool(normalize.get("norm_obs", True))
+    if has_norm != wants_norm:
+        raise ConfigError(f"{where} was trained {'with' if has_norm else 'without'} "
+                          "observation normalisation, this run "
+                          f"{'with' if wants_norm else 'without'} (use the policy's own "
+                          "config.yml as --conf-file)")
+    hidden = [int(la["out"]) for la in spec["layers"] if la["op"] == "linear"][:-1]
+    want = net_arch.get("pi") if isinstance(net_arch, Mapping) else net_arch
+    if want is not None and list(want) != hidden:
+        raise ConfigError(f"{where} has hidden layers {hidden}; this run's net_arch is "
+                          f"{list(want)} (use the policy's own config.yml as --conf-file)")
+
+
 def load_policy_weights(model: Any, run: str | Path, norm: Any = None) -> None:
     """Start ``model`` (a new SB3 model of the same algorithm family and architecture) from
     the policy in ``run`` (safe format), to fine-tune it: the deterministic actor's linear
@@ -184,7 +260,7 @@ def load_sb3(run: str | Path, model_file: str = "model.zip",
              norm_file: str = "vecnormalize.pkl") -> tuple[Any, Any]:
     """Load an SB3 model and its VecNormalize pickle (None if there is none) from a policy
     folder, or from an SB3 ``.zip`` with the ``vecnormalize.pkl`` found beside it
-    (:func:`~.policy_format.sb3_zip_files`). RUNS CODE from the files: only for files from
+    (:func:`~.sb3_zip.sb3_zip_files`). RUNS CODE from the files: only for files from
     a trusted source (see :data:`~.policy_format.PICKLE_WARNING`)."""
     run = Path(run)
     meta = read_meta(run)

@@ -62,16 +62,10 @@ from .hyperparams import (
     split_hyperparams,
 )
 from .policy import PolicyController
-from .policy_format import (
-    WEIGHTS_DIGEST,
-    check_init_policy,
-    policy_env_kwargs,
-    policy_meta,
-    read_meta,
-    weights_digest,
-)
+from .policy_env import policy_env_kwargs, policy_meta, read_meta
+from .policy_format import WEIGHTS_DIGEST, weights_digest
 from .residual import ResidualBase
-from .sb3_export import algo_class, export_policy, load_policy_weights, load_sb3
+from .sb3_export import algo_class, check_init_policy, export_policy, load_policy_weights, load_sb3
 
 #: seeds of the checkpoint selection after training (disjoint from all others)
 VALID_SEED0 = 60_000

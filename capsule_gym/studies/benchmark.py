@@ -45,9 +45,11 @@ from typing import Any
 from ..config import ConfigError
 from ..control.evaluate import EpisodeMetrics, run_episodes
 from ..control.factory import controller_with_env
-from ..control.policy_format import is_sb3_zip, read_meta, resolve_policy, shipped_policy_dir
+from ..control.policy_env import read_meta
+from ..control.policy_format import resolve_policy, shipped_policy_dir
 from ..control.privileged import context_channel
 from ..control.registry import controller_spec
+from ..control.sb3_zip import is_sb3_zip
 from ..envs.sensors import INFORMATION_CLASSES
 from ..envs.settings import env_default
 from ..io import jsonable, write_atomic

@@ -28,7 +28,8 @@ from ..config import ConfigError
 from ..control.evaluate import EpisodeMetrics, run_episodes
 from ..control.factory import controller_with_env
 from ..control.policy import PolicyController
-from ..control.policy_format import policy_env_kwargs, read_meta, resolve_policy, shipped_policy_dir
+from ..control.policy_env import policy_env_kwargs, read_meta
+from ..control.policy_format import resolve_policy, shipped_policy_dir
 from ..envs.sensors import information_class
 from ..envs.settings import make_settings
 from ..envs.variation import variation_seeds

@@ -98,7 +98,7 @@ def _trial_name(p: Mapping[str, Any]) -> str:
 def _evaluate_run(run: Path, design: str, cfg: SweepConfig) -> list[EpisodeMetrics]:
     from ..control.evaluate import run_episodes
     from ..control.policy import PolicyController
-    from ..control.policy_format import policy_env_kwargs
+    from ..control.policy_env import policy_env_kwargs
     from ..envs.settings import make_settings
 
     kw = policy_env_kwargs(run, speed_kmh=cfg.eval_speed_kmh,

@@ -135,7 +135,7 @@ def test_shipped_policy_lowers_rms_against_passive(design: str) -> None:
     import json
 
     from capsule_gym.control.policy import PolicyController
-    from capsule_gym.control.policy_format import policy_env_kwargs
+    from capsule_gym.control.policy_env import policy_env_kwargs
 
     meta = json.loads((POLICIES / design / "meta.json").read_text())
     assert design.split("_")[0] == meta["design"] and "train" in meta["command"]

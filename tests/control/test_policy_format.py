@@ -20,13 +20,8 @@ from capsule_gym import ENV_ID  # noqa: E402
 from capsule_gym.config import ConfigError  # noqa: E402
 from capsule_gym.control.hyperparams import load_hyperparams  # noqa: E402
 from capsule_gym.control.policy import PolicyController  # noqa: E402
-from capsule_gym.control.policy_format import (  # noqa: E402
-    POLICY_FILE,
-    WEIGHTS_FILE,
-    policy_env_kwargs,
-    policy_meta,
-    shipped_policy_dir,
-)
+from capsule_gym.control.policy_env import policy_env_kwargs, policy_meta  # noqa: E402
+from capsule_gym.control.policy_format import POLICY_FILE, WEIGHTS_FILE, shipped_policy_dir  # noqa: E402
 from capsule_gym.control.sb3_export import convert_sb3_policy  # noqa: E402
 from capsule_gym.envs.settings import make_settings  # noqa: E402
 

@@ -20,7 +20,8 @@ import capsule_gym  # noqa: E402,F401
 from capsule_gym import ENV_ID  # noqa: E402
 from capsule_gym.config import ConfigError  # noqa: E402
 from capsule_gym.control.policy import PolicyController  # noqa: E402
-from capsule_gym.control.policy_format import policy_env_kwargs, shipped_policy_dir  # noqa: E402
+from capsule_gym.control.policy_env import policy_env_kwargs  # noqa: E402
+from capsule_gym.control.policy_format import shipped_policy_dir  # noqa: E402
 
 SHIPPED = shipped_policy_dir() / "A"
 

@@ -23,11 +23,11 @@ import pytest
 
 from capsule_gym.cli import main
 from capsule_gym.config import ConfigError
+from capsule_gym.control.policy_env import read_meta
 from capsule_gym.control.policy_format import (
     METADATA_MAX_BYTES,
     POLICY_FILE,
     WEIGHTS_FILE,
-    read_meta,
     shipped_policy_dir,
 )
 

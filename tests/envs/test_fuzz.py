@@ -395,7 +395,7 @@ def test_fuzz_policy_files() -> None:
     --allow-pickle) in one line, whatever it holds."""
     from capsule_gym.config import show
     from capsule_gym.control.policy import PolicyController
-    from capsule_gym.control.policy_format import policy_env_kwargs
+    from capsule_gym.control.policy_env import policy_env_kwargs
     from capsule_gym.envs.settings import make_settings
 
     counts: Counter[str] = Counter()

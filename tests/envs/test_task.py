@@ -117,7 +117,7 @@ def test_a_policy_trained_with_other_settings_is_refused(tmp_path: Any) -> None:
     from stable_baselines3 import SAC
 
     from capsule_gym.control.policy import PolicyController
-    from capsule_gym.control.policy_format import policy_meta
+    from capsule_gym.control.policy_env import policy_meta
     from capsule_gym.control.sb3_export import export_policy
     from capsule_gym.envs.sb3 import make_sb3_vec_env
     from capsule_gym.envs.settings import make_settings

@@ -40,7 +40,7 @@ from capsule_gym.config import ConfigError
 from capsule_gym.control.controllers import LQRController, LQRWeights
 from capsule_gym.control.factory import make_controller
 from capsule_gym.control.policy import PolicyController
-from capsule_gym.control.policy_format import policy_env_kwargs, settings_of
+from capsule_gym.control.policy_env import policy_env_kwargs, settings_of
 from capsule_gym.envs.params import LATERAL_CHANNELS, VERTICAL_CHANNELS, stroke_limits_m
 from capsule_gym.envs.vector_env import CapsuleEDSVectorEnv
 

@@ -94,7 +94,7 @@ def _evaluate_selected(best: Path, observation: str) -> dict[str, tuple[float, f
     episodes of `paper` and of `rough`."""
     from capsule_gym.control.evaluate import run_episodes
     from capsule_gym.control.policy import PolicyController
-    from capsule_gym.control.policy_format import policy_env_kwargs
+    from capsule_gym.control.policy_env import policy_env_kwargs
     from capsule_gym.envs.settings import make_settings
 
     out = {}

@@ -73,7 +73,7 @@ def evaluate(best: Path, design: str) -> dict[str, Any]:
     nominal vehicle."""
     from capsule_gym.control.evaluate import run_episodes
     from capsule_gym.control.policy import PolicyController
-    from capsule_gym.control.policy_format import policy_env_kwargs
+    from capsule_gym.control.policy_env import policy_env_kwargs
     from capsule_gym.control.registry import controller_spec
     from capsule_gym.control.residual import base_from_meta
     from capsule_gym.envs.settings import make_settings
