@@ -6,8 +6,8 @@ observation, gains, whether learned), the classical controllers and their gains
 them by name (:mod:`.factory`), trained policies (:mod:`.policy_format`: the safe file
 format and its checks; :mod:`.policy_env`: what a policy was trained on and its checks against
 the env; :mod:`.sb3_zip`: a bare SB3 zip read without unpickling; :mod:`.sb3_export`: SB3
-models to that format; :mod:`.policy`: running one, the controller wrapper), residual policies on the LQR
-(:mod:`.residual`, and their SB3 wrapper :mod:`.residual_sb3`), Stable-Baselines3 training
+models to that format; :mod:`.policy`: running one, the controller wrapper), residual
+policies on the LQR (:mod:`.residual`, and their SB3 wrapper :mod:`.residual_sb3`), Stable-Baselines3 training
 (:mod:`.training`, the loop; the names of its algorithms :mod:`.algorithms`, its
 hyperparameter files :mod:`.hyperparams` and checkpoints :mod:`.checkpoints`; the
 regularised TD3 of :mod:`.td3` and the training reward's RMS shaping of :mod:`.shaping` and

@@ -146,8 +146,8 @@ def env_settings_record(settings: EnvSettings) -> dict[str, Any]:
     Recorded in ``meta.json`` (``env_settings``) at training time and compared by
     :class:`~.policy.PolicyController` with the env it is asked to run in: design,
     observation and control mode, control rate, and every actuator, reward and
-    observation-scaling parameter. JSON-normalised (tuples become lists) so that a record read back from
-    ``meta.json`` compares equal.
+    observation-scaling parameter. JSON-normalised (tuples become lists) so that a record
+    read back from ``meta.json`` compares equal.
     """
     rec: dict[str, Any] = {"design": settings.design, "observation": settings.observation,
                            "control": settings.control, "control_hz": settings.control_hz}
