@@ -2,13 +2,15 @@
 
 Owns the table of every controller, classical or learned (:mod:`.registry`: name -> class,
 observation, gains, whether learned), the classical controllers and their gains
-(:mod:`.controllers`: passive, LQR, preview LQR; :mod:`.skyhook`), the one place that makes any of
-them by name (:mod:`.factory`), trained policies (:mod:`.policy_format`: the safe file
-format and its checks; :mod:`.policy_env`: what a policy was trained on and its checks against
-the env; :mod:`.sb3_zip`: a bare SB3 zip read without unpickling; :mod:`.sb3_export`: SB3
-models to that format; :mod:`.policy`: running one, the controller wrapper), residual
-policies on the LQR (:mod:`.residual`, and their SB3 wrapper :mod:`.residual_sb3`),
-Stable-Baselines3 training (:mod:`.training`, the loop; the names of its algorithms :mod:`.algorithms`, its
+(:mod:`.controllers`: passive, LQR, preview LQR; :mod:`.skyhook`), the one place that makes
+any of them by name (:mod:`.factory`), trained policies (:mod:`.policy_format`: the safe
+file format and its checks; :mod:`.policy_env`: what a policy was trained on and its checks
+against the env; :mod:`.sb3_zip`: a bare SB3 zip read without unpickling;
+:mod:`.sb3_export`: SB3 models to the safe format, and the fine-tuning start;
+:mod:`.policy`: running one, the controller wrapper), residual policies on the LQR
+(:mod:`.residual`, and their SB3 wrapper :mod:`.residual_sb3`), Stable-Baselines3 training
+(:mod:`.training`, the loop; its callbacks :mod:`.callbacks`; the selection of the policy
+to ship :mod:`.selection`; the names of its algorithms :mod:`.algorithms`, its
 hyperparameter files :mod:`.hyperparams` and checkpoints :mod:`.checkpoints`; the
 regularised TD3 of :mod:`.td3` and the training reward's RMS shaping of :mod:`.shaping` and
 :mod:`.shaping_sb3`), the episode metrics that evaluate any controller (:mod:`.evaluate`),

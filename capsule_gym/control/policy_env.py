@@ -218,7 +218,7 @@ def policy_env_kwargs(run: str | Path, *, as_trained: bool = False, **scenario: 
         The policy folder (``meta.json``).
     as_trained : bool, optional
         Keep the recorded ``config`` whole (its reward, limits and sensors): the training
-        env's scoring, as :func:`~capsule_gym.control.training.select_best` validates with.
+        env's scoring, as :func:`~capsule_gym.control.selection.select_best` validates with.
     **scenario
         Env arguments that replace the recorded ones (a ``config`` among them replaces the
         recorded config).

@@ -14,6 +14,7 @@ from typing import Any
 import numpy as np
 from stable_baselines3.common.vec_env import VecEnvWrapper
 
+from ..config import ConfigError
 from .residual import ResidualBase
 
 
@@ -51,3 +52,25 @@ def find_base(venv: Any) -> ResidualBase | None:
             return venv.base
         venv = getattr(venv, "venv", None)
     return None
+
+
+def zero_output_layer(model: Any) -> None:
+    """Zero the weights and bias of the layer that outputs the actor's action mean (and of
+    its target copy, TD3): the residual of a fresh model is then 0 on every observation
+    (Silver et al. 2018 start residual policies the same way)."""
+    import torch
+    import torch.nn as nn
+
+    pol = model.policy
+    nets = [getattr(pol, n) for n in ("actor", "actor_target") if hasattr(pol, n)]
+    if hasattr(pol, "action_net"):  # PPO / A2C
+        nets = [pol.action_net]
+    for net in nets:
+        mod = net.mu if hasattr(net, "mu") else net
+        layers = [m for m in (mod.modules() if isinstance(mod, nn.Module) else [])
+                  if isinstance(m, nn.Linear)]
+        if not layers:
+            raise ConfigError(f"residual: no output layer found in {type(net).__name__}")
+        with torch.no_grad():
+            layers[-1].weight.zero_()
+            layers[-1].bias.zero_()

@@ -24,7 +24,7 @@ lateral), ``w`` the ``weight``. ``r_train`` stays in [0, 1] like the env's ``off
 reward, so ending early still never pays (the env docstring's proof holds for any per-step
 reward >= 0). It is a training hyperparameter, like ``action_l2`` (``rms_shaping`` in a file
 of ``configs/agents/``): the agent learns from it and ``EvalCallback`` ranks checkpoints by
-it, while :func:`~capsule_gym.control.training.select_best`, the benchmark and the policy
+it, while :func:`~capsule_gym.control.selection.select_best`, the benchmark and the policy
 itself use the env's own reward and metrics. The shipped residual policies on ``full`` are
 trained with it (``configs/agents/td3_residual.yml``, which lists the runs and why).
 """

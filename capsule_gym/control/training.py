@@ -2,9 +2,10 @@
 
 :func:`train` runs one training run in named steps (:func:`_plan` reads and checks
 everything before any work; :func:`_make_envs`, :func:`_make_model`, :func:`_learn`,
-:func:`_write_run`); :func:`select_best` picks the policy to ship. Hyperparameter files are
-read by :mod:`.hyperparams`, checkpoints written and found by :mod:`.checkpoints`, the
-policy exported by :mod:`.policy`. A run writes into its folder:
+:func:`_write_run`); :func:`~.selection.select_best` picks the policy to ship. Hyperparameter
+files are read by :mod:`.hyperparams`, checkpoints written and found by :mod:`.checkpoints`,
+the SB3 callbacks (checkpoints, evaluations, signals, progress lines) are
+:mod:`.callbacks`, the policy exported by :mod:`.sb3_export`. A run writes into its folder:
 
 * ``policy.json`` + ``policy.safetensors`` (the policy in the safe format of
   :mod:`capsule_gym.control.policy`), ``meta.json`` (algorithm, design, env arguments, the
@@ -19,22 +20,17 @@ SIGINT and SIGTERM stop training at the next step, save a checkpoint and raise
 :class:`TrainingInterrupted` (the CLI prints its one line and exits with 130 / 143); a
 second signal stops it at once and says how many steps since the last checkpoint are lost.
 One run holds its folder at a time (:func:`capsule_gym.io.lock_folder`).
-
-Above ~500 lines, and not split yet: the SB3 callbacks (:func:`_callbacks`, about 100
-lines) and :func:`select_best` (about 70) could each have a module of their own.
 """
 
 from __future__ import annotations
 
 import json
-import os
 import pickle
 import re
 import shlex
 import signal
 import sys
 import threading
-import zipfile
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -48,12 +44,12 @@ from .. import ENV_ID
 from ..config import INT_RANGE, ConfigError, show
 from ..envs.settings import EnvSettings
 from ..io import lock_folder, remove_stale_temporaries, write_atomic, write_bytes
+from .callbacks import training_callbacks
 from .checkpoints import (
     find_resume_checkpoint,
     model_bytes,
     pickle_to,
     save_checkpoint,
-    zip_ok,
 )
 from .hyperparams import (
     check_hyperparams,
@@ -61,39 +57,15 @@ from .hyperparams import (
     plain,
     split_hyperparams,
 )
-from .policy import PolicyController
-from .policy_env import policy_env_kwargs, policy_meta, read_meta
+from .policy_env import policy_meta
 from .policy_format import WEIGHTS_DIGEST, weights_digest
 from .residual import ResidualBase
-from .sb3_export import algo_class, check_init_policy, export_policy, load_policy_weights, load_sb3
+from .sb3_export import algo_class, check_init_policy, export_policy, load_policy_weights
+from .selection import select_best, selection_note
 
-#: seeds of the checkpoint selection after training (disjoint from all others)
-VALID_SEED0 = 60_000
 #: seeds of the evaluation env during training: disjoint from training (seed + i) and from
 #: every other role of configs/seeds.yaml (role ``train``, entry ``eval``)
 EVAL_SEED0 = 50_000
-
-
-def zero_output_layer(model: Any) -> None:
-    """Zero the weights and bias of the layer that outputs the actor's action mean (and of
-    its target copy, TD3): the residual of a fresh model is then 0 on every observation
-    (Silver et al. 2018 start residual policies the same way)."""
-    import torch
-    import torch.nn as nn
-
-    pol = model.policy
-    nets = [getattr(pol, n) for n in ("actor", "actor_target") if hasattr(pol, n)]
-    if hasattr(pol, "action_net"):  # PPO / A2C
-        nets = [pol.action_net]
-    for net in nets:
-        mod = net.mu if hasattr(net, "mu") else net
-        layers = [m for m in (mod.modules() if isinstance(mod, nn.Module) else [])
-                  if isinstance(m, nn.Linear)]
-        if not layers:
-            raise ConfigError(f"residual: no output layer found in {type(net).__name__}")
-        with torch.no_grad():
-            layers[-1].weight.zero_()
-            layers[-1].bias.zero_()
 
 
 def _make_venv(n_envs: int, seed: int, env_kwargs: Mapping[str, Any]) -> Any:
@@ -157,108 +129,6 @@ class TrainingInterrupted(KeyboardInterrupt):
 #: steps between two progress lines of a run whose stdout is not a terminal
 #: (:func:`train`'s ``log_every``)
 LOG_EVERY = 10_000
-
-
-def _callbacks(ckpt_dir: Path, save_every: int, vecnorm: Any, eval_env: Any,
-               eval_dir: Path, keep_evals_until: int, n_eval_episodes: int,
-               eval_every: int, stop: dict[str, Any], log_every: int = 0) -> list[Any]:
-    import time
-
-    from stable_baselines3.common.callbacks import BaseCallback, EvalCallback
-
-    last: dict[str, Any] = {"rms": None}  # the last evaluation's carbody RMS (mm/s^2)
-
-    def say(msg: str) -> None:
-        print(f"train: {msg}", flush=True)
-
-    class AtomicCheckpoint(BaseCallback):
-        """SB3's CheckpointCallback, with every file written atomically (model last)."""
-
-        def _on_step(self) -> bool:
-            if self.n_calls % save_every == 0:
-                save_checkpoint(self.model, ckpt_dir, vecnorm)
-                stop["saved"] = int(self.model.num_timesteps)  # what a second signal keeps
-            return True
-
-    class MergingEval(EvalCallback):
-        """EvalCallback whose history (``evaluations.npz``) survives restarts: entries up
-        to the resumed checkpoint are kept, and the file is replaced atomically."""
-
-        def __init__(self) -> None:
-            super().__init__(eval_env, n_eval_episodes=n_eval_episodes, eval_freq=eval_every,
-                             best_model_save_path=None, log_path=str(eval_dir),
-                             deterministic=True, verbose=0)
-            self.final = eval_dir / "evaluations.npz"
-            self.log_path = str(eval_dir / ".evaluations.tmp")  # np.savez adds .npz
-            if self.final.is_file():
-                try:
-                    with np.load(self.final) as old:
-                        t, r, n = old["timesteps"], old["results"], old["ep_lengths"]
-                except (OSError, ValueError, KeyError, EOFError, zipfile.BadZipFile):
-                    print(f"train: {self.final} was corrupt; evaluation history restarts",
-                          file=sys.stderr)
-                    return
-                keep = t <= keep_evals_until
-                if keep.any() and r.shape[1] != n_eval_episodes:
-                    print(f"train: {self.final} has {r.shape[1]} episodes per evaluation, "
-                          f"not {n_eval_episodes}; evaluation history restarts",
-                          file=sys.stderr)
-                    return
-                self.evaluations_timesteps = [int(x) for x in t[keep]]
-                self.evaluations_results = [list(map(float, x)) for x in r[keep]]
-                self.evaluations_length = [list(map(int, x)) for x in n[keep]]
-
-        def _log_success_callback(self, locals_: dict[str, Any], globals_: dict[str, Any]
-                                  ) -> None:
-            super()._log_success_callback(locals_, globals_)
-            info = locals_.get("info") or {}
-            if locals_.get("done") and "rms_acc_vertical" in info:  # the episode's RMS
-                self._rms.append((float(info["rms_acc_vertical"]),
-                                  float(info["rms_acc_lateral"])))
-
-        def _on_step(self) -> bool:
-            self._rms: list[tuple[float, float]] = []
-            ok = super()._on_step()
-            tmp = Path(f"{self.log_path}.npz")
-            if tmp.is_file():
-                os.replace(tmp, self.final)
-                if self._rms:
-                    v, lat = (1e3 * float(np.mean(x)) for x in zip(*self._rms, strict=True))
-                    last["rms"] = (v, lat)
-                    if log_every:
-                        say(f"evaluation at {self.num_timesteps:,} steps: mean reward "
-                            f"{self.last_mean_reward:.1f}, carbody RMS vertical / lateral "
-                            f"{v:.3f} / {lat:.3f} mm/s^2 ({len(self._rms)} episodes)")
-            return ok
-
-    class StopOnSignal(BaseCallback):
-        """Ends ``learn`` at the next step once SIGINT or SIGTERM arrived."""
-
-        def _on_step(self) -> bool:
-            return stop["signum"] is None
-
-    class ProgressLog(BaseCallback):
-        """A line every ``log_every`` steps: steps done, steps per second since the last
-        line, the last evaluation's carbody RMS (for a run whose output goes to a file)."""
-
-        def _on_training_start(self) -> None:
-            self._t, self._n = time.perf_counter(), int(self.num_timesteps)
-            self._next = (self._n // log_every + 1) * log_every
-
-        def _on_step(self) -> bool:
-            if self.num_timesteps >= self._next:
-                now = time.perf_counter()
-                fps = (self.num_timesteps - self._n) / max(now - self._t, 1e-9)
-                rms = last["rms"]
-                say(f"{self.num_timesteps:,} steps, {fps:,.0f} steps/s, last evaluation's "
-                    "carbody RMS vertical / lateral "
-                    + ("(none yet)" if rms is None else f"{rms[0]:.3f} / {rms[1]:.3f} mm/s^2"))
-                self._t, self._n = now, int(self.num_timesteps)
-                self._next = (self.num_timesteps // log_every + 1) * log_every
-            return True
-
-    return [AtomicCheckpoint(), MergingEval(), StopOnSignal(),
-            *([ProgressLog()] if log_every else [])]
 
 
 # ------------------------------------------------------------------ training
@@ -370,6 +240,8 @@ def _make_model(plan: _Plan, venv: Any, seed: int, run: Path, ckpt_dir: Path,
         model = plan.cls(env=venv, seed=seed, device="cpu", tensorboard_log=str(run / "tb"),
                          verbose=0, **kwargs)
         if plan.base is not None:
+            from .residual_sb3 import zero_output_layer
+
             zero_output_layer(model)  # a residual policy starts as its base, exactly
         return model
     try:
@@ -560,13 +432,14 @@ def _train_in(plan: _Plan, run: Path, *, seed: int, conf_file: str | Path | None
     if 0 < remaining < eval_freq:  # at least one evaluation (and checkpoint), at the end
         eval_freq = checkpoint_freq = remaining
     if remaining > 0:
-        print(f"train: {_selection_note(remaining, eval_freq, select)}", file=sys.stderr)
+        print(f"train: {selection_note(remaining, eval_freq, select)}", file=sys.stderr)
     if log_every is None:
         log_every = 0 if sys.stdout.isatty() else LOG_EVERY
     callbacks = CallbackList([
-        *_callbacks(ckpt_dir, max(1, checkpoint_freq // n_envs), vecnorm, eval_env,
-                    run / "eval", int(model.num_timesteps) if latest is not None else -1,
-                    n_eval_episodes, max(1, eval_freq // n_envs), stop, log_every),
+        *training_callbacks(ckpt_dir, max(1, checkpoint_freq // n_envs), vecnorm, eval_env,
+                            run / "eval",
+                            int(model.num_timesteps) if latest is not None else -1,
+                            n_eval_episodes, max(1, eval_freq // n_envs), stop, log_every),
         *extra_callbacks,
     ])
     _learn(model, remaining, callbacks, stop, ckpt_dir, vecnorm, progress_bar, latest is None,
@@ -575,20 +448,6 @@ def _train_in(plan: _Plan, run: Path, *, seed: int, conf_file: str | Path | None
     if select:
         select_best(run)
     return run
-
-
-def _selection_note(steps: int, eval_freq: int, select: bool) -> str:
-    """The one line saying when a run of ``steps`` steps evaluates and what ``best/`` is."""
-    n = steps // eval_freq
-    when = ("one evaluation, at the end" if n == 1 and eval_freq == steps
-            else f"an evaluation every {eval_freq:,} steps ({n} in all)")
-    if not select:
-        return f"{steps:,} steps, {when}; no best/ (select off)"
-    if eval_freq == steps:  # its only checkpoint is the final model
-        return (f"{steps:,} steps, {when}; best/ is the final model, checked on the "
-                "validation seeds")
-    return (f"{steps:,} steps, {when}; best/ is chosen on the validation seeds among the "
-            "final model and the checkpoints of the best evaluations")
 
 
 def whole_rollouts(model: Any, steps: int, algo: str = "") -> int:
@@ -615,71 +474,3 @@ def whole_rollouts(model: Any, steps: int, algo: str = "") -> int:
     return rounded
 
 
-def select_best(run: str | Path, top: int = 5, episodes: int = 8,
-                duration_s: float | None = None) -> Path:
-    """Pick the policy to ship from a finished run and write it to ``run/best``.
-
-    Candidates: the final model and the ``top`` checkpoints with the highest EvalCallback
-    reward. Each is scored by its mean episode reward on ``episodes`` validation seeds
-    (``VALID_SEED0`` + k, used nowhere else) in the training env, but with episodes of
-    ``duration_s`` (the benchmark's length, longer than training episodes, so that slow
-    drift of the secondary strokes counts); the best one wins. On-policy training is not
-    monotonic (PPO's reward can fall late in a run), so the last model is not always the
-    best one. ``run/best`` gets the safe format only (``policy.json``,
-    ``policy.safetensors``, ``meta.json``, ``config.yml``). The candidates are the run's
-    own SB3 files, loaded with SB3 (trusted: this run wrote them).
-    """
-    from ..envs.settings import env_default, make_settings
-    from .evaluate import run_episodes
-
-    run = Path(run)
-    meta = read_meta(run)
-    cands: list[tuple[str, str, str]] = [("final", "model.zip", "vecnormalize.pkl")]
-    ev = run / "eval" / "evaluations.npz"
-    if ev.is_file():
-        with np.load(ev) as data:
-            order = np.argsort(data["results"].mean(axis=1))[::-1]
-            steps = [int(t) for t in data["timesteps"][order]]
-        for t in steps:
-            m = f"checkpoints/model_{t}_steps.zip"
-            if (run / m).is_file() and len(cands) <= top and zip_ok(run / m) is None:
-                cands.append((f"checkpoint {t}", m,
-                              f"checkpoints/model_vecnormalize_{t}_steps.pkl"))
-    seeds = [VALID_SEED0 + k for k in range(episodes)]
-    if duration_s is None:  # the benchmark's (the env's default) episode length
-        duration_s = float(env_default("duration_s"))
-    # the training env's reward (an older id's preset too): what the run maximised
-    kw = policy_env_kwargs(run, as_trained=True, duration_s=duration_s)
-    settings = make_settings(**kw)
-    scores = []
-    tmp = run / ".candidate"
-    tmp.mkdir(exist_ok=True)
-    # the candidates' weights are not the final ones: no digest to check them against
-    (tmp / "meta.json").write_text(json.dumps({k: v for k, v in meta.items()
-                                               if k != WEIGHTS_DIGEST}))
-    for name, model_file, vn_file in cands:
-        model, vn = load_sb3(run, model_file, vn_file)
-        export_policy(model, vn, tmp)
-        pol = PolicyController(tmp, settings)
-        ms = run_episodes(pol.act, seeds, kw)
-        scores.append((float(np.mean([m.episode_reward for m in ms])), name, model, vn))
-    score, name, model, vn = max(scores, key=lambda x: x[0])
-    best_dir = run / "best"
-    best_dir.mkdir(exist_ok=True)
-    for stale in ("model.zip", "vecnormalize.pkl"):  # from an older capsule-gym
-        (best_dir / stale).unlink(missing_ok=True)
-    export_policy(model, vn, best_dir)
-    if (run / "config.yml").is_file():
-        write_bytes(best_dir / "config.yml", (run / "config.yml").read_bytes())
-    meta["selected"] = {
-        "model": name, "validation_mean_episode_reward": score,
-        "validation_seeds": seeds,
-        "candidates": {n: sc for sc, n, _, _ in scores},
-        "procedure": "capsule_gym.control.training.select_best (run by capsule-gym train)",
-    }
-    meta[WEIGHTS_DIGEST] = weights_digest(best_dir)
-    write_atomic(best_dir / "meta.json", json.dumps(meta, indent=2) + "\n")
-    for f in tmp.iterdir():
-        f.unlink()
-    tmp.rmdir()
-    return best_dir

@@ -215,8 +215,8 @@ def test_a_corrupt_residual_record_is_refused(fresh: Path, tmp_path: Path) -> No
 
 @pytest.mark.parametrize("algo", ["td3", "sac", "ppo"])
 def test_a_fresh_residual_network_outputs_zero_for_every_algorithm(algo: str) -> None:
+    from capsule_gym.control.residual_sb3 import zero_output_layer
     from capsule_gym.control.sb3_export import algo_class
-    from capsule_gym.control.training import zero_output_layer
     from capsule_gym.envs.sb3 import make_sb3_vec_env
 
     venv = make_sb3_vec_env(num_envs=1, **EPISODE)

@@ -153,7 +153,7 @@ def test_rl_zoo3_reads_the_config(tmp_path: Path) -> None:
 
 
 def test_select_best_picks_the_highest_validation_reward(sac_run: Path) -> None:
-    from capsule_gym.control.training import select_best
+    from capsule_gym.control.selection import select_best
 
     best = select_best(sac_run, top=2, episodes=2, duration_s=1.0)
     meta = json.loads((best / "meta.json").read_text())

@@ -275,8 +275,8 @@ def train_variant(name: str, variant: Variant, args: argparse.Namespace, tag: st
     from stable_baselines3.common.noise import NormalActionNoise
 
     from capsule_gym.control.evaluate import run_episodes
+    from capsule_gym.control.residual_sb3 import zero_output_layer
     from capsule_gym.control.td3 import RegularisedTD3
-    from capsule_gym.control.training import zero_output_layer
     from capsule_gym.envs.settings import make_settings
 
     torch.set_num_threads(1)
