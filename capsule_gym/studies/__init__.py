@@ -2,7 +2,8 @@
 
 Owns passive runs and their summaries (:mod:`.simulate`), the paper's tables
 (:mod:`.reference`), the claim checks (verdict machinery :mod:`.verdicts`, signal
-metrics :mod:`.signals`, the claims :mod:`.claims`), the reasons for the misses
+metrics :mod:`.signals`, how the paper's words are read :mod:`.readings`, the claims
+:mod:`.claims`), the reasons for the misses
 (:mod:`.diagnosis`), the reproduction report (:mod:`.reproduce`, its figures
 :mod:`.figures`, explanations :mod:`.explained` and tables :mod:`.markdown`), the
 passive-versus-active benchmark (:mod:`.benchmark`, what it runs

@@ -27,7 +27,7 @@ from scipy import integrate
 from ..physics.guideway import IrregularitySpec, psd
 from ..physics.linear import Mode
 from ..physics.params import KMH, ModelConfig, load_design
-from .claims import MUCH_LARGER_MIN
+from .readings import MUCH_LARGER_MIN
 from .reference import paper_tables
 
 MODEL_DIFFERS = "the model differs from the paper"

@@ -16,9 +16,9 @@ from dataclasses import dataclass
 from typing import Any
 
 from ..physics.linear import Mode
-from .claims import READINGS
 from .diagnosis import CLASSES, Reason, family
 from .markdown import g, md_table
+from .readings import READINGS
 from .verdicts import BASES, PREDICTION, ClaimVerdict
 
 #: Seeds the claims table counts passes over (the committed results/reproduction/ used
@@ -176,7 +176,7 @@ def summary_section(per_seed: PerSeed, reasons: Mapping[str, Reason]) -> list[st
 def readings_section() -> list[str]:
     """Every threshold beside the paper's words."""
     out = ["## Thresholds and the paper's words", "",
-           "Each threshold of `capsule_gym/studies/claims.py` with the words of the paper's "
+           "Each threshold of `capsule_gym/studies/readings.py` with the words of the paper's "
            "Section 6 it reads (quoted) and how it reads them.", ""]
     out += md_table(["constant", "value", "paper's words", "reading"],
                     [[r.constant, r.value, f"\"{r.words}\"", r.reading] for r in READINGS])

@@ -14,7 +14,7 @@ from typing import Any
 import numpy as np
 
 from ..io import save_figure
-from .claims import DESIGNS, SPEEDS_KMH
+from .readings import DESIGNS, SPEEDS_KMH
 from .signals import bogie_rms_mm, carbody_acc_mm_s2
 from .simulate import SimResult
 

@@ -28,19 +28,7 @@ from ..physics.guideway import resolve_irregularity
 from ..physics.linear import Mode, modes
 from ..physics.model import equilibrium, liftoff_speed_kmh
 from ..physics.params import ModelConfig, load_model_config
-from .claims import (
-    BASES,
-    DESIGNS,
-    PERIOD_RECORD_S,
-    PERIOD_SPEED_KMH,
-    REPEAT,
-    SLOW_RECORD_S,
-    SLOW_SPEED_KMH,
-    SPEEDS_KMH,
-    ClaimVerdict,
-    evaluate_claims,
-    tally,
-)
+from .claims import evaluate_claims
 from .diagnosis import reasons
 from .explained import (
     SEEDS,
@@ -57,8 +45,17 @@ from .explained import (
 )
 from .figures import draw_figures, rms_tables
 from .markdown import g, md_table
+from .readings import (
+    DESIGNS,
+    PERIOD_RECORD_S,
+    PERIOD_SPEED_KMH,
+    SLOW_RECORD_S,
+    SLOW_SPEED_KMH,
+    SPEEDS_KMH,
+)
 from .reference import Row, compare_forces
 from .simulate import SUMMARY_KEYS, RunSpec, SimResult, simulate_many
+from .verdicts import BASES, REPEAT, ClaimVerdict, tally
 
 #: Speed at which the modal table is reported (the middle of the paper's range).
 MODES_SPEED_KMH = 600
@@ -154,7 +151,7 @@ def _claims_section(verdicts: Sequence[ClaimVerdict], counts_over_seeds: Mapping
         return f"{sum(c.passed for c in cs)}/{len(cs)}"
 
     out = ["## The paper's claims (seed 0 in detail)", "",
-           "Tolerances and how they read the paper's words: `capsule_gym/studies/claims.py` "
+           "Tolerances and how they read the paper's words: `capsule_gym/studies/readings.py` "
            "(module constants; the table of thresholds above). Each check has a basis: only "
            f"predictions test the model. *Seeds passed* counts the {n_seeds} seeds.", ""]
     rows = []
@@ -317,10 +314,10 @@ def run_reproduction(out: Path, duration_s: float | None = None, seed: int = 0,
         Called with one-line status messages; ``None`` for silence.
     slow_duration_s : float
         Length of the three extra 900 km/h runs C6's slow-oscillation check is judged on
-        (:data:`~capsule_gym.studies.claims.SLOW_RECORD_S`).
+        (:data:`~capsule_gym.studies.readings.SLOW_RECORD_S`).
     period_duration_s : float
         Length of the three extra 300 km/h runs C6's period check is judged on
-        (:data:`~capsule_gym.studies.claims.PERIOD_RECORD_S`).
+        (:data:`~capsule_gym.studies.readings.PERIOD_RECORD_S`).
     seeds : sequence of int
         Seeds whose claim verdicts are counted (each check's passes over them); ``seed``
         is judged in any case and is the one drawn and detailed.
@@ -333,7 +330,7 @@ def run_reproduction(out: Path, duration_s: float | None = None, seed: int = 0,
     -------
     dict
         ``out``, ``report``, ``summary`` (paths), ``figures`` (name -> path),
-        ``claims`` (list of :class:`~capsule_gym.studies.claims.ClaimVerdict`), ``verdicts``
+        ``claims`` (list of :class:`~capsule_gym.studies.verdicts.ClaimVerdict`), ``verdicts``
         (claim -> "holds" / "does not hold"), ``holds`` (claim -> bool) and
         ``wall_time_s``.
     """

@@ -9,22 +9,17 @@ import math
 import numpy as np
 import pytest
 
-from capsule_gym.studies.claims import (
-    BASES,
-    CALIBRATED,
-    CONSTRUCTION,
+from capsule_gym.studies.claims import evaluate_claims
+from capsule_gym.studies.readings import (
     DESIGNS,
-    REPEAT,
     SLOW_BAND,
     SLOW_RECORD_S,
     SLOW_SHARE_MIN,
     SPEEDS_KMH,
-    Check,
-    evaluate_claims,
-    tally,
 )
 from capsule_gym.studies.signals import band_share, slow_oscillation
 from capsule_gym.studies.simulate import SimResult
+from capsule_gym.studies.verdicts import BASES, CALIBRATED, CONSTRUCTION, REPEAT, Check, tally
 
 FS = 100.0
 

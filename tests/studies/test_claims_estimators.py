@@ -13,14 +13,7 @@ from scipy import signal
 
 from capsule_gym.physics import core, layout
 from capsule_gym.physics.guideway import band_variance, resolve_irregularity
-from capsule_gym.studies.claims import (
-    DESIGNS,
-    FALL_OVER_RISE,
-    PERIOD_RECORD_S,
-    SPEEDS_KMH,
-    WELCH_SEGMENT_S,
-    evaluate_claims,
-)
+from capsule_gym.studies.claims import evaluate_claims
 from capsule_gym.studies.diagnosis import (
     CLASSES,
     Reason,
@@ -31,6 +24,13 @@ from capsule_gym.studies.diagnosis import (
 )
 from capsule_gym.studies.diagnosis import reasons as reasons_of
 from capsule_gym.studies.explained import check_key, pass_counts
+from capsule_gym.studies.readings import (
+    DESIGNS,
+    FALL_OVER_RISE,
+    PERIOD_RECORD_S,
+    SPEEDS_KMH,
+    WELCH_SEGMENT_S,
+)
 from capsule_gym.studies.signals import dominant_period_s
 from capsule_gym.studies.simulate import SimResult
 

@@ -14,22 +14,13 @@ import pytest
 from capsule_gym.config import ConfigError
 from capsule_gym.physics import core, layout
 from capsule_gym.physics.params import KMH
-from capsule_gym.studies.claims import (
-    DESIGNS,
-    SLOW_BAND,
-    SPEEDS_KMH,
-    Check,
-    ClaimVerdict,
-    bogie_rms_mm,
-    delay,
-    dominant_period_s,
-    evaluate_claims,
-    make_verdict,
-    slow_oscillation,
-)
+from capsule_gym.studies.claims import evaluate_claims
 from capsule_gym.studies.figures import FIGURES
+from capsule_gym.studies.readings import DESIGNS, SLOW_BAND, SPEEDS_KMH
 from capsule_gym.studies.reproduce import run_reproduction
+from capsule_gym.studies.signals import bogie_rms_mm, delay, dominant_period_s, slow_oscillation
 from capsule_gym.studies.simulate import SimResult, summarize
+from capsule_gym.studies.verdicts import Check, ClaimVerdict, make_verdict
 
 SPACING_M = 16.7
 FS = 100.0

@@ -42,15 +42,15 @@ import yaml
 from capsule_gym.config import config_dir
 from capsule_gym.io import write_atomic
 from capsule_gym.physics.guideway import band_variance, resolve_irregularity
-from capsule_gym.studies.claims import (
+from capsule_gym.studies.readings import (
     BOGIE_VERTICAL_BOUND_MM,
     CARBODY_ACC_BOUND_MM_S2,
     DESIGNS,
     SPEEDS_KMH,
-    tally,
 )
 from capsule_gym.studies.reproduce import judge
 from capsule_gym.studies.simulate import RunSpec, simulate_many
+from capsule_gym.studies.verdicts import tally
 
 #: Fraction of its bound the binding envelope is fitted to on seed 0 (0.9-1.0 asked: as
 #: large as the bounds allow, with a little room for the fit's coupling).
