@@ -36,7 +36,7 @@ from ..config import (
     from_dict,
     load_yaml,
 )
-from ..envs.params import force_limits_N
+from ..envs.params import ACTION_SIZE, force_limits_N
 from ..envs.settings import EnvSettings
 from ..physics import core
 from ..physics.linear import linearize, point_acc_rows, stroke_matrix
@@ -71,7 +71,7 @@ class PassiveController:
     name = "passive"
 
     def __init__(self, settings: EnvSettings | None = None) -> None:
-        self.n_act = 0 if settings is not None and settings.control == "passive" else 6
+        self.n_act = ACTION_SIZE if settings is None else settings.action_size
 
     def reset(self, n: int, mask: np.ndarray | None = None) -> None:
         return None

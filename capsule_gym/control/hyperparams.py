@@ -23,6 +23,7 @@ import yaml
 
 from .. import ENV_ID, OLD_ENV_IDS
 from ..config import INT_RANGE, ConfigError, config_dir, is_number, show
+from .policy_format import is_layer_width
 from .residual import parse_residual
 from .sb3_export import algo_class
 from .shaping import parse_shaping
@@ -207,10 +208,8 @@ def _check_value(name: str, value: Any, kind: str, where: str) -> Any:
             raise bad(f"expected true or false, got {show(value)}")
     elif kind == "int" or (kind == "int | tuple[int, str]" and not isinstance(value, list
                                                                               | tuple)):
-        if isinstance(value, float) and _is_num(value) and value.is_integer():
-            value = int(value)
-        if isinstance(value, bool) or not isinstance(value, int) or not (
-                INT_RANGE[0] <= value <= INT_RANGE[1]):
+        value = _integral(value)
+        if not _is_int(value, *INT_RANGE):
             raise bad(f"expected an integer, got {show(value)}")
     elif kind == "int | tuple[int, str]":
         if not (len(value) == 2 and isinstance(value[0], int) and not isinstance(value[0], bool)
@@ -243,10 +242,22 @@ def _check_value(name: str, value: Any, kind: str, where: str) -> Any:
     return value
 
 
+def _integral(value: Any) -> Any:
+    """An integral finite float as an int (YAML and Optuna give ``1e5`` and ``64.0``);
+    anything else as it is."""
+    if isinstance(value, float) and _is_num(value) and value.is_integer():
+        return int(value)
+    return value
+
+
+def _is_int(value: Any, lo: int, hi: int) -> bool:
+    """Whether ``value`` is an int (not a bool) from ``lo`` to ``hi``."""
+    return isinstance(value, int) and not isinstance(value, bool) and lo <= value <= hi
+
+
 def _check_net_arch(value: Any, where: str) -> None:
     def layers(v: Any) -> bool:
-        return isinstance(v, list | tuple) and all(
-            isinstance(x, int) and not isinstance(x, bool) and 0 < x <= 65_536 for x in v)
+        return isinstance(v, list | tuple) and all(is_layer_width(x) for x in v)
 
     if value is None or layers(value):
         return
@@ -313,9 +324,8 @@ def check_hyperparams(algo: str, hp: Mapping[str, Any], source: str | Path) -> d
         v = out[key]
         if isinstance(v, str) and _check_text(v):
             raise ConfigError(f"{where}: {key}: {show(v)} {_TEXT_NUMBER}")
-        if isinstance(v, float) and _is_num(v) and v.is_integer():
-            v = int(v)
-        if isinstance(v, bool) or not isinstance(v, int) or not lo <= v <= hi:
+        v = _integral(v)
+        if not _is_int(v, lo, hi):
             raise ConfigError(f"{where}: {key}: expected an integer from {lo} to {hi:,}, got "
                               f"{show(out[key])}")
     if out.get("noise_type") not in (None, "normal"):

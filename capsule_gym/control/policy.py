@@ -16,7 +16,6 @@ from typing import Any
 import numpy as np
 
 from ..config import ConfigError
-from ..envs.params import LATERAL_CHANNELS
 from ..envs.settings import EnvSettings
 from .policy_env import check_env_settings, read_meta, settings_of
 from .policy_format import (
@@ -30,9 +29,6 @@ from .policy_format import (
 from .residual import base_from_meta
 from .sb3_export import load_sb3
 from .sb3_zip import is_sb3_zip
-
-#: the env's action size (the 6 actuators: 4 vertical, 2 lateral)
-ACTION_SIZE = LATERAL_CHANNELS.stop
 
 
 class _Network:
@@ -151,7 +147,7 @@ class PolicyController:
             if n_obs != want:
                 raise ConfigError(f"policy: {run} expects {n_obs} observations, the "
                                   f"environment gives {want}")
-            takes = ACTION_SIZE if settings.control == "active" else 0
+            takes = settings.action_size
             if n_act != takes:
                 raise ConfigError(f"policy: {run} gives {n_act} actions, the environment "
                                   f"takes {takes}")

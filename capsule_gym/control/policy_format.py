@@ -130,6 +130,12 @@ def read_spec(run: str | Path) -> dict[str, Any]:
     return spec
 
 
+def is_layer_width(value: object) -> bool:
+    """Whether ``value`` is a layer width a policy may state: a positive integer (not a
+    bool) of at most :data:`MAX_UNITS`."""
+    return isinstance(value, int) and not isinstance(value, bool) and 0 < value <= MAX_UNITS
+
+
 #: the action dtypes a policy may record (the env's action space is float32)
 ACTION_DTYPES: tuple[str, ...] = ("float32", "float64")
 
@@ -162,7 +168,7 @@ def check_spec(path: str | Path, spec: Mapping[str, Any]) -> None:
     for key in ("obs_dim", "action_dim"):
         v = spec.get(key, len(spec["action_low"]) if key == "action_dim"
                      and isinstance(spec.get("action_low"), list) else None)
-        if isinstance(v, bool) or not isinstance(v, int) or not 0 < v <= MAX_UNITS:
+        if not is_layer_width(v):
             raise bad(key, f"expected a positive integer (at most {MAX_UNITS}), got {show(v)}")
         dims[key] = v
     low = _numbers(path, "action_low", spec["action_low"], dims["action_dim"])
@@ -186,7 +192,7 @@ def check_spec(path: str | Path, spec: Mapping[str, Any]) -> None:
                       "; allowed: linear, " + ", ".join(ACTIVATIONS))
         for key in ("in", "out"):
             v = layer.get(key)
-            if isinstance(v, bool) or not isinstance(v, int) or not 0 < v <= MAX_UNITS:
+            if not is_layer_width(v):
                 raise bad(f"layers[{i}].{key}", f"expected a positive integer (at most "
                           f"{MAX_UNITS}), got {show(v)}")
         if layer["in"] != width:

@@ -5,7 +5,8 @@ observation statistics) as ``policy.safetensors`` + ``policy.json``; :func:`load
 SB3's own pickled files, which RUNS CODE they carry (:data:`~.policy_format.PICKLE_WARNING`:
 trusted files only); :func:`convert_sb3_policy` turns such a folder into the safe format once.
 The start of a fine-tuning run: :func:`check_init_policy` checks the policy it starts from
-before any work (without torch), :func:`load_policy_weights` loads it into the new model.
+before any work (without torch), :func:`check_init_policy_fits` its fit to the run's env,
+:func:`load_policy_weights` loads it into the new model.
 """
 
 from __future__ import annotations
@@ -140,21 +141,14 @@ def export_policy(model: Any, norm: Any, out: str | Path) -> None:
     write_atomic(out / POLICY_FILE, json.dumps(spec, indent=1) + "\n")
 
 
-def check_init_policy(run: str | Path, algo: str, settings: EnvSettings | None = None,
-                      residual: Any = None, normalize: Mapping[str, Any] | None = None,
-                      net_arch: Any = None) -> None:
+def check_init_policy(run: str | Path, algo: str) -> tuple[dict[str, Any], dict[str, Any]]:
     """Check a policy to fine-tune from (``train(init_policy=...)``) before any work, without
     torch: it exists, is in the safe format and loads (:func:`read_meta`, :func:`read_spec`,
-    :func:`check_weights`), was trained with ``algo``; with ``settings`` (the run's env),
-    for its design, observation mode, observation size and action size, and of the same
-    kind: residual (``residual``: the run's :class:`~.residual.ResidualSpec`, same base
-    controller) or plain, with observation normalisation or without (``normalize``: the
-    run's VecNormalize arguments), and, where the run's ``net_arch`` is given, with its
-    hidden layers. One-line :class:`ConfigError` naming ``init_policy``."""
+    :func:`check_weights`), was trained with ``algo``. Returns its ``meta.json`` and
+    ``policy.json`` (as read), for :func:`check_init_policy_fits`. One-line
+    :class:`ConfigError` naming ``init_policy``."""
     from safetensors import SafetensorError
     from safetensors.numpy import load_file
-
-    from ..envs.sensors import observation_size
 
     p = Path(run)
     where = f"init_policy: {p}"
@@ -177,14 +171,29 @@ def check_init_policy(run: str | Path, algo: str, settings: EnvSettings | None =
     if meta.get("algo") != algo:
         raise ConfigError(f"{where} was trained with {meta.get('algo')!r}; this run trains "
                           f"{algo!r} (an actor of one algorithm does not start another's)")
-    if settings is None:
-        return
+    return meta, spec
+
+
+def check_init_policy_fits(run: str | Path, meta: Mapping[str, Any], spec: Mapping[str, Any],
+                           settings: EnvSettings, residual: Any = None,
+                           normalize: Mapping[str, Any] | None = None,
+                           net_arch: Any = None) -> None:
+    """Check that the policy to fine-tune from (``run``, its ``meta`` and ``spec`` as
+    :func:`check_init_policy` read them) fits the run: ``settings`` (the run's env) for its
+    design, observation mode, observation size and action size, and of the same kind:
+    residual (``residual``: the run's :class:`~.residual.ResidualSpec`, same base
+    controller) or plain, with observation normalisation or without (``normalize``: the
+    run's VecNormalize arguments), and, where the run's ``net_arch`` is given, with its
+    hidden layers. One-line :class:`ConfigError` naming ``init_policy``."""
+    from ..envs.sensors import observation_size
+
+    where = f"init_policy: {Path(run)}"
     for key in ("design", "observation"):
         if meta.get(key) != getattr(settings, key):
             raise ConfigError(f"{where} was trained for {key}={meta.get(key)!r}; this run "
                               f"trains {key}={getattr(settings, key)!r}")
     n_obs = observation_size(settings.observation)
-    n_act = 6 if settings.control == "active" else 0
+    n_act = settings.action_size
     if spec["obs_dim"] != n_obs or len(spec["action_low"]) != n_act:
         raise ConfigError(f"{where} maps {spec['obs_dim']} observations to "
                           f"{len(spec['action_low'])} actions; this run's env has {n_obs} "

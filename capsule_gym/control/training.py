@@ -42,6 +42,7 @@ import yaml
 
 from .. import ENV_ID
 from ..config import INT_RANGE, ConfigError, show
+from ..envs.params import ACTION_SIZE
 from ..envs.settings import EnvSettings
 from ..io import lock_folder, remove_stale_temporaries, write_atomic, write_bytes
 from .callbacks import training_callbacks
@@ -60,7 +61,13 @@ from .hyperparams import (
 from .policy_env import policy_meta
 from .policy_format import WEIGHTS_DIGEST, weights_digest
 from .residual import ResidualBase
-from .sb3_export import algo_class, check_init_policy, export_policy, load_policy_weights
+from .sb3_export import (
+    algo_class,
+    check_init_policy,
+    check_init_policy_fits,
+    export_policy,
+    load_policy_weights,
+)
 from .selection import select_best, selection_note
 
 #: seeds of the evaluation env during training: disjoint from training (seed + i) and from
@@ -166,8 +173,8 @@ def _plan(algo: str, design: str, conf_file: str | Path | None, timesteps: int |
     from ..physics.params import check_design
 
     check_design(design)
-    if init_policy is not None:  # exists, loads, same algorithm: before torch is imported
-        check_init_policy(init_policy, algo)
+    # exists, loads, same algorithm: before torch is imported
+    init = check_init_policy(init_policy, algo) if init_policy is not None else None
     cls = algo_class(algo)
     env_id, hp = load_hyperparams_with_id(algo, conf_file)
     source = conf_file if conf_file else f"configs/agents/{algo}.yml"
@@ -187,10 +194,11 @@ def _plan(algo: str, design: str, conf_file: str | Path | None, timesteps: int |
     if not 0 < total <= INT_RANGE[1]:  # SB3 takes its float: no OverflowError later
         raise ConfigError(f"timesteps: must be a positive integer up to 2**63 - 1, got "
                           f"{show(timesteps)}")
-    if init_policy is not None:  # its fit to the run's env, kind and network
+    if init_policy is not None and init is not None:  # its fit to the env, kind and network
         pk = parts["algo_kwargs"].get("policy_kwargs") or {}
-        check_init_policy(init_policy, algo, settings, parts["residual"], parts["normalize"],
-                          pk.get("net_arch") if isinstance(pk, Mapping) else None)
+        check_init_policy_fits(init_policy, *init, settings, parts["residual"],
+                               parts["normalize"],
+                               pk.get("net_arch") if isinstance(pk, Mapping) else None)
     return _Plan(algo, cls, hp, parts, env_kwargs, settings, base, total, env_id)
 
 
@@ -235,7 +243,8 @@ def _make_model(plan: _Plan, venv: Any, seed: int, run: Path, ckpt_dir: Path,
     kwargs = dict(plan.parts["algo_kwargs"])
     noise_type, noise_std = plan.parts["noise"]
     if noise_type == "normal":
-        kwargs["action_noise"] = NormalActionNoise(np.zeros(6), noise_std * np.ones(6))
+        kwargs["action_noise"] = NormalActionNoise(np.zeros(ACTION_SIZE),
+                                                   noise_std * np.ones(ACTION_SIZE))
     if latest is None:
         model = plan.cls(env=venv, seed=seed, device="cpu", tensorboard_log=str(run / "tb"),
                          verbose=0, **kwargs)

@@ -58,8 +58,7 @@ def observation_space(batch: CapsuleBatch) -> spaces.Box:
 
 
 def action_space(settings: EnvSettings) -> spaces.Box:
-    n = 6 if settings.control == "active" else 0
-    return spaces.Box(-1.0, 1.0, (n,), np.float32)
+    return spaces.Box(-1.0, 1.0, (settings.action_size,), np.float32)
 
 
 class CapsuleEDSEnv(gym.Env[np.ndarray, np.ndarray]):

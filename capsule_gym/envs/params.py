@@ -101,6 +101,8 @@ def load_env_params(overrides: Mapping[str, Any] | None = None) -> EnvParams:
 #: left/right, rear bogie left/right), then 2 lateral (front, rear)
 VERTICAL_CHANNELS = slice(0, 4)
 LATERAL_CHANNELS = slice(4, 6)
+#: the action's length under active control: one command per actuator
+ACTION_SIZE = LATERAL_CHANNELS.stop
 
 
 def _by_axis(vertical: float, lateral: float) -> np.ndarray:

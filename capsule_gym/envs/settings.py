@@ -32,7 +32,13 @@ from ..physics.fleet import check_work
 from ..physics.guideway import IrregularitySpec, resolve_irregularity
 from ..physics.model import check_speed, step_plan
 from ..physics.params import MODEL_SECTIONS, ModelConfig, check_design, load_model_config
-from .params import ACTUATOR_LAG_MAX_STEP, EnvParams, force_limits_N, load_env_params
+from .params import (
+    ACTION_SIZE,
+    ACTUATOR_LAG_MAX_STEP,
+    EnvParams,
+    force_limits_N,
+    load_env_params,
+)
 from .sensors import OBSERVATION_MODES, Sensors
 from .variation import VariationSpec, VehicleDraw, apply_to_model, resolve_variation
 
@@ -104,6 +110,12 @@ class EnvSettings:
     @property
     def episode_steps(self) -> int:
         return max(1, round(self.duration_s * self.control_hz))
+
+    @property
+    def action_size(self) -> int:
+        """The action's length: one command per actuator (:data:`~.params.ACTION_SIZE`)
+        under active control, none under passive."""
+        return ACTION_SIZE if self.control == "active" else 0
 
     @cached_property
     def nominal_vehicle(self) -> VehicleDraw:
