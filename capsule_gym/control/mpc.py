@@ -381,8 +381,8 @@ class MPCController(LQGController):
                 self.warm[int(i)] = None
 
     def _command(self, i: int, post: np.ndarray) -> np.ndarray:
-        k = int(self.which[i])
-        d = self.designs[k]
+        k = int(self.which[i])  # the design speed: its QP and its guideway-relative map
+        d = self.design_of(i)
         t = self.relative[k]
         s = post if t is None else t @ post
         m = d.model

@@ -19,34 +19,37 @@ class SpeedError(ConfigError):
     """A speed outside the range where the model has a levitated equilibrium."""
 
 
+def _peak_lift_law(cfg: ModelConfig) -> tuple[float, float, float]:
+    """The speed law of the most one side's magnets lift: the fitted force F(z) = k(z)|z|
+    peaks at the fold height |z| = sqrt(p0 / (3|p2|)), and that peak grows with the speed
+    as F_max(v) = F_max(v_fit) exp(d/v_fit - d/v) (Table 6 speed factor). Returns
+    F_max(v_fit) of one traveling body (N), d (m/s) and v_fit (m/s)."""
+    d = cfg.design
+    return TravelingBody(d).max_lift(d.fit_speed_kmh), d.d_lev, d.fit_speed_kmh * KMH
+
+
 def liftoff_speed_kmh(cfg: ModelConfig) -> float:
     """Lowest speed at which the ripple-averaged magnets can carry the bogie load.
 
-    The fitted force F(z) = k(z)|z| peaks at the fold height |z| = sqrt(p0 / (3|p2|));
-    below the speed where that peak equals the load there is no levitated equilibrium
-    (Section 4.1: the vehicle then runs on wheels). Solved in closed form from
-    F_max(v) = F_max(v_fit) * exp(d/v_fit - d/v) (Table 6 speed factor).
+    Below the speed where the peak force (:func:`_peak_lift_law`) equals the load there is
+    no levitated equilibrium (Section 4.1: the vehicle then runs on wheels); solved in
+    closed form from that law.
     """
-    d = cfg.design
-    tb = TravelingBody(d)
+    fmax_fit, d_lev, v_fit = _peak_lift_law(cfg)
     need = cfg.vehicle.bogie_load_N / (2 * cfg.vehicle.force_factor_per_side)
-    fmax_fit = tb.max_lift(d.fit_speed_kmh)
-    v_fit = d.fit_speed_kmh * KMH
-    denom = d.d_lev / v_fit - math.log(need / fmax_fit)
+    denom = d_lev / v_fit - math.log(need / fmax_fit)
     if denom <= 0:
         return math.inf
-    return d.d_lev / denom / KMH
+    return d_lev / denom / KMH
 
 
 def max_bogie_lift_N(cfg: ModelConfig) -> float:
-    """The most the magnets of one bogie can lift at any speed (N): the fold-height peak of
-    the ripple-averaged force, F_max(v) = F_max(v_fit) exp(d/v_fit - d/v), in its limit
-    v -> infinity, on both sides (``2 force_factor_per_side``). A bogie load at or above it
-    never lifts off (:func:`liftoff_speed_kmh` is infinite)."""
-    d = cfg.design
-    fmax_fit = TravelingBody(d).max_lift(d.fit_speed_kmh)
-    return 2 * cfg.vehicle.force_factor_per_side * fmax_fit * math.exp(
-        d.d_lev / (d.fit_speed_kmh * KMH))
+    """The most the magnets of one bogie can lift at any speed (N): the peak force's law
+    (:func:`_peak_lift_law`) in its limit v -> infinity, on both sides
+    (``2 force_factor_per_side``). A bogie load at or above it never lifts off
+    (:func:`liftoff_speed_kmh` is infinite)."""
+    fmax_fit, d_lev, v_fit = _peak_lift_law(cfg)
+    return 2 * cfg.vehicle.force_factor_per_side * fmax_fit * math.exp(d_lev / v_fit)
 
 
 def _cannot_lift_off(cfg: ModelConfig) -> str:
