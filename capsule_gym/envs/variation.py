@@ -34,8 +34,8 @@ import numpy as np
 
 from ..config import ConfigError, config_dir, load_yaml, number_problem, seed_role, show
 from ..physics.layout import ACTUATOR_NAMES, NPOS
-from ..physics.params import ModelConfig
-from .params import load_env_params
+from ..physics.params import ModelConfig, VehicleParams
+from .params import SensorParams, load_env_params
 
 #: sensor channels, in the ``sensors`` observation's order: the accelerometers (at the
 #: actuator points), the vertical (both sides) and lateral magnet gaps, the secondary
@@ -61,31 +61,44 @@ class Parameter:
     fields: tuple[str, ...] = ()
 
 
+def _secondary(axis: str, what: str) -> tuple[str, Parameter]:
+    """A per-bogie relative parameter of the secondary suspension (k_sv, k_sl, c_sv, c_sl)."""
+    name = f"secondary_{axis}_{what}"
+    stiffness = what == "stiffness"
+    unit, symbol = ("N_m", "k") if stiffness else ("N_s_m", "c")
+    return name, Parameter("relative", (-0.9 if stiffness else -1.0, 2.0), "bogie",
+                           f"{name.replace('_', ' ')} {symbol}_s{axis[0]}",
+                           (f"{name}_{unit}",))
+
+
+def _sensor(sensor: str, unit: str, unit_text: str, bias_bound: float, about: str,
+            also: str = "") -> list[tuple[str, Parameter]]:
+    """A sensor's relative noise and absolute per-channel bias parameters."""
+    return [(f"{sensor}_noise", Parameter(
+                "relative", (-1.0, 100.0), "vehicle",
+                f"{about} noise 1-sigma (env.sensors){also}", (f"{sensor}_noise_{unit}",))),
+            (f"{sensor}_bias_{unit}", Parameter(
+                "absolute", (-bias_bound, bias_bound), "channel",
+                f"{about} bias per channel ({unit_text})", (f"{sensor}_bias_{unit}",)))]
+
+
 #: the varied parameters, in their draw order (a spec's draw consumes the generator in
-#: this order, only for the ranged ones)
+#: this order, only for the ranged ones). One naming rule: a relative parameter is named as
+#: the :class:`VehicleDraw` field it scales less the field's unit (a fraction has none:
+#: ``secondary_vertical_stiffness`` scales ``secondary_vertical_stiffness_N_m``), an
+#: absolute one as the field it sets; the payload (the carbody mass and its inertias) and
+#: the primary damping (the model's damping ratios) name what they vary
 PARAMETERS: dict[str, Parameter] = {
     "payload": Parameter(
         "relative", (-0.5, 1.0), "vehicle", "carbody mass and its roll, pitch and yaw inertias",
         ("carbody_mass_kg", "carbody_roll_inertia_kg_m2", "carbody_pitch_inertia_kg_m2",
          "carbody_yaw_inertia_kg_m2")),
-    "secondary_vertical_stiffness": Parameter(
-        "relative", (-0.9, 2.0), "bogie", "secondary vertical stiffness k_sv",
-        ("secondary_vertical_stiffness_N_m",)),
-    "secondary_lateral_stiffness": Parameter(
-        "relative", (-0.9, 2.0), "bogie", "secondary lateral stiffness k_sl",
-        ("secondary_lateral_stiffness_N_m",)),
-    "secondary_vertical_damping": Parameter(
-        "relative", (-1.0, 2.0), "bogie", "secondary vertical damping c_sv",
-        ("secondary_vertical_damping_N_s_m",)),
-    "secondary_lateral_damping": Parameter(
-        "relative", (-1.0, 2.0), "bogie", "secondary lateral damping c_sl",
-        ("secondary_lateral_damping_N_s_m",)),
-    "primary_damping_vertical": Parameter(
-        "relative", (-1.0, 10.0), "vehicle", "EDS primary (magnetic) vertical damping ratio",
-        ("primary_damping_ratio_vertical",)),
-    "primary_damping_lateral": Parameter(
-        "relative", (-1.0, 10.0), "vehicle", "EDS primary (magnetic) lateral damping ratio",
-        ("primary_damping_ratio_lateral",)),
+    **dict(_secondary(axis, what) for what in ("stiffness", "damping")
+           for axis in ("vertical", "lateral")),
+    **{f"primary_damping_{axis}": Parameter(
+        "relative", (-1.0, 10.0), "vehicle",
+        f"EDS primary (magnetic) {axis} damping ratio", (f"primary_damping_ratio_{axis}",))
+       for axis in ("vertical", "lateral")},
     "actuator_bandwidth_hz": Parameter(
         "absolute", (0.1, 1000.0), "vehicle", "actuator first-order lag bandwidth (Hz)",
         ("actuator_bandwidth_hz",)),
@@ -93,24 +106,9 @@ PARAMETERS: dict[str, Parameter] = {
         "absolute", (0.0, 1.0), "vehicle",
         "pure actuator / computation delay (s), at most one control interval",
         ("actuator_delay_s",)),
-    "accelerometer_noise": Parameter(
-        "relative", (-1.0, 100.0), "vehicle", "accelerometer noise 1-sigma (env.sensors)",
-        ("accelerometer_noise_m_s2",)),
-    "accelerometer_bias_m_s2": Parameter(
-        "absolute", (-1.0, 1.0), "channel", "accelerometer bias per channel (m/s^2)",
-        ("accelerometer_bias_m_s2",)),
-    "gap_noise": Parameter(
-        "relative", (-1.0, 100.0), "vehicle",
-        "magnet gap sensor noise 1-sigma (env.sensors), also the preview", ("gap_noise_m",)),
-    "gap_bias_m": Parameter(
-        "absolute", (-0.01, 0.01), "channel", "magnet gap sensor bias per channel (m)",
-        ("gap_bias_m",)),
-    "stroke_noise": Parameter(
-        "relative", (-1.0, 100.0), "vehicle",
-        "secondary stroke sensor noise 1-sigma (env.sensors)", ("stroke_noise_m",)),
-    "stroke_bias_m": Parameter(
-        "absolute", (-0.01, 0.01), "channel", "secondary stroke sensor bias per channel (m)",
-        ("stroke_bias_m",)),
+    **dict(_sensor("accelerometer", "m_s2", "m/s^2", 1.0, "accelerometer")
+           + _sensor("gap", "m", "m", 0.01, "magnet gap sensor", ", also the preview")
+           + _sensor("stroke", "m", "m", 0.01, "secondary stroke sensor")),
 }
 _CHANNELS = {"accelerometer_bias_m_s2": N_ACCELEROMETERS, "gap_bias_m": N_GAPS,
              "stroke_bias_m": N_STROKES}
@@ -167,48 +165,45 @@ class VehicleDraw:
         overrides, is :attr:`EnvSettings.nominal_vehicle
         <capsule_gym.envs.settings.EnvSettings.nominal_vehicle>`.
         """
-        if None in (actuator_bandwidth_hz, accelerometer_noise_m_s2, gap_noise_m,
-                    stroke_noise_m):  # configs/env.yaml's, validated
+        given = {"actuator_bandwidth_hz": actuator_bandwidth_hz,
+                 "accelerometer_noise_m_s2": accelerometer_noise_m_s2,
+                 "gap_noise_m": gap_noise_m, "stroke_noise_m": stroke_noise_m}
+        if None in given.values():  # configs/env.yaml's, validated
             env = load_env_params()
-            if actuator_bandwidth_hz is None:
-                actuator_bandwidth_hz = env.actuator.bandwidth_hz
-            if accelerometer_noise_m_s2 is None:
-                accelerometer_noise_m_s2 = env.sensors.accelerometer_noise_m_s2
-            if gap_noise_m is None:
-                gap_noise_m = env.sensors.gap_noise_m
-            if stroke_noise_m is None:
-                stroke_noise_m = env.sensors.stroke_noise_m
+            default = {"actuator_bandwidth_hz": env.actuator.bandwidth_hz,
+                       **{k: getattr(env.sensors, k) for k in given if k in _NOISE_FIELDS}}
+            given = {k: default[k] if x is None else x for k, x in given.items()}
         v = cfg.vehicle
-        front, rear = v.secondary_scale_front, v.secondary_scale_rear
-        base = (v.secondary_vertical_stiffness_N_m, v.secondary_lateral_stiffness_N_m,
-                v.secondary_vertical_damping_N_s_m, v.secondary_lateral_damping_N_s_m)
-        sec = [(b * f, b * r) for b, f, r in zip(base, front, rear, strict=True)]
-        return cls(
-            carbody_mass_kg=v.carbody_mass_kg,
-            carbody_roll_inertia_kg_m2=v.carbody_roll_inertia_kg_m2,
-            carbody_pitch_inertia_kg_m2=v.carbody_pitch_inertia_kg_m2,
-            carbody_yaw_inertia_kg_m2=v.carbody_yaw_inertia_kg_m2,
-            secondary_vertical_stiffness_N_m=sec[0],
-            secondary_lateral_stiffness_N_m=sec[1],
-            secondary_vertical_damping_N_s_m=sec[2],
-            secondary_lateral_damping_N_s_m=sec[3],
-            primary_damping_ratio_vertical=v.primary_damping_ratio_vertical,
-            primary_damping_ratio_lateral=v.primary_damping_ratio_lateral,
-            actuator_bandwidth_hz=float(actuator_bandwidth_hz),  # type: ignore[arg-type]
-            actuator_delay_s=0.0,
-            accelerometer_noise_m_s2=float(accelerometer_noise_m_s2),  # type: ignore[arg-type]
-            accelerometer_bias_m_s2=(0.0,) * N_ACCELEROMETERS,
-            gap_noise_m=float(gap_noise_m),  # type: ignore[arg-type]
-            gap_bias_m=(0.0,) * N_GAPS,
-            stroke_noise_m=float(stroke_noise_m),  # type: ignore[arg-type]
-            stroke_bias_m=(0.0,) * N_STROKES,
-        )
+        values: dict[str, Any] = {k: getattr(v, k) for k in MODEL_FIELDS}
+        for k, f, r in zip(SECONDARY_FIELDS, v.secondary_scale_front, v.secondary_scale_rear,
+                           strict=True):  # Table 10's value times each bogie's factor
+            values[k] = (getattr(v, k) * f, getattr(v, k) * r)
+        values.update({k: float(x) for k, x in given.items()},  # type: ignore[arg-type]
+                      actuator_delay_s=0.0)
+        values.update({k: (0.0,) * n for k, n in _CHANNELS.items()})  # no bias
+        return cls(**values)
 
     def as_dict(self) -> dict[str, Any]:
         """The draw as a JSON-able mapping (floats and tuples of floats), what
         ``info["variation"]`` reports."""
         return {f.name: getattr(self, f.name) for f in dataclasses.fields(self)}
 
+
+_VEHICLE_FIELDS = tuple(f.name for f in dataclasses.fields(VehicleParams))
+#: the draw's per-bogie (front, rear) secondary fields, named as the vehicle model's
+#: (:class:`~capsule_gym.physics.params.VehicleParams`: Table 10's one value), in its
+#: order, which ``secondary_scale_front`` / ``_rear`` follow (k_sv, k_sl, c_sv, c_sl)
+SECONDARY_FIELDS: tuple[str, ...] = tuple(
+    k for k in _VEHICLE_FIELDS
+    if any(f.name == k and f.type == "Pair" for f in dataclasses.fields(VehicleDraw)))
+#: the draw's other fields of the vehicle model, named as its (carbody mass and inertias,
+#: primary damping ratios): :func:`apply_to_model` puts them in, :meth:`VehicleDraw.nominal`
+#: takes them out
+MODEL_FIELDS: tuple[str, ...] = tuple(
+    f.name for f in dataclasses.fields(VehicleDraw)
+    if f.name in _VEHICLE_FIELDS and f.name not in SECONDARY_FIELDS)
+#: the draw's sensor noise fields, named as ``env.sensors``' (:class:`~.params.SensorParams`)
+_NOISE_FIELDS = tuple(f.name for f in dataclasses.fields(SensorParams))
 
 #: the draw as numbers (the ``privileged`` observation's ``variation`` field): each
 #: :class:`VehicleDraw` field and its length, in the draw's order (pairs: front, rear;
@@ -338,23 +333,13 @@ def apply_to_model(cfg: ModelConfig, draw: VehicleDraw) -> ModelConfig:
     inertias, per-bogie secondary (as ``secondary_scale_front`` / ``_rear`` on Table 10's
     values) and primary damping ratios. The actuator and sensor values are not in it."""
     v = cfg.vehicle
-    base = (v.secondary_vertical_stiffness_N_m, v.secondary_lateral_stiffness_N_m,
-            v.secondary_vertical_damping_N_s_m, v.secondary_lateral_damping_N_s_m)
-    sec = (draw.secondary_vertical_stiffness_N_m, draw.secondary_lateral_stiffness_N_m,
-           draw.secondary_vertical_damping_N_s_m, draw.secondary_lateral_damping_N_s_m)
 
     def scale(i: int) -> tuple[float, float, float, float]:
-        return tuple(s[i] / b if b != 0 else 1.0  # type: ignore[return-value]
-                     for s, b in zip(sec, base, strict=True))
+        return tuple(getattr(draw, k)[i] / getattr(v, k)  # type: ignore[return-value]
+                     if getattr(v, k) != 0 else 1.0 for k in SECONDARY_FIELDS)
 
-    veh = dataclasses.replace(
-        v, carbody_mass_kg=draw.carbody_mass_kg,
-        carbody_roll_inertia_kg_m2=draw.carbody_roll_inertia_kg_m2,
-        carbody_pitch_inertia_kg_m2=draw.carbody_pitch_inertia_kg_m2,
-        carbody_yaw_inertia_kg_m2=draw.carbody_yaw_inertia_kg_m2,
-        secondary_scale_front=scale(0), secondary_scale_rear=scale(1),
-        primary_damping_ratio_vertical=draw.primary_damping_ratio_vertical,
-        primary_damping_ratio_lateral=draw.primary_damping_ratio_lateral)
+    veh = dataclasses.replace(v, **{k: getattr(draw, k) for k in MODEL_FIELDS},
+                              secondary_scale_front=scale(0), secondary_scale_rear=scale(1))
     return dataclasses.replace(cfg, vehicle=veh)
 
 
