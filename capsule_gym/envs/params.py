@@ -34,7 +34,7 @@ class ObservationParams:
     stroke_scale_m: float
 
     def __post_init__(self) -> None:
-        check_positive(self, *[f for f in self.__dataclass_fields__])
+        check_positive(self, *self.__dataclass_fields__)
 
 
 @dataclass(frozen=True)
@@ -46,7 +46,7 @@ class SensorParams:
     stroke_noise_m: float
 
     def __post_init__(self) -> None:
-        check_nonnegative(self, "accelerometer_noise_m_s2", "gap_noise_m", "stroke_noise_m")
+        check_nonnegative(self, *self.__dataclass_fields__)
 
 #: the actuator lag's RK4 step must stay below this many time constants (RK4 is stable on
 #: a first-order lag up to dt / tau = 2.79; at 1 its step response is accurate to ~1 %)
@@ -55,6 +55,10 @@ ACTUATOR_LAG_MAX_STEP = 1.0
 
 @dataclass(frozen=True)
 class ActuatorParams:
+    """The secondary actuators of ``configs/env.yaml`` (section ``actuator``): the force
+    limit of the 4 vertical and the 2 lateral ones (kN), and their first-order lag's
+    bandwidth (Hz; 0: an ideal actuator)."""
+
     vertical_force_max_kN: float
     lateral_force_max_kN: float
     bandwidth_hz: float
