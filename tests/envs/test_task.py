@@ -17,6 +17,7 @@ from capsule_gym.envs.vector_env import CapsuleEDSVectorEnv
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[2] / "tools" / "measure"))
 from adversaries import adversaries, adversary_actions  # noqa: E402
+from measure_rewards import EXPLORATION  # noqa: E402
 
 ENV_YAML = load_yaml(config_dir() / "env.yaml")
 RW = ENV_YAML["reward"]
@@ -86,24 +87,17 @@ def test_standard_exploration_is_benign() -> None:
                           "coil_ripple": False}
     rng = np.random.default_rng(0)
     costs = {}
-    for name in ("passive", "uniform", "ppo", "sac"):
+    for name in ("passive", *EXPLORATION):
         venv = CapsuleEDSVectorEnv(num_envs=n, **kw)
         venv.reset(seed=[3] * n)
         total = np.zeros(n)
         for _ in range(venv.batch.steps_per_episode):
-            if name == "passive":
-                a = np.zeros((n, 6))
-            elif name == "uniform":
-                a = rng.uniform(-1, 1, (n, 6))
-            elif name == "ppo":
-                a = np.clip(rng.normal(0.0, 1.0, (n, 6)), -1, 1)
-            else:
-                a = np.tanh(rng.normal(0.0, 1.0, (n, 6)))
+            a = np.zeros((n, 6)) if name == "passive" else EXPLORATION[name](rng, (n, 6))
             _, r, te, tr, _ = venv.step(a.astype(np.float32))
             assert not te.any(), f"{name}: an episode ended within 10 s"
             total += C_MAX * (1.0 - r)
         costs[name] = float(total.mean())
-    for name in ("uniform", "ppo", "sac"):
+    for name in EXPLORATION:
         assert costs[name] <= 10 * costs["passive"], costs
 
 

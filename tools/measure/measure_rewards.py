@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import argparse
 import sys
+from collections.abc import Callable
 
 import numpy as np
 
@@ -24,6 +25,14 @@ from capsule_gym.envs.vector_env import CapsuleEDSVectorEnv
 NAMES = ("passive", "zero", "uniform", "ppo_initial", "sac_initial", "skyhook", "lqr",
          "preview_lqr")
 OBS = {"skyhook": "sensors", "preview_lqr": "full_preview"}
+#: standard exploration at the start of training, actions in [-1, 1] of a shape drawn from a
+#: generator: uniform, PPO's initial Gaussian (std 1, clipped to the bounds) and SAC's
+#: initial tanh-Gaussian (std 1); tests/envs/test_task.py runs the same
+EXPLORATION: dict[str, Callable[[np.random.Generator, tuple[int, ...]], np.ndarray]] = {
+    "uniform": lambda rng, shape: rng.uniform(-1.0, 1.0, shape),
+    "ppo_initial": lambda rng, shape: np.clip(rng.normal(0.0, 1.0, shape), -1.0, 1.0),
+    "sac_initial": lambda rng, shape: np.tanh(rng.normal(0.0, 1.0, shape)),
+}
 
 
 def measure(design: str, name: str, speed: float, irregularity: str,
@@ -49,12 +58,8 @@ def measure(design: str, name: str, speed: float, irregularity: str,
             a = np.zeros((n, 0))
         elif name == "zero":
             a = np.zeros((n, 6))
-        elif name == "uniform":
-            a = rng.uniform(-1.0, 1.0, (n, 6))
-        elif name == "ppo_initial":
-            a = np.clip(rng.normal(0.0, 1.0, (n, 6)), -1.0, 1.0)
-        elif name == "sac_initial":
-            a = np.tanh(rng.normal(0.0, 1.0, (n, 6)))
+        elif name in EXPLORATION:
+            a = EXPLORATION[name](rng, (n, 6))
         else:
             assert ctl is not None
             a = ctl.act(obs)
