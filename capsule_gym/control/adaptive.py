@@ -533,7 +533,7 @@ def load_adaptive(folder: str | Path, settings: EnvSettings) -> AdaptiveLQGContr
     """The adaptive LQG of a policy folder, for an env of ``settings`` (which must be the
     folder's design, observation and actuator: one line names the setting that differs)."""
     from ..config import from_dict
-    from .policy_format import check_env_settings, read_meta
+    from .policy_env import check_env_settings, read_meta
 
     folder = Path(folder)
     meta = read_meta(folder)  # checked (check_meta)

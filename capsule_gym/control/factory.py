@@ -17,7 +17,7 @@ from ..envs.settings import EnvSettings, make_settings
 from .adaptive import is_adaptive_folder, load_adaptive
 from .controllers import Controller, DesignGains, load_gains
 from .policy import PolicyController
-from .policy_format import policy_env_kwargs
+from .policy_env import policy_env_kwargs
 from .registry import controller_spec
 
 

@@ -129,13 +129,14 @@ POLICIES = Path(__file__).resolve().parents[2] / "policies"
                          if POLICIES.is_dir() else [])
 def test_shipped_policy_lowers_rms_against_passive(design: str) -> None:
     """Each shipped policy folder (``<design>``, ``<design>_preview``, the sensor-based
-    ``<design>_sensors[_preview]`` and the adaptive LQGs ``<design>_adaptive[_seed<k>]``) runs in the env it was trained for and lowers the RMS
+    ``<design>_sensors[_preview]`` and the adaptive LQGs ``<design>_adaptive[_seed<k>]``)
+    runs in the env it was trained for and lowers the RMS
     against passive."""
     pytest.importorskip("stable_baselines3")
     import json
 
     from capsule_gym.control.factory import load_policy
-    from capsule_gym.control.policy_format import policy_env_kwargs
+    from capsule_gym.control.policy_env import policy_env_kwargs
 
     meta = json.loads((POLICIES / design / "meta.json").read_text())
     assert design.split("_")[0] == meta["design"] and "train" in meta["command"]

@@ -211,7 +211,7 @@ def _best(cands: dict[str, Any]) -> str:
 def train_seed(design: str, kind: str, seed: int, data: dict[str, Any],
                args: argparse.Namespace) -> dict[str, Any]:
     from capsule_gym.control.adaptive import adaptive_record, draw_vector, fit_identifier
-    from capsule_gym.control.policy_format import policy_meta
+    from capsule_gym.control.policy_env import policy_meta
     from capsule_gym.envs.settings import make_settings
     from capsule_gym.io import write_atomic
 
