@@ -17,7 +17,9 @@ regularised TD3 of :mod:`.td3` and the training reward's RMS shaping of :mod:`.s
 and output feedback from the vehicle's sensors: the Kalman filter (:mod:`.estimation`) and
 the LQG controllers on it (:mod:`.lqg`, the known-vehicle LQG among them), the privileged
 channel by which a reference controller is told each vehicle's draw (:mod:`.privileged`),
-and model predictive control under the limits on the LQG's filter (:mod:`.mpc`).
+model predictive control under the limits on the LQG's filter (:mod:`.mpc`), and the
+adaptive LQG, a learned identifier of the vehicle that schedules the LQG designed on it
+(:mod:`.adaptive`).
 
 May import: :mod:`capsule_gym.envs`, :mod:`capsule_gym.physics` and the shared leaves.
 Never studies.

@@ -1,5 +1,6 @@
-"""The adaptive LQG (``adaptive_lqg``): a learned identifier of the vehicle, on the sensors,
-that schedules the LQG designed on the vehicle it identifies.
+"""The adaptive LQGs (``adaptive_lqg``, ``adaptive_preview_lqg``): a learned identifier of
+the vehicle, on the sensors, that schedules the (preview) LQG designed on the vehicle it
+identifies (docs/adaptive.md).
 
 Why: an LQG designed on the vehicle's own parameters (the privileged ``known_lqg``) rides
 several times better than ``robust_lqg``, the one design that survives every vehicle the
@@ -9,33 +10,32 @@ in the way of RMA's adaptation module (Kumar et al., "RMA: Rapid Motor Adaptatio
 Legged Robots", RSS 2021): a network trained, with the privileged draws as labels, to
 predict the vehicle from a window of its sensor history; here the policy that uses the
 estimate is the LQG designed on it (certainty equivalence), a learned supervisor that
-schedules between LQG designs. The identifier is trained on the windows of the closed
-loop it is read in (the robust LQG's), so that it is never read on data unlike its
-training; a design step after the first would read windows of the adapted loop, on which
-it was not trained (``tools/regenerate/train_adaptive.py`` ships one design step).
+schedules between LQG designs. Each identifier is trained on the windows of the closed
+loop it is read in: the first window comes from the robust LQG's loop, the later ones from
+the adapted loop, which a second identifier reads, trained on that loop's windows (DAgger,
+Ross et al. 2011; ``tools/regenerate/train_adaptive.py``).
 
-What it runs, per vehicle (nothing but the ``sensors`` observation; it is never told the
-vehicle):
+What it runs, per vehicle (nothing but its ``sensors`` / ``sensors_preview`` observation;
+it is never told the vehicle):
 
-1. from the episode start, ``robust_lqg`` (its weights, recorded in the policy's
-   ``meta.json``), while a second Kalman filter, of the design family's weights on the
-   nominal model, follows the same measurements and commands;
-2. every :attr:`window_steps` control steps: :class:`FeatureMap` of the last window
-   (second moments of the accelerometers, strokes, gaps, applied and commanded forces),
-   the identifier's estimate of the vehicle's :data:`PARAMETERS`; the estimate is the mean
-   of every window's so far;
-3. at each step of :attr:`design_steps`: the LQG of the family's weights designed on the
+1. from the episode start, the design family on the nominal vehicle, or a robust LQG (its
+   weights recorded in the policy's ``meta.json``) while a second Kalman filter, of the
+   design family on the nominal model, follows the same measurements and commands;
+2. every window (the identifier's ``window_steps`` control steps): :class:`FeatureMap` of
+   the window (second moments of the accelerometers, strokes, gaps, applied and commanded
+   forces), the identifier's estimate of the vehicle's :data:`PARAMETERS`; the estimate is
+   the mean of every window's so far;
+3. at each step of ``design_steps``: the LQG of the family's weights designed on the
    estimated vehicle (:func:`~capsule_gym.control.lqg.vehicle_settings`), whose filter takes
    over the second filter's state; from the first such step on, its command is applied.
 
-A policy folder (:func:`load_adaptive`) holds the identifier and a ``meta.json`` with the
-env it was trained on and the controller's settings (``adaptive``: the two weight sets and
-the design steps), so that it runs as trained whatever ``configs/controllers.yaml`` says
-later.
-
-The identifier (:class:`Identifier`: feature normalisation, linear and activation layers,
-the bounds of the parameters it was trained on) is stored as JSON and safetensors
-(``identifier.json``, ``identifier.safetensors``): reading it runs no code.
+A policy folder (:func:`load_adaptive`) holds the identifiers and a ``meta.json`` with the
+env it was trained on and the controller's settings (``adaptive``: the two weight sets, the
+design steps, the preview flag, the identifiers in reading order), so that it runs as
+trained whatever ``configs/controllers.yaml`` says later. An identifier
+(:class:`Identifier`: feature normalisation, linear and activation layers, the bounds of
+the parameters it was trained on) is stored as JSON and safetensors (``identifier.json``,
+``identifier.safetensors``; ``identifier_adapted.*``): reading it runs no code.
 """
 
 from __future__ import annotations
@@ -370,9 +370,12 @@ class AdaptiveLQGController:
         The learned map from a window to the vehicle; a sequence: the k-th window is read
         by the k-th (the last reads every later one), e.g. one trained on the robust LQG's
         loop for the first window and one on the adapted loop for the rest.
-    identify_weights, design_weights : LQGWeights
-        ``robust_lqg``'s weights (the identification phase) and the weights of the LQG
-        family designed on the estimate.
+    identify_weights : LQGWeights or None
+        The weights of the robust LQG that runs until the first design step (``robust_lqg``'s
+        or ``robust_preview_lqg``'s); None: the design family on the nominal vehicle runs
+        until then (one filter).
+    design_weights : LQGWeights
+        The weights of the LQG family designed on the estimate.
     design_steps : sequence of int
         The control steps (from the episode start) at which the LQG is designed on the
         estimate so far; each a multiple of the identifier's window.
@@ -386,7 +389,7 @@ class AdaptiveLQGController:
     privileged = False
 
     def __init__(self, settings: EnvSettings, identifier: Identifier | Sequence[Identifier],
-                 identify_weights: LQGWeights, design_weights: LQGWeights,
+                 identify_weights: LQGWeights | None, design_weights: LQGWeights,
                  design_steps: Sequence[int], preview: bool = False) -> None:
         self.identifiers = [identifier] if isinstance(identifier, Identifier) \
             else list(identifier)
@@ -406,15 +409,18 @@ class AdaptiveLQGController:
         self.name = "adaptive_preview_lqg" if preview else "adaptive_lqg"
         self.design_steps = frozenset(steps)
         self.features = FeatureMap(settings)
-        self.robust = (PreviewLQGController if preview else LQGController).robust(
-            settings, identify_weights)
-        self.speeds = self.robust.speeds
-        # the design family on the nominal vehicle: the second filter's model until the
-        # first design
-        self.nominal_designs = [LQGDesign(settings, float(v), design_weights, preview)
-                                for v in self.speeds]
+        family = PreviewLQGController if preview else LQGController
+        # the design family on the nominal vehicle, one design per grid speed: the second
+        # filter's model until the first design (and the identification phase's controller
+        # when there is no robust LQG)
+        nominal = family(settings, design_weights)
+        self.nominal_designs = nominal.designs
+        self.speeds = nominal.speeds
+        self.speed_index, self.speed_scale = nominal.speed_index, nominal.speed_scale
+        self.force_max = nominal.force_max
+        self.robust = None if identify_weights is None else family.robust(settings,
+                                                                           identify_weights)
         self.nominal_draw = settings.nominal_vehicle
-        self.force_max = self.robust.force_max
         #: per window read: (vehicle, step, features) when :attr:`record` is set (DAgger)
         self.record = False
         self.samples: list[tuple[int, int, np.ndarray]] = []
@@ -437,6 +443,7 @@ class AdaptiveLQGController:
             self.prior_r: list[np.ndarray | None] = [None] * n
             self.prior_a: list[np.ndarray | None] = [None] * n
             self.which = np.zeros(n, dtype=np.int64)
+            self.which_r = np.zeros(n, dtype=np.int64)
         else:
             rows = np.nonzero(mask)[0]
         for i in map(int, rows):
@@ -462,22 +469,27 @@ class AdaptiveLQGController:
         if self._n != n:
             self.reset(n)
         rob = self.robust
-        speed = o[:, rob.speed_index] * rob.speed_scale
+        speed = o[:, self.speed_index] * self.speed_scale
         u = np.empty((n, self.force_max.size))
         for i in range(n):
-            if self.prior_r[i] is None:
+            if self.prior_a[i] is None:
                 self.which[i] = int(np.abs(self.speeds - speed[i]).argmin())
-            dr = rob.designs[int(self.which[i])]
+                if rob is not None:
+                    self.which_r[i] = int(np.abs(rob.speeds - speed[i]).argmin())
             da = self.design[i] or self.nominal_designs[int(self.which[i])]
+            filters = [(da, self.prior_a[i])]
+            if rob is not None:
+                filters.append((rob.designs[int(self.which_r[i])], self.prior_r[i]))
             post = []
-            for d, prior in ((dr, self.prior_r[i]), (da, self.prior_a[i])):
+            for d, prior in filters:
                 m = d.model
                 p = np.zeros(m.A.shape[0]) if prior is None else prior
                 post.append(d.kf.update(p[None, :], (o[i, m.obs_index] * m.obs_scale)[None, :])[0])
-            active = (da, post[1]) if self.design[i] is not None else (dr, post[0])
-            ui = np.clip(-active[0].K @ active[1], -self.force_max, self.force_max)
-            self.prior_r[i] = dr.kf.predict(post[0][None, :], ui[None, :])[0]
-            self.prior_a[i] = da.kf.predict(post[1][None, :], ui[None, :])[0]
+            k = 1 if rob is not None and self.design[i] is None else 0
+            ui = np.clip(-filters[k][0].K @ post[k], -self.force_max, self.force_max)
+            self.prior_a[i] = da.kf.predict(post[0][None, :], ui[None, :])[0]
+            if rob is not None:
+                self.prior_r[i] = filters[1][0].kf.predict(post[1][None, :], ui[None, :])[0]
             u[i] = ui
         a = u / self.force_max
         self._identify(o, a)
@@ -517,13 +529,13 @@ def is_adaptive_folder(folder: str | Path) -> bool:
     return (Path(folder) / IDENTIFIER_FILE).is_file()
 
 
-def adaptive_record(identify_weights: LQGWeights, design_weights: LQGWeights,
+def adaptive_record(identify_weights: LQGWeights | None, design_weights: LQGWeights,
                     design_steps: Sequence[int], preview: bool = False,
                     identifiers: Sequence[str] = ("identifier",)) -> dict[str, Any]:
     """The ``adaptive`` section of ``meta.json``: the controller's settings, and the
     identifiers (:data:`IDENTIFIER_STEMS`) in the order the windows read them."""
     from ..config import to_dict
-    return {"identify_weights": to_dict(identify_weights),
+    return {"identify_weights": None if identify_weights is None else to_dict(identify_weights),
             "design_weights": to_dict(design_weights),
             "design_steps": [int(s) for s in design_steps], "preview": bool(preview),
             "identifiers": list(identifiers)}
@@ -543,10 +555,13 @@ def load_adaptive(folder: str | Path, settings: EnvSettings) -> AdaptiveLQGContr
         raise ConfigError(f"policy: {folder}: meta.json: adaptive: expected the adaptive "
                           "LQG's settings (identify_weights, design_weights, design_steps)")
     for key in ("identify_weights", "design_weights"):
+        if key == "identify_weights" and rec.get(key, False) is None:
+            continue  # the design family on the nominal vehicle identifies
         if not isinstance(rec.get(key), Mapping):
             raise ConfigError(f"policy: {folder}: meta.json: adaptive.{key}: expected a JSON "
                               f"object of LQG weights, got {type(rec.get(key)).__name__}")
-    identify = from_dict(LQGWeights, rec["identify_weights"], "adaptive.identify_weights")
+    identify = None if rec["identify_weights"] is None else from_dict(
+        LQGWeights, rec["identify_weights"], "adaptive.identify_weights")
     design = from_dict(LQGWeights, rec["design_weights"], "adaptive.design_weights")
     steps = rec.get("design_steps")
     if not isinstance(steps, list) or not all(isinstance(x, int) for x in steps):

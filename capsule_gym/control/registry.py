@@ -150,6 +150,8 @@ CONTROLLERS: tuple[ControllerSpec, ...] = (
     # a learned identifier of the vehicle scheduling the LQG designed on it
     # (capsule_gym.control.adaptive; tools/regenerate/train_adaptive.py)
     ControllerSpec("adaptive_lqg", None, "sensors", policy_folder="{design}_adaptive"),
+    ControllerSpec("adaptive_preview_lqg", None, "sensors_preview",
+                   policy_folder="{design}_adaptive_preview"),
     # model predictive control under the force, stroke and gap limits on the LQG's filter,
     # with the LQG's weights (configs/mpc.yaml: horizon and solver)
     ControllerSpec("mpc", MPCController, "sensors", gains=("lqg",)),

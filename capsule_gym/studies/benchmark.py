@@ -34,6 +34,7 @@ import csv
 import io
 import json
 import multiprocessing
+import os
 import signal
 import sys
 import time
@@ -378,6 +379,29 @@ def _init_worker(n_threads: int) -> None:
         sys.modules["torch"].set_num_threads(n_threads)
 
 
+def _spawn_pool(jobs: int) -> Any:
+    """``jobs`` spawned worker processes, each started with its share of the cores
+    (:func:`worker_threads`) for BLAS, OpenMP and torch, and ignoring SIGINT."""
+    ctx = multiprocessing.get_context("spawn")
+    # the workers start ignoring SIGINT (inherited through spawn, before their first
+    # import), so that Ctrl-C in a terminal, sent to the whole group, is the parent's alone
+    old = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    n_threads = worker_threads(jobs)
+    # BLAS reads its thread count when numpy is first imported, which a spawned worker does
+    # before its initializer runs: the workers inherit the variables from this environment
+    saved = {var: os.environ.get(var) for var in _POOL_VARS}
+    os.environ.update({var: str(n_threads) for var in _POOL_VARS})
+    try:
+        return ctx.Pool(jobs, initializer=_init_worker, initargs=(n_threads,))
+    finally:
+        signal.signal(signal.SIGINT, old)
+        for var, value in saved.items():
+            if value is None:
+                os.environ.pop(var, None)
+            else:
+                os.environ[var] = value
+
+
 def _run_cells(cells: Sequence[_Cell], jobs: int, bar: Callable[[str], None]
                ) -> list[CellResult]:
     """Each cell's episodes, wall time and error (:data:`CellResult`), in the order of
@@ -403,14 +427,7 @@ def _run_cells(cells: Sequence[_Cell], jobs: int, bar: Callable[[str], None]
         finally:
             if torch is not None and saved is not None:
                 torch.set_num_threads(saved)
-    ctx = multiprocessing.get_context("spawn")
-    # the workers start ignoring SIGINT (inherited through spawn, before their first
-    # import), so that Ctrl-C in a terminal, sent to the whole group, is the parent's alone
-    old = signal.signal(signal.SIGINT, signal.SIG_IGN)
-    try:
-        pool = ctx.Pool(jobs, initializer=_init_worker, initargs=(worker_threads(jobs),))
-    finally:
-        signal.signal(signal.SIGINT, old)
+    pool = _spawn_pool(jobs)
     try:
         out = collect(pool.imap(_run_cell, cells))  # in order, whatever finishes first
     except BaseException:  # Ctrl-C or a worker that died: stop the workers now

@@ -138,12 +138,19 @@ def test_a_changed_identifier_is_refused_in_one_line(saved, tmp_path: Path, dama
     assert "\n" not in str(e.value) and str(tmp_path) in str(e.value)
 
 
-def test_before_its_first_design_it_is_the_robust_lqg(settings, saved) -> None:  # type: ignore[no-untyped-def]
+@pytest.mark.parametrize("phase", ["robust", "nominal"])
+def test_before_its_first_design_it_is_its_identification_lqg(settings, saved, phase: str
+                                                               ) -> None:  # type: ignore[no-untyped-def]
+    """Until its first design step it commands what the robust LQG (or the design family on
+    the nominal vehicle) commands alone, to the last digit; then it designs once per
+    vehicle."""
     g = load_gains("A")
     ident = saved[1]
     ident = Identifier(ident.t, ident.layers, draw_vector(settings.nominal_vehicle), 20)
-    ctl = AdaptiveLQGController(settings, ident, g.robust_lqg, g.lqg, [20])
-    ref = LQGController.robust(settings, g.robust_lqg)
+    robust = g.robust_lqg if phase == "robust" else None
+    ctl = AdaptiveLQGController(settings, ident, robust, g.lqg, [20])
+    ref = (LQGController.robust(settings, g.robust_lqg) if phase == "robust"
+           else LQGController(settings, g.lqg))
     venv = CapsuleEDSVectorEnv(num_envs=2, **KW)
     obs, _ = venv.reset(seed=[5, 6])
     ctl.reset(2)
@@ -159,11 +166,38 @@ def test_before_its_first_design_it_is_the_robust_lqg(settings, saved) -> None: 
         AdaptiveLQGController(settings, ident, g.robust_lqg, g.lqg, [30])
 
 
+def test_each_window_is_read_by_its_stage_and_the_estimate_is_their_mean(settings) -> None:  # type: ignore[no-untyped-def]
+    """Two identifiers that each say one constant vehicle: the first window is read by the
+    first, every later one by the second, and the estimate is the mean of the windows'."""
+    g = load_gains("A")
+    nominal = draw_vector(settings.nominal_vehicle)
+    p, f = len(PARAMETERS), FeatureMap.size
+
+    def constant(rel: float) -> Identifier:
+        t = {"x_mean": np.zeros(f), "x_scale": np.ones(f), "y_mean": np.full(p, rel),
+             "y_scale": np.ones(p), "lo": np.full(p, -1.0), "hi": np.full(p, 1.0),
+             "w0": np.zeros((p, f)), "b0": np.zeros(p)}
+        return Identifier(t, ["linear"], nominal, 10)
+
+    ctl = AdaptiveLQGController(settings, [constant(0.1), constant(-0.05)], g.robust_lqg,
+                                g.lqg, [10, 30])
+    venv = CapsuleEDSVectorEnv(num_envs=1, **KW)
+    obs, _ = venv.reset(seed=[3])
+    ctl.reset(1)
+    for _ in range(30):
+        obs, *_ = venv.step(ctl.act(obs))
+    # windows: +10 %, then -5 % twice: mean +0 %
+    assert np.allclose(ctl.estimate(0), nominal * (1 + (0.1 - 0.05 - 0.05) / 3))
+    assert ctl.designs_made == 2
+
+
+@pytest.mark.parametrize("name", ["adaptive_lqg", "adaptive_preview_lqg"])
 @pytest.mark.parametrize("design", ["A", "B", "C"])
-def test_the_shipped_adaptive_lqg_loads_by_name_and_runs(design: str) -> None:
-    ctl, kw = controller_with_env("adaptive_lqg", {**KW, "design": design},
-                                  shipped_policy_dir())
-    assert isinstance(ctl, AdaptiveLQGController) and kw["observation"] == "sensors"
+def test_the_shipped_adaptive_lqg_loads_by_name_and_runs(design: str, name: str) -> None:
+    ctl, kw = controller_with_env(name, {**KW, "design": design}, shipped_policy_dir())
+    want = "sensors_preview" if "preview" in name else "sensors"
+    assert isinstance(ctl, AdaptiveLQGController) and kw["observation"] == want
+    assert ctl.name == name
     venv = CapsuleEDSVectorEnv(num_envs=1, **kw)
     obs, _ = venv.reset(seed=[7])
     ctl.reset(1)
@@ -171,3 +205,25 @@ def test_the_shipped_adaptive_lqg_loads_by_name_and_runs(design: str) -> None:
         a = ctl.act(obs)
         assert a.shape == (1, 6) and np.isfinite(a).all()
         obs, *_ = venv.step(a)
+
+
+@pytest.mark.parametrize("edit", [
+    ("design_steps", "300"), ("identifiers", ["../../etc/passwd"]), ("identify_weights", "robust"),
+    ("preview", "yes"), ("design_weights", {"stroke_weight": -1.0}),
+])
+def test_a_policy_folder_with_a_bad_adaptive_record_is_refused_in_one_line(
+        tmp_path: Path, edit: tuple[str, object]) -> None:
+    import shutil
+
+    from capsule_gym.control.adaptive import load_adaptive
+
+    src = shipped_policy_dir() / "A_adaptive"
+    folder = tmp_path / "A_adaptive"
+    shutil.copytree(src, folder)
+    meta = json.loads((folder / "meta.json").read_text())
+    key, value = edit
+    meta["adaptive"][key] = value
+    (folder / "meta.json").write_text(json.dumps(meta))
+    with pytest.raises(ConfigError) as e:
+        load_adaptive(folder, make_settings(**{**KW, "variation": "none"}))
+    assert "\n" not in str(e.value) and key in str(e.value)

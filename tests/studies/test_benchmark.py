@@ -307,3 +307,28 @@ def test_one_step_episodes_leave_benchmark_json_strict(tmp_path: Path) -> None:
     assert float(rows[0]["rms_vertical_mm_s2"]) > 0
     assert "null" in json.dumps(data)
     assert "Sperling's Wz needs at least 2 samples" in (tmp_path / "benchmark.md").read_text()
+
+
+@pytest.mark.skipif(not Path("/proc/self/environ").is_file(), reason="reads /proc (Linux)")
+def test_benchmark_workers_start_with_their_share_of_blas_threads(
+        monkeypatch: pytest.MonkeyPatch) -> None:
+    """A spawned worker imports numpy (and so sizes OpenBLAS's pool) before its initializer
+    runs: the thread limits must be in the environment it starts with (its
+    /proc/self/environ, which later changes of os.environ do not touch), and the parent's
+    environment is left as it was."""
+    import os
+
+    from capsule_gym.studies import benchmark
+
+    for var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
+        monkeypatch.delenv(var, raising=False)
+    pool = benchmark._spawn_pool(2)
+    try:
+        start_env = pool.apply(Path("/proc/self/environ").read_bytes).split(b"\0")
+    finally:
+        pool.terminate()
+        pool.join()
+    want = benchmark.worker_threads(2)
+    assert f"OPENBLAS_NUM_THREADS={want}".encode() in start_env
+    assert f"OMP_NUM_THREADS={want}".encode() in start_env
+    assert "OPENBLAS_NUM_THREADS" not in os.environ

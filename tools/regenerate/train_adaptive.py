@@ -2,34 +2,36 @@
 kind, the identifiers from the training draws, one policy folder per training seed.
 
 ``python tools/regenerate/train_adaptive.py [--designs A,B,C] [--kinds sensors,preview]
-[--seeds 0,1,2] [--episodes 1000] [--refine-episodes 300] [--duration-s 15]
-[--out policies] [--cache runs/adaptive]``
+[--seeds 0,1,2] [--episodes 2000] [--phase-duration-s 6] [--refine-episodes 300]
+[--duration-s 15] [--window-steps 200] [--identify nominal|robust] [--out policies]
+[--cache runs/adaptive]``
 
-Kinds: ``sensors`` (``adaptive_lqg``: ``robust_lqg``, then the LQG of ``lqg``'s weights
-designed on the estimate) and ``preview`` (``adaptive_preview_lqg``: ``robust_preview_lqg``,
-then the preview LQG of ``preview_lqg``'s weights), both with the stroke weight
-``DESIGN_STROKE_WEIGHT``. Procedure (reproducible; each folder's ``meta.json`` records its
-command, data and validation):
+Kinds: ``sensors`` (``adaptive_lqg``: the LQG of ``lqg``'s weights) and ``preview``
+(``adaptive_preview_lqg``: the preview LQG of ``preview_lqg``'s weights), both with the
+stroke weight ``DESIGN_STROKE_WEIGHT``, designed on the identified vehicle. Until the first
+design (the identification phase) the same family runs on the nominal vehicle
+(``--identify nominal``, the default) or the robust LQG (``robust``). Procedure
+(reproducible; each folder's ``meta.json`` records its command, data and validation):
 
 * **data** (once per design and kind, cached in ``--cache``): the identification-phase
-  controller (the robust LQG, with the adaptive LQG's second filter) drives ``--episodes``
-  episodes of the training role (``configs/seeds.yaml`` ``train.episodes``) of the
-  ``realistic`` variation on the `paper` guideway, ``--duration-s`` long: the first half at
-  600 km/h, the rest at 300-900 km/h; every window of ``WINDOW_STEPS`` control steps gives
-  one feature vector (:class:`~capsule_gym.control.adaptive.FeatureMap`, as the controller
-  computes it) and its label, the episode's drawn vehicle (privileged, training only);
+  controller drives ``--episodes`` episodes of the training role (``configs/seeds.yaml``
+  ``train``: its ``episodes``, then its ``eval`` seeds) of the ``realistic`` variation on
+  the `paper` guideway, ``--phase-duration-s`` long: the first half at 600 km/h, the rest
+  at 300-900 km/h; every window of ``--window-steps`` control steps gives one feature
+  vector (:class:`~capsule_gym.control.adaptive.FeatureMap`, as the controller computes it)
+  and its label, the episode's drawn vehicle (privileged, training only);
 * **fit** (per training seed k): the windows of a random two-thirds of the episodes
   (``numpy`` generator seeded by k), two candidates: ridge regression and an ELU network
   (256, 256; torch seeded by k); each validated with one design, after the first window;
 * **DAgger round** (``--refine-episodes`` > 0; Ross et al. 2011): the better candidate
-  drives that many of the seed's episodes, designing once; the windows after its design
-  (the adapted loop's, which the first identifier never saw), labelled with the vehicle,
-  train a second identifier (ridge); the refined controller designs again after two and
-  four windows on the mean estimate, the first window read by the first identifier and the
-  later ones by the second;
+  drives that many of the seed's episodes, ``--duration-s`` long, designing once; the
+  windows after its design (the adapted loop's, which the first identifier never saw),
+  labelled with the vehicle, train a second identifier (ridge); the refined controller
+  designs again after two, four and eight windows on the mean estimate, the first window
+  read by the first identifier and the later ones by the second;
 * **selection** on the validation draws (``validate.vehicles``, 910000-910019, 600 km/h,
   `paper`, 30 s, coil ripple, as the benchmark's `robust` scenario runs them): the candidate
-  that ends no draw with the lower mean vertical RMS. Never the sealed test draws:
+  that ends no draw with the lower vertical + lateral mean RMS. Never the sealed test draws:
   ``capsule-gym benchmark`` judges;
 * the chosen one goes to ``<out>/<design>_adaptive[_preview]/`` (seed 0) or
   ``..._seed<k>/``, with ``meta.json`` (env, command, the controller's weights and design
@@ -50,10 +52,14 @@ from typing import Any
 import numpy as np
 
 ROOT = Path(__file__).resolve().parents[2]
-WINDOW_STEPS = 300
+#: the identifier's window (control steps) and so the first design's step: 2 s at 100 Hz
+#: (with the DAgger round it rode better on the validation draws than 1 s or 3 s:
+#: docs/experiments.md, 2026-12-24)
+DEFAULT_WINDOW_STEPS = 200
+WINDOW_STEPS = DEFAULT_WINDOW_STEPS  # --window-steps
 SPEED_KMH = 600.0
-#: per kind: the observation, the identification-phase controller, the design family, the
-#: shipped folder
+#: per kind: the observation, the robust LQG (``--identify robust``), the design family,
+#: the shipped folder
 KINDS: dict[str, dict[str, Any]] = {
     "sensors": {"observation": "sensors", "identify": "robust_lqg", "design": "lqg",
                 "preview": False, "folder": "{design}_adaptive"},
@@ -63,9 +69,9 @@ KINDS: dict[str, dict[str, Any]] = {
 #: the design family's stroke weight (``lqg``'s is 0.1: with a vehicle identified to a few
 #: per cent rather than known, 1.0 rode best on the validation draws: docs/experiments.md)
 DESIGN_STROKE_WEIGHT = 1.0
-#: the design steps of a refined controller: the first window's estimate, then the mean
-#: over two and four windows
-REFINED_STEPS = (WINDOW_STEPS, 2 * WINDOW_STEPS, 4 * WINDOW_STEPS)
+#: the design steps of a refined controller, in windows: the first window's estimate, then
+#: the mean over two, four and eight windows
+REFINED_WINDOWS = (1, 2, 4, 8)
 
 
 def _threads() -> None:
@@ -84,14 +90,22 @@ def env_kwargs(design: str, kind: str, speed: Any = SPEED_KMH,
     return kw
 
 
+#: the identification phase: "nominal" (the design family on the nominal vehicle: on the
+#: validation draws it rode better than the robust LQG, and of the 40 tuning and validation
+#: draws the earliest it ends, run alone, is at 8 s, four windows after the first design;
+#: docs/experiments.md, 2026-12-24) or "robust" (the robust LQG); set by --identify
+IDENTIFY = "nominal"
+
+
 def weights(design: str, kind: str) -> tuple[Any, Any]:
-    """(identification weights, design weights) of ``design`` and ``kind``."""
+    """(identification weights or None, design weights) of ``design`` and ``kind``."""
     from capsule_gym.control.controllers import load_gains
 
     g = load_gains(design)
     k = KINDS[kind]
-    return getattr(g, k["identify"]), dataclasses.replace(
-        getattr(g, k["design"]), stroke_weight=DESIGN_STROKE_WEIGHT)
+    ident = getattr(g, k["identify"]) if IDENTIFY == "robust" else None
+    return ident, dataclasses.replace(getattr(g, k["design"]),
+                                      stroke_weight=DESIGN_STROKE_WEIGHT)
 
 
 def zero_identifier(settings: Any) -> Any:
@@ -154,24 +168,26 @@ def collect(design: str, kind: str, episodes: list[int], duration_s: float,
                 Y.append(theta[i])
                 S.append(seeds[i])
         print(f"  {design} {kind}: {len(seeds)} episodes from {seeds[0]} at {speed} km/h, "
-              f"{'adapted' if identifiers else 'robust'} loop "
+              f"{'adapted' if identifiers else 'identification'} loop "
               f"({time.perf_counter() - t0:.0f} s)", flush=True)
     return {"features": np.array(X), "theta": np.array(Y), "seed": np.array(S)}
 
 
-def robust_windows(design: str, kind: str, episodes: int, duration_s: float, cache: Path
+def phase_windows(design: str, kind: str, episodes: int, duration_s: float, cache: Path
                    ) -> dict[str, Any]:
-    """The robust loop's windows of the first ``episodes`` training episodes, cached."""
+    """The identification phase's windows of the first ``episodes`` training episodes,
+    cached."""
     from capsule_gym.config import seed_role
     from capsule_gym.io import write_bytes
 
-    path = cache / f"{design}_{kind}_windows_{episodes}_{duration_s:g}s.npz"
+    tag = f"_w{WINDOW_STEPS}"
+    path = cache / f"{design}_{kind}_{IDENTIFY}_windows_{episodes}_{duration_s:g}s{tag}.npz"
     if path.is_file():
         d = np.load(path)
         return {k: d[k] for k in d.files}
-    role = seed_role("train", "episodes")
+    role = seed_role("train", "episodes") + seed_role("train", "eval")
     if not 0 < episodes <= len(role):
-        sys.exit(f"--episodes: 1 to {len(role)} (the train role's episodes), got {episodes}")
+        sys.exit(f"--episodes: 1 to {len(role)} (the train role's seeds), got {episodes}")
     out = collect(design, kind, list(role[:episodes]), duration_s)
     cache.mkdir(parents=True, exist_ok=True)
     import io
@@ -200,12 +216,18 @@ def validate(design: str, kind: str, identifiers: Any, steps: Any) -> dict[str, 
             if ran else None}
 
 
+def _score(result: dict[str, Any]) -> float:
+    """Vertical plus lateral mean RMS (mm/s^2) over the draws run to the end."""
+    v, lat = result["mean_vertical_mm_s2"], result["mean_lateral_mm_s2"]
+    return np.inf if v is None else float(v + lat)
+
+
 def _best(cands: dict[str, Any]) -> str:
-    """The candidate that ends no draw with the lowest mean vertical RMS (else the lowest
-    of all)."""
+    """The candidate that ends no draw with the lowest vertical + lateral mean RMS (else
+    the lowest of all)."""
     ok = {k: v for k, v in cands.items() if v["ended"] == 0}
     pool = ok or cands
-    return min(pool, key=lambda k: pool[k]["mean_vertical_mm_s2"] or np.inf)
+    return min(pool, key=lambda k: _score(pool[k]))
 
 
 def train_seed(design: str, kind: str, seed: int, data: dict[str, Any],
@@ -240,11 +262,12 @@ def train_seed(design: str, kind: str, seed: int, data: dict[str, Any],
         adapted = fit_identifier(dag["features"], dag["theta"], nominal, WINDOW_STEPS,
                                  seed=seed)
         name = f"{first}+adapted_ridge"
-        results[name] = validate(design, kind, [idents[first], adapted], REFINED_STEPS)
+        refined = [k * WINDOW_STEPS for k in REFINED_WINDOWS]
+        results[name] = validate(design, kind, [idents[first], adapted], refined)
         print(f"  {design} {kind} seed {seed} {name}: {results[name]}", flush=True)
         if _best({first: results[first], name: results[name]}) == name:
             stems, ident_list, steps = (["identifier", "identifier_adapted"],
-                                        [idents[first], adapted], list(REFINED_STEPS))
+                                        [idents[first], adapted], refined)
     best = first if len(stems) == 1 else f"{first}+adapted_ridge"
     ident_w, design_w = weights(design, kind)
     base = KINDS[kind]["folder"].format(design=design)
@@ -272,23 +295,32 @@ def train_seed(design: str, kind: str, seed: int, data: dict[str, Any],
 
 
 def main(argv: list[str] | None = None) -> int:
+    global WINDOW_STEPS, IDENTIFY
     _threads()
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--designs", default="A,B,C")
     ap.add_argument("--kinds", default="sensors,preview")
+    ap.add_argument("--identify", choices=("nominal", "robust"), default=IDENTIFY,
+                    help="the controller until the first design: the design family on the "
+                         "nominal vehicle, or the robust LQG")
+    ap.add_argument("--phase-duration-s", type=float, default=6.0,
+                    help="episode length of the identification phase's data")
+    ap.add_argument("--window-steps", type=int, default=DEFAULT_WINDOW_STEPS,
+                    help="the identifier's window, control steps (the first design's step)")
     ap.add_argument("--refine-episodes", type=int, default=300,
                     help="training episodes of the DAgger round (0: none)")
     ap.add_argument("--seeds", default="0,1,2")
-    ap.add_argument("--episodes", type=int, default=600)
+    ap.add_argument("--episodes", type=int, default=2000)
     ap.add_argument("--duration-s", type=float, default=15.0)
     ap.add_argument("--out", default=str(ROOT / "policies"))
     ap.add_argument("--cache", default=str(ROOT / "runs" / "adaptive"))
     args = ap.parse_args(argv)
+    WINDOW_STEPS, IDENTIFY = args.window_steps, args.identify
     import torch
     torch.set_num_threads(1)
     for design in args.designs.split(","):
         for kind in args.kinds.split(","):
-            data = robust_windows(design, kind, args.episodes, args.duration_s,
+            data = phase_windows(design, kind, args.episodes, args.phase_duration_s,
                                   Path(args.cache))
             for seed in (int(s) for s in args.seeds.split(",")):
                 print(train_seed(design, kind, seed, data, args), flush=True)
