@@ -505,7 +505,8 @@ class _Deprecated(argparse.Action):
 BENCHMARK_CONTROLLERS: tuple[str, ...] = (
     "passive", "skyhook", "lqr", "preview_lqr", "policy", "policy_preview", "lqg",
     "preview_lqg", "robust_lqr", "robust_lqg", "robust_preview_lqg", "known_lqg",
-    "known_preview_lqg", "sensor_policy", "sensor_policy_preview", "mpc", "robust_mpc",
+    "known_preview_lqg", "sensor_policy", "sensor_policy_preview", "adaptive_lqg",
+    "adaptive_preview_lqg", "mpc", "robust_mpc",
     "preview_mpc", "robust_preview_mpc")
 BENCHMARK_VARIATION_TUNED: tuple[str, ...] = ("robust_lqr", "robust_lqg", "robust_preview_lqg")
 BENCHMARK_PRIVILEGED: tuple[str, ...] = ("known_lqg", "known_preview_lqg")

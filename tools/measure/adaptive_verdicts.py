@@ -1,0 +1,139 @@
+"""Issue 31's targets for the adaptive LQGs, read off the benchmark's own files: each
+adaptive row against every classical row of its information class or less (the rival
+rows the benchmark ran on the same sealed draws), and its nominal cells against the LQG.
+
+``python tools/measure/adaptive_verdicts.py [--robust results/benchmark_robust,
+results/benchmark_robust_mpc] [--nominal results/benchmark]
+[--out results/adaptive/verdicts.md]``
+
+Reads ``benchmark.csv`` only (no episode is run). Per scenario of the robust files and
+design: every rival row found in any of the files (MPC rows come from the opt-in run);
+the paired ratios (mean and tail, vertical and lateral) over the draws both ran to the
+end, with the benchmark's bootstrap (:func:`capsule_gym.studies.benchmark_stats.
+paired_ratio`) and its rule "beats" (:func:`~capsule_gym.studies.benchmark_stats.beats`:
+ends no draw the rival finished, every interval below 1). The learned rows are each
+row's first training run (as the benchmark's verdicts); the other runs' endings are
+counted beside. Nominal: the ratio of the adaptive row's mean to ``lqg``'s
+(``preview_lqg``'s) and skyhook's in every `paper` cell.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import sys
+from collections import defaultdict
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[2]
+ROWS = {"adaptive_lqg": ("sensors",), "adaptive_preview_lqg": ("sensors", "sensors_preview")}
+#: the classical rows (never a learned one: issue 31 asks for the classical rivals)
+LEARNED = ("policy", "policy_preview", "sensor_policy", "sensor_policy_preview",
+           "adaptive_lqg", "adaptive_preview_lqg")
+
+
+def _read(folder: Path) -> list[dict[str, str]]:
+    with open(folder / "benchmark.csv", newline="") as f:
+        return list(csv.DictReader(f))
+
+
+def _ended(r: dict[str, str]) -> bool:
+    return r["terminated"].lower() in ("true", "1")
+
+
+def main(argv: list[str] | None = None) -> int:
+    from capsule_gym.studies.benchmark_stats import beats, paired_ratio
+
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--robust", default="results/benchmark_robust,results/benchmark_robust_mpc")
+    ap.add_argument("--nominal", default="results/benchmark")
+    ap.add_argument("--out", default="results/adaptive/verdicts.md")
+    args = ap.parse_args(argv)
+    cells: dict[tuple[str, str, str, str], dict[int, dict[str, str]]] = defaultdict(dict)
+    classes: dict[str, str] = {}
+    for folder in args.robust.split(","):
+        for r in _read(ROOT / folder):
+            key = (r["scenario"], r["controller"], r["design"], r["policy_run"])
+            # a row in two files ran the same seeds: one episode per seed
+            cells[key][int(r["seed"])] = r
+            classes[r["controller"]] = r["information_class"]
+    out = ["# The adaptive LQGs against their classical rivals (issue 31)", "",
+           "Written by `python tools/measure/adaptive_verdicts.py " + " ".join(argv or
+                                                                              sys.argv[1:])
+           + "` from the benchmark files " + ", ".join(f"`{f}/benchmark.csv`" for f in
+                                                     args.robust.split(",") + [args.nominal])
+           + ". Paired ratios over the draws both rows ran to the end, 95 % bootstrap "
+           "interval; tail: the mean of the worst 20 %. Beats: ends no draw the rival "
+           "finished and every interval (mean and tail, vertical and lateral) below 1.", ""]
+    for scen in sorted({k[0] for k in cells}):
+        out += [f"## `{scen}`", "", "| row | design | ended (runs 1 / 2 / 3) | rival | "
+                "ended | vertical mean; tail | lateral mean; tail | beats |",
+                "|---|---|---|---|---|---|---|---|"]
+        for row, allowed in ROWS.items():
+            for d in "ABC":
+                mine = cells.get((scen, row, d, ""))
+                if not mine:
+                    continue
+                others = sorted(k[3] for k in cells if k[:3] == (scen, row, d) and k[3])
+                ends = [sum(_ended(r) for r in cells[(scen, row, d, run)].values())
+                        for run in ["", *others]]
+                rivals = sorted({k[1] for k in cells if k[0] == scen and k[2] == d
+                                 and k[1] not in LEARNED and classes[k[1]] in allowed
+                                 and k[1] != "passive"})
+                for rival in rivals:
+                    theirs = cells[(scen, rival, d, "")]
+                    both = sorted(s for s in mine if s in theirs and not _ended(mine[s])
+                                  and not _ended(theirs[s]))
+                    ratios = []
+                    text = []
+                    for axis in ("rms_vertical_mm_s2", "rms_lateral_mm_s2"):
+                        a = np.array([float(mine[s][axis]) for s in both])
+                        b = np.array([float(theirs[s][axis]) for s in both])
+                        pair = [paired_ratio(a, b, stat) for stat in ("mean", "tail")]
+                        ratios += pair
+                        text.append("; ".join(
+                            f"{p['ratio']:.2f} [{p['ci'][0]:.2f}, {p['ci'][1]:.2f}]"
+                            if p["ci"] else "-" for p in pair))
+                    a_end = {s for s, r in mine.items() if _ended(r)}
+                    b_end = {s for s, r in theirs.items() if _ended(r)}
+                    won = beats(a_end, b_end, ratios)
+                    out.append(f"| {row} | {d} | {' / '.join(map(str, ends))} of "
+                               f"{len(mine)} | {rival} | {len(b_end)} | {text[0]} | "
+                               f"{text[1]} | {'yes' if won else 'no'} |")
+        out.append("")
+    nominal = _read(ROOT / args.nominal)
+    m: dict[tuple[str, str, str], list[tuple[float, float]]] = defaultdict(list)
+    ended: dict[tuple[str, str, str], int] = defaultdict(int)
+    for r in nominal:
+        if r["scenario"] != "paper" or r["policy_run"]:
+            continue
+        cell = (r["controller"], r["design"], r["speed_kmh"])
+        if _ended(r):
+            ended[cell] += 1
+            continue
+        m[cell].append((float(r["rms_vertical_mm_s2"]), float(r["rms_lateral_mm_s2"])))
+    out += ["## Nominal vehicle, `paper`: mean RMS over the LQG's and skyhook's", "",
+            "| row | reference | design | km/h | vertical / lateral vs reference | "
+            "vs skyhook | ended |", "|---|---|---|---|---|---|---|"]
+    for row, ref in (("adaptive_lqg", "lqg"), ("adaptive_preview_lqg", "preview_lqg")):
+        for cell in sorted(c for c in m if c[0] == row):
+            _, d, v = cell
+            a = np.mean(m[cell], axis=0)
+            lq = np.mean(m[(ref, d, v)], axis=0)
+            sk = np.mean(m[("skyhook", d, v)], axis=0)
+            out.append(f"| {row} | {ref} | {d} | {float(v):g} | {a[0] / lq[0]:.2f} / "
+                       f"{a[1] / lq[1]:.2f} | {a[0] / sk[0]:.2f} / {a[1] / sk[1]:.2f} | "
+                       f"{ended[cell]} |")
+    report = "\n".join(out) + "\n"
+    from capsule_gym.io import write_atomic
+    path = ROOT / args.out
+    path.parent.mkdir(parents=True, exist_ok=True)
+    write_atomic(path, report)
+    print(report)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
