@@ -18,8 +18,8 @@ and output feedback from the vehicle's sensors: the Kalman filter (:mod:`.estima
 the LQG controllers on it (:mod:`.lqg`, the known-vehicle LQG among them), the privileged
 channel by which a reference controller is told each vehicle's draw (:mod:`.privileged`),
 model predictive control under the limits on the LQG's filter (:mod:`.mpc`), and the
-adaptive LQG, a learned identifier of the vehicle that schedules the LQG designed on it
-(:mod:`.adaptive`).
+adaptive LQG, a learned identifier of the vehicle (:mod:`.identifier`) that schedules the
+LQG designed on it (:mod:`.adaptive`).
 
 May import: :mod:`capsule_gym.envs`, :mod:`capsule_gym.physics` and the shared leaves.
 Never studies.

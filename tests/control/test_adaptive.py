@@ -1,6 +1,6 @@
-"""The adaptive LQG (capsule_gym.control.adaptive): its features against separately written
-statistics, the identifier's file format, and the controller against the robust LQG it
-runs before its first design."""
+"""The adaptive LQG (capsule_gym.control.adaptive, .identifier): its features against
+separately written statistics, the identifier's file format, and the controller against the
+LQG it runs before its first design."""
 
 from __future__ import annotations
 
@@ -11,19 +11,19 @@ import numpy as np
 import pytest
 
 from capsule_gym.config import ConfigError
-from capsule_gym.control.adaptive import (
+from capsule_gym.control.adaptive import AdaptiveLQGController
+from capsule_gym.control.controllers import load_gains
+from capsule_gym.control.factory import controller_with_env
+from capsule_gym.control.identifier import (
     IDENTIFIER_FILE,
     IDENTIFIER_WEIGHTS,
     PARAMETERS,
-    AdaptiveLQGController,
     FeatureMap,
     Identifier,
     draw_vector,
     fit_identifier,
     with_parameters,
 )
-from capsule_gym.control.controllers import load_gains
-from capsule_gym.control.factory import controller_with_env
 from capsule_gym.control.lqg import LQGController
 from capsule_gym.control.policy_format import shipped_policy_dir
 from capsule_gym.envs.settings import make_settings
@@ -227,3 +227,14 @@ def test_a_policy_folder_with_a_bad_adaptive_record_is_refused_in_one_line(
     with pytest.raises(ConfigError) as e:
         load_adaptive(folder, make_settings(**{**KW, "variation": "none"}))
     assert "\n" not in str(e.value) and key in str(e.value)
+
+
+def test_a_shipped_adaptive_lqg_refuses_another_design_or_observation() -> None:
+    from capsule_gym.control.adaptive import load_adaptive
+
+    folder = shipped_policy_dir() / "A_adaptive"
+    for kw, word in (({"design": "B"}, "design"), ({"observation": "sensors_preview"},
+                                                    "observation")):
+        with pytest.raises(ConfigError) as e:
+            load_adaptive(folder, make_settings(**{**KW, "variation": "none", **kw}))
+        assert "\n" not in str(e.value) and word in str(e.value)

@@ -51,9 +51,9 @@ def main(argv: list[str] | None = None) -> int:
 
     import train_adaptive as ta  # the training tool's data and fit
 
-    from capsule_gym.control.adaptive import draw_vector, fit_identifier, with_parameters
     from capsule_gym.control.controllers import load_gains
     from capsule_gym.control.evaluate import run_episodes
+    from capsule_gym.control.identifier import draw_vector, fit_identifier, with_parameters
     from capsule_gym.control.lqg import KnownLQGController
     from capsule_gym.control.privileged import vehicle_draws
     from capsule_gym.envs.settings import make_settings
@@ -102,7 +102,7 @@ def main(argv: list[str] | None = None) -> int:
                          "mean_lateral_mm_s2": float(np.mean([m.rms_acc_lateral
                                                               for m in ran]) * 1e3)})
             print(rows[-1], flush=True)
-    from capsule_gym.control.adaptive import parameter_names
+    from capsule_gym.control.identifier import parameter_names
     out = {"command": "python tools/measure/identified_vehicle.py " + " ".join(argv or
                                                                                sys.argv[1:]),
            "design": d, "seeds": seeds, "window_steps": WINDOW_STEPS,

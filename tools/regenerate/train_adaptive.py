@@ -111,7 +111,7 @@ def weights(design: str, kind: str) -> tuple[Any, Any]:
 def zero_identifier(settings: Any) -> Any:
     """An identifier that always says "nominal" (the first data collection's: it is never
     used for a design)."""
-    from capsule_gym.control.adaptive import PARAMETERS, FeatureMap, Identifier, draw_vector
+    from capsule_gym.control.identifier import PARAMETERS, FeatureMap, Identifier, draw_vector
 
     f, p = FeatureMap.size, len(PARAMETERS)
     t = {"x_mean": np.zeros(f), "x_scale": np.ones(f), "y_mean": np.zeros(p),
@@ -134,7 +134,7 @@ def collect(design: str, kind: str, episodes: list[int], duration_s: float,
     first half at 600 km/h, the rest at 300-900 km/h. ``identifiers`` None: the robust
     loop (no design is made; every window); else the adaptive LQG designed once, on the
     first window's estimate, and the windows after it (the adapted loop: DAgger's data)."""
-    from capsule_gym.control.adaptive import draw_vector
+    from capsule_gym.control.identifier import draw_vector
     from capsule_gym.control.privileged import vehicle_draws
     from capsule_gym.envs.settings import make_settings
     from capsule_gym.envs.vector_env import CapsuleEDSVectorEnv
@@ -232,7 +232,8 @@ def _best(cands: dict[str, Any]) -> str:
 
 def train_seed(design: str, kind: str, seed: int, data: dict[str, Any],
                args: argparse.Namespace) -> dict[str, Any]:
-    from capsule_gym.control.adaptive import adaptive_record, draw_vector, fit_identifier
+    from capsule_gym.control.adaptive import adaptive_record
+    from capsule_gym.control.identifier import draw_vector, fit_identifier
     from capsule_gym.control.policy_env import policy_meta
     from capsule_gym.envs.settings import make_settings
     from capsule_gym.io import write_atomic
