@@ -57,6 +57,8 @@ COMFORT_FORMS: tuple[str, ...] = ("log", "mean_square")
 #: former names of reward fields (``env.reward``), still read from configs, reward presets
 #: and policies' ``meta.json``: former name -> current name
 REWARD_RENAMED: dict[str, str] = {"acc_scale_m_s2": "comfort_knee_m_s2"}
+#: the range a reward acceleration (the knee, a_max) may take, m/s^2
+ACC_RANGE_M_S2: tuple[float, float] = (1e-9, 100.0)
 
 
 def renamed_fields(data: Mapping[str, Any], path: str = "env.reward",
@@ -126,7 +128,10 @@ class RewardParams:
     gap_weight: float
 
     def __post_init__(self) -> None:
-        check_positive(self, "comfort_knee_m_s2", "acc_max_m_s2")
+        # an RMS acceleration of 1 nm/s^2 to 100 m/s^2 (10 g): the squares and their ratio
+        # that the cost forms stay finite (a knee of 1e211 overflowed them)
+        for name in ("comfort_knee_m_s2", "acc_max_m_s2"):
+            check_range(self, name, ACC_RANGE_M_S2[0], ACC_RANGE_M_S2[1], unit=" m/s^2")
         check_nonnegative(self, "vertical_weight", "lateral_weight", "force_weight",
                           "stroke_weight", "gap_weight")
         check_range(self, "stroke_free_fraction", 0.0, 1.0, hi_open=True)

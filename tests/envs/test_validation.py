@@ -295,3 +295,17 @@ def test_load_yaml_cache_is_bounded(tmp_path: Path) -> None:
         assert load_yaml(f) == {"a": k}
     assert 0 < len(config._PARSED) <= 64
     assert config.PARSED_CACHE_SIZE == 64
+
+
+@pytest.mark.parametrize("field, value", [("comfort_knee_m_s2", 1.7746024014208697e211),
+                                          ("comfort_knee_m_s2", 1e-300),
+                                          ("acc_max_m_s2", 1e200)])
+def test_reward_accelerations_out_of_any_physical_range_are_refused(field: str, value: float
+                                                                    ) -> None:
+    """A reward knee or cap whose square overflows (the fuzz test's seed 2616257814 drew a
+    knee of 1.8e211: an OverflowError from inside the reward) is one line naming the field
+    and the range, before any env is built."""
+    with pytest.raises(ConfigError) as e:
+        gym.make(ENV_ID, config={"env": {"reward": {field: value}}})
+    msg = str(e.value)
+    assert "\n" not in msg and field in msg and "100" in msg
