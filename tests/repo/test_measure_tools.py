@@ -200,3 +200,15 @@ def test_the_pilot_paired_ratio_is_the_geometric_mean_over_draws_both_ran() -> N
     assert out["pairs"] == 2 and out["lower_on"] == 1
     assert abs(out["ratio"] - 1.0) < 1e-12
     assert 0.5 - 1e-12 <= out["ci95"][0] <= 1.0 <= out["ci95"][1] <= 2.0 + 1e-12
+
+
+def test_the_shipped_adaptive_verdicts_are_what_their_command_writes(tmp_path: Path) -> None:
+    """``results/adaptive/verdicts.md`` is what ``tools/measure/adaptive_verdicts.py`` writes
+    from the committed benchmark files (seeded bootstrap): a README or note that quotes it
+    quotes a measurement, not an edit."""
+    tool = _tool("tools/measure/adaptive_verdicts.py")
+    out = tmp_path / "verdicts.md"
+    assert tool.main(["--out", str(out)]) == 0
+    shipped = (ROOT / "results" / "adaptive" / "verdicts.md").read_text().splitlines()
+    mine = out.read_text().splitlines()
+    assert mine[3:] == shipped[3:]  # line 3 names the command, with this run's --out
