@@ -44,6 +44,9 @@ MAX_UNITS = 65_536
 #: ``data`` ~10-50 kB), so 4 MiB leaves ~100x room while a tampered or zip-bombed file
 #: costs at most that much memory
 METADATA_MAX_BYTES = 4 * 2 ** 20
+#: the largest action bound a policy file may state: the env's actions are in [-1, 1], and
+#: bounds far beyond float32's range make the rescaled action infinite
+ACTION_BOUND_MAX = 1e6
 #: activations a policy network may use (torch.nn class names)
 ACTIVATIONS: tuple[str, ...] = ("Tanh", "ReLU", "ELU", "SiLU", "GELU", "LeakyReLU")
 #: why SB3 files need an explicit option (shared by the CLI help and the errors)
@@ -175,6 +178,11 @@ def check_spec(path: str | Path, spec: Mapping[str, Any]) -> None:
     high = _numbers(path, "action_high", spec["action_high"], dims["action_dim"])
     if any(lo >= hi for lo, hi in zip(low, high, strict=True)):
         raise bad("action_low", "must be below action_high in every channel")
+    for key, values in (("action_low", low), ("action_high", high)):
+        big = [v for v in values if abs(v) > ACTION_BOUND_MAX]
+        if big:  # (high - low) of 1e300 in float32 is inf: a non-finite action
+            raise bad(key, f"{big[0]!r} exceeds {ACTION_BOUND_MAX:g} in magnitude; allowed: "
+                      "bounds within +-1e6 (the env's actions are in [-1, 1])")
     dtype = spec.get("action_dtype", "float32")
     if dtype not in ACTION_DTYPES:
         raise bad("action_dtype", f"{show(dtype)} is not allowed; allowed values: "

@@ -36,6 +36,8 @@ def liftoff_speed_kmh(cfg: ModelConfig) -> float:
     closed form from that law.
     """
     fmax_fit, d_lev, v_fit = _peak_lift_law(cfg)
+    if not fmax_fit > 0:  # a fit whose peak force underflows (lev_p0 ~ 1e-277) lifts nothing
+        return math.inf
     need = cfg.vehicle.bogie_load_N / (2 * cfg.vehicle.force_factor_per_side)
     denom = d_lev / v_fit - math.log(need / fmax_fit)
     if denom <= 0:
@@ -57,6 +59,11 @@ def _cannot_lift_off(cfg: ModelConfig) -> str:
     the magnets lift, and the largest carbody mass that would."""
     veh = cfg.vehicle
     lift = max_bogie_lift_N(cfg)
+    if not lift > 0:
+        d = cfg.design
+        return (f"design: {d.name}'s levitation fit lifts nothing (lev_p0 {d.lev_p0:g}, "
+                f"lev_p2 {d.lev_p2:g}: its peak force is 0 N); allowed: lev_p0 of Table 6's "
+                "order (5-7), lev_p2 < 0")
     carbody_max = 2 * (lift / veh.gravity_m_s2 - veh.bogie_mass_kg)
     fits = (f"carbody_mass_kg < {carbody_max:.0f} with this bogie_mass_kg" if carbody_max > 0
             else f"bogie_mass_kg < {lift / veh.gravity_m_s2:.0f}")

@@ -103,6 +103,10 @@ TAMPERED: list[tuple[str, str, Callable[[dict[str, Any]], Any], str]] = [
     ("action bounds short", POLICY_FILE, _set("action_low", value=[-1.0]), "action_low"),
     ("action bounds a string", POLICY_FILE, _set("action_high", value="x"), "action_high"),
     ("action dtype unknown", POLICY_FILE, _set("action_dtype", value="foo"), "action_dtype"),
+    # the fuzz test's seeds 127607137 and 3246018707: rescaled, the action was infinite
+    ("action bound 1e300", POLICY_FILE, _set("action_low", value=[-1e300] * 6), "action_low"),
+    ("action bound beyond float32", POLICY_FILE, _set("action_high", value=[5e45] * 6),
+     "action_high"),
     ("obs_dim a string", POLICY_FILE, _set("obs_dim", value="x"), "obs_dim"),
     ("obs_dim beyond float", POLICY_FILE, _set("obs_dim", value=HUGE), "obs_dim"),
     ("layer size beyond float", POLICY_FILE, _set("layers", 0, "in", value=HUGE),

@@ -309,3 +309,12 @@ def test_reward_accelerations_out_of_any_physical_range_are_refused(field: str, 
         gym.make(ENV_ID, config={"env": {"reward": {field: value}}})
     msg = str(e.value)
     assert "\n" not in msg and field in msg and "100" in msg
+
+
+def test_a_levitation_fit_that_lifts_nothing_is_one_line() -> None:
+    """A positive lev_p0 so small that the fit's peak force underflows to 0 N (the fuzz
+    test's seed 2840266190: 1.1e-277) was a ZeroDivisionError inside the lift-off speed;
+    it is the one line that names the fit."""
+    with pytest.raises(ConfigError) as e:
+        gym.make(ENV_ID, config={"design": {"lev_p0": 1.0834808428965808e-277}})
+    assert "\n" not in str(e.value) and "lev_p0" in str(e.value)
