@@ -24,6 +24,7 @@ import numpy as np
 from ..config import ConfigError
 from ..envs.settings import EnvSettings
 from ..envs.variation import VehicleDraw
+from .policy_format import read_json
 
 #: the vehicle parameters the identifier estimates (a VehicleDraw field, and for a
 #: per-bogie pair the bogie: 0 front, 1 rear): what the known-vehicle LQG is designed on
@@ -43,7 +44,7 @@ IDENTIFIER_FILE = "identifier.json"
 IDENTIFIER_WEIGHTS = "identifier.safetensors"
 IDENTIFIER_FORMAT = "capsule-gym-identifier"
 IDENTIFIER_FORMAT_VERSION = 1
-#: the largest identifier file read (a few hundred kB of weights as JSON header + tensors)
+#: the largest identifier weights file read (1.2 MB for the (256, 256) network)
 IDENTIFIER_MAX_BYTES = 64 * 2 ** 20
 
 
@@ -80,6 +81,25 @@ def with_parameters(draw: VehicleDraw, theta: np.ndarray) -> VehicleDraw:
     return dataclasses.replace(draw, **values)
 
 
+#: the identifier's channels in their order (name, count), as :meth:`FeatureMap.channels`
+#: forms them
+CHANNELS: tuple[tuple[str, int], ...] = (
+    ("accelerometer", 6), ("stroke", 6), ("stroke_rate", 6), ("actuator_force", 6),
+    ("command", 6), ("gap", 6), ("gap_rate", 6))
+
+
+def _columns(channels: Sequence[tuple[str, int]]) -> dict[str, slice]:
+    out, start = {}, 0
+    for name, count in channels:
+        out[name] = slice(start, start + count)
+        start += count
+    return out
+
+
+#: each channel's columns in :meth:`FeatureMap.channels`
+COLUMNS: dict[str, slice] = _columns(CHANNELS)
+
+
 class FeatureMap:
     """What the identifier reads from a window of ``T`` control steps: for the channels
     accelerometers (6), strokes (6) and their rates (6), applied actuator forces (6),
@@ -92,7 +112,7 @@ class FeatureMap:
     the correlations."""
 
     #: channels (above)
-    n_channels = 42
+    n_channels = sum(c for _, c in CHANNELS)
     #: length of a feature vector: log deviations, pair correlations, lag correlations
     #: (6 + 6), speed
     size = n_channels + n_channels * (n_channels - 1) // 2 + 13
@@ -108,7 +128,8 @@ class FeatureMap:
         self.speed_scale = settings.sensors.speed_scale
 
     def channels(self, obs: np.ndarray, act: np.ndarray) -> np.ndarray:
-        """The channels (n, T - 4, 42) of observations (n, T, d) and actions (n, T, 6)."""
+        """The channels (n, T - 4, 42) of observations (n, T, d) and actions (n, T, 6), in
+        the order of :data:`CHANNELS`."""
         f = self.fields
         n, t = obs.shape[:2]
         acc, st, force = obs[..., f["accelerometer"]], obs[..., f["stroke"]], \
@@ -134,7 +155,7 @@ class FeatureMap:
         t = z.shape[1]
         corr = np.einsum("ntc,ntd->ncd", z, z) / t
         iu = np.triu_indices(self.n_channels, 1)
-        cmd, force = z[..., 24:30], z[..., 18:24]  # the channels' order: channels()
+        cmd, force = z[..., COLUMNS["command"]], z[..., COLUMNS["actuator_force"]]
         lag1 = np.einsum("ntc,ntc->nc", cmd[:, :-1], force[:, 1:]) / (t - 1)
         lag3 = np.einsum("ntc,ntc->nc", cmd[:, :-3], force[:, 3:]) / (t - 3)
         speed = np.asarray(obs, np.float64)[..., self.fields["speed"]].mean(axis=(1, 2))
@@ -225,14 +246,11 @@ class Identifier:
                 raise ConfigError(f"policy {folder}: {p.name} is missing (an adaptive_lqg "
                                   "policy folder holds identifier.json, identifier."
                                   "safetensors, meta.json)")
-            if p.stat().st_size > IDENTIFIER_MAX_BYTES:
-                raise ConfigError(f"policy {folder}: {p.name} is larger than "
-                                  f"{IDENTIFIER_MAX_BYTES} bytes; not an identifier")
-        try:
-            spec = json.loads(spec_path.read_text())
-        except (UnicodeDecodeError, json.JSONDecodeError) as e:
-            raise ConfigError(f"policy {folder}: {spec_name} is not JSON ({e})") from None
-        if not isinstance(spec, dict) or spec.get("format") != IDENTIFIER_FORMAT \
+        if w_path.stat().st_size > IDENTIFIER_MAX_BYTES:
+            raise ConfigError(f"policy {folder}: {w_name} is larger than "
+                              f"{IDENTIFIER_MAX_BYTES} bytes; not an identifier")
+        spec = read_json(spec_path)  # size-capped, one-line errors (the policy files' reader)
+        if spec.get("format") != IDENTIFIER_FORMAT \
                 or spec.get("version") != IDENTIFIER_FORMAT_VERSION:
             raise ConfigError(f"policy {folder}: {spec_name} is not a "
                               f"{IDENTIFIER_FORMAT} file of version {IDENTIFIER_FORMAT_VERSION}")

@@ -59,6 +59,7 @@ from ..physics.params import check_design
 from .benchmark_plots import plot, plot_robust
 from .benchmark_report import (
     report,
+    scenario_targets,
     summarize,
     summary_json,
 )
@@ -233,10 +234,12 @@ def run_benchmark(out: str | Path, designs: Sequence[str] = ("A", "B", "C"),
     write_csv(rows, out / "benchmark.csv")
     tables = {sc: summarize([r for r in first if r.scenario == sc]) for sc in scenarios}
     verdicts = {sc: verdict_stats([r for r in first if r.scenario == sc]) for sc in scenarios}
+    tg = scenario_targets(verdicts)  # once: the markdown and the JSON state the same targets
     md = report(tables, rows, seeds, duration_s, coil_ripple, wall, processes, failed,
-                seeds_role=seeds_role, verdicts=verdicts)
+                seeds_role=seeds_role, verdicts=verdicts, computed_targets=tg)
     write_atomic(out / "benchmark.md", md)
-    summary = summary_json(tables, seeds, duration_s, coil_ripple, wall, processes, verdicts)
+    summary = summary_json(tables, seeds, duration_s, coil_ripple, wall, processes, verdicts,
+                           tg)
     summary["cell_wall_s"] = [{"scenario": sc, "controller": c, "design": d, "speed_kmh": v,
                                **({"policy_run": run} if run else {}),
                                "wall_s": round(sec, 3)}

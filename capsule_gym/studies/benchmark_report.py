@@ -77,8 +77,14 @@ def targets(rows: Sequence[Row]) -> list[tuple[str, bool, str]]:
     """The targets of every scenario the rows ran (:func:`.benchmark_verdicts.targets`):
     each learned row ends no episode and beats every rival of its information class or
     less, on the mean (and, on vehicle draws, the tail), by the intervals."""
-    by = _by_scenario(rows)
-    return vtargets(by, {sc: bool(scenario(sc).seeds) for sc in by})
+    return scenario_targets(_by_scenario(rows))
+
+
+def scenario_targets(verdicts: Mapping[str, VStats]) -> list[tuple[str, bool, str]]:
+    """The targets of the scenarios' verdict statistics (a scenario of vehicle draws also
+    judges the tail); their paired bootstraps are the report's costliest step, so the
+    benchmark computes them once for its markdown and its JSON."""
+    return vtargets(verdicts, {sc: bool(scenario(sc).seeds) for sc in verdicts})
 
 
 def _by_scenario(rows: Sequence[Row]) -> dict[str, VStats]:
@@ -122,7 +128,8 @@ SEED_NOTES: dict[str, str] = {
 def report(tables: Mapping[str, Table] | Table, rows: Sequence[Row], seeds: Sequence[int],
            duration_s: float, coil_ripple: bool, wall: float, processes: int = 1,
            failed: Sequence[str] = (), seeds_role: str = "test",
-           verdicts: Mapping[str, VStats] | None = None) -> str:
+           verdicts: Mapping[str, VStats] | None = None,
+           computed_targets: Sequence[tuple[str, bool, str]] | None = None) -> str:
     """The benchmark's markdown: per scenario the verdict table (classes, bootstrap
     intervals, paired ratios, tail, gap closed) and the table of every metric (``tables``:
     scenario -> table, or one table, taken as `paper`'s), then the targets.
@@ -130,7 +137,8 @@ def report(tables: Mapping[str, Table] | Table, rows: Sequence[Row], seeds: Sequ
     Metrics left NaN are named with the reason
     (:attr:`~capsule_gym.control.evaluate.EpisodeMetrics.not_computed`). ``seeds_role``:
     the role of ``seeds`` (:data:`SEED_NOTES`); ``verdicts``: the rows'
-    :func:`.benchmark_verdicts.verdict_stats` per scenario, if already computed."""
+    :func:`.benchmark_verdicts.verdict_stats` per scenario, and ``computed_targets`` their
+    :func:`scenario_targets`, if already computed."""
     if tables and isinstance(next(iter(tables)), tuple):
         tables = {"paper": cast(Table, tables)}
     by_scenario = cast(Mapping[str, Table], tables)
@@ -205,7 +213,7 @@ def report(tables: Mapping[str, Table] | Table, rows: Sequence[Row], seeds: Sequ
             lines += _table_lines(by_scenario[sc], classes)
         lines += ["", f"Figures: [RMS](benchmark_rms_{sc}.png), "
                   f"[ISO weighted](benchmark_iso_{sc}.png)"]
-    tg = vtargets(vs_all, {sc: bool(scenario(sc).seeds) for sc in vs_all})
+    tg = scenario_targets(vs_all) if computed_targets is None else list(computed_targets)
     if tg:
         lines += ["", "## Targets (computed from the verdict statistics above)", "",
                   "Each learned row, in each cell: it ends no episode, and it beats every "
@@ -249,7 +257,9 @@ def _runs_lines(rows: Sequence[Row]) -> list[str]:
 
 def summary_json(tables: Mapping[str, Table], seeds: Sequence[int], duration_s: float,
                  coil_ripple: bool, wall: float, processes: int,
-                 verdicts: Mapping[str, VStats] | None = None) -> dict[str, Any]:
+                 verdicts: Mapping[str, VStats] | None = None,
+                 computed_targets: Sequence[tuple[str, bool, str]] | None = None
+                 ) -> dict[str, Any]:
     """The benchmark's tables and targets as JSON-ready numbers (``benchmark.json``,
     ``capsule-gym benchmark --json``): per scenario one entry per controller, design and
     speed with ``n``, ``terminated``, each metric's ``mean`` and ``ci95`` half-width in the
@@ -276,8 +286,8 @@ def summary_json(tables: Mapping[str, Table], seeds: Sequence[int], duration_s: 
         out["scenarios"][sc] = entries
     vs_all = dict(verdicts or {})
     out["verdicts"] = {sc: verdicts_json(vs) for sc, vs in vs_all.items()}
-    out["targets"] = [{"target": n, "met": ok, "measured": t} for n, ok, t in
-                      vtargets(vs_all, {sc: bool(scenario(sc).seeds) for sc in vs_all})]
+    tg = scenario_targets(vs_all) if computed_targets is None else computed_targets
+    out["targets"] = [{"target": n, "met": ok, "measured": t} for n, ok, t in tg]
     return out
 
 

@@ -28,10 +28,9 @@ from pathlib import Path
 import numpy as np
 
 ROOT = Path(__file__).resolve().parents[2]
-ROWS = {"adaptive_lqg": ("sensors",), "adaptive_preview_lqg": ("sensors", "sensors_preview")}
-#: the classical rows (never a learned one: issue 31 asks for the classical rivals)
-LEARNED = ("policy", "policy_preview", "sensor_policy", "sensor_policy_preview",
-           "adaptive_lqg", "adaptive_preview_lqg")
+#: the rows judged; their rivals: every classical row (the CSV's ``learned`` column) of
+#: the same information class or less (``INFORMATION_CLASSES``' order), passive aside
+ROWS = ("adaptive_lqg", "adaptive_preview_lqg")
 
 
 def _read(folder: Path) -> list[dict[str, str]]:
@@ -44,6 +43,7 @@ def _ended(r: dict[str, str]) -> bool:
 
 
 def main(argv: list[str] | None = None) -> int:
+    from capsule_gym.envs.sensors import INFORMATION_CLASSES
     from capsule_gym.studies.benchmark_stats import beats, paired_ratio
 
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
@@ -53,12 +53,15 @@ def main(argv: list[str] | None = None) -> int:
     args = ap.parse_args(argv)
     cells: dict[tuple[str, str, str, str], dict[int, dict[str, str]]] = defaultdict(dict)
     classes: dict[str, str] = {}
+    learned: set[str] = set()
     for folder in args.robust.split(","):
         for r in _read(ROOT / folder):
             key = (r["scenario"], r["controller"], r["design"], r["policy_run"])
             # a row in two files ran the same seeds: one episode per seed
             cells[key][int(r["seed"])] = r
             classes[r["controller"]] = r["information_class"]
+            if r["learned"].lower() in ("true", "1"):
+                learned.add(r["controller"])
     out = ["# The adaptive LQGs against their classical rivals (issue 31)", "",
            "Written by `python tools/measure/adaptive_verdicts.py " + " ".join(argv or
                                                                               sys.argv[1:])
@@ -71,7 +74,10 @@ def main(argv: list[str] | None = None) -> int:
         out += [f"## `{scen}`", "", "| row | design | ended (runs 1 / 2 / 3) | rival | "
                 "ended | vertical mean; tail | lateral mean; tail | beats |",
                 "|---|---|---|---|---|---|---|---|"]
-        for row, allowed in ROWS.items():
+        for row in ROWS:
+            if row not in classes:
+                continue
+            allowed = INFORMATION_CLASSES[:INFORMATION_CLASSES.index(classes[row]) + 1]
             for d in "ABC":
                 mine = cells.get((scen, row, d, ""))
                 if not mine:
@@ -80,7 +86,7 @@ def main(argv: list[str] | None = None) -> int:
                 ends = [sum(_ended(r) for r in cells[(scen, row, d, run)].values())
                         for run in ["", *others]]
                 rivals = sorted({k[1] for k in cells if k[0] == scen and k[2] == d
-                                 and k[1] not in LEARNED and classes[k[1]] in allowed
+                                 and k[1] not in learned and classes[k[1]] in allowed
                                  and k[1] != "passive"})
                 for rival in rivals:
                     theirs = cells[(scen, rival, d, "")]
