@@ -23,8 +23,8 @@ it is never told the vehicle):
    design family on the nominal model, follows the same measurements and commands;
 2. every window (the identifier's ``window_steps`` control steps): :class:`FeatureMap` of
    the window (second moments of the accelerometers, strokes, gaps, applied and commanded
-   forces), the identifier's estimate of the vehicle's :data:`PARAMETERS`; the estimate is
-   the mean of every window's so far;
+   forces, and the actuators' lag fitted by least squares), the identifier's estimate of
+   the vehicle's :data:`PARAMETERS`; the estimate is the mean of every window's so far;
 3. at each step of ``design_steps``: the LQG of the family's weights designed on the
    estimated vehicle (:func:`~capsule_gym.control.lqg.vehicle_settings`), whose filter takes
    over the second filter's state; from the first such step on, its command is applied.

@@ -107,15 +107,15 @@ class FeatureMap:
     each bogie (2) and their rates (6): the log standard deviation of each channel over the
     window, the correlation of each pair, and the correlation of each command with its
     applied force one and three steps later (the actuator's lag). Rates: differences over
-    four steps (the window loses two steps at each end); and the speed (km/h / 1000, its
-    mean over the window). Scale-free: the guideway's level changes the log-deviations, not
-    the correlations."""
+    four steps (the window loses two steps at each end); the actuators' lag fitted by least
+    squares (:meth:`lag_fit`); and the speed (km/h / 1000, its mean over the window).
+    Scale-free: the guideway's level changes the log-deviations, not the correlations."""
 
     #: channels (above)
     n_channels = sum(c for _, c in CHANNELS)
     #: length of a feature vector: log deviations, pair correlations, lag correlations
-    #: (6 + 6), speed
-    size = n_channels + n_channels * (n_channels - 1) // 2 + 13
+    #: (6 + 6), the lag fit (3), speed
+    size = n_channels + n_channels * (n_channels - 1) // 2 + 16
 
     def __init__(self, settings: EnvSettings) -> None:
         f = settings.sensors.fields
@@ -126,6 +126,32 @@ class FeatureMap:
                                   f"reads field {name!r}; allowed: sensors, sensors_preview")
         self.fields = f
         self.speed_scale = settings.sensors.speed_scale
+        self.dt = 1.0 / settings.control_hz
+
+    def lag_fit(self, obs: np.ndarray, act: np.ndarray) -> np.ndarray:
+        """The actuators' lag (n, 3) of windows: observations (n, T, d), actions (n, T, 6).
+
+        The applied force f of a first-order lag of time constant tau behind a command u
+        held over each step and delayed by d <= one step obeys, exactly,
+        f[k+1] = alpha f[k] + b0 u[k] + b1 u[k-1], alpha = exp(-dt / tau) (the zero-order
+        hold of the lag; d splits 1 - alpha between b0 and b1). Fitted by least squares
+        over the window, the six actuators pooled (they share the bandwidth and delay):
+        the bandwidth ``1 / (2 pi tau)`` (Hz, from alpha clipped to [1e-3, 0.999]), its
+        log, and the delayed share ``b1 / (b0 + b1)``. The applied force is measured
+        without noise, so the fit is the lag's own, not the learned map's guess."""
+        f = np.asarray(obs, np.float64)[..., self.fields["actuator_force"]]
+        u = np.asarray(act, np.float64)
+        x = np.stack([f[:, 1:-1], u[:, 1:-1], u[:, :-2]], axis=-1)  # (n, T-2, 6, 3)
+        y = f[:, 2:]
+        g = np.einsum("ntci,ntcj->nij", x, x)
+        h = np.einsum("ntci,ntc->ni", x, y)
+        g += 1e-9 * (np.trace(g, axis1=1, axis2=2)[:, None, None] + 1e-12) * np.eye(3)
+        coef = np.linalg.solve(g, h[..., None])[..., 0]
+        alpha = np.clip(coef[:, 0], 1e-3, 0.999)
+        bw = -np.log(alpha) / (2.0 * np.pi * self.dt)
+        b0, b1 = coef[:, 1], coef[:, 2]
+        share = np.clip(b1 / np.where(np.abs(b0 + b1) > 1e-9, b0 + b1, 1e-9), -1.0, 2.0)
+        return np.stack([bw, np.log(bw), share], axis=1)
 
     def channels(self, obs: np.ndarray, act: np.ndarray) -> np.ndarray:
         """The channels (n, T - 4, 42) of observations (n, T, d) and actions (n, T, 6), in
@@ -160,6 +186,7 @@ class FeatureMap:
         lag3 = np.einsum("ntc,ntc->nc", cmd[:, :-3], force[:, 3:]) / (t - 3)
         speed = np.asarray(obs, np.float64)[..., self.fields["speed"]].mean(axis=(1, 2))
         return np.concatenate([np.log(sd), corr[:, iu[0], iu[1]], lag1, lag3,
+                               self.lag_fit(obs, act),
                                (speed * self.speed_scale / 1000.0)[:, None]], axis=1)
 
 
@@ -254,6 +281,10 @@ class Identifier:
                 or spec.get("version") != IDENTIFIER_FORMAT_VERSION:
             raise ConfigError(f"policy {folder}: {spec_name} is not a "
                               f"{IDENTIFIER_FORMAT} file of version {IDENTIFIER_FORMAT_VERSION}")
+        if spec.get("features") != FeatureMap.size:
+            raise ConfigError(f"policy {folder}: {spec_name}: written for {spec.get('features')!r} "
+                              f"features; this version's FeatureMap has {FeatureMap.size} "
+                              "(retrain it: tools/regenerate/train_adaptive.py)")
         blob = w_path.read_bytes()
         if hashlib.sha256(blob).hexdigest() != spec.get("weights_sha256"):
             raise ConfigError(f"policy {folder}: {w_name} does not match the "

@@ -86,6 +86,36 @@ def test_features_are_the_window_statistics_written_out(settings) -> None:  # ty
     assert np.allclose(f2[:, c:], feats[:, c:])
 
 
+@pytest.mark.parametrize(("bandwidth_hz", "delay_s"), [(4.0, 0.0), (10.0, 0.0), (10.0, 0.004),
+                                                       (20.0, 0.0095)])
+def test_the_lag_fit_recovers_a_simulated_actuator(settings, bandwidth_hz, delay_s) -> None:  # type: ignore[no-untyped-def]
+    """The window's lag fit against an actuator simulated apart: a first-order lag behind a
+    held, delayed command, integrated by 2000 explicit Euler substeps per control step (not
+    the fit's zero-order-hold formula); the delayed share against its closed form."""
+    dt = 1.0 / settings.control_hz
+    tau = 1.0 / (2.0 * np.pi * bandwidth_hz)
+    rng = np.random.default_rng(5)
+    t, sub = 120, 2000
+    act = np.clip(rng.normal(scale=0.5, size=(1, t, 6)), -1.0, 1.0)
+    force = np.zeros((t, 6))
+    f = np.zeros(6)
+    h = dt / sub
+    for k in range(t):
+        force[k] = f  # the observation at step k holds the force before action k
+        prev = act[0, k - 1] if k else np.zeros(6)
+        for j in range(sub):
+            u = prev if j * h < delay_s else act[0, k]
+            f = f + h * (u - f) / tau
+    obs = np.zeros((1, t, settings.sensors.size))
+    obs[0][:, settings.sensors.fields["actuator_force"]] = force
+    bw, log_bw, share = FeatureMap(settings).lag_fit(obs, act)[0]
+    assert bw == pytest.approx(bandwidth_hz, rel=2e-3)
+    assert log_bw == pytest.approx(np.log(bw))
+    alpha = np.exp(-dt / tau)
+    assert share == pytest.approx((np.exp(-(dt - delay_s) / tau) - alpha) / (1 - alpha),
+                                  abs=5e-3)
+
+
 def test_ridge_recovers_a_linear_map_and_never_leaves_the_training_range() -> None:
     rng = np.random.default_rng(1)
     nominal = np.linspace(1.0, 2.0, len(PARAMETERS))
@@ -117,7 +147,7 @@ def test_an_identifier_reads_back_as_it_was_written(saved) -> None:  # type: ign
     assert np.allclose(back.relative(x[:10]), ident.relative(x[:10]), atol=1e-5)
 
 
-@pytest.mark.parametrize("damage", ["weights", "format", "layer"])
+@pytest.mark.parametrize("damage", ["weights", "format", "layer", "features"])
 def test_a_changed_identifier_is_refused_in_one_line(saved, tmp_path: Path, damage: str
                                                      ) -> None:  # type: ignore[no-untyped-def]
     folder = saved[0]
@@ -130,12 +160,16 @@ def test_a_changed_identifier_is_refused_in_one_line(saved, tmp_path: Path, dama
         (tmp_path / IDENTIFIER_WEIGHTS).write_bytes(bytes(blob))
     elif damage == "format":
         spec["format"] = "pickle"
+    elif damage == "features":  # an identifier of an older feature map (before the lag fit)
+        spec["features"] = FeatureMap.size - 3
     else:
         spec["layers"] = ["linear", "exec", "linear"]
     (tmp_path / IDENTIFIER_FILE).write_text(json.dumps(spec))
     with pytest.raises(ConfigError) as e:
         Identifier.load(tmp_path)
     assert "\n" not in str(e.value) and str(tmp_path) in str(e.value)
+    if damage == "features":
+        assert f"written for {FeatureMap.size - 3} features" in str(e.value)
 
 
 @pytest.mark.parametrize("phase", ["robust", "nominal"])

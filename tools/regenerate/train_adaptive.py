@@ -178,9 +178,10 @@ def phase_windows(design: str, kind: str, episodes: int, duration_s: float, cach
     """The identification phase's windows of the first ``episodes`` training episodes,
     cached."""
     from capsule_gym.config import seed_role
+    from capsule_gym.control.identifier import FeatureMap
     from capsule_gym.io import write_bytes
 
-    tag = f"_w{WINDOW_STEPS}"
+    tag = f"_w{WINDOW_STEPS}_f{FeatureMap.size}"  # a new feature map reads new windows
     path = cache / f"{design}_{kind}_{IDENTIFY}_windows_{episodes}_{duration_s:g}s{tag}.npz"
     if path.is_file():
         d = np.load(path)
