@@ -19,8 +19,10 @@ Procedure (reproducible; ``results/sensor_policies/summary.md`` is what the docs
   episodes ended, mean and worst-draw RMS, written with the training wall time per run to
   ``results/sensor_policies/summary.json`` and ``summary.md``;
 * ``--ship`` copies each selected policy (safe format) into
-  ``policies/<design>_<kind>/``, which the registry's ``sensor_policy`` and
-  ``sensor_policy_preview`` rows load.
+  ``policies/<design>_<kind>/`` (``--seed`` 0) or ``policies/<design>_<kind>_seed<k>/``,
+  which the registry's ``sensor_policy`` and ``sensor_policy_preview`` rows load (the
+  benchmark reports a row over its folder and the ``_seed<k>`` ones); a seed's results go
+  to ``--results`` (seed 0) or its ``seed<k>/`` subfolder.
 
 Runs go ``--jobs`` at a time (one torch and one core thread each).
 """
@@ -118,7 +120,7 @@ def _job(kind: str, design: str, out: str, seed: int, timesteps: int | None) -> 
           conf_file=ROOT / "configs" / "agents" / f"{algo_file}.yml", resume=True,
           eval_freq=20_000, checkpoint_freq=20_000, n_eval_episodes=4,
           command=["python", "tools/regenerate/train_sensor_policies.py", "--designs", design,
-                   "--kinds", kind])
+                   "--kinds", kind, *(["--seed", str(seed)] if seed else [])])
     wall = time.perf_counter() - t0
     shown = run.relative_to(ROOT) if run.is_relative_to(ROOT) else run
     result = {"kind": kind, "design": design, "run": str(shown), "wall_s": wall,
@@ -199,7 +201,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--jobs", type=int, default=2)
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--out", default=str(ROOT / "runs" / "sensor_policies"))
-    ap.add_argument("--results", default=str(ROOT / "results" / "sensor_policies"))
+    ap.add_argument("--results", default=str(ROOT / "results" / "sensor_policies"),
+                    help="results folder of seed 0; a further seed k writes to its seed<k>/")
     ap.add_argument("--timesteps", type=int, default=None, help="override n_timesteps (smoke)")
     ap.add_argument("--ship", action="store_true")
     ap.add_argument("--summarise-only", action="store_true",
@@ -219,19 +222,21 @@ def main(argv: list[str] | None = None) -> int:
     _threads()
     out = Path(args.out)
     jobs = [(k, d) for k in kinds for d in designs]
+    tag = f"_seed{args.seed}" if args.seed else ""  # a seed's runs, results and folders
     if args.summarise_only:
-        results = [json.loads((out / f"{d}_{k}" / "result.json").read_text())
+        results = [json.loads((out / f"{d}_{k}{tag}" / "result.json").read_text())
                    for k, d in jobs]
     else:
         with ProcessPoolExecutor(max_workers=args.jobs) as pool:
-            futs = [pool.submit(_job, k, d, str(out / f"{d}_{k}"), args.seed, args.timesteps)
-                    for k, d in jobs]
+            futs = [pool.submit(_job, k, d, str(out / f"{d}_{k}{tag}"), args.seed,
+                                args.timesteps) for k, d in jobs]
             results = [f.result() for f in futs]
-    print(summarise(results, Path(args.results)))
+    res_dir = Path(args.results) / (f"seed{args.seed}" if args.seed else "")
+    print(summarise(results, res_dir))
     if args.ship:
         for r in results:
-            ship(out / f"{r['design']}_{r['kind']}",
-                 ROOT / "policies" / f"{r['design']}{KINDS[r['kind']][1]}")
+            ship(out / f"{r['design']}_{r['kind']}{tag}",
+                 ROOT / "policies" / f"{r['design']}{KINDS[r['kind']][1]}{tag}")
     return 0
 
 
