@@ -12,14 +12,13 @@ against the env; :mod:`.sb3_zip`: a bare SB3 zip read without unpickling;
 (:mod:`.training`, the loop; its callbacks :mod:`.callbacks`; the selection of the policy
 to ship :mod:`.selection`; the names of its algorithms :mod:`.algorithms`, its
 hyperparameter files :mod:`.hyperparams` and checkpoints :mod:`.checkpoints`; the
-regularised TD3 of :mod:`.td3` and the training reward's RMS shaping of :mod:`.shaping` and
-:mod:`.shaping_sb3`), the episode metrics that evaluate any controller (:mod:`.evaluate`),
-and output feedback from the vehicle's sensors: the Kalman filter (:mod:`.estimation`) and
-the LQG controllers on it (:mod:`.lqg`, the known-vehicle LQG among them), the privileged
-channel by which a reference controller is told each vehicle's draw (:mod:`.privileged`),
-model predictive control under the limits on the LQG's filter (:mod:`.mpc`), and the
-adaptive LQG, a learned identifier of the vehicle (:mod:`.identifier`) that schedules the
-LQG designed on it (:mod:`.adaptive`).
+regularised TD3 of :mod:`.td3`), the episode metrics that evaluate any controller
+(:mod:`.evaluate`), and output feedback from the vehicle's sensors: the Kalman filter
+(:mod:`.estimation`) and the LQG controllers on it (:mod:`.lqg`, the known-vehicle LQG
+among them), the privileged channel by which a reference controller is told each vehicle's
+draw (:mod:`.privileged`), model predictive control under the limits on the LQG's filter
+(:mod:`.mpc`), and the adaptive LQG, a learned identifier of the vehicle
+(:mod:`.identifier`) that schedules the LQG designed on it (:mod:`.adaptive`).
 
 May import: :mod:`capsule_gym.envs`, :mod:`capsule_gym.physics` and the shared leaves.
 Never studies.

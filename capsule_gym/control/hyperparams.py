@@ -26,7 +26,6 @@ from ..config import INT_RANGE, ConfigError, config_dir, is_number, show
 from .policy_format import is_layer_width
 from .residual import parse_residual
 from .sb3_export import algo_class
-from .shaping import parse_shaping
 
 
 class HyperparamLoader(yaml.SafeLoader):
@@ -139,9 +138,9 @@ def _literal_call(text: str, name: str = "policy_kwargs") -> dict[str, Any]:
 
 #: keys of an entry that capsule-gym takes out before the rest goes to SB3's constructor:
 #: rl_zoo3's (n_timesteps, n_envs, env_kwargs, normalize, noise_type, noise_std) and its own
-#: (residual: control/residual.py; rms_shaping: control/shaping.py)
+#: (residual: control/residual.py)
 OWN_KEYS: tuple[str, ...] = ("n_timesteps", "n_envs", "env_kwargs", "normalize", "residual",
-                             "rms_shaping", "noise_type", "noise_std")
+                             "noise_type", "noise_std")
 #: SB3 constructor arguments that ``capsule-gym train`` sets itself (--seed, the env, the
 #: log folder, the noise of noise_type / noise_std), so a file may not
 SET_BY_TRAIN: tuple[str, ...] = ("env", "seed", "device", "tensorboard_log", "verbose",
@@ -354,8 +353,7 @@ def _check_text(v: str) -> bool:
 
 def split_hyperparams(hp: Mapping[str, Any]) -> dict[str, Any]:
     """rl_zoo3 entry -> n_timesteps, n_envs, normalize kwargs, env kwargs, residual base
-    (:class:`~capsule_gym.control.residual.ResidualSpec` or None), training reward shaping
-    (:class:`~capsule_gym.control.shaping.RMSShaping` or None), noise, algo kwargs."""
+    (:class:`~capsule_gym.control.residual.ResidualSpec` or None), noise, algo kwargs."""
     hp = dict(hp)
     out: dict[str, Any] = {
         "n_timesteps": int(float(hp.pop("n_timesteps", 1e5))),
@@ -373,10 +371,10 @@ def split_hyperparams(hp: Mapping[str, Any]) -> dict[str, Any]:
     for key in ("learning_rate", "clip_range"):
         if key in hp:
             hp[key] = _schedule(hp[key])
-    # capsule-gym's keys, not rl_zoo3's: see control/residual.py and control/shaping.py
-    for key, parse in (("residual", parse_residual), ("rms_shaping", parse_shaping)):
-        value = hp.pop(key, None)
-        out[key] = parse(_literal_call(value, key) if isinstance(value, str) else value)
+    # capsule-gym's key, not rl_zoo3's: see control/residual.py
+    value = hp.pop("residual", None)
+    out["residual"] = parse_residual(_literal_call(value, "residual")
+                                     if isinstance(value, str) else value)
     noise_type = hp.pop("noise_type", None)
     noise_std = float(hp.pop("noise_std", 0.1))
     out["noise"] = (noise_type, noise_std)

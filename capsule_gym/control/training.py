@@ -144,7 +144,7 @@ LOG_EVERY = 10_000
 class _Plan:
     """A training run, read and checked before any work: the algorithm's class, the
     hyperparameters (``hp``, and split: ``parts``), the env and its settings, the residual
-    base and the reward shaping (or None), the total timesteps."""
+    base (or None), the total timesteps."""
 
     algo: str
     cls: Any
@@ -204,11 +204,11 @@ def _plan(algo: str, design: str, conf_file: str | Path | None, timesteps: int |
 
 def _make_envs(plan: _Plan, seed: int, ckpt_dir: Path, latest: tuple[int, Path] | None
                ) -> tuple[Any, Any]:
-    """The training and evaluation vector envs, with the residual base, the reward shaping
-    and VecNormalize (its statistics from the resumed checkpoint) wrapped around them."""
+    """The training and evaluation vector envs, with the residual base and VecNormalize (its
+    statistics from the resumed checkpoint) wrapped around them."""
     from stable_baselines3.common.vec_env import VecNormalize
 
-    base, shaping, norm = plan.base, plan.parts["rms_shaping"], plan.norm
+    base, norm = plan.base, plan.norm
     venv = _make_venv(plan.parts["n_envs"], seed, plan.env_kwargs)
     eval_env = _make_venv(1, EVAL_SEED0, plan.env_kwargs)
     if base is not None:  # under VecNormalize: the base reads raw observations
@@ -216,12 +216,6 @@ def _make_envs(plan: _Plan, seed: int, ckpt_dir: Path, latest: tuple[int, Path] 
 
         venv = ResidualVecEnv(venv, base)
         eval_env = ResidualVecEnv(eval_env, base.for_settings(plan.settings))
-    if shaping is not None:  # the training reward (and EvalCallback's ranking)
-        from .shaping_sb3 import RMSShapingVecEnv
-
-        venv = RMSShapingVecEnv(venv, shaping)
-        # the same wrappers on both: SB3 syncs VecNormalize down matching wrapper chains
-        eval_env = RMSShapingVecEnv(eval_env, shaping)
     if norm is not None:
         if latest is not None:
             vn_path = ckpt_dir / f"model_vecnormalize_{latest[0]}_steps.pkl"

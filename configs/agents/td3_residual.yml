@@ -1,6 +1,6 @@
-# rl_zoo3 format: TD3 as a residual on the LQR, with rms_shaping; keyed CapsuleEDS-v0, the oracle
-# policies' env. `residual`, `rms_shaping`: capsule-gym's keys. Reasons: docs/training.md
-CapsuleEDS-v0:
+# rl_zoo3 format: TD3 as a residual on the LQR (full state), the privileged policies' recipe.
+# `residual`: capsule-gym's key. Reasons: docs/training.md
+CapsuleEDS-v1:
   n_timesteps: !!float 2e5
   policy: 'MlpPolicy'
   n_envs: 4
@@ -17,7 +17,8 @@ CapsuleEDS-v0:
   noise_std: 0.1
   action_l2: 1.0
   residual: "dict(controller='lqr', scale=0.3)"
-  rms_shaping: "dict(weight=10.0, knee_m_s2=0.01)"
   policy_kwargs: "dict(net_arch=[64, 64])"
   env_kwargs:
     speed_kmh: [300.0, 900.0]
+    # training knee 1 mm/s^2, not 5: more signal near the LQR's RMS (docs/experiments.md)
+    config: {env: {reward: {comfort_knee_m_s2: 0.001}}}

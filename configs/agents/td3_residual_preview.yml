@@ -1,6 +1,6 @@
 # rl_zoo3 format: td3_residual.yml's settings as a residual on the preview LQR (full_preview);
-# keyed CapsuleEDS-v0, the *_preview oracle policies' env. Reasons: docs/training.md
-CapsuleEDS-v0:
+# the privileged *_preview policies' recipe. Reasons: docs/training.md
+CapsuleEDS-v1:
   n_timesteps: !!float 2e5
   policy: 'MlpPolicy'
   n_envs: 4

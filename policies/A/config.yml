@@ -1,4 +1,4 @@
-CapsuleEDS-v0:
+CapsuleEDS-v1:
   n_timesteps: 200000.0
   policy: MlpPolicy
   n_envs: 4
@@ -15,9 +15,12 @@ CapsuleEDS-v0:
   noise_std: 0.1
   action_l2: 1.0
   residual: dict(controller='lqr', scale=0.3)
-  rms_shaping: dict(weight=10.0, knee_m_s2=0.01)
   policy_kwargs: dict(net_arch=[64, 64])
   env_kwargs:
     speed_kmh:
     - 300.0
     - 900.0
+    config:
+      env:
+        reward:
+          comfort_knee_m_s2: 0.001

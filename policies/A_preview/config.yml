@@ -1,4 +1,4 @@
-CapsuleEDS-v0:
+CapsuleEDS-v1:
   n_timesteps: 200000.0
   policy: MlpPolicy
   n_envs: 4

@@ -212,3 +212,31 @@ def test_the_shipped_adaptive_verdicts_are_what_their_command_writes(tmp_path: P
     shipped = (ROOT / "results" / "adaptive" / "verdicts.md").read_text().splitlines()
     mine = out.read_text().splitlines()
     assert mine[3:] == shipped[3:]  # line 3 names the command, with this run's --out
+
+
+def test_the_saturation_diagnosis_runs_on_a_shipped_policy() -> None:
+    """``tools/measure/diagnose_saturation.py`` on one episode: the LQR's row is its own
+    reference (ratio 1), the LQR rebuilt from its tuned weights by ``--lqr-weights`` gives
+    the same row, all controllers are reported, and a bad episode count is refused in one
+    line before any work."""
+    import subprocess
+
+    from capsule_gym.control.controllers import load_gains
+
+    script = str(ROOT / "tools" / "measure" / "diagnose_saturation.py")
+    tuned = load_gains("A").lqr
+    same = f"{tuned.force_weight:g}:{tuned.stroke_weight:g}"  # the LQR by another route
+    out = subprocess.run([sys.executable, script, "--design", "A", "--episodes", "1",
+                          "--lqr-weights", same], capture_output=True, text=True,
+                         check=True).stdout
+    rows = {line.split("|")[1].strip(): line for line in out.splitlines()
+            if line.startswith("| ") and "controller" not in line}
+    variant = f"lqr, force {tuned.force_weight:g}, stroke {tuned.stroke_weight:g}"
+    assert set(rows) == {"lqr", "policy", "policy, LQR's lateral", "policy, LQR's vertical",
+                         variant}
+    assert "| 1.000 / 1.000 |" in rows["lqr"]
+    assert rows[variant].split("|")[2:4] == rows["lqr"].split("|")[2:4]
+    assert "of the intervals" in out and "of it in those intervals" in out
+    bad = subprocess.run([sys.executable, script, "--design", "A", "--episodes", "0"],
+                         capture_output=True, text=True)
+    assert bad.returncode == 2 and "--episodes: must be a positive integer" in bad.stderr

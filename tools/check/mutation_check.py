@@ -79,8 +79,6 @@ SB3 = "capsule_gym/envs/sb3.py"
 TD3 = "capsule_gym/control/td3.py"
 RESID = "capsule_gym/control/residual.py"
 RESID_SB3 = "capsule_gym/control/residual_sb3.py"
-SHAPING = "capsule_gym/control/shaping.py"
-SHAPING_SB3 = "capsule_gym/control/shaping_sb3.py"
 POLICY = "capsule_gym/control/policy.py"
 
 T_INV = "tests/physics/test_invariants.py"
@@ -363,14 +361,6 @@ MUTANTS: tuple[Mutant, ...] = (
            "            self.base.reset(self.num_envs, np.asarray(dones, dtype=bool))",
            "the training env's LQR acts on the first observation forever",
            ("tests/control/test_residual.py",)),
-    Mutant("shaping-no-reset-at-episode-end", SHAPING_SB3,
-           "self._sum = np.where(done[:, None], 0.0, total)", "self._sum = total",
-           "the RMS shaping carries an ended episode's running sum into the next",
-           ("tests/control/test_shaping.py",)),
-    Mutant("shaping-interval-from-episode-start", SHAPING,
-           "dt = np.maximum(time_s - prev_t, 1e-12)", "dt = np.maximum(time_s, 1e-12)",
-           "the RMS shaping divides the interval's sum by the episode's time",
-           ("tests/control/test_shaping.py",)),
 )
 
 

@@ -13,18 +13,8 @@ on and off them (the same intervals in both runs: each seed's guideway passes at
 times). ``--lqr-weights FORCE:STROKE,...`` adds the LQR with other weights
 (:class:`~capsule_gym.control.controllers.LQRWeights`) to the table.
 
-What it showed (design C, 600 km/h, german-low, 10 episodes), for the policy trained
-without ``rms_shaping`` (``policies/C`` at commit e159188, or ``train_policies.py
---override rms_shaping=null``): the LQR's lateral actuators are at the limit in 8 % of the
-intervals, which carry 87 % of its lateral mean square. That policy lowers the other
-intervals' mean square by 38 % and raises the saturated ones' by 12 %: its lateral RMS is
-1.03x the LQR's, its reward per step higher (a sum of logarithms pays for the quiet
-intervals). The axes barely interact: with the LQR's lateral channels it keeps its
-vertical RMS (0.82x) and has the LQR's lateral RMS within 0.1 %. A stiffer linear law
-(``--lqr-weights 0.001:10``, stroke weight 10 against the tuned 0.1) reaches 0.92x the LQR's
-lateral RMS, at 2.8x its vertical. The shipped policy, trained with ``rms_shaping``: the
-saturated intervals at 0.96x the LQR's mean square, the others at 0.59x, lateral RMS 0.95x,
-vertical 0.78x.
+What it showed on the v0-era policies (trained with and without the since-retired
+``rms_shaping``): docs/experiments.md, where the command is quoted.
 """
 
 from __future__ import annotations

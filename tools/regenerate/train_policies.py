@@ -24,7 +24,10 @@ Procedure (reproducible; the numbers it prints are what the README quotes):
   :func:`score` is the largest of its four RMS ratios to the LQR there;
 * ``--ship``: per design the run with the lowest score (no curve episode ended) is copied
   into ``policies/<design>/`` (safe format); the preview run chosen by the same rule into
-  ``policies/<design>_preview/``.
+  ``policies/<design>_preview/``;
+* ``--seed k`` > 0 (a further training run of each, as the benchmark reports a learned row
+  over its runs): runs in ``<out>/<design>_<algo>_<observation>_seed<k>/``, results in
+  ``<results>/seed<k>/``, shipped to ``policies/<design>[_preview]_seed<k>/``.
 
 Runs go ``--jobs`` at a time (2 on a 2-core machine), one torch thread each.
 """
@@ -163,7 +166,7 @@ def _job(algo: str, design: str, observation: str, out: str, curve_every: int,
           extra_callbacks=[Curve()], resume=False, eval_freq=curve_every,
           checkpoint_freq=curve_every, n_eval_episodes=2,
           command=["python", "tools/regenerate/train_policies.py", "--designs", design, "--algos",
-                   algo])
+                   algo, *(["--seed", str(seed)] if seed else [])])
     wall = time.perf_counter() - t0
     meta = json.loads((run / "best" / "meta.json").read_text())
     sel = _evaluate_selected(run / "best", observation)
@@ -281,13 +284,17 @@ def main(argv: list[str] | None = None) -> int:
         jobs[len(designs):len(designs)] = [(args.preview_algo, d, "full_preview")
                                            for d in designs]
     out = Path(args.out)
+    # a further training seed k: its runs, results and shipped folders carry _seed<k>
+    tag = f"_seed{args.seed}" if args.seed else ""
     t0 = time.perf_counter()
     if args.summarise_only:
-        results = [json.loads(f.read_text()) for f in sorted(out.glob("*/result.json"))]
+        results = [json.loads((f / "result.json").read_text()) for f in sorted(out.glob("*"))
+                   if (f / "result.json").is_file() and f.name.endswith(tag)
+                   and (tag or "_seed" not in f.name)]
         results = [r for r in results if r["design"] in designs]
     else:
         with ProcessPoolExecutor(max_workers=args.jobs) as pool:
-            futs = [pool.submit(_job, a, d, o, str(out / f"{d}_{a}_{o}"),
+            futs = [pool.submit(_job, a, d, o, str(out / f"{d}_{a}_{o}{tag}"),
                                 args.curve_every or EVERY[a], args.seed, args.timesteps,
                                 overrides)
                     for a, d, o in jobs]
@@ -295,9 +302,9 @@ def main(argv: list[str] | None = None) -> int:
     wall = time.perf_counter() - t0
     if args.summarise_only:  # the runs' own wall times, as if run --jobs at a time
         wall = sum(r["wall_s"] for r in results) / args.jobs
+    res_dir = Path(args.results) / (f"seed{args.seed}" if args.seed else "")
     if args.keep_others:
-        results += _kept_runs(Path(args.results) / "summary.json", designs, results, out)
-    res_dir = Path(args.results)
+        results += _kept_runs(res_dir / "summary.json", designs, results, out)
     res_dir.mkdir(parents=True, exist_ok=True)
     summary: dict[str, Any] = {"total_wall_s": wall, "jobs": args.jobs, "designs": {}}
     lines = ["# Learning curves: steps to a 50 % RMS reduction against passive", "",
@@ -355,7 +362,7 @@ def main(argv: list[str] | None = None) -> int:
             if win is not None:
                 entry[key] = win["algo"]
                 if args.ship:
-                    _ship_or_keep(win, ROOT / "policies" / folder)
+                    _ship_or_keep(win, ROOT / "policies" / f"{folder}{tag}")
         summary["designs"][d] = entry
     (res_dir / "summary.json").write_text(json.dumps(summary, indent=1, default=float))
     (res_dir / "summary.md").write_text("\n".join(lines) + "\n")
