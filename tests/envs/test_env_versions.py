@@ -134,14 +134,20 @@ def test_old_id_merges_a_config_over_its_reward() -> None:
 
 
 def test_hyperparameter_file_of_the_old_id_trains_on_its_reward(tmp_path) -> None:
-    """td3_residual.yml (key CapsuleEDS-v0: the shipped residual policies) gets v0's reward
-    under its env_kwargs; a file with two ids is refused."""
+    """A file keyed CapsuleEDS-v0 (as the privileged policies' was before they were retrained
+    on v1: here td3_residual.yml's entry under the old key, without its training knee) gets
+    v0's reward under its env_kwargs; a file with two ids is refused."""
     from pathlib import Path
 
     from capsule_gym.envs.settings import make_settings
 
     root = Path(capsule_gym.__file__).resolve().parents[1]
-    hp = load_hyperparams("td3", root / "configs" / "agents" / "td3_residual.yml")
+    text = (root / "configs" / "agents" / "td3_residual.yml").read_text()
+    assert f"{ENV_ID}:" in text
+    old_file = tmp_path / "td3_residual_v0.yml"
+    old_file.write_text("\n".join(line for line in text.replace(f"{ENV_ID}:", f"{V0}:")
+                                   .splitlines() if "config:" not in line) + "\n")
+    hp = load_hyperparams("td3", old_file)
     rew = make_settings(**hp["env_kwargs"]).env.reward
     assert (rew.comfort_form, rew.force_weight, rew.stroke_free_fraction) == ("log", 0.5, 0.0)
     hp1 = load_hyperparams("td3", root / "configs" / "agents" / "td3.yml")
@@ -149,11 +155,11 @@ def test_hyperparameter_file_of_the_old_id_trains_on_its_reward(tmp_path) -> Non
     pytest.importorskip("stable_baselines3")
     from capsule_gym.control.training import _plan
 
-    plan = _plan("td3", "A", root / "configs" / "agents" / "td3_residual.yml", 10, None, None)
+    plan = _plan("td3", "A", old_file, 10, None, None)
     assert plan.env_id == V0 and plan.settings.env.reward.comfort_form == "log"
     # a config given on top (capsule-gym train --config) is merged over v0's reward, not
     # over v1's (it replaced the file's config, v0's preset with it)
-    plan = _plan("td3", "A", root / "configs" / "agents" / "td3_residual.yml", 10, None,
+    plan = _plan("td3", "A", old_file, 10, None,
                  {"config": {"env": {"reward": {"stroke_weight": 7.0},
                                      "sensors": {"gap_noise_m": 2e-4}}}})
     rew = plan.settings.env.reward

@@ -156,11 +156,13 @@ def _run(name: str, duration_s: float) -> tuple[float, float, float]:
 
 @pytest.mark.long
 def test_controllers_ranked_like_their_rms() -> None:
-    """The preview LQR and the shipped preview policy on `rough` (30 s, two seeds, the
-    benchmark's settings): the one lower on both axes (the core's exact RMS at the carbody
-    centre, the benchmark's metric) earns the higher reward with the preset. CapsuleEDS-v0's log
-    reward gets this pair wrong (docs/experiments.md, 2026-12-17)."""
-    res = {n: _run(n, 30.0) for n in ("preview_lqr", "policy_preview")}
+    """The LQR and the shipped privileged policy (TD3 as a residual on it) on `rough` (30 s,
+    two seeds, the benchmark's settings): the one lower on both axes (the core's exact RMS at
+    the carbody centre, the benchmark's metric) earns the higher reward with the preset. (The
+    pair of docs/experiments.md, 2026-12-17, that CapsuleEDS-v0's log reward got wrong, the
+    preview LQR and the v0-era preview policy, is no longer a dominated pair: the v1 preview
+    policy is the lower of the two laterally and the higher vertically.)"""
+    res = {n: _run(n, 30.0) for n in ("lqr", "policy")}
     (a, (ra, va, la)), (b, (rb, vb, lb)) = sorted(res.items(), key=lambda kv: kv[1][1])
     assert va < vb and la < lb, f"no dominated pair: {res}"
     assert ra > rb, f"{a} ({va:.2e}, {la:.2e}) earns {ra:.6f} <= {b} {rb:.6f}"
