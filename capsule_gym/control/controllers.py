@@ -37,10 +37,13 @@ from ..config import (
     load_yaml,
 )
 from ..envs.params import ACTION_SIZE, force_limits_N
+from ..envs.sensors import sense_matrices
 from ..envs.settings import EnvSettings
+from ..envs.task import LimitParams
 from ..physics import core
 from ..physics.linear import linearize, point_acc_rows, stroke_matrix
 from ..physics.model import param_row
+from ..physics.params import ModelConfig
 from .estimation import LQGWeights, delay_line
 from .skyhook import SkyhookGains
 
@@ -90,10 +93,12 @@ class LQRWeights:
     stroke_weight: float      # on (stroke / limit)^2
     speeds_kmh: tuple[float, ...] = (300.0, 450.0, 600.0, 750.0, 900.0)
     tuned_rms_mm_s2: tuple[float, float] | None = None
+    gap_vertical_weight: float = 0.0  # on the vertical magnet gaps' (gap / limit)^2
+    gap_lateral_weight: float = 0.0   # on the lateral ones'
 
     def __post_init__(self) -> None:
         check_positive(self, "force_weight")
-        check_nonnegative(self, "stroke_weight")
+        check_nonnegative(self, "stroke_weight", "gap_vertical_weight", "gap_lateral_weight")
         if not self.speeds_kmh:
             raise ConfigError("speeds_kmh: needs at least one speed")
 
@@ -141,6 +146,8 @@ def _lqr_problem(settings: EnvSettings, speed_kmh: float, weights: LQRWeights
                     + [1.0 / (lim.stroke_lateral_m * math.sqrt(2.0))] * 2)
     s_mat = np.hstack([strokes * norm[:, None], np.zeros((6, core.NQ))])
     s_mat *= math.sqrt(0.5 * weights.stroke_weight)
+    if weights.gap_vertical_weight > 0 or weights.gap_lateral_weight > 0:
+        s_mat = np.vstack([s_mat, _gap_cost_rows(cfg, speed_kmh, lim, weights)])
     force_max = force_limits_N(settings.env)
     # augment with the actuator lag f' = (u - f) / tau: the accelerations depend on the
     # applied force f, the command u only reaches them through the lag
@@ -172,6 +179,23 @@ def _lqr_problem(settings: EnvSettings, speed_kmh: float, weights: LQRWeights
     return ad, bd, q * dt, r_mat * dt, n_mat * dt, ed
 
 
+def _gap_cost_rows(cfg: ModelConfig, speed_kmh: float, lim: LimitParams,
+                   weights: LQRWeights) -> np.ndarray:
+    """Rows G (24, 30) of the LQR's magnet-gap cost |G x|^2: the 16 vertical and 8 lateral
+    gaps off the positions (:func:`~capsule_gym.envs.sensors.sense_matrices`, the core's
+    kinematics; the guideway's share is no state of the LQR's plant), each over its limit
+    (``env.limits``): w_v mean_k (g_k / l_v)^2 / 2 + w_l mean_k (g_k / l_l)^2 / 2, the form
+    of the stroke cost. Under ``guideway_relative`` the gain reads the positions relative
+    to the guideway's mean under the magnets, so the cost is on the gaps' mean part."""
+    cq, _ = sense_matrices(cfg, speed_kmh)
+    nz, ny = 2 * core.NPOS, core.NPOS
+    scale = np.array([math.sqrt(0.5 * weights.gap_vertical_weight / nz)
+                      / lim.magnet_vertical_m] * nz
+                     + [math.sqrt(0.5 * weights.gap_lateral_weight / ny)
+                        / lim.magnet_lateral_m] * ny)
+    return np.hstack([cq[:nz + ny] * scale[:, None], np.zeros((nz + ny, core.NQ))])
+
+
 def _dare(ad: np.ndarray, bd: np.ndarray, q: np.ndarray, r_mat: np.ndarray,
           n_mat: np.ndarray) -> np.ndarray:
     """The stabilising solution of the discrete Riccati equation of the LQR problem.
@@ -200,7 +224,9 @@ def lqr_gain(settings: EnvSettings, speed_kmh: float, weights: LQRWeights) -> np
     Cost: integral of sum_p (a_v,p^2 + a_l,p^2) / (P a_ref^2) + w_f |F / F_max|^2 / 6
     + w_s (|s_v / l_v|^2 / 4 + |s_l / l_l|^2 / 2) / 2, a_ref = ``LQR_ACC_REF_M_S2``, with
     the floor-point accelerations a = C x + D u read off the linearisation (so the cross
-    term N = C' D enters the Riccati equation) and the strokes s = S x.
+    term N = C' D enters the Riccati equation) and the strokes s = S x; with
+    ``gap_vertical_weight`` or ``gap_lateral_weight`` the magnet gaps' term too
+    (:func:`_gap_cost_rows`).
     """
     ad, bd, q, r_mat, n_mat, _ = _lqr_problem(settings, speed_kmh, weights)
     p = _dare(ad, bd, q, r_mat, n_mat)

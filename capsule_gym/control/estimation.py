@@ -88,6 +88,8 @@ class LQGWeights:
     delay line) instead of absolute ones: a common shift of the vehicle and the guideway,
     which no sensor sees (gaps and strokes are differences) and the filter's estimate
     drifts along, is an equilibrium of the vehicle and moves no command.
+    ``gap_vertical_weight``, ``gap_lateral_weight``: the LQR's magnet-gap cost (as
+    :class:`~capsule_gym.control.controllers.LQRWeights`; 0: none).
     ``accelerometer_bias_m_s2``, ``gap_bias_m``, ``stroke_bias_m``: stationary 1-sigma of
     a bias state per accelerometer (6), gap sensor (24) and stroke sensor (6) channel that
     the filter estimates (0: none, the default): each a first-order Gauss-Markov process
@@ -110,10 +112,13 @@ class LQGWeights:
     bias_time_s: float = 300.0
     speeds_kmh: tuple[float, ...] = (300.0, 450.0, 600.0, 750.0, 900.0)
     tuned_rms_mm_s2: tuple[float, float] | None = None
+    gap_vertical_weight: float = 0.0
+    gap_lateral_weight: float = 0.0
 
     def __post_init__(self) -> None:
         check_positive(self, "force_weight", "guideway_scale", "bias_time_s")
-        check_nonnegative(self, "stroke_weight", "model_acc_noise_m_s2", "disturbance_force_N",
+        check_nonnegative(self, "stroke_weight", "gap_vertical_weight", "gap_lateral_weight",
+                          "model_acc_noise_m_s2", "disturbance_force_N",
                           "accelerometer_bias_m_s2", "gap_bias_m", "stroke_bias_m")
         if not self.speeds_kmh:
             raise ConfigError("speeds_kmh: needs at least one speed")

@@ -47,7 +47,8 @@ from .estimation import (
 def lqr_weights(w: LQGWeights) -> LQRWeights:
     """The LQR part of an LQG design."""
     return LQRWeights(force_weight=w.force_weight, stroke_weight=w.stroke_weight,
-                      speeds_kmh=w.speeds_kmh)
+                      speeds_kmh=w.speeds_kmh, gap_vertical_weight=w.gap_vertical_weight,
+                      gap_lateral_weight=w.gap_lateral_weight)
 
 
 class LQGDesign:

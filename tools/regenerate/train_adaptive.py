@@ -3,23 +3,26 @@ kind, the identifiers from the training draws, one policy folder per training se
 
 ``python tools/regenerate/train_adaptive.py [--designs A,B,C] [--kinds sensors,preview]
 [--seeds 0,1,2] [--episodes 2000] [--phase-duration-s 6] [--refine-episodes 300]
-[--duration-s 15] [--window-steps 200] [--identify nominal|robust] [--out policies]
-[--cache runs/adaptive]``
+[--duration-s 15] [--window-steps 200] [--identify nominal|robust]
+[--guideways paper,german-low] [--force-weight 0.03] [--out policies] [--cache runs/adaptive]``
 
 Kinds: ``sensors`` (``adaptive_lqg``: the LQG of ``lqg``'s weights) and ``preview``
 (``adaptive_preview_lqg``: the preview LQG of ``preview_lqg``'s weights), both with the
-stroke weight ``DESIGN_STROKE_WEIGHT``, designed on the identified vehicle. Until the first
+stroke weight ``DESIGN_STROKE_WEIGHT`` and the force weight ``DESIGN_FORCE_WEIGHT``,
+designed on the identified vehicle. Until the first
 design (the identification phase) the same family runs on the nominal vehicle
 (``--identify nominal``, the default) or the robust LQG (``robust``). Procedure
 (reproducible; each folder's ``meta.json`` records its command, data and validation):
 
 * **data** (once per design and kind, cached in ``--cache``): the identification-phase
   controller drives ``--episodes`` episodes of the training role (``configs/seeds.yaml``
-  ``train``: its ``episodes``, then its ``eval`` seeds) of the ``realistic`` variation on
-  the `paper` guideway, ``--phase-duration-s`` long: the first half at 600 km/h, the rest
-  at 300-900 km/h; every window of ``--window-steps`` control steps gives one feature
-  vector (:class:`~capsule_gym.control.adaptive.FeatureMap`, as the controller computes it)
-  and its label, the episode's drawn vehicle (privileged, training only);
+  ``train``: its ``episodes``, then its ``eval`` seeds) of the ``realistic`` variation,
+  ``--phase-duration-s`` long, in batches of 50 on the ``--guideways`` in turn (the
+  benchmark's `paper` and `rough`, so that the identifier reads a vehicle on either): the
+  first half at 600 km/h, the rest at 300-900 km/h; every window of ``--window-steps``
+  control steps gives one feature vector (:class:`~capsule_gym.control.adaptive.
+  FeatureMap`, as the controller computes it) and its label, the episode's drawn vehicle
+  (privileged, training only);
 * **fit** (per training seed k): the windows of a random two-thirds of the episodes
   (``numpy`` generator seeded by k), two candidates: ridge regression and an ELU network
   (256, 256; torch seeded by k); each validated with one design, after the first window;
@@ -35,7 +38,8 @@ design (the identification phase) the same family runs on the nominal vehicle
   ``capsule-gym benchmark`` judges;
 * the chosen one goes to ``<out>/<design>_adaptive[_preview]/`` (seed 0) or
   ``..._seed<k>/``, with ``meta.json`` (env, command, the controller's weights and design
-  steps, every candidate's validation results).
+  steps, every candidate's validation results, and the chosen one's on the same draws on
+  `rough`, ``validation_rough``, for the record: it chooses nothing).
 """
 
 from __future__ import annotations
@@ -69,6 +73,11 @@ KINDS: dict[str, dict[str, Any]] = {
 #: the design family's stroke weight (``lqg``'s is 0.1: with a vehicle identified to a few
 #: per cent rather than known, 1.0 rode best on the validation draws: docs/experiments.md)
 DESIGN_STROKE_WEIGHT = 1.0
+#: the design family's force weight (``lqg``'s is 0.001, tuned for the nominal vehicle's
+#: comfort): on the varied vehicles 0.03 clips less and rode better on the validation draws,
+#: laterally on `paper` and on both axes on `rough`, at 1-3 % on the nominal vehicle
+#: (docs/experiments.md, 2026-12-24, "the design family's force weight"); --force-weight
+DESIGN_FORCE_WEIGHT = 0.03
 #: the design steps of a refined controller, in windows: the first window's estimate, then
 #: the mean over two, four and eight windows
 REFINED_WINDOWS = (1, 2, 4, 8)
@@ -80,11 +89,17 @@ def _threads() -> None:
         os.environ.setdefault(var, "1")
 
 
+#: the guideways of the training episodes, in turn batch by batch (--guideways): the
+#: benchmark's `paper` and `rough` ones, so that the identifier has seen both
+GUIDEWAYS: tuple[str, ...] = ("paper", "german-low")
+
+
 def env_kwargs(design: str, kind: str, speed: Any = SPEED_KMH,
-               duration_s: float | None = None) -> dict[str, Any]:
+               duration_s: float | None = None, irregularity: str = "paper"
+               ) -> dict[str, Any]:
     kw: dict[str, Any] = {"design": design, "speed_kmh": speed,
                           "observation": KINDS[kind]["observation"],
-                          "irregularity": "paper", "variation": "realistic"}
+                          "irregularity": irregularity, "variation": "realistic"}
     if duration_s is not None:
         kw["duration_s"] = duration_s
     return kw
@@ -105,7 +120,8 @@ def weights(design: str, kind: str) -> tuple[Any, Any]:
     k = KINDS[kind]
     ident = getattr(g, k["identify"]) if IDENTIFY == "robust" else None
     return ident, dataclasses.replace(getattr(g, k["design"]),
-                                      stroke_weight=DESIGN_STROKE_WEIGHT)
+                                      stroke_weight=DESIGN_STROKE_WEIGHT,
+                                      force_weight=DESIGN_FORCE_WEIGHT)
 
 
 def zero_identifier(settings: Any) -> Any:
@@ -131,9 +147,11 @@ def controller(design: str, kind: str, settings: Any, identifiers: Any, steps: A
 def collect(design: str, kind: str, episodes: list[int], duration_s: float,
             identifiers: Any = None) -> dict[str, Any]:
     """Windows (features, labels, episode seed, step) of the training ``episodes``: the
-    first half at 600 km/h, the rest at 300-900 km/h. ``identifiers`` None: the robust
-    loop (no design is made; every window); else the adaptive LQG designed once, on the
-    first window's estimate, and the windows after it (the adapted loop: DAgger's data)."""
+    first half at 600 km/h, the rest at 300-900 km/h, in batches of 50 on the
+    :data:`GUIDEWAYS` in turn. ``identifiers`` None: the identification phase's loop (no
+    design is made; every window); else the adaptive LQG designed once, on the first
+    window's estimate, and the windows after it (the adapted loop: DAgger's data). A
+    vehicle's windows after its episode ended are not its episode's and are dropped."""
     from capsule_gym.control.identifier import draw_vector
     from capsule_gym.control.privileged import vehicle_draws
     from capsule_gym.envs.settings import make_settings
@@ -145,8 +163,8 @@ def collect(design: str, kind: str, episodes: list[int], duration_s: float,
     batches += [(episodes[i:min(i + 50, len(episodes))], (300.0, 900.0))
                 for i in range(half, len(episodes), 50)]
     t0 = time.perf_counter()
-    for seeds, speed in batches:
-        kw = env_kwargs(design, kind, speed, duration_s)
+    for b, (seeds, speed) in enumerate(batches):
+        kw = env_kwargs(design, kind, speed, duration_s, GUIDEWAYS[b % len(GUIDEWAYS)])
         settings = make_settings(**kw)
         if identifiers is None:
             ctl = controller(design, kind, settings, zero_identifier(settings),
@@ -158,16 +176,20 @@ def collect(design: str, kind: str, episodes: list[int], duration_s: float,
         obs, info = venv.reset(seed=list(seeds))
         ctl.reset(len(seeds))
         theta = np.array([draw_vector(d) for d in vehicle_draws(info["variation"])])
-        for _ in range(venv.batch.steps_per_episode):
+        steps = venv.batch.steps_per_episode
+        last = np.full(len(seeds), steps)  # each vehicle's episode's last step
+        for k in range(steps):
             obs, _, term, trunc, _ = venv.step(ctl.act(obs))
-            if (term | trunc).any():
-                break  # an ended vehicle's later windows would be the next episode's
+            last = np.where((term | trunc) & (last == steps), k + 1, last)
         for i, step, feat in ctl.samples:
+            if step > last[i]:
+                continue  # an ended vehicle's later windows are the next episode's
             if identifiers is None or step > WINDOW_STEPS:
                 X.append(feat)
                 Y.append(theta[i])
                 S.append(seeds[i])
         print(f"  {design} {kind}: {len(seeds)} episodes from {seeds[0]} at {speed} km/h, "
+              f"{kw['irregularity']}, "
               f"{'adapted' if identifiers else 'identification'} loop "
               f"({time.perf_counter() - t0:.0f} s)", flush=True)
     return {"features": np.array(X), "theta": np.array(Y), "seed": np.array(S)}
@@ -181,7 +203,9 @@ def phase_windows(design: str, kind: str, episodes: int, duration_s: float, cach
     from capsule_gym.control.identifier import FeatureMap
     from capsule_gym.io import write_bytes
 
-    tag = f"_w{WINDOW_STEPS}_f{FeatureMap.size}"  # a new feature map reads new windows
+    # a new feature map, guideway set or design family reads new windows
+    tag = (f"_w{WINDOW_STEPS}_f{FeatureMap.size}_{'+'.join(GUIDEWAYS)}"
+           f"_fw{DESIGN_FORCE_WEIGHT:g}")
     path = cache / f"{design}_{kind}_{IDENTIFY}_windows_{episodes}_{duration_s:g}s{tag}.npz"
     if path.is_file():
         d = np.load(path)
@@ -198,13 +222,14 @@ def phase_windows(design: str, kind: str, episodes: int, duration_s: float, cach
     return out
 
 
-def validate(design: str, kind: str, identifiers: Any, steps: Any) -> dict[str, Any]:
-    """The adaptive LQG on the validation draws (module docstring)."""
+def validate(design: str, kind: str, identifiers: Any, steps: Any,
+             irregularity: str = "paper") -> dict[str, Any]:
+    """The adaptive LQG on the validation draws (module docstring), on ``irregularity``."""
     from capsule_gym.control.evaluate import run_episodes
     from capsule_gym.envs.settings import make_settings
     from capsule_gym.envs.variation import variation_seeds
 
-    kw = env_kwargs(design, kind)
+    kw = env_kwargs(design, kind, irregularity=irregularity)
     ctl = controller(design, kind, make_settings(**kw), identifiers, steps)
     seeds = variation_seeds("validation")
     ms = run_episodes(ctl.act, seeds, kw, reset=ctl.reset)
@@ -291,13 +316,14 @@ def train_seed(design: str, kind: str, seed: int, data: dict[str, Any],
                          "duration_s": args.duration_s,
                          "labels": "each episode's drawn vehicle (privileged, training only)"},
             "validation": results,
+            "validation_rough": validate(design, kind, ident_list, steps, "german-low"),
             "command": "python tools/regenerate/train_adaptive.py " + " ".join(sys.argv[1:])}
     write_atomic(folder / "meta.json", json.dumps(meta, indent=1) + "\n")
     return {"folder": str(folder), "chosen": best, **results[best]}
 
 
 def main(argv: list[str] | None = None) -> int:
-    global WINDOW_STEPS, IDENTIFY
+    global WINDOW_STEPS, IDENTIFY, GUIDEWAYS, DESIGN_FORCE_WEIGHT
     _threads()
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--designs", default="A,B,C")
@@ -311,6 +337,10 @@ def main(argv: list[str] | None = None) -> int:
                     help="the identifier's window, control steps (the first design's step)")
     ap.add_argument("--refine-episodes", type=int, default=300,
                     help="training episodes of the DAgger round (0: none)")
+    ap.add_argument("--guideways", default=",".join(GUIDEWAYS),
+                    help="irregularity spectra of the training episodes, in turn per batch")
+    ap.add_argument("--force-weight", type=float, default=DESIGN_FORCE_WEIGHT,
+                    help="the design family's force weight")
     ap.add_argument("--seeds", default="0,1,2")
     ap.add_argument("--episodes", type=int, default=2000)
     ap.add_argument("--duration-s", type=float, default=15.0)
@@ -318,6 +348,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--cache", default=str(ROOT / "runs" / "adaptive"))
     args = ap.parse_args(argv)
     WINDOW_STEPS, IDENTIFY = args.window_steps, args.identify
+    GUIDEWAYS = tuple(args.guideways.split(","))
+    DESIGN_FORCE_WEIGHT = args.force_weight
     import torch
     torch.set_num_threads(1)
     for design in args.designs.split(","):
