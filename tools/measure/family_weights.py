@@ -1,22 +1,23 @@
-"""What keeping the bogies off their magnet-gap limits costs in comfort: the adaptive LQG's
-design family with a magnet-gap term in its LQ cost, designed on each vehicle's true
-parameters, on the `rough` and `paper` guideways.
+"""The adaptive LQG's design family under other LQ weights, designed on each vehicle's true
+parameters: what its force weight does on varied vehicles, and what keeping the bogies off
+their magnet-gap limits (a magnet-gap term in the LQ cost) costs in comfort.
 
-``python tools/measure/gap_cost_frontier.py [--designs A,B,C] [--gap-weights 0,300,1000,3000]
-[--lateral 0] [--out results/adaptive/gap_cost_frontier.json]``
+``python tools/measure/family_weights.py [--designs A,B,C]
+[--grid 0.001:0,0.01:0,0.03:0,0.1:0,0.03:300,0.03:1000,0.03:3000] [--lateral 0]
+[--out results/adaptive/family_weights.json]``
 
 Per design: the design family of the shipped ``policies/<design>_adaptive/`` (its
-``meta.json`` ``adaptive.design_weights``) with ``gap_vertical_weight`` set to each of
-``--gap-weights`` (and ``gap_lateral_weight`` to ``--lateral`` times it): the LQ cost's
-w mean_k (g_k / limit)^2 / 2 on the magnet gaps (:func:`capsule_gym.control.controllers.
-lqr_gain`). Each is designed on the draw's own parameters (``known_lqg``, privileged: no
-identification error) and run on the 20 tuning and 20 validation draws of the
-``realistic`` variation at 600 km/h, 30 s, coil ripple on, on ``german-low`` (the
-benchmark's `rough`, as ``robust_rough`` runs it) and on `paper` (the validation draws,
-as ``robust_paper``); the passive vehicle on the same `rough` draws is the reference.
-Written: per weight, the draws ended, those of them the passive vehicle survives, and the
-mean RMS (vertical, lateral, mm/s^2) of the draws run to the end. Never the sealed test
-draws.
+``meta.json`` ``adaptive.design_weights``) with, per ``--grid`` point ``fw:gw``, the force
+weight fw and ``gap_vertical_weight`` gw (``gap_lateral_weight`` ``--lateral`` times it):
+the LQ cost's gw mean_k (g_k / limit)^2 / 2 on the magnet gaps
+(:func:`capsule_gym.control.controllers.lqr_gain`). Each is designed on the draw's own
+parameters (``known_lqg``, privileged: no identification error) and run on the 20 tuning
+and 20 validation draws of the ``realistic`` variation at 600 km/h, 30 s, coil ripple on,
+on ``german-low`` (the benchmark's `rough`, as ``robust_rough`` runs it) and on `paper`
+(the validation draws, as ``robust_paper``); the passive vehicle on the same `rough` draws
+is the reference. Written: per grid point, the draws ended, those of them the passive
+vehicle survives, and the mean RMS (vertical, lateral, mm/s^2) of the draws run to the
+end. Never the sealed test draws.
 """
 
 from __future__ import annotations
@@ -46,6 +47,9 @@ from capsule_gym.envs.variation import variation_seeds  # noqa: E402
 from capsule_gym.io import write_atomic  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[2]
+#: the default grid, force_weight:gap_vertical_weight: the force weight at no gap term,
+#: then the gap term at the shipped family's force weight
+GRID = "0.001:0,0.01:0,0.03:0,0.1:0,0.03:300,0.03:1000,0.03:3000"
 
 
 def env_kwargs(design: str, irregularity: str) -> dict[str, Any]:
@@ -78,30 +82,31 @@ def family(design: str) -> LQGWeights:
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--designs", default="A,B,C")
-    ap.add_argument("--gap-weights", default="0,300,1000,3000",
-                    help="gap_vertical_weight values, comma-separated")
+    ap.add_argument("--grid", default=GRID,
+                    help="force_weight:gap_vertical_weight points, comma-separated")
     ap.add_argument("--lateral", type=float, default=0.0,
                     help="gap_lateral_weight as a multiple of gap_vertical_weight")
     ap.add_argument("--out", default=str(ROOT / "results" / "adaptive"
-                                         / "gap_cost_frontier.json"))
+                                         / "family_weights.json"))
     args = ap.parse_args(argv)
     rough = [*variation_seeds("tuning"), *variation_seeds("validation")]
     paper = list(variation_seeds("validation"))
-    out: dict[str, Any] = {"command": "python tools/measure/gap_cost_frontier.py "
+    out: dict[str, Any] = {"command": "python tools/measure/family_weights.py "
                            + " ".join(argv if argv is not None else sys.argv[1:]),
                            "rough_seeds": rough, "paper_seeds": paper, "designs": {}}
-    lines = ["| design | gap weight | rough: ended (passive survives) | rough RMS v / l "
-             "| paper RMS v / l |", "|---|---|---|---|---|"]
+    lines = ["| design | force weight | gap weight | rough: ended (passive survives) "
+             "| rough RMS v / l | paper RMS v / l |", "|---|---|---|---|---|---|"]
     for d in args.designs.split(","):
         kw = env_kwargs(d, "german-low")
         passive = summary(run_episodes(PassiveController().act, rough, kw), None)
         ended = {e[0] for e in passive["ended"]}
         rows: dict[str, Any] = {"passive": passive}
         base = family(d)
-        for w in (float(x) for x in args.gap_weights.split(",")):
-            weights = dataclasses.replace(base, gap_vertical_weight=w,
+        for point in args.grid.split(","):
+            fw, w = (float(x) for x in point.split(":"))
+            weights = dataclasses.replace(base, force_weight=fw, gap_vertical_weight=w,
                                           gap_lateral_weight=args.lateral * w)
-            row: dict[str, Any] = {"gap_vertical_weight": w,
+            row: dict[str, Any] = {"force_weight": fw, "gap_vertical_weight": w,
                                    "gap_lateral_weight": args.lateral * w}
             for name, irr, seeds in (("rough", "german-low", rough), ("paper", "paper", paper)):
                 kwi = env_kwargs(d, irr)
@@ -109,17 +114,17 @@ def main(argv: list[str] | None = None) -> int:
                 ms = run_episodes(ctl.act, seeds, kwi, reset=ctl.reset,
                                   context=context_channel(ctl))
                 row[name] = summary(ms, ended if name == "rough" else None)
-            rows[f"{w:g}"] = row
+            rows[f"{fw:g}:{w:g}"] = row
             r, p = row["rough"], row["paper"]
             rv = ("-" if r["mean_vertical_mm_s2"] is None
                   else f"{r['mean_vertical_mm_s2']:.2f} / {r['mean_lateral_mm_s2']:.2f}")
-            lines.append(f"| {d} | {w:g} | {len(r['ended'])} "
+            lines.append(f"| {d} | {fw:g} | {w:g} | {len(r['ended'])} "
                          f"({', '.join(map(str, r['ended_passive_survives'])) or 'none'}) "
                          f"| {rv} | {p['mean_vertical_mm_s2']:.3f} / "
                          f"{p['mean_lateral_mm_s2']:.3f} |")
             print(lines[-1], flush=True)
         out["designs"][d] = rows
-        lines.append(f"| {d} | passive | {len(passive['ended'])} | "
+        lines.append(f"| {d} | passive | | {len(passive['ended'])} | "
                      f"{passive['mean_vertical_mm_s2']:.2f} / "
                      f"{passive['mean_lateral_mm_s2']:.2f} | |")
     Path(args.out).parent.mkdir(parents=True, exist_ok=True)

@@ -76,7 +76,7 @@ DESIGN_STROKE_WEIGHT = 1.0
 #: the design family's force weight (``lqg``'s is 0.001, tuned for the nominal vehicle's
 #: comfort): on the varied vehicles 0.03 clips less and rode better on the validation draws,
 #: laterally on `paper` and on both axes on `rough`, at 1-3 % on the nominal vehicle
-#: (docs/experiments.md, 2026-12-24, "the design family's force weight"); --force-weight
+#: (docs/experiments.md, 2026-12-24 (evening)); --force-weight
 DESIGN_FORCE_WEIGHT = 0.03
 #: the design steps of a refined controller, in windows: the first window's estimate, then
 #: the mean over two, four and eight windows
