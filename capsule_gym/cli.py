@@ -32,7 +32,7 @@ from pathlib import Path
 from typing import Any, NoReturn
 
 from .config import ConfigError
-from .control.algorithms import ALGOS  # the training algorithms (no heavy import)
+from .control.algorithms import ALGOS, RECIPES, TRAINABLE  # the names (no heavy import)
 
 
 def _print_json(obj: Any) -> None:
@@ -368,10 +368,28 @@ def cmd_hpo(args: argparse.Namespace) -> int:
     return 0
 
 
+#: the SB3 options the adaptive recipes refuse: (dest, option, why)
+_SB3_ONLY: tuple[tuple[str, str, str], ...] = (
+    ("timesteps", "--timesteps", "it trains on episodes: episodes and refine_episodes of its "
+                                 "--conf-file"),
+    ("eval_freq", "--eval-freq", "it validates each candidate once, on the validation draws"),
+    ("eval_episodes", "--eval-episodes", "its validation draws are validation_draws of its "
+                                         "--conf-file"),
+    ("no_select", "--no-select", "its selection on the validation draws is part of the recipe"),
+    ("init_policy", "--init-policy", "it fits its identifiers from the start"),
+    ("variation", "--variation", "its labels are the realistic variation's vehicle draws"),
+    ("config", "--config", "it designs its LQGs on the shipped model"),
+)
+
+
 def cmd_train(args: argparse.Namespace) -> int:
     from .physics.params import check_design
 
+    if args.algo in RECIPES:
+        return _train_recipe(args)
     check_design(args.design)
+    args.eval_freq = 50_000 if args.eval_freq is None else args.eval_freq
+    args.eval_episodes = 2 if args.eval_episodes is None else args.eval_episodes
     # checked before the run folder exists and before torch and the envs load
     init_policy = (None if args.init_policy is None
                    else _policy_path(args.init_policy, "init-policy"))
@@ -401,6 +419,41 @@ def cmd_train(args: argparse.Namespace) -> int:
         raise
     print(f"wrote {run / 'policy.safetensors'}" + ("" if args.no_select else
                                           f" and the selected policy {run / 'best'}"))
+    return 0
+
+
+def _train_recipe(args: argparse.Namespace) -> int:
+    """``train --algo adaptive_lqg`` (or ``adaptive_preview_lqg``): one seed of the recipe
+    into a policy folder; the SB3-only options refused in one line, before any work."""
+    from .physics.params import check_design
+
+    for dest, option, why in _SB3_ONLY:
+        if getattr(args, dest, None) not in (None, False):
+            raise ConfigError(f"{option}: not an option of the {args.algo} recipe ({why}); "
+                              "allowed with it: --design, --seed, --conf-file, --out, "
+                              "--restart, --no-progress")
+    check_design(args.design)
+    from .control.adaptive_training import load_recipe
+
+    recipe = load_recipe(args.algo, args.conf_file)  # checked before the run folder exists
+    out = Path(args.out or f"runs/{args.algo}_{args.design}_seed{args.seed}")
+    new = not out.exists()
+    check_out(out)
+    from .control.adaptive_training import train_adaptive
+    from .control.training import portable_command
+
+    try:
+        run = train_adaptive(args.algo, args.design, out, seed=args.seed,
+                             conf_file=args.conf_file, recipe=recipe, restart=args.restart,
+                             command=portable_command(["capsule-gym", *sys.argv[1:]], out))
+    except ConfigError:
+        if new and out.is_dir() and not [p for p in out.iterdir()
+                                         if p.name != ".capsule-gym.lock"]:
+            import shutil
+
+            shutil.rmtree(out)  # refused before any work: no empty run folder left behind
+        raise
+    print(f"wrote the policy folder {run} (capsule-gym evaluate --policy {run})")
     return 0
 
 
@@ -709,38 +762,46 @@ def build_parser() -> argparse.ArgumentParser:
     json_flag(sp, "print the per-episode metrics and the summary as JSON")
     sp.set_defaults(func=cmd_evaluate)
 
-    sp = command("train", "train an SB3 ride-comfort controller (resumes)")
-    sp.add_argument("--algo", default="sac", choices=ALGOS, help="SB3 algorithm")
+    sp = command("train", "train a ride-comfort controller: SB3, or an adaptive LQG's "
+                          "recipe (resumes)")
+    sp.add_argument("--algo", default="sac", choices=TRAINABLE,
+                    help="SB3 algorithm, or adaptive_lqg / adaptive_preview_lqg: the adaptive "
+                         "LQGs' recipe (identifier fit, DAgger round, selection on the "
+                         "validation draws) into a policy folder; it takes --design, --seed, "
+                         "--conf-file, --out, --restart and refuses the SB3-only options")
     design(sp)
     seed(sp)
     sp.add_argument("--timesteps", type=_positive_int, default=None,
                     help="environment steps (default: n_timesteps of the hyperparameter file; "
-                         "rounded up to whole rollouts)")
+                         "rounded up to whole rollouts); SB3 only")
     sp.add_argument("--conf-file", dest="conf_file", default=None,
                     help="rl_zoo3-format YAML (default: configs/agents/<algo>.yml)")
     sp.add_argument("--out", default=None,
                     help="run folder (default: runs/<algo>_<design>_seed<seed>)")
     sp.add_argument("--no-progress", dest="no_progress", action="store_true",
-                    help="no progress bar")
+                    help="no progress bar (the adaptive recipes have none: they print a line "
+                         "per batch and stage either way)")
     sp.add_argument("--variation", default=None,
                     help="vehicle variation drawn per episode: a preset of "
                          "configs/variation.yaml (none, realistic, model); default: the "
-                         "agent file's env_kwargs, else none")
-    sp.add_argument("--eval-freq", dest="eval_freq", type=_positive_int, default=50_000,
-                    help="steps between evaluations and checkpoints")
-    sp.add_argument("--eval-episodes", dest="eval_episodes", type=_episodes, default=2,
-                    help="episodes of each evaluation")
+                         "agent file's env_kwargs, else none; SB3 only")
+    sp.add_argument("--eval-freq", dest="eval_freq", type=_positive_int, default=None,
+                    help="steps between evaluations and checkpoints (default: 50000); SB3 only")
+    sp.add_argument("--eval-episodes", dest="eval_episodes", type=_episodes, default=None,
+                    help="episodes of each evaluation (default: 2); SB3 only")
     sp.add_argument("--no-select", dest="no_select", action="store_true",
-                    help="skip choosing the policy to ship (run/best) after training")
+                    help="skip choosing the policy to ship (run/best) after training; SB3 "
+                         "only")
     sp.add_argument("--restart", action="store_true",
                     help="train from 0 in --out even where it holds checkpoints or a "
-                         "finished run (its checkpoints are deleted first); without it, "
-                         "training resumes from the newest checkpoint, and a finished run "
-                         "without checkpoints is refused")
+                         "finished run (its checkpoints, or the adaptive recipe's stages, are "
+                         "deleted first); without it, training resumes from the newest "
+                         "checkpoint or completed stage, and a finished run without "
+                         "checkpoints is refused (an adaptive one is left as it is)")
     sp.add_argument("--init-policy", dest="init_policy", default=None, metavar="PATH",
                     help="fine-tune: start from this policy folder's actor weights and "
                          "observation statistics (e.g. policies/A with --conf-file "
-                         "policies/A/config.yml)")
+                         "policies/A/config.yml); SB3 only")
     config(sp)
     sp.set_defaults(func=cmd_train)
 

@@ -83,6 +83,29 @@ def load_hyperparams_with_id(algo: str, conf_file: str | Path | None = None
     """
     algo_class(algo)
     path = Path(conf_file) if conf_file else config_dir() / "agents" / f"{algo}.yml"
+    env_id, entry = read_agent_file(path)
+    hp = dict(entry)
+    if env_id != ENV_ID:
+        from ..envs.versions import version_config
+
+        kw = hp.get("env_kwargs") or {}
+        if not isinstance(kw, dict):
+            raise ConfigError(f"conf_file: {path}: {env_id}.env_kwargs must be a mapping")
+        hp["env_kwargs"] = {**kw, "config": version_config(env_id, kw.get("config"))}
+    return env_id, hp
+
+
+def read_agent_file(path: Path) -> tuple[str, dict[str, Any]]:
+    """(env id, entry) of the rl_zoo3-format file ``path``, read with
+    :class:`HyperparamLoader`: its one top-level key, the current env id or an older one,
+    and the mapping under it (unchecked: the reader of its keys checks them).
+
+    Raises
+    ------
+    ConfigError
+        A missing or malformed file, a tag not allowed, or not exactly one env id holding a
+        mapping.
+    """
     if not path.is_file():
         raise ConfigError(f"conf_file: {path} not found")
     try:
@@ -102,15 +125,7 @@ def load_hyperparams_with_id(algo: str, conf_file: str | Path | None = None
     env_id = ids[0]
     if not isinstance(data[env_id], dict):
         raise ConfigError(f"conf_file: {path}: {env_id} must be a mapping")
-    hp = dict(data[env_id])
-    if env_id != ENV_ID:
-        from ..envs.versions import version_config
-
-        kw = hp.get("env_kwargs") or {}
-        if not isinstance(kw, dict):
-            raise ConfigError(f"conf_file: {path}: {env_id}.env_kwargs must be a mapping")
-        hp["env_kwargs"] = {**kw, "config": version_config(env_id, kw.get("config"))}
-    return env_id, hp
+    return env_id, dict(data[env_id])
 
 
 def _schedule(value: Any) -> Any:

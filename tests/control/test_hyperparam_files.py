@@ -94,6 +94,13 @@ def test_a_td3_file_for_sac_names_the_key_and_the_allowed_ones(tmp_path: Path,
 @pytest.mark.parametrize("path", sorted(glob.glob(str(config_dir() / "agents" / "*.yml"))),
                          ids=lambda p: Path(p).name)
 def test_the_shipped_agent_files_pass_their_check(path: str) -> None:
+    from capsule_gym.control.algorithms import RECIPES
+
+    if Path(path).stem in RECIPES:  # the adaptive recipes' files: their own keys
+        from capsule_gym.control.adaptive_training import load_recipe
+
+        load_recipe(Path(path).stem, path)
+        return
     algo = "td3" if "td3" in Path(path).name else Path(path).stem
     hp = load_hyperparams(algo, path)
     assert check_hyperparams(algo, hp, path) == hp

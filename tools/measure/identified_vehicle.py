@@ -49,8 +49,7 @@ def main(argv: list[str] | None = None) -> int:
                                           "identified_vehicle.json"))
     args = ap.parse_args(argv)
 
-    import train_adaptive as ta  # the training tool's data and fit
-
+    from capsule_gym.control import adaptive_training as at  # the recipe's data and fit
     from capsule_gym.control.controllers import load_gains
     from capsule_gym.control.evaluate import run_episodes
     from capsule_gym.control.identifier import draw_vector, fit_identifier, with_parameters
@@ -61,16 +60,22 @@ def main(argv: list[str] | None = None) -> int:
     from capsule_gym.envs.vector_env import CapsuleEDSVectorEnv
     from capsule_gym.io import write_atomic
 
-    ta.WINDOW_STEPS, ta.IDENTIFY = WINDOW_STEPS, "robust"
+    recipe = at.AdaptiveRecipe(window_steps=WINDOW_STEPS, identify="robust", episodes=1000,
+                               phase_duration_s=15.0)
     d = args.design
-    data = ta.phase_windows(d, "sensors", 1000, 15.0, ROOT / "runs" / "adaptive")
-    kw = ta.env_kwargs(d, "sensors")
+    cache = ROOT / "runs" / "adaptive" / at.windows_cache_name(d, "adaptive_lqg", recipe)
+    data = at.load_windows(cache)
+    if data is None:
+        data = at.collect(d, "adaptive_lqg", recipe, at.train_role()[:recipe.episodes],
+                          recipe.phase_duration_s)
+        at.save_windows(cache, data)
+    kw = at.env_kwargs(d, "adaptive_lqg", recipe.speed_kmh)
     settings = make_settings(**kw)
     ident = fit_identifier(data["features"], data["theta"],
                            draw_vector(settings.nominal_vehicle), WINDOW_STEPS)
     seeds = variation_seeds("validation")
     # the robust loop on the validation draws: the identifier's windows
-    ctl = ta.controller(d, "sensors", settings, ident, [10 ** 9 * WINDOW_STEPS])
+    ctl = at.controller(d, "adaptive_lqg", recipe, settings, ident, [10 ** 9 * WINDOW_STEPS])
     venv = CapsuleEDSVectorEnv(num_envs=len(seeds), **kw)
     obs, info = venv.reset(seed=seeds)
     true = vehicle_draws(info["variation"])
