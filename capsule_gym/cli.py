@@ -445,7 +445,7 @@ def _train_recipe(args: argparse.Namespace) -> int:
     try:
         run = train_adaptive(args.algo, args.design, out, seed=args.seed,
                              conf_file=args.conf_file, recipe=recipe, restart=args.restart,
-                             command=portable_command(["capsule-gym", *sys.argv[1:]], out))
+                             command=portable_command(["capsule-gym", *args.argv], out))
     except ConfigError:
         if new and out.is_dir() and not [p for p in out.iterdir()
                                          if p.name != ".capsule-gym.lock"]:
@@ -852,6 +852,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         parser = build_parser()
         args = parser.parse_args(argv)
+        args.argv = list(sys.argv[1:] if argv is None else argv)  # the command, as typed
         try:
             code = int(args.func(args))
             sys.stdout.flush()  # a closed pipe shows here, not at the interpreter's exit

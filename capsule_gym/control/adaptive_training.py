@@ -500,9 +500,13 @@ def save_stage_identifier(folder: Path, ident: Any) -> None:
     write_bytes(folder / "stage.safetensors", blob)
     import hashlib
 
+    # the tensors held in column-major order (ridge's solution, a transpose): read back so,
+    # since a matrix product's rounding may depend on its operands' layout
+    fortran = sorted(k for k, v in ident.t.items()
+                     if v.ndim == 2 and v.flags.f_contiguous and not v.flags.c_contiguous)
     write_atomic(folder / "stage.json", json.dumps(
         {"layers": ident.layers, "nominal": [float(x) for x in ident.nominal],
-         "window_steps": ident.window_steps,
+         "window_steps": ident.window_steps, "fortran_order": fortran,
          "weights_sha256": hashlib.sha256(blob).hexdigest()}, indent=1) + "\n")
 
 
@@ -522,8 +526,14 @@ def load_stage_identifier(folder: Path) -> Any:
         blob = w_path.read_bytes()
         if hashlib.sha256(blob).hexdigest() != spec["weights_sha256"]:
             return None
-        return Identifier(load(blob), spec["layers"], np.asarray(spec["nominal"], float),
-                          int(spec["window_steps"]))
+        tensors = load(blob)
+        for k in spec["fortran_order"]:
+            tensors[k] = np.asfortranarray(tensors[k])
+        ident = Identifier(tensors, spec["layers"], np.asarray(spec["nominal"], float),
+                           int(spec["window_steps"]))
+        for k in spec["fortran_order"]:  # Identifier's float64 conversion keeps the order
+            ident.t[k] = np.asfortranarray(ident.t[k])
+        return ident
     except (ValueError, KeyError, TypeError, OSError):
         return None
 

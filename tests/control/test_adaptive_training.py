@@ -1,0 +1,289 @@
+"""The adaptive LQGs' training recipe (capsule_gym.control.adaptive_training) as a user runs
+it: ``capsule-gym train --algo adaptive_lqg`` with an rl_zoo3-format file, its refusals,
+and resuming after an interruption.
+
+The runs here are tiny (6 episodes of 1 s, one validation draw of 1 s); the LQG designs they
+make are memoised for the module (:func:`_memoised_designs`: a design is a pure function of
+its arguments, so the results are the same, only the second identical design is not
+recomputed), which keeps the three runs within a few seconds each.
+"""
+
+from __future__ import annotations
+
+import json
+import pickle
+from collections.abc import Iterator
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+
+from capsule_gym.config import ConfigError
+from capsule_gym.control import adaptive_training as at
+from capsule_gym.control import identifier as identifier_mod
+
+#: a recipe small enough for a test; every other key takes the shipped file's value
+TINY = """CapsuleEDS-v1:
+  episodes: 6
+  phase_duration_s: 1.0
+  window_steps: 50
+  refine_episodes: 2
+  duration_s: 1.5
+  speed_range_kmh: [599.0, 601.0]
+  batch_episodes: 3
+  mlp_hidden: [8]
+  epochs: 2
+  refined_windows: [1, 2]
+  validation_draws: 1
+  validation_duration_s: 1.0
+"""
+#: the files of the policy folder whose bytes must match between runs
+WEIGHTS = ("identifier.safetensors", "identifier_adapted.safetensors")
+
+
+@pytest.fixture(scope="module", autouse=True)
+def _memoised_designs() -> Iterator[None]:
+    """LQG designs memoised by their arguments (pickled): the same design is not made
+    twice in this module. Results are unchanged: a design is a pure function of them."""
+    from capsule_gym.control import adaptive, lqg
+
+    made: dict[bytes, Any] = {}
+    real = lqg.LQGDesign
+
+    def design(settings: Any, speed_kmh: float, weights: Any, preview: bool) -> Any:
+        key = pickle.dumps((settings, float(speed_kmh), weights, bool(preview)))
+        if key not in made:
+            made[key] = real(settings, speed_kmh, weights, preview)
+        return made[key]
+
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(lqg, "LQGDesign", design)
+        mp.setattr(adaptive, "LQGDesign", design)
+        yield
+
+
+@pytest.fixture(scope="module")
+def tiny(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    path = tmp_path_factory.mktemp("recipe") / "tiny.yml"
+    path.write_text(TINY)
+    return path
+
+
+def _cli(argv: list[str], capsys: pytest.CaptureFixture[str]) -> tuple[int, str, str]:
+    """``capsule-gym argv`` in process: (exit status, stdout, stderr)."""
+    from capsule_gym.cli import main
+
+    try:
+        code = main(argv)
+    except SystemExit as exc:
+        code = int(exc.code or 0)
+    out, err = capsys.readouterr()
+    return code, out, err.strip()
+
+
+@pytest.fixture(scope="module")
+def reference(tmp_path_factory: pytest.TempPathFactory, tiny: Path) -> Path:
+    """An uninterrupted tiny run of ``capsule-gym train --algo adaptive_lqg`` (seed 1)."""
+    from capsule_gym.cli import main
+
+    run = tmp_path_factory.mktemp("ref") / "run"
+    assert main(["train", "--algo", "adaptive_lqg", "--design", "A", "--seed", "1",
+                 "--conf-file", str(tiny), "--out", str(run)]) == 0
+    return run
+
+
+def _write(tmp_path: Path, text: str) -> Path:
+    path = tmp_path / "recipe.yml"
+    path.write_text(text)
+    return path
+
+
+# ------------------------------------------------------------------ the recipe file
+
+def test_shipped_files_hold_the_recipe_of_the_shipped_policies() -> None:
+    """The values train_adaptive.py had as constants and CLI defaults (and the shipped
+    folders were trained with), written out here, not read from the code."""
+    for algo in ("adaptive_lqg", "adaptive_preview_lqg"):
+        r = at.load_recipe(algo)
+        assert (r.episodes, r.phase_duration_s, r.window_steps, r.refine_episodes,
+                r.duration_s, r.identify, r.guideways, r.force_weight, r.stroke_weight) == (
+            2000, 6.0, 200, 300, 15.0, "nominal", ("paper", "german-low"), 0.03, 1.0)
+        assert (r.speed_kmh, r.speed_range_kmh, r.batch_episodes, r.mlp_hidden, r.epochs,
+                r.refined_windows, r.validation_draws, r.validation_duration_s) == (
+            600.0, (300.0, 900.0), 50, (256, 256), 60, (1, 2, 4, 8), 20, 30.0)
+        # every setting with its comment (reason and source) on the line above
+        lines = at.recipe_file(algo).read_text().splitlines()
+        keys = [i for i, line in enumerate(lines) if line.startswith("  ") and ":" in line
+                and not line.strip().startswith("#")]
+        assert len(keys) == len(at.AdaptiveRecipe().record())
+        assert all(lines[i - 1].strip().startswith("#") for i in keys)
+
+
+@pytest.mark.parametrize(("text", "key", "allowed"), [
+    ("  episodez: 5\n", "episodez", "allowed keys: episodes, phase_duration_s"),
+    ("  window_steps: '200'\n", "window_steps", "an integer from 8 to 100,000"),
+    ("  window_steps: 4\n", "window_steps", "an integer from 8 to 100,000"),
+    ("  identify: learned\n", "identify", "one of nominal, robust"),
+    ("  episodes: 99999999\n", "episodes", "(the train role's seeds"),
+    ("  episodes: 30\n  refine_episodes: 25\n", "refine_episodes", "from 0 to 20"),
+    ("  guideways: [paper, nowhere]\n", "guideways", "irregularity preset"),
+    ("  guideways: paper\n", "guideways", "a list of 1 to 16"),
+    ("  force_weight: -1\n", "force_weight", "a finite number > 0"),
+    ("  force_weight: .nan\n", "force_weight", "a finite number > 0"),
+    ("  phase_duration_s: 1.005\n", "phase_duration_s", "whole number of intervals"),
+    ("  duration_s: 2.0\n", "duration_s", "at least 4 s (two windows"),
+    ("  refined_windows: [2, 4]\n", "refined_windows", "starting at 1"),
+    ("  speed_range_kmh: [900.0, 300.0]\n", "speed_range_kmh", "low < high"),
+    ("  validation_draws: 21\n", "validation_draws", "from 1 to 20"),
+    ("  mlp_hidden: [0]\n", "mlp_hidden", "layer widths"),
+])
+def test_recipe_file_refuses_bad_values_in_one_line(tmp_path: Path, text: str, key: str,
+                                                    allowed: str) -> None:
+    path = _write(tmp_path, "CapsuleEDS-v1:\n" + text)
+    with pytest.raises(ConfigError) as e:
+        at.load_recipe("adaptive_lqg", path)
+    msg = str(e.value)
+    assert "\n" not in msg and msg.startswith(f"conf_file: {path}: {key}"), msg
+    assert allowed in msg, msg
+
+
+def test_recipe_file_executes_no_code_and_takes_the_current_id_only(tmp_path: Path) -> None:
+    marker = tmp_path / "ran"
+    path = _write(tmp_path, "CapsuleEDS-v1:\n  episodes: !!python/object/apply:os.system "
+                            f"['touch {marker}']\n")
+    with pytest.raises(ConfigError, match="is not allowed") as e:
+        at.load_recipe("adaptive_lqg", path)
+    assert "\n" not in str(e.value) and not marker.exists()
+    path = _write(tmp_path, "CapsuleEDS-v0:\n  episodes: 6\n")
+    with pytest.raises(ConfigError, match="allowed top-level key: CapsuleEDS-v1"):
+        at.load_recipe("adaptive_lqg", path)
+
+
+# ------------------------------------------------------------------ the command line
+
+@pytest.mark.parametrize("extra", [["--timesteps", "100"], ["--eval-freq", "10"],
+                                   ["--eval-episodes", "1"], ["--no-select"],
+                                   ["--init-policy", "policies/A"],
+                                   ["--variation", "realistic"], ["--config", "x.yaml"]])
+def test_cli_refuses_the_sb3_options_in_one_line_before_any_work(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str], extra: list[str]) -> None:
+    out = tmp_path / "run"
+    code, _, err = _cli(["train", "--algo", "adaptive_lqg", "--design", "A",
+                         "--out", str(out), *extra], capsys)
+    assert code == 2 and "\n" not in err, err
+    assert f"error: {extra[0]}: not an option of the adaptive_lqg recipe" in err, err
+    assert not out.exists()
+
+
+def test_cli_refuses_a_bad_recipe_file_before_any_work(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    out = tmp_path / "run"
+    path = _write(tmp_path, "CapsuleEDS-v1:\n  epochs: many\n")
+    code, _, err = _cli(["train", "--algo", "adaptive_preview_lqg", "--design", "B",
+                         "--conf-file", str(path), "--out", str(out)], capsys)
+    assert code == 2 and "\n" not in err and "epochs: expected an integer" in err, err
+    assert not out.exists()
+
+
+def test_hpo_does_not_offer_the_recipes(capsys: pytest.CaptureFixture[str]) -> None:
+    code, _, err = _cli(["hpo", "--algo", "adaptive_lqg"], capsys)
+    assert code == 2 and "invalid choice" in err, err
+
+
+def test_cli_trains_a_policy_folder_that_loads_and_runs(reference: Path) -> None:
+    from capsule_gym.control.factory import load_policy
+    from capsule_gym.control.policy_env import policy_env_kwargs
+    from capsule_gym.envs.settings import make_settings
+    from capsule_gym.envs.vector_env import CapsuleEDSVectorEnv
+
+    kw = policy_env_kwargs(reference, duration_s=1.0)
+    assert kw["observation"] == "sensors" and kw["design"] == "A"
+    ctl = load_policy(reference, make_settings(**kw))
+    venv = CapsuleEDSVectorEnv(num_envs=1, **kw)
+    obs, _ = venv.reset(seed=[5])
+    ctl.reset(1)
+    for _ in range(60):  # past the first window (50 steps): the identified design runs
+        act = ctl.act(obs)
+        assert act.shape == (1, venv.single_action_space.shape[0]) and np.isfinite(act).all()
+        obs, *_ = venv.step(act)
+    assert ctl.designs_made == 1
+    meta = json.loads((reference / "meta.json").read_text())
+    assert meta["command"].startswith("capsule-gym train --algo adaptive_lqg")
+    assert meta["recipe"]["episodes"] == 6 and meta["controller"] == "adaptive_lqg"
+    assert meta["seed"] == 1 and set(meta["validation"]) >= {"ridge", "mlp_8"}
+
+
+# ------------------------------------------------------------------ resume
+
+def _bytes(run: Path) -> dict[str, bytes]:
+    return {f: (run / f).read_bytes() for f in WEIGHTS if (run / f).is_file()}
+
+
+@pytest.mark.parametrize("killed_in", ["fit", "dagger"])
+def test_an_interrupted_run_resumes_to_the_same_identifier(
+        tmp_path: Path, tiny: Path, reference: Path, monkeypatch: pytest.MonkeyPatch,
+        killed_in: str) -> None:
+    """Killed in the first fit (after the data stage) or in the DAgger round's data (after
+    both candidates' fits and validations): the rerun redoes no completed stage (the calls
+    of the data collection and of the fit are counted) and ends with the uninterrupted run's
+    weights and validation, byte for byte."""
+    run = tmp_path / "run"
+    real_fit, real_collect = identifier_mod.fit_identifier, at.collect
+    calls: list[str] = []
+
+    def fit(*a: Any, **k: Any) -> Any:
+        calls.append("fit")
+        if killed_in == "fit" and not resumed:
+            raise KeyboardInterrupt("killed in the fit")
+        return real_fit(*a, **k)
+
+    def collect(*a: Any, **k: Any) -> Any:
+        dagger = len(a) > 5 and a[5] is not None or k.get("identifiers") is not None
+        calls.append("dagger" if dagger else "data")
+        if killed_in == "dagger" and dagger and not resumed:
+            raise KeyboardInterrupt("killed in the DAgger round")
+        return real_collect(*a, **k)
+
+    monkeypatch.setattr(identifier_mod, "fit_identifier", fit)
+    monkeypatch.setattr(at, "collect", collect)
+    resumed = False
+    with pytest.raises(KeyboardInterrupt):
+        at.train_adaptive("adaptive_lqg", "A", run, seed=1, conf_file=tiny, log=lambda s: None)
+    assert (run / "stages" / "windows.npz").is_file() and not (run / "meta.json").exists()
+    first = list(calls)
+    calls.clear()
+    resumed = True
+    at.train_adaptive("adaptive_lqg", "A", run, seed=1, conf_file=tiny, log=lambda s: None)
+    if killed_in == "fit":
+        assert first == ["data", "fit"] and calls == ["fit", "fit", "dagger", "fit"], calls
+    else:  # the two candidates are read back, not fitted again
+        assert first == ["data", "fit", "fit", "dagger"] and calls == ["dagger", "fit"], calls
+    assert _bytes(reference) and _bytes(run) == _bytes(reference)
+    old, new = (json.loads((r / "meta.json").read_text()) for r in (reference, run))
+    assert new["validation"] == old["validation"] and new["identifier"] == old["identifier"]
+    assert new["validation_rough"] == old["validation_rough"]
+
+
+def test_a_finished_run_is_not_redone_and_other_settings_are_refused(
+        reference: Path, tiny: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    calls: list[str] = []
+    monkeypatch.setattr(at, "collect", lambda *a, **k: calls.append("collect"))
+    monkeypatch.setattr(identifier_mod, "fit_identifier", lambda *a, **k: calls.append("fit"))
+    def files() -> dict[str, bytes]:  # the run's files, not the lock's record of its holder
+        return {str(p.relative_to(reference)): p.read_bytes() for p in reference.rglob("*")
+                if p.is_file() and p.name != ".capsule-gym.lock"}
+
+    before = files()
+    lines: list[str] = []
+    at.train_adaptive("adaptive_lqg", "A", reference, seed=1, conf_file=tiny, log=lines.append)
+    assert calls == [] and len(lines) == 1 and "nothing to do" in lines[0], lines
+    assert files() == before
+    other = _write(tmp_path, TINY.replace("epochs: 2", "epochs: 3"))
+    with pytest.raises(ConfigError) as e:
+        at.train_adaptive("adaptive_lqg", "A", reference, seed=1, conf_file=other)
+    msg = str(e.value)
+    assert "\n" not in msg and "other settings" in msg and "epochs 2 there, 3 now" in msg, msg
+    with pytest.raises(ConfigError, match="other settings .*seed 1 there, 2 now"):
+        at.train_adaptive("adaptive_lqg", "A", reference, seed=2, conf_file=tiny)
+    assert calls == []
