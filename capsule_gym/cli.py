@@ -439,9 +439,10 @@ def _train_recipe(args: argparse.Namespace) -> int:
     out = Path(args.out or f"runs/{args.algo}_{args.design}_seed{args.seed}")
     new = not out.exists()
     check_out(out)
-    from .control.adaptive_training import train_adaptive
+    from .control.adaptive_training import is_finished, train_adaptive
     from .control.training import portable_command
 
+    done_before = not args.restart and is_finished(out)
     try:
         run = train_adaptive(args.algo, args.design, out, seed=args.seed,
                              conf_file=args.conf_file, recipe=recipe, restart=args.restart,
@@ -453,7 +454,8 @@ def _train_recipe(args: argparse.Namespace) -> int:
 
             shutil.rmtree(out)  # refused before any work: no empty run folder left behind
         raise
-    print(f"wrote the policy folder {run} (capsule-gym evaluate --policy {run})")
+    if not done_before:
+        print(f"wrote the policy folder {run} (capsule-gym evaluate --policy {run})")
     return 0
 
 

@@ -18,7 +18,8 @@ regularised TD3 of :mod:`.td3`), the episode metrics that evaluate any controlle
 among them), the privileged channel by which a reference controller is told each vehicle's
 draw (:mod:`.privileged`), model predictive control under the limits on the LQG's filter
 (:mod:`.mpc`), and the adaptive LQG, a learned identifier of the vehicle
-(:mod:`.identifier`) that schedules the LQG designed on it (:mod:`.adaptive`).
+(:mod:`.identifier`) that schedules the LQG designed on it (:mod:`.adaptive`), and its
+training recipe (:mod:`.adaptive_training`).
 
 May import: :mod:`capsule_gym.envs`, :mod:`capsule_gym.physics` and the shared leaves.
 Never studies.

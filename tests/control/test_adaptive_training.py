@@ -287,3 +287,27 @@ def test_a_finished_run_is_not_redone_and_other_settings_are_refused(
     with pytest.raises(ConfigError, match="other settings .*seed 1 there, 2 now"):
         at.train_adaptive("adaptive_lqg", "A", reference, seed=2, conf_file=tiny)
     assert calls == []
+
+
+def test_the_shipping_tool_takes_the_recipe_file_with_its_options() -> None:
+    """tools/regenerate/train_adaptive.py: its options replace the shipped file's values,
+    the others stay; a bad one is one line naming the key."""
+    import importlib.util
+
+    root = Path(__file__).resolve().parents[2]
+    spec = importlib.util.spec_from_file_location(
+        "train_adaptive_tool", root / "tools" / "regenerate" / "train_adaptive.py")
+    assert spec is not None and spec.loader is not None
+    tool = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(tool)
+    import argparse
+
+    none = dict.fromkeys(tool._OPTIONS)
+    args = argparse.Namespace(**{**none, "force_weight": 0.05, "guideways": "paper"})
+    r = tool.recipe_for("adaptive_preview_lqg", args)
+    assert (r.force_weight, r.guideways, r.episodes, r.window_steps) == (
+        0.05, ("paper",), 2000, 200)
+    with pytest.raises(SystemExit) as e:
+        tool.recipe_for("adaptive_lqg", argparse.Namespace(**{**none, "episodes": 0}))
+    assert str(e.value).startswith("train_adaptive.py: episodes: expected an integer")
+    assert "\n" not in str(e.value)

@@ -85,7 +85,7 @@ def recipe_for(algo: str, args: argparse.Namespace) -> Any:
     from capsule_gym.control.adaptive_training import load_recipe, make_recipe
 
     base = load_recipe(algo).record()
-    given = {key: args.__dict__[opt] for opt, (key, _) in _OPTIONS.items()
+    given = {key: read(args.__dict__[opt]) for opt, (key, read) in _OPTIONS.items()
              if args.__dict__[opt] is not None}
     try:
         return make_recipe(algo, {**base, **given}, "train_adaptive.py")
