@@ -311,3 +311,52 @@ def test_the_shipping_tool_takes_the_recipe_file_with_its_options() -> None:
         tool.recipe_for("adaptive_lqg", argparse.Namespace(**{**none, "episodes": 0}))
     assert str(e.value).startswith("train_adaptive.py: episodes: expected an integer")
     assert "\n" not in str(e.value)
+
+
+def test_the_cli_says_a_finished_run_is_done_in_one_line(
+        reference: Path, tiny: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    code, out, err = _cli(["train", "--algo", "adaptive_lqg", "--design", "A", "--seed", "1",
+                           "--conf-file", str(tiny), "--out", str(reference)], capsys)
+    assert code == 0 and err == "", err
+    assert out.strip().count("\n") == 0 and "nothing to do" in out, out
+
+
+def test_restart_trains_a_folder_of_other_settings_again(
+        reference: Path, tiny: Path, tmp_path: Path) -> None:
+    import shutil
+
+    run = tmp_path / "run"
+    shutil.copytree(reference, run)
+    other = _write(tmp_path, TINY.replace("epochs: 2", "epochs: 3"))
+    at.train_adaptive("adaptive_lqg", "A", run, seed=1, conf_file=other, restart=True,
+                      log=lambda s: None)
+    meta = json.loads((run / "meta.json").read_text())
+    assert meta["recipe"]["epochs"] == 3
+    assert json.loads((run / "stages" / at.RUN_RECORD).read_text())["recipe"]["epochs"] == 3
+
+
+@pytest.mark.parametrize("signame", ["SIGINT", "SIGTERM"])
+def test_a_signal_stops_the_run_naming_the_stage_lost_and_those_kept(
+        tmp_path: Path, tiny: Path, monkeypatch: pytest.MonkeyPatch, signame: str) -> None:
+    import os
+    import signal
+
+    from capsule_gym.control.training import TrainingInterrupted
+
+    real_collect = at.collect
+
+    def collect(*a: Any, **k: Any) -> Any:
+        if len(a) > 5 and a[5] is not None:  # the DAgger round: after the fits
+            os.kill(os.getpid(), getattr(signal, signame))
+        return real_collect(*a, **k)
+
+    monkeypatch.setattr(at, "collect", collect)
+    before = signal.getsignal(signal.SIGINT), signal.getsignal(signal.SIGTERM)
+    with pytest.raises(TrainingInterrupted) as e:
+        at.train_adaptive("adaptive_lqg", "A", tmp_path / "run", seed=1, conf_file=tiny,
+                          log=lambda s: None)
+    msg = str(e.value)
+    assert e.value.exit_code == 128 + int(getattr(signal, signame)), e.value.exit_code
+    assert "\n" not in msg and f"interrupted by {signame} in stage dagger_windows_" in msg
+    assert "(windows, ridge, validation_ridge, mlp_8, validation_mlp_8)" in msg, msg
+    assert (signal.getsignal(signal.SIGINT), signal.getsignal(signal.SIGTERM)) == before
