@@ -649,6 +649,50 @@ class _Interrupt:
                 signal.signal(s, h)
 
 
+# ------------------------------------------------------------------ one BLAS thread
+
+#: (get, set) of the thread count of an OpenBLAS build: numpy's and scipy's wheels
+#: (``scipy_openblas``, 64-bit and 32-bit interfaces) and a plain OpenBLAS
+_BLAS_THREADS = (("scipy_openblas_get_num_threads64_", "scipy_openblas_set_num_threads64_"),
+                 ("scipy_openblas_get_num_threads", "scipy_openblas_set_num_threads"),
+                 ("openblas_get_num_threads64_", "openblas_set_num_threads64_"),
+                 ("openblas_get_num_threads", "openblas_set_num_threads"))
+
+
+@contextmanager
+def one_blas_thread() -> Iterator[int]:
+    """Every loaded OpenBLAS on one thread while the block runs (as ``OPENBLAS_NUM_THREADS=1``
+    at the start would), then back: a matrix product's rounding depends on how its work is
+    split, so without it the recipe's identifiers would change in the last bits with the
+    machine's cores (a tiny run: other SHA-256 on 2 threads than on 1). Yields how many
+    libraries it set; Linux only (``/proc/self/maps``), elsewhere none."""
+    import ctypes
+
+    import scipy.linalg  # noqa: F401 (loads scipy's BLAS, as numpy's is)
+
+    maps = Path("/proc/self/maps")
+    libs = sorted({line.split()[-1] for line in maps.read_text().splitlines()
+                   if "openblas" in line.lower() and ".so" in line}) if maps.is_file() else []
+    restore: list[tuple[Any, int]] = []
+    for lib in libs:
+        try:
+            handle = ctypes.CDLL(lib)
+        except OSError:
+            continue
+        for get_name, set_name in _BLAS_THREADS:
+            get, put = getattr(handle, get_name, None), getattr(handle, set_name, None)
+            if get is not None and put is not None:
+                get.restype, put.argtypes, put.restype = ctypes.c_int, [ctypes.c_int], None
+                restore.append((put, int(get())))
+                put(1)
+                break
+    try:
+        yield len(restore)
+    finally:
+        for put, n in restore:
+            put(n)
+
+
 # ------------------------------------------------------------------ the run
 
 #: the file of a run's stages that records its settings (checked on resume)
@@ -788,7 +832,7 @@ def train_adaptive(algo: str, design: str, out: str | Path, *, seed: int = 0,
             from .training import portable_command
 
             command = portable_command(sys.argv, run)
-        with _Interrupt(stages, stages_path).installed():
+        with _Interrupt(stages, stages_path).installed(), one_blas_thread():
             _train_stages(algo, design, seed, recipe, run, stages, command, conf_file,
                           Path(windows_path) if windows_path else
                           stages_path / "windows.npz", say)

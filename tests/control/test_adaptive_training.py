@@ -360,3 +360,23 @@ def test_a_signal_stops_the_run_naming_the_stage_lost_and_those_kept(
     assert "\n" not in msg and f"interrupted by {signame} in stage dagger_windows_" in msg
     assert "(windows, ridge, validation_ridge, mlp_8, validation_mlp_8)" in msg, msg
     assert (signal.getsignal(signal.SIGINT), signal.getsignal(signal.SIGTERM)) == before
+
+
+def test_blas_runs_on_one_thread_during_a_run_and_is_restored_after() -> None:
+    """Without it a tiny run's identifier had another SHA-256 on 2 BLAS threads than on 1
+    (docs/experiments.md); here: each loaded OpenBLAS reports 1 thread inside, its own
+    count after."""
+    import ctypes
+
+    maps = Path("/proc/self/maps")
+    libs = sorted({line.split()[-1] for line in maps.read_text().splitlines()
+                   if "openblas" in line.lower() and ".so" in line}) if maps.is_file() else []
+    getters = [getattr(ctypes.CDLL(lib), name) for lib in libs
+               for name in ("scipy_openblas_get_num_threads64_", "scipy_openblas_get_num_threads")
+               if hasattr(ctypes.CDLL(lib), name)]
+    if not getters:
+        pytest.skip("no OpenBLAS with a thread-count getter loaded")
+    before = [int(g()) for g in getters]
+    with at.one_blas_thread() as n:
+        assert n >= len(getters) and all(int(g()) == 1 for g in getters)
+    assert [int(g()) for g in getters] == before
