@@ -35,7 +35,9 @@ complete (identifiers in float64, so a resumed run continues bit for bit); a rer
 same command resumes from them, a finished run is not redone, a folder trained with other
 settings is refused (``restart`` starts over). SIGINT and SIGTERM stop the run at once: the
 stage in progress is lost, the completed ones are kept (a stage is seconds to a minute;
-waiting for it would save nothing that a rerun cannot redo).
+waiting for it would save nothing that a rerun cannot redo). The run holds numpy's and
+scipy's OpenBLAS to one thread (:func:`one_blas_thread`) and torch to one: the same seed
+and settings give the same identifier, bit for bit, whatever the machine's cores.
 """
 
 from __future__ import annotations
