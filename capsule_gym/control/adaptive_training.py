@@ -726,9 +726,12 @@ def _finished_record(run: Path) -> dict[str, Any] | None:
             "features": spec.get("features"), "recipe": meta.get("recipe")}
 
 
-def _check_resumable(run: Path, stages: Path, record: Mapping[str, Any]) -> bool:
+def _check_resumable(run: Path, stages: Path, record: Mapping[str, Any],
+                     own_stages: bool = True) -> bool:
     """Whether ``run`` holds a finished run of ``record``'s settings; one line when it
-    holds another run (an SB3 one, or one of other settings)."""
+    holds another run (an SB3 one, or one of other settings). ``own_stages`` False: the
+    stages live elsewhere (the shipping tool's cache), and a policy folder that records no
+    settings (trained before the recipe was recorded) is trained over."""
     sb3 = [f for f in _SB3_FILES if (run / f).is_file()]
     if sb3:
         raise ConfigError(f"resume: {run} holds an SB3 run ({sb3[0]}), not an adaptive "
@@ -743,7 +746,8 @@ def _check_resumable(run: Path, stages: Path, record: Mapping[str, Any]) -> bool
     if _finished_record(run) is not None:
         return True
     if _load_json(stages / RUN_RECORD) is None and (
-            (run / "meta.json").is_file() or any(stages.glob("*"))):
+            (own_stages and (run / "meta.json").is_file())
+            or any(p.name != LOCK_FILE for p in stages.glob("*"))):
         raise ConfigError(f"resume: {run} holds files of a run whose settings it does not "
                           f"record (stages/{RUN_RECORD}); add --restart to train over it, or "
                           "choose another --out")
@@ -821,7 +825,7 @@ def train_adaptive(algo: str, design: str, out: str | Path, *, seed: int = 0,
             for p in stages_path.iterdir() if stages_path.is_dir() else ():
                 if p.name != LOCK_FILE:
                     shutil.rmtree(p) if p.is_dir() else p.unlink()
-        elif _check_resumable(run, stages_path, record):
+        elif _check_resumable(run, stages_path, record, own_stages=not stages_dir):
             say(f"train: {run} holds a finished {algo} run of these settings (meta.json); "
                 "nothing to do (--restart trains it again)")
             return run

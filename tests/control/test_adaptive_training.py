@@ -380,3 +380,23 @@ def test_blas_runs_on_one_thread_during_a_run_and_is_restored_after() -> None:
     with at.one_blas_thread() as n:
         assert n >= len(getters) and all(int(g()) == 1 for g in getters)
     assert [int(g()) for g in getters] == before
+
+
+def test_the_shipping_tools_way_trains_over_an_unrecorded_folder_then_resumes(
+        reference: Path, tiny: Path, tmp_path: Path) -> None:
+    """Stages kept apart (train_adaptive.py --cache, --resume): a policy folder whose
+    meta.json records no recipe (shipped before it was recorded) is trained over, not
+    refused; the run's own stages then make a rerun do nothing."""
+    folder, stages = tmp_path / "A_adaptive", tmp_path / "cache" / "stages" / "A_adaptive"
+    folder.mkdir()
+    meta = json.loads((reference / "meta.json").read_text())
+    del meta["recipe"]
+    (folder / "meta.json").write_text(json.dumps(meta))
+    at.train_adaptive("adaptive_lqg", "A", folder, seed=1, conf_file=tiny, stages_dir=stages,
+                      log=lambda s: None)
+    assert _bytes(folder) == _bytes(reference) and (stages / "windows.npz").is_file()
+    assert not (folder / "stages").exists() and not (folder / ".capsule-gym.lock").exists()
+    lines: list[str] = []
+    at.train_adaptive("adaptive_lqg", "A", folder, seed=1, conf_file=tiny, stages_dir=stages,
+                      log=lines.append)
+    assert len(lines) == 1 and "nothing to do" in lines[0], lines

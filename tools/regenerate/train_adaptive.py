@@ -4,15 +4,17 @@ kind, the identifiers from the training draws, one policy folder per training se
 ``python tools/regenerate/train_adaptive.py [--designs A,B,C] [--kinds sensors,preview]
 [--seeds 0,1,2] [--episodes 2000] [--phase-duration-s 6] [--refine-episodes 300]
 [--duration-s 15] [--window-steps 200] [--identify nominal|robust]
-[--guideways paper,german-low] [--force-weight 0.03] [--out policies] [--cache runs/adaptive]``
+[--guideways paper,german-low] [--force-weight 0.03] [--out policies] [--cache runs/adaptive]
+[--resume]``
 
 The thin driver over designs, kinds and seeds that ships into ``policies/``: the procedure
 is the package's, :func:`capsule_gym.control.adaptive_training.train_adaptive` (what
 ``capsule-gym train --algo adaptive_lqg`` runs for one seed); the defaults of the options
 are ``configs/agents/adaptive_lqg.yml``'s and ``adaptive_preview_lqg.yml``'s. Unlike
-``capsule-gym train`` it always trains again (its code may have changed since the last
-shipping) except the identification phase's windows, cached per design and kind in
-``--cache`` and shared by the seeds; each seed's stages go to ``<cache>/stages/<folder>``.
+``capsule-gym train`` it trains again (its code may have changed since the last shipping)
+except the identification phase's windows, cached per design and kind in ``--cache`` and
+shared by the seeds; each seed's stages go to ``<cache>/stages/<folder>``, from which
+``--resume`` continues an interrupted shipping (and skips the folders it finished).
 
 Kinds: ``sensors`` (``adaptive_lqg``: the LQG of ``lqg``'s weights) and ``preview``
 (``adaptive_preview_lqg``: the preview LQG of ``preview_lqg``'s weights), both with the
@@ -123,6 +125,10 @@ def main(argv: list[str] | None = None) -> int:
                     help="episode length of the DAgger round (default: the recipe file's, 15)")
     ap.add_argument("--out", default=str(ROOT / "policies"))
     ap.add_argument("--cache", default=str(ROOT / "runs" / "adaptive"))
+    ap.add_argument("--resume", action="store_true",
+                    help="resume each seed from its completed stages in <cache>/stages and "
+                         "skip the folders already trained with these settings (as "
+                         "capsule-gym train does; only while the code is unchanged since)")
     args = ap.parse_args(argv)
     from capsule_gym.control.adaptive_training import (
         KINDS as RECIPE_KINDS,
@@ -150,7 +156,7 @@ def main(argv: list[str] | None = None) -> int:
                 folder = Path(args.out) / name
                 train_adaptive(algo, design, folder, seed=seed, recipe=recipe,
                                command=command, windows_path=windows,
-                               stages_dir=cache / "stages" / name, resume=False)
+                               stages_dir=cache / "stages" / name, resume=args.resume)
                 import json
 
                 meta = json.loads((folder / "meta.json").read_text())
