@@ -112,12 +112,12 @@ def test_shipped_files_hold_the_recipe_of_the_shipped_policies() -> None:
         assert (r.speed_kmh, r.speed_range_kmh, r.batch_episodes, r.mlp_hidden, r.epochs,
                 r.refined_windows, r.validation_draws, r.validation_duration_s) == (
             600.0, (300.0, 900.0), 50, (256, 256), 60, (1, 2, 4, 8), 20, 30.0)
-        # every setting with its comment (reason and source) on the line above
+        # every setting with its one-line comment (reason and source)
         lines = at.recipe_file(algo).read_text().splitlines()
-        keys = [i for i, line in enumerate(lines) if line.startswith("  ") and ":" in line
+        keys = [line for line in lines if line.startswith("  ") and ":" in line
                 and not line.strip().startswith("#")]
         assert len(keys) == len(at.AdaptiveRecipe().record())
-        assert all(lines[i - 1].strip().startswith("#") for i in keys)
+        assert all(" # " in line and line.split(" # ", 1)[1].strip() for line in keys)
 
 
 @pytest.mark.parametrize(("text", "key", "allowed"), [
