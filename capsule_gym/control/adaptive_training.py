@@ -566,39 +566,31 @@ class _Stages:
         self.done: list[str] = []
         self.current = "setup"
 
-    def identifier(self, name: str, fit: Callable[[], Any]) -> Any:
+    def _stage(self, name: str, where: Path, load: Callable[[Path], Any],
+               save: Callable[[Path, Any], None], compute: Callable[[], Any]) -> Any:
+        """Stage ``name``: read back from ``where`` if complete, else computed and saved."""
         self.current = name
-        ident = load_stage_identifier(self.folder / name)
-        if ident is None:
-            ident = fit()
-            save_stage_identifier(self.folder / name, ident)
+        value = load(where)
+        if value is None:
+            value = compute()
+            save(where, value)
         else:
-            self.log(f"  resumed stage {name} from {self.folder / name}")
+            self.log(f"  resumed stage {name} from {where}")
         self.done.append(name)
-        return ident
+        return value
+
+    def identifier(self, name: str, fit: Callable[[], Any]) -> Any:
+        return self._stage(name, self.folder / name, load_stage_identifier,
+                           save_stage_identifier, fit)
 
     def json(self, name: str, compute: Callable[[], Any]) -> Any:
-        self.current = name
-        path = self.folder / f"{name}.json"
-        obj = _load_json(path)
-        if obj is None:
-            obj = compute()
-            _save_json(path, obj)
-        else:
-            self.log(f"  resumed stage {name} from {path}")
-        self.done.append(name)
-        return obj
+        return self._stage(name, self.folder / f"{name}.json", _load_json, _save_json,
+                           compute)
 
     def windows(self, name: str, path: Path, compute: Callable[[], dict[str, np.ndarray]]
                 ) -> dict[str, np.ndarray]:
-        self.current = name
-        data = load_windows(path)
-        if data is None:
-            data = compute()
-            save_windows(path, data)
-        else:
-            self.log(f"  resumed stage {name} from {path}")
-        self.done.append(name)
+        data: dict[str, np.ndarray] = self._stage(name, path, load_windows, save_windows,
+                                                  compute)
         return data
 
 
