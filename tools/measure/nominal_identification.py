@@ -1,0 +1,134 @@
+"""How well the shipped adaptive LQG reads the nominal vehicle, and what that costs it
+against `lqg`, per speed: the diagnosis behind issue 31's target 5 (nominal `paper`
+within 2x of `lqg`).
+
+``python tools/measure/nominal_identification.py [--designs A,B,C] [--kind sensors|preview]
+[--folders <design>_adaptive] [--out results/adaptive/nominal_identification.json]``
+
+Per design and speed (300, 600, 900 km/h), on the nominal vehicle (no variation) and the
+first five validation guideways (``validate.guideway`` of ``configs/seeds.yaml``,
+900000-900004; never the sealed test seeds), `paper`, 30 s:
+
+* **identified**: the shipped folder's adaptive LQG (``policies/<design>_adaptive`` or
+  ``_adaptive_preview``), its estimate after 16 s (8 windows, the last design step) as the
+  relative error against the nominal parameters, per parameter (mean over the guideways);
+* **RMS**: its mean vertical and lateral RMS, `lqg`'s (``preview_lqg``'s) and the design
+  family's designed on the true nominal vehicle (the folder's ``design_weights`` with the
+  nominal model: what a perfect identification would give), with the ratios to `lqg`.
+
+Writes the JSON (atomically) and prints a markdown table.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+from pathlib import Path
+from typing import Any
+
+os.environ.setdefault("CAPSULE_GYM_THREADS", "1")
+os.environ.setdefault("OMP_NUM_THREADS", "1")
+
+import numpy as np  # noqa: E402
+
+from capsule_gym.config import seed_role  # noqa: E402
+from capsule_gym.control.adaptive import load_adaptive  # noqa: E402
+from capsule_gym.control.controllers import load_gains  # noqa: E402
+from capsule_gym.control.evaluate import run_episodes  # noqa: E402
+from capsule_gym.control.identifier import draw_vector, parameter_names  # noqa: E402
+from capsule_gym.control.lqg import LQGController, PreviewLQGController  # noqa: E402
+from capsule_gym.control.policy_format import shipped_policy_dir  # noqa: E402
+from capsule_gym.envs.settings import make_settings  # noqa: E402
+from capsule_gym.io import write_atomic  # noqa: E402
+
+ROOT = Path(__file__).resolve().parents[2]
+SPEEDS_KMH = (300.0, 600.0, 900.0)
+#: the control step after which the estimate is read: the last design step (8 windows)
+READ_STEP = 1600
+
+
+def _mean_rms(ms: list[Any]) -> tuple[float, float]:
+    return (float(np.mean([m.rms_acc_vertical for m in ms]) * 1e3),
+            float(np.mean([m.rms_acc_lateral for m in ms]) * 1e3))
+
+
+def measure(design: str, kind: str, seeds: list[int]) -> dict[str, Any]:
+    """The rows of one design (module docstring)."""
+    preview = kind == "preview"
+    folder = shipped_policy_dir() / f"{design}_adaptive{'_preview' if preview else ''}"
+    family = PreviewLQGController if preview else LQGController
+    gains = load_gains(design)
+    reference = gains.preview_lqg if preview else gains.lqg
+    out: dict[str, Any] = {"folder": folder.name}
+    for speed in SPEEDS_KMH:
+        kw = {"design": design, "speed_kmh": speed, "irregularity": "paper",
+              "observation": "sensors_preview" if preview else "sensors"}
+        settings = make_settings(**kw)
+        ctl = load_adaptive(folder, settings)
+        seen: dict[str, np.ndarray] = {}
+
+        def act(obs: np.ndarray, ctl: Any = ctl, seen: dict[str, np.ndarray] = seen
+                ) -> np.ndarray:
+            a = ctl.act(obs)
+            if int(ctl.step[0]) == READ_STEP:
+                seen["theta"] = np.array([ctl.estimate(i) for i in range(len(obs))])
+            return a
+
+        adaptive = run_episodes(act, seeds, kw, reset=ctl.reset)
+        nominal = draw_vector(settings.nominal_vehicle)
+        err = (seen["theta"].mean(axis=0) - nominal) / np.abs(nominal)
+        lqg = family(settings, reference)
+        known = family(settings, ctl.design_weights)
+        ref = _mean_rms(run_episodes(lqg.act, seeds, kw, reset=lqg.reset))
+        fam = _mean_rms(run_episodes(known.act, seeds, kw, reset=known.reset))
+        ada = _mean_rms(adaptive)
+        out[f"{speed:g}"] = {
+            "estimate_error": dict(zip(parameter_names(), map(float, err), strict=True)),
+            "ended": sum(m.terminated for m in adaptive),
+            "adaptive_mm_s2": ada, "reference_mm_s2": ref, "family_true_nominal_mm_s2": fam,
+            "adaptive_over_reference": [ada[0] / ref[0], ada[1] / ref[1]],
+            "family_over_reference": [fam[0] / ref[0], fam[1] / ref[1]]}
+    return out
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--designs", default="A,B,C")
+    ap.add_argument("--kind", choices=("sensors", "preview"), default="sensors")
+    ap.add_argument("--out", default=str(ROOT / "results" / "adaptive"
+                                         / "nominal_identification.json"))
+    args = ap.parse_args(argv)
+    seeds = seed_role("validate", "guideway")[:5]
+    out: dict[str, Any] = {"command": "python tools/measure/nominal_identification.py "
+                           + " ".join(argv if argv is not None else sys.argv[1:]),
+                           "guideway_seeds": seeds, "read_step": READ_STEP, "designs": {}}
+    lines = ["| design | km/h | adaptive / lqg, v / l | family on the true nominal / lqg "
+             "| largest estimate errors |", "|---|---|---|---|---|"]
+    for d in args.designs.split(","):
+        rows = measure(d, args.kind, seeds)
+        out["designs"][d] = rows
+        for speed in SPEEDS_KMH:
+            r = rows[f"{speed:g}"]
+            worst = sorted(r["estimate_error"].items(), key=lambda kv: -abs(kv[1]))[:3]
+            lines.append(f"| {d} | {speed:g} | {r['adaptive_over_reference'][0]:.2f} / "
+                         f"{r['adaptive_over_reference'][1]:.2f} | "
+                         f"{r['family_over_reference'][0]:.2f} / "
+                         f"{r['family_over_reference'][1]:.2f} | "
+                         + ", ".join(f"{k} {v:+.1%}" for k, v in worst) + " |")
+            print(lines[-1], flush=True)
+    Path(args.out).parent.mkdir(parents=True, exist_ok=True)
+    write_atomic(Path(args.out), json.dumps(out, indent=1) + "\n")
+    print("\n".join(lines))
+    return 0
+
+
+def _validation_guideways() -> list[int]:
+    from capsule_gym.config import seed_role
+
+    return list(seed_role("validate", "guideways"))
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
