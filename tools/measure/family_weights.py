@@ -15,9 +15,11 @@ parameters (``known_lqg``, privileged: no identification error) and run on the 2
 and 20 validation draws of the ``realistic`` variation at 600 km/h, 30 s, coil ripple on,
 on ``german-low`` (the benchmark's `rough`, as ``robust_rough`` runs it) and on `paper`
 (the validation draws, as ``robust_paper``); the passive vehicle on the same `rough` draws
-is the reference. Written: per grid point, the draws ended, those of them the passive
-vehicle survives, and the mean RMS (vertical, lateral, mm/s^2) of the draws run to the
-end. Never the sealed test draws.
+is the reference. And on the nominal vehicle (no variation: ``lqg``'s filter with the
+family's gain) on the first five validation guideways (``validate.guideway``,
+900000-900004), `paper`, at 300, 600 and 900 km/h: what the weights cost there. Written:
+per grid point, the draws ended, those of them the passive vehicle survives, and the mean
+RMS (vertical, lateral, mm/s^2) of the draws run to the end; never the sealed test draws.
 """
 
 from __future__ import annotations
@@ -35,11 +37,12 @@ os.environ.setdefault("OMP_NUM_THREADS", "1")
 
 import numpy as np  # noqa: E402
 
-from capsule_gym.config import from_dict  # noqa: E402
+from capsule_gym.config import from_dict, seed_role  # noqa: E402
 from capsule_gym.control.controllers import PassiveController  # noqa: E402
 from capsule_gym.control.estimation import LQGWeights  # noqa: E402
 from capsule_gym.control.evaluate import EpisodeMetrics, run_episodes  # noqa: E402
-from capsule_gym.control.lqg import KnownLQGController  # noqa: E402
+from capsule_gym.control.lqg import KnownLQGController, LQGController  # noqa: E402
+from capsule_gym.control.policy_env import read_meta  # noqa: E402
 from capsule_gym.control.policy_format import shipped_policy_dir  # noqa: E402
 from capsule_gym.control.privileged import context_channel  # noqa: E402
 from capsule_gym.envs.settings import make_settings  # noqa: E402
@@ -50,6 +53,8 @@ ROOT = Path(__file__).resolve().parents[2]
 #: the default grid, force_weight:gap_vertical_weight: the force weight at no gap term,
 #: then the gap term at the shipped family's force weight
 GRID = "0.001:0,0.01:0,0.03:0,0.1:0,0.03:300,0.03:1000,0.03:3000"
+#: the nominal vehicle's speeds (the default benchmark's)
+NOMINAL_SPEEDS_KMH = (300.0, 600.0, 900.0)
 
 
 def env_kwargs(design: str, irregularity: str) -> dict[str, Any]:
@@ -75,8 +80,21 @@ def summary(ms: list[EpisodeMetrics], passive_ended: set[int] | None) -> dict[st
 
 def family(design: str) -> LQGWeights:
     """The design family of the shipped ``<design>_adaptive`` folder."""
-    meta = json.loads((shipped_policy_dir() / f"{design}_adaptive" / "meta.json").read_text())
+    meta = read_meta(shipped_policy_dir() / f"{design}_adaptive")
     return from_dict(LQGWeights, meta["adaptive"]["design_weights"], "design_weights")
+
+
+def nominal(design: str, weights: LQGWeights, seeds: list[int]) -> dict[str, Any]:
+    """The family with ``weights`` on the nominal vehicle (it is ``lqg``'s filter with the
+    family's gain), `paper`, per speed of :data:`NOMINAL_SPEEDS_KMH`: mean RMS (mm/s^2)."""
+    out = {}
+    for speed in NOMINAL_SPEEDS_KMH:
+        kw = {"design": design, "speed_kmh": speed, "irregularity": "paper",
+              "observation": "sensors"}
+        ctl = LQGController(make_settings(**kw), weights)
+        ms = run_episodes(ctl.act, seeds, kw, reset=ctl.reset)
+        out[f"{speed:g}"] = summary(ms, None)
+    return out
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -91,9 +109,11 @@ def main(argv: list[str] | None = None) -> int:
     args = ap.parse_args(argv)
     rough = [*variation_seeds("tuning"), *variation_seeds("validation")]
     paper = list(variation_seeds("validation"))
+    guideways = seed_role("validate", "guideway")[:5]
     out: dict[str, Any] = {"command": "python tools/measure/family_weights.py "
                            + " ".join(argv if argv is not None else sys.argv[1:]),
-                           "rough_seeds": rough, "paper_seeds": paper, "designs": {}}
+                           "rough_seeds": rough, "paper_seeds": paper,
+                           "nominal_guideway_seeds": guideways, "designs": {}}
     lines = ["| design | force weight | gap weight | rough: ended (passive survives) "
              "| rough RMS v / l | paper RMS v / l |", "|---|---|---|---|---|---|"]
     for d in args.designs.split(","):
@@ -114,6 +134,7 @@ def main(argv: list[str] | None = None) -> int:
                 ms = run_episodes(ctl.act, seeds, kwi, reset=ctl.reset,
                                   context=context_channel(ctl))
                 row[name] = summary(ms, ended if name == "rough" else None)
+            row["nominal"] = nominal(d, weights, guideways)
             rows[f"{fw:g}:{w:g}"] = row
             r, p = row["rough"], row["paper"]
             rv = ("-" if r["mean_vertical_mm_s2"] is None
