@@ -181,19 +181,18 @@ class AdaptiveLQGController:
                 if rob is not None:
                     self.which_r[i] = int(np.abs(rob.speeds - speed[i]).argmin())
             da = self.design[i] or self.nominal_designs[int(self.which[i])]
-            filters = [(da, self.prior_a[i])]
-            if rob is not None:
-                filters.append((rob.designs[int(self.which_r[i])], self.prior_r[i]))
-            post = []
-            for d, prior in filters:
-                m = d.model
-                p = np.zeros(m.A.shape[0]) if prior is None else prior
-                post.append(d.kf.update(p[None, :], (o[i, m.obs_index] * m.obs_scale)[None, :])[0])
-            k = 1 if rob is not None and self.design[i] is None else 0
-            ui = np.clip(-filters[k][0].K @ post[k], -self.force_max, self.force_max)
-            self.prior_a[i] = da.kf.predict(post[0][None, :], ui[None, :])[0]
-            if rob is not None:
-                self.prior_r[i] = filters[1][0].kf.predict(post[1][None, :], ui[None, :])[0]
+            post_a = da.update(self.prior_a[i], o[i])
+            if rob is None:
+                ui = np.clip(-da.K @ post_a, -self.force_max, self.force_max)
+            else:
+                # the robust LQG's own filter runs beside it and commands until the first
+                # design step
+                dr = rob.designs[int(self.which_r[i])]
+                post_r = dr.update(self.prior_r[i], o[i])
+                d, post = (dr, post_r) if self.design[i] is None else (da, post_a)
+                ui = np.clip(-d.K @ post, -self.force_max, self.force_max)
+                self.prior_r[i] = dr.predict(post_r, ui)
+            self.prior_a[i] = da.predict(post_a, ui)
             u[i] = ui
         a = u / self.force_max
         self._identify(o, a)

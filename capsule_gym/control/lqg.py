@@ -73,6 +73,18 @@ class LQGDesign:
             self.K = self.K @ guideway_relative_map(m, settings.model, speed_kmh,
                                                     settings.control_hz)
 
+    def update(self, prior: np.ndarray | None, obs: np.ndarray) -> np.ndarray:
+        """The filter's posterior state from its ``prior`` (None: the equilibrium, an
+        episode's first step) and one sensors observation ``obs`` (d,) of the env."""
+        m = self.model
+        p = np.zeros(m.A.shape[0]) if prior is None else prior
+        return self.kf.update(p[None, :], (obs[m.obs_index] * m.obs_scale)[None, :])[0]
+
+    def predict(self, post: np.ndarray, u: np.ndarray) -> np.ndarray:
+        """The filter's prior state for the next step from its posterior ``post`` and the
+        command ``u`` (N, 6) applied."""
+        return self.kf.predict(post[None, :], u[None, :])[0]
+
 
 def guideway_relative_map(model: KalmanModel, cfg: ModelConfig, speed_kmh: float,
                           control_hz: float) -> np.ndarray:
@@ -181,18 +193,12 @@ class LQGController:
             if self.prior[i] is None:
                 self.which[i] = int(np.abs(self.speeds - speed[i]).argmin())
             d = self.design_of(i)
-            m = d.model
-            prior = self.prior[i]
-            if prior is None:
-                prior = np.zeros(m.A.shape[0])
-            y = o[i, m.obs_index] * m.obs_scale
-            post = d.kf.update(prior[None, :], y[None, :])[0]
+            post = d.update(self.prior[i], o[i])
             ui = np.clip(self._command(i, post), -self.force_max, self.force_max)
-            self.prior[i] = d.kf.predict(post[None, :], ui[None, :])[0]
+            self.prior[i] = d.predict(post, ui)
             u[i] = ui
         a = (u / self.force_max).astype(np.float32)
         return a[0] if single else a
-
 
     def _command(self, i: int, post: np.ndarray) -> np.ndarray:
         """The command (N, 6) of vehicle ``i`` from its filter's posterior ``post``:
