@@ -86,10 +86,10 @@ class AdaptiveRecipe:
     """The settings of the adaptive LQGs' training recipe (``configs/agents/<algo>.yml``;
     their reasons and sources are that file's comments). Durations in s, speeds in km/h."""
 
-    episodes: int = 2000
+    episodes: int = 4000
     phase_duration_s: float = 6.0
     window_steps: int = 200
-    refine_episodes: int = 300
+    refine_episodes: int = 600
     duration_s: float = 15.0
     identify: str = "nominal"
     guideways: tuple[str, ...] = ("paper", "german-low")

@@ -4,12 +4,12 @@
 # training draws' sensor windows, a DAgger round, selection on the validation draws. A key
 # left out takes the value below; an unknown key, a wrong type or a value out of range is
 # refused before any work. The runs behind each value: docs/experiments.md, 2026-12-24
-# ("the recipe", "What an identified vehicle costs") and 2026-12-24 (evening).
+# ("the recipe", "What an identified vehicle costs"), 2026-12-24 (evening) and (night).
 CapsuleEDS-v1:
-  episodes: 2000               # identification-phase data episodes (train role) ("the recipe")
+  episodes: 4000               # identification-phase data episodes (train role); 2000 misread 300 km/h (night)
   phase_duration_s: 6.0        # three 2 s windows per data episode ("the recipe")
   window_steps: 200            # 2 s at 100 Hz, the first design's step: beat 1 s and 3 s ("the recipe")
-  refine_episodes: 300         # DAgger round (Ross et al. 2011) for the second identifier; 0: none
+  refine_episodes: 600         # DAgger round (Ross et al. 2011), second identifier; 300 misread 300 km/h (night)
   duration_s: 15.0             # DAgger episodes: seven windows after the first design
   identify: nominal            # the nominal family until the first design: rode better than robust
   guideways: [paper, german-low]  # both benchmark guideways in turn: it reads a vehicle on either (evening)

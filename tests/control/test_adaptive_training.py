@@ -108,7 +108,7 @@ def test_shipped_files_hold_the_recipe_of_the_shipped_policies() -> None:
         r = at.load_recipe(algo)
         assert (r.episodes, r.phase_duration_s, r.window_steps, r.refine_episodes,
                 r.duration_s, r.identify, r.guideways, r.force_weight, r.stroke_weight) == (
-            2000, 6.0, 200, 300, 15.0, "nominal", ("paper", "german-low"), 0.03, 1.0)
+            4000, 6.0, 200, 600, 15.0, "nominal", ("paper", "german-low"), 0.03, 1.0)
         assert (r.speed_kmh, r.speed_range_kmh, r.batch_episodes, r.mlp_hidden, r.epochs,
                 r.refined_windows, r.validation_draws, r.validation_duration_s) == (
             600.0, (300.0, 900.0), 50, (256, 256), 60, (1, 2, 4, 8), 20, 30.0)
@@ -306,7 +306,7 @@ def test_the_shipping_tool_takes_the_recipe_file_with_its_options() -> None:
     args = argparse.Namespace(**{**none, "force_weight": 0.05, "guideways": "paper"})
     r = tool.recipe_for("adaptive_preview_lqg", args)
     assert (r.force_weight, r.guideways, r.episodes, r.window_steps) == (
-        0.05, ("paper",), 2000, 200)
+        0.05, ("paper",), 4000, 200)
     with pytest.raises(SystemExit) as e:
         tool.recipe_for("adaptive_lqg", argparse.Namespace(**{**none, "episodes": 0}))
     assert str(e.value).startswith("train_adaptive.py: episodes: expected an integer")

@@ -3,15 +3,16 @@ against `lqg`, per speed: the diagnosis behind issue 31's target 5 (nominal `pap
 within 2x of `lqg`).
 
 ``python tools/measure/nominal_identification.py [--designs A,B,C] [--kind sensors|preview]
-[--folders <design>_adaptive] [--out results/adaptive/nominal_identification.json]``
+[--training-seeds 0,1,2] [--out results/adaptive/nominal_identification.json]``
 
 Per design and speed (300, 600, 900 km/h), on the nominal vehicle (no variation) and the
 first five validation guideways (``validate.guideway`` of ``configs/seeds.yaml``,
 900000-900004; never the sealed test seeds), `paper`, 30 s:
 
-* **identified**: the shipped folder's adaptive LQG (``policies/<design>_adaptive`` or
-  ``_adaptive_preview``), its estimate after 16 s (8 windows, the last design step) as the
-  relative error against the nominal parameters, per parameter (mean over the guideways);
+* **identified**: each shipped folder's adaptive LQG (``policies/<design>_adaptive`` or
+  ``_adaptive_preview``, ``_seed<k>`` for training seed k > 0), its estimate after 16 s
+  (8 windows, the last design step) as the relative error against the nominal
+  parameters, per parameter (mean over the guideways);
 * **RMS**: its mean vertical and lateral RMS, `lqg`'s (``preview_lqg``'s) and the design
   family's designed on the true nominal vehicle (the folder's ``design_weights`` with the
   nominal model: what a perfect identification would give), with the ratios to `lqg`.
@@ -54,17 +55,28 @@ def _mean_rms(ms: list[Any]) -> tuple[float, float]:
             float(np.mean([m.rms_acc_lateral for m in ms]) * 1e3))
 
 
-def measure(design: str, kind: str, seeds: list[int]) -> dict[str, Any]:
-    """The rows of one design (module docstring)."""
+def folder_name(design: str, kind: str, training_seed: int) -> str:
+    """The shipped folder of ``design``, ``kind`` and ``training_seed``."""
+    return (f"{design}_adaptive{'_preview' if kind == 'preview' else ''}"
+            + (f"_seed{training_seed}" if training_seed else ""))
+
+
+def measure(design: str, kind: str, seeds: list[int], training_seed: int = 0
+            ) -> dict[str, Any]:
+    """The rows of one shipped folder (module docstring)."""
     preview = kind == "preview"
-    folder = shipped_policy_dir() / f"{design}_adaptive{'_preview' if preview else ''}"
+    folder = shipped_policy_dir() / folder_name(design, kind, training_seed)
     family = PreviewLQGController if preview else LQGController
     gains = load_gains(design)
     reference = gains.preview_lqg if preview else gains.lqg
-    out: dict[str, Any] = {"folder": folder.name}
+    if reference is None:
+        raise SystemExit(f"design {design}: configs/controllers.yaml has no "
+                         f"{'preview_lqg' if preview else 'lqg'} weights")
+    out: dict[str, Any] = {"folder": folder.name, "design": design,
+                           "training_seed": training_seed}
     for speed in SPEEDS_KMH:
-        kw = {"design": design, "speed_kmh": speed, "irregularity": "paper",
-              "observation": "sensors_preview" if preview else "sensors"}
+        kw: dict[str, Any] = {"design": design, "speed_kmh": speed, "irregularity": "paper",
+                              "observation": "sensors_preview" if preview else "sensors"}
         settings = make_settings(**kw)
         ctl = load_adaptive(folder, settings)
         seen: dict[str, np.ndarray] = {}
@@ -97,37 +109,35 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--designs", default="A,B,C")
     ap.add_argument("--kind", choices=("sensors", "preview"), default="sensors")
+    ap.add_argument("--training-seeds", default="0,1,2",
+                    help="the shipped folders' training seeds, comma-separated")
     ap.add_argument("--out", default=str(ROOT / "results" / "adaptive"
                                          / "nominal_identification.json"))
     args = ap.parse_args(argv)
     seeds = seed_role("validate", "guideway")[:5]
     out: dict[str, Any] = {"command": "python tools/measure/nominal_identification.py "
                            + " ".join(argv if argv is not None else sys.argv[1:]),
-                           "guideway_seeds": seeds, "read_step": READ_STEP, "designs": {}}
-    lines = ["| design | km/h | adaptive / lqg, v / l | family on the true nominal / lqg "
+                           "guideway_seeds": seeds, "read_step": READ_STEP, "folders": {}}
+    lines = ["| folder | km/h | adaptive / lqg, v / l | family on the true nominal / lqg "
              "| largest estimate errors |", "|---|---|---|---|---|"]
     for d in args.designs.split(","):
-        rows = measure(d, args.kind, seeds)
-        out["designs"][d] = rows
-        for speed in SPEEDS_KMH:
-            r = rows[f"{speed:g}"]
-            worst = sorted(r["estimate_error"].items(), key=lambda kv: -abs(kv[1]))[:3]
-            lines.append(f"| {d} | {speed:g} | {r['adaptive_over_reference'][0]:.2f} / "
-                         f"{r['adaptive_over_reference'][1]:.2f} | "
-                         f"{r['family_over_reference'][0]:.2f} / "
-                         f"{r['family_over_reference'][1]:.2f} | "
-                         + ", ".join(f"{k} {v:+.1%}" for k, v in worst) + " |")
-            print(lines[-1], flush=True)
+        for k in (int(x) for x in args.training_seeds.split(",")):
+            rows = measure(d, args.kind, seeds, k)
+            out["folders"][rows["folder"]] = rows
+            for speed in SPEEDS_KMH:
+                r = rows[f"{speed:g}"]
+                worst = sorted(r["estimate_error"].items(), key=lambda kv: -abs(kv[1]))[:3]
+                lines.append(f"| {rows['folder']} | {speed:g} | "
+                             f"{r['adaptive_over_reference'][0]:.2f} / "
+                             f"{r['adaptive_over_reference'][1]:.2f} | "
+                             f"{r['family_over_reference'][0]:.2f} / "
+                             f"{r['family_over_reference'][1]:.2f} | "
+                             + ", ".join(f"{n} {v:+.1%}" for n, v in worst) + " |")
+                print(lines[-1], flush=True)
     Path(args.out).parent.mkdir(parents=True, exist_ok=True)
     write_atomic(Path(args.out), json.dumps(out, indent=1) + "\n")
     print("\n".join(lines))
     return 0
-
-
-def _validation_guideways() -> list[int]:
-    from capsule_gym.config import seed_role
-
-    return list(seed_role("validate", "guideways"))
 
 
 if __name__ == "__main__":

@@ -2,7 +2,7 @@
 kind, the identifiers from the training draws, one policy folder per training seed.
 
 ``python tools/regenerate/train_adaptive.py [--designs A,B,C] [--kinds sensors,preview]
-[--seeds 0,1,2] [--episodes 2000] [--phase-duration-s 6] [--refine-episodes 300]
+[--seeds 0,1,2] [--episodes 4000] [--phase-duration-s 6] [--refine-episodes 600]
 [--duration-s 15] [--window-steps 200] [--identify nominal|robust]
 [--guideways paper,german-low] [--force-weight 0.03] [--out policies] [--cache runs/adaptive]
 [--resume]``
@@ -112,7 +112,7 @@ def main(argv: list[str] | None = None) -> int:
                          "default: the recipe file's, 200)")
     ap.add_argument("--refine-episodes", type=int, default=None,
                     help="training episodes of the DAgger round (0: none; default: the "
-                         "recipe file's, 300)")
+                         "recipe file's, 600)")
     ap.add_argument("--guideways", default=None,
                     help="irregularity spectra of the training episodes, in turn per batch "
                          "(default: the recipe file's, paper,german-low)")
@@ -120,7 +120,7 @@ def main(argv: list[str] | None = None) -> int:
                     help="the design family's force weight (default: the recipe file's, 0.03)")
     ap.add_argument("--seeds", default="0,1,2")
     ap.add_argument("--episodes", type=int, default=None,
-                    help="training episodes of the data (default: the recipe file's, 2000)")
+                    help="training episodes of the data (default: the recipe file's, 4000)")
     ap.add_argument("--duration-s", type=float, default=None,
                     help="episode length of the DAgger round (default: the recipe file's, 15)")
     ap.add_argument("--out", default=str(ROOT / "policies"))
