@@ -3,11 +3,14 @@ against `lqg`, per speed: the diagnosis behind issue 31's target 5 (nominal `pap
 within 2x of `lqg`).
 
 ``python tools/measure/nominal_identification.py [--designs A,B,C] [--kind sensors|preview]
-[--training-seeds 0,1,2] [--out results/adaptive/nominal_identification.json]``
+[--training-seeds 0,1,2] [--folders RUN,...]
+[--out results/adaptive/nominal_identification.json]``
 
-Per design and speed (300, 600, 900 km/h), on the nominal vehicle (no variation) and the
-first five validation guideways (``validate.guideway`` of ``configs/seeds.yaml``,
-900000-900004; never the sealed test seeds), `paper`, 30 s:
+Per shipped folder (``--folders``: these adaptive LQG policy folders instead, e.g. runs of
+``capsule-gym train --algo adaptive_lqg`` with another recipe file) and speed (300, 600,
+900 km/h), on the nominal vehicle (no variation) and the first five validation guideways
+(``validate.guideway`` of ``configs/seeds.yaml``, 900000-900004; never the sealed test
+seeds), `paper`, 30 s:
 
 * **identified**: each shipped folder's adaptive LQG (``policies/<design>_adaptive`` or
   ``_adaptive_preview``, ``_seed<k>`` for training seed k > 0), its estimate after 16 s
@@ -15,7 +18,9 @@ first five validation guideways (``validate.guideway`` of ``configs/seeds.yaml``
   parameters, per parameter (mean over the guideways);
 * **RMS**: its mean vertical and lateral RMS, `lqg`'s (``preview_lqg``'s) and the design
   family's designed on the true nominal vehicle (the folder's ``design_weights`` with the
-  nominal model: what a perfect identification would give), with the ratios to `lqg`.
+  nominal model: what a perfect identification would give), with the ratios to `lqg`;
+* **validation**: the folder's own ``meta.json`` validation at 600 km/h (the recipe's,
+  `paper` and `rough` on the validation draws), copied for the record.
 
 Writes the JSON (atomically) and prints a markdown table.
 """
@@ -40,6 +45,7 @@ from capsule_gym.control.controllers import load_gains  # noqa: E402
 from capsule_gym.control.evaluate import run_episodes  # noqa: E402
 from capsule_gym.control.identifier import draw_vector, parameter_names  # noqa: E402
 from capsule_gym.control.lqg import LQGController, PreviewLQGController  # noqa: E402
+from capsule_gym.control.policy_env import read_meta  # noqa: E402
 from capsule_gym.control.policy_format import shipped_policy_dir  # noqa: E402
 from capsule_gym.envs.settings import make_settings  # noqa: E402
 from capsule_gym.io import write_atomic  # noqa: E402
@@ -55,17 +61,23 @@ def _mean_rms(ms: list[Any]) -> tuple[float, float]:
             float(np.mean([m.rms_acc_lateral for m in ms]) * 1e3))
 
 
+def _validation(result: dict[str, Any]) -> list[Any]:
+    """[vertical, lateral] mean RMS (mm/s^2) and the draws ended of a ``meta.json``
+    validation result (the recipe's, on the validation draws at 600 km/h)."""
+    return [result["mean_vertical_mm_s2"], result["mean_lateral_mm_s2"], result["ended"]]
+
+
 def folder_name(design: str, kind: str, training_seed: int) -> str:
     """The shipped folder of ``design``, ``kind`` and ``training_seed``."""
     return (f"{design}_adaptive{'_preview' if kind == 'preview' else ''}"
             + (f"_seed{training_seed}" if training_seed else ""))
 
 
-def measure(design: str, kind: str, seeds: list[int], training_seed: int = 0
-            ) -> dict[str, Any]:
-    """The rows of one shipped folder (module docstring)."""
-    preview = kind == "preview"
-    folder = shipped_policy_dir() / folder_name(design, kind, training_seed)
+def measure(folder: Path, seeds: list[int]) -> dict[str, Any]:
+    """The rows of one adaptive LQG's policy folder (module docstring)."""
+    meta = read_meta(folder)
+    design, training_seed = str(meta["design"]), int(meta["seed"])
+    preview = bool(meta["adaptive"]["preview"])
     family = PreviewLQGController if preview else LQGController
     gains = load_gains(design)
     reference = gains.preview_lqg if preview else gains.lqg
@@ -73,7 +85,10 @@ def measure(design: str, kind: str, seeds: list[int], training_seed: int = 0
         raise SystemExit(f"design {design}: configs/controllers.yaml has no "
                          f"{'preview_lqg' if preview else 'lqg'} weights")
     out: dict[str, Any] = {"folder": folder.name, "design": design,
-                           "training_seed": training_seed}
+                           "training_seed": training_seed,
+                           "validation_paper_mm_s2": _validation(meta["validation"]
+                                                                 [meta["identifier"]]),
+                           "validation_rough_mm_s2": _validation(meta["validation_rough"])}
     for speed in SPEEDS_KMH:
         kw: dict[str, Any] = {"design": design, "speed_kmh": speed, "irregularity": "paper",
                               "observation": "sensors_preview" if preview else "sensors"}
@@ -111,6 +126,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--kind", choices=("sensors", "preview"), default="sensors")
     ap.add_argument("--training-seeds", default="0,1,2",
                     help="the shipped folders' training seeds, comma-separated")
+    ap.add_argument("--folders", default=None,
+                    help="adaptive LQG policy folders to measure instead of the shipped ones "
+                         "(e.g. runs of capsule-gym train), comma-separated")
     ap.add_argument("--out", default=str(ROOT / "results" / "adaptive"
                                          / "nominal_identification.json"))
     args = ap.parse_args(argv)
@@ -120,20 +138,22 @@ def main(argv: list[str] | None = None) -> int:
                            "guideway_seeds": seeds, "read_step": READ_STEP, "folders": {}}
     lines = ["| folder | km/h | adaptive / lqg, v / l | family on the true nominal / lqg "
              "| largest estimate errors |", "|---|---|---|---|---|"]
-    for d in args.designs.split(","):
-        for k in (int(x) for x in args.training_seeds.split(",")):
-            rows = measure(d, args.kind, seeds, k)
-            out["folders"][rows["folder"]] = rows
-            for speed in SPEEDS_KMH:
-                r = rows[f"{speed:g}"]
-                worst = sorted(r["estimate_error"].items(), key=lambda kv: -abs(kv[1]))[:3]
-                lines.append(f"| {rows['folder']} | {speed:g} | "
-                             f"{r['adaptive_over_reference'][0]:.2f} / "
-                             f"{r['adaptive_over_reference'][1]:.2f} | "
-                             f"{r['family_over_reference'][0]:.2f} / "
-                             f"{r['family_over_reference'][1]:.2f} | "
-                             + ", ".join(f"{n} {v:+.1%}" for n, v in worst) + " |")
-                print(lines[-1], flush=True)
+    folders = ([Path(f) for f in args.folders.split(",")] if args.folders else
+               [shipped_policy_dir() / folder_name(d, args.kind, int(k))
+                for d in args.designs.split(",") for k in args.training_seeds.split(",")])
+    for folder in folders:
+        rows = measure(folder, seeds)
+        out["folders"][rows["folder"]] = rows
+        for speed in SPEEDS_KMH:
+            r = rows[f"{speed:g}"]
+            worst = sorted(r["estimate_error"].items(), key=lambda kv: -abs(kv[1]))[:3]
+            lines.append(f"| {rows['folder']} | {speed:g} | "
+                         f"{r['adaptive_over_reference'][0]:.2f} / "
+                         f"{r['adaptive_over_reference'][1]:.2f} | "
+                         f"{r['family_over_reference'][0]:.2f} / "
+                         f"{r['family_over_reference'][1]:.2f} | "
+                         + ", ".join(f"{n} {v:+.1%}" for n, v in worst) + " |")
+            print(lines[-1], flush=True)
     Path(args.out).parent.mkdir(parents=True, exist_ok=True)
     write_atomic(Path(args.out), json.dumps(out, indent=1) + "\n")
     print("\n".join(lines))
