@@ -13,8 +13,8 @@ end, with the benchmark's bootstrap (:func:`capsule_gym.studies.benchmark_stats.
 paired_ratio`) and its rule "beats" (:func:`~capsule_gym.studies.benchmark_stats.beats`:
 ends no draw the rival finished, every interval below 1). The learned rows are each
 row's first training run (as the benchmark's verdicts); the other runs' endings are
-counted beside. Nominal: the ratio of the adaptive row's mean to ``lqg``'s
-(``preview_lqg``'s) and skyhook's in every `paper` cell.
+counted beside. Nominal: the ratio of each training run's mean to ``lqg``'s
+(``preview_lqg``'s) in every `paper` cell, and the first run's to skyhook's.
 """
 
 from __future__ import annotations
@@ -110,28 +110,35 @@ def main(argv: list[str] | None = None) -> int:
                                f"{text[1]} | {'yes' if won else 'no'} |")
         out.append("")
     nominal = _read(ROOT / args.nominal)
-    m: dict[tuple[str, str, str], list[tuple[float, float]]] = defaultdict(list)
-    ended: dict[tuple[str, str, str], int] = defaultdict(int)
+    # per (controller, design, speed, training run: "" the first, else its folder)
+    m: dict[tuple[str, str, str, str], list[tuple[float, float]]] = defaultdict(list)
+    ended: dict[tuple[str, str, str, str], int] = defaultdict(int)
     for r in nominal:
-        if r["scenario"] != "paper" or r["policy_run"]:
+        if r["scenario"] != "paper":
             continue
-        cell = (r["controller"], r["design"], r["speed_kmh"])
+        cell = (r["controller"], r["design"], r["speed_kmh"], r["policy_run"])
         if _ended(r):
             ended[cell] += 1
             continue
         m[cell].append((float(r["rms_vertical_mm_s2"]), float(r["rms_lateral_mm_s2"])))
     out += ["## Nominal vehicle, `paper`: mean RMS over the LQG's and skyhook's", "",
-            "| row | reference | design | km/h | vertical / lateral vs reference | "
-            "vs skyhook | ended |", "|---|---|---|---|---|---|---|"]
+            "Each training run's row (runs 1 / 2 / 3: the shipped folder, `_seed1`, `_seed2`) "
+            "against the reference's mean in the same cell; skyhook: the first run.", "",
+            "| row | reference | design | km/h | vertical vs reference, runs 1 / 2 / 3 | "
+            "lateral | vs skyhook, vertical / lateral | ended |",
+            "|---|---|---|---|---|---|---|---|"]
     for row, ref in (("adaptive_lqg", "lqg"), ("adaptive_preview_lqg", "preview_lqg")):
-        for cell in sorted(c for c in m if c[0] == row):
-            _, d, v = cell
-            a = np.mean(m[cell], axis=0)
-            lq = np.mean(m[(ref, d, v)], axis=0)
-            sk = np.mean(m[("skyhook", d, v)], axis=0)
-            out.append(f"| {row} | {ref} | {d} | {float(v):g} | {a[0] / lq[0]:.2f} / "
-                       f"{a[1] / lq[1]:.2f} | {a[0] / sk[0]:.2f} / {a[1] / sk[1]:.2f} | "
-                       f"{ended[cell]} |")
+        for cell in sorted(c for c in m if c[0] == row and not c[3]):
+            _, d, v, _ = cell
+            runs = [cell] + sorted(c for c in m if c[:3] == cell[:3] and c[3])
+            per_run = [np.mean(m[c], axis=0) for c in runs]
+            lq = np.mean(m[(ref, d, v, "")], axis=0)
+            sk = np.mean(m[("skyhook", d, v, "")], axis=0)
+            out.append(f"| {row} | {ref} | {d} | {float(v):g} | "
+                       + " / ".join(f"{x[0] / lq[0]:.2f}" for x in per_run) + " | "
+                       + " / ".join(f"{x[1] / lq[1]:.2f}" for x in per_run) + " | "
+                       f"{per_run[0][0] / sk[0]:.2f} / {per_run[0][1] / sk[1]:.2f} | "
+                       + " / ".join(str(ended[c]) for c in runs) + " |")
     report = "\n".join(out) + "\n"
     from capsule_gym.io import write_atomic
     path = ROOT / args.out
