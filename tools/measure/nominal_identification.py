@@ -3,7 +3,7 @@ against `lqg`, per speed: the diagnosis behind issue 31's target 5 (nominal `pap
 within 2x of `lqg`).
 
 ``python tools/measure/nominal_identification.py [--designs A,B,C] [--kind sensors|preview]
-[--training-seeds 0,1,2] [--folders RUN,...]
+[--training-seeds 0,1,2] [--folders RUN,...] [--stroke-weight W]
 [--out results/adaptive/nominal_identification.json]``
 
 Per shipped folder (``--folders``: these adaptive LQG policy folders instead, e.g. runs of
@@ -19,6 +19,8 @@ seeds), `paper`, 30 s:
 * **RMS**: its mean vertical and lateral RMS, `lqg`'s (``preview_lqg``'s) and the design
   family's designed on the true nominal vehicle (the folder's ``design_weights`` with the
   nominal model: what a perfect identification would give), with the ratios to `lqg`;
+* ``--stroke-weight``: the family (both rows) with that stroke weight, the identifiers the
+  folder's: what a less (or more) damped design costs on the same estimate;
 * **validation**: the folder's own ``meta.json`` validation at 600 km/h (the recipe's,
   `paper` and `rough` on the validation draws), copied for the record.
 
@@ -28,6 +30,7 @@ Writes the JSON (atomically) and prints a markdown table.
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import os
 import sys
@@ -39,9 +42,10 @@ os.environ.setdefault("OMP_NUM_THREADS", "1")
 
 import numpy as np  # noqa: E402
 
-from capsule_gym.config import seed_role  # noqa: E402
-from capsule_gym.control.adaptive import load_adaptive  # noqa: E402
+from capsule_gym.config import from_dict, seed_role  # noqa: E402
+from capsule_gym.control.adaptive import AdaptiveLQGController, load_adaptive  # noqa: E402
 from capsule_gym.control.controllers import load_gains  # noqa: E402
+from capsule_gym.control.estimation import LQGWeights  # noqa: E402
 from capsule_gym.control.evaluate import run_episodes  # noqa: E402
 from capsule_gym.control.identifier import draw_vector, parameter_names  # noqa: E402
 from capsule_gym.control.lqg import LQGController, PreviewLQGController  # noqa: E402
@@ -73,8 +77,10 @@ def folder_name(design: str, kind: str, training_seed: int) -> str:
             + (f"_seed{training_seed}" if training_seed else ""))
 
 
-def measure(folder: Path, seeds: list[int]) -> dict[str, Any]:
-    """The rows of one adaptive LQG's policy folder (module docstring)."""
+def measure(folder: Path, seeds: list[int], stroke_weight: float | None = None
+            ) -> dict[str, Any]:
+    """The rows of one adaptive LQG's policy folder (module docstring); ``stroke_weight``:
+    its design family's instead of the folder's (the identifiers stay the folder's)."""
     meta = read_meta(folder)
     design, training_seed = str(meta["design"]), int(meta["seed"])
     preview = bool(meta["adaptive"]["preview"])
@@ -85,7 +91,9 @@ def measure(folder: Path, seeds: list[int]) -> dict[str, Any]:
         raise SystemExit(f"design {design}: configs/controllers.yaml has no "
                          f"{'preview_lqg' if preview else 'lqg'} weights")
     out: dict[str, Any] = {"folder": folder.name, "design": design,
-                           "training_seed": training_seed,
+                           "training_seed": training_seed, "stroke_weight":
+                           stroke_weight if stroke_weight is not None else
+                           meta["adaptive"]["design_weights"]["stroke_weight"],
                            "validation_paper_mm_s2": _validation(meta["validation"]
                                                                  [meta["identifier"]]),
                            "validation_rough_mm_s2": _validation(meta["validation_rough"])}
@@ -94,6 +102,14 @@ def measure(folder: Path, seeds: list[int]) -> dict[str, Any]:
                               "observation": "sensors_preview" if preview else "sensors"}
         settings = make_settings(**kw)
         ctl = load_adaptive(folder, settings)
+        if stroke_weight is not None:
+            rec = meta["adaptive"]
+            ident = (None if rec["identify_weights"] is None else
+                     from_dict(LQGWeights, rec["identify_weights"], "identify_weights"))
+            ctl = AdaptiveLQGController(
+                settings, ctl.identifiers, ident,
+                dataclasses.replace(ctl.design_weights, stroke_weight=stroke_weight),
+                sorted(ctl.design_steps), preview)
         seen: dict[str, np.ndarray] = {}
 
         def act(obs: np.ndarray, ctl: Any = ctl, seen: dict[str, np.ndarray] = seen
@@ -129,6 +145,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--folders", default=None,
                     help="adaptive LQG policy folders to measure instead of the shipped ones "
                          "(e.g. runs of capsule-gym train), comma-separated")
+    ap.add_argument("--stroke-weight", type=float, default=None,
+                    help="the design family's stroke weight instead of each folder's (the "
+                         "folders' identifiers, designed with it)")
     ap.add_argument("--out", default=str(ROOT / "results" / "adaptive"
                                          / "nominal_identification.json"))
     args = ap.parse_args(argv)
@@ -142,7 +161,7 @@ def main(argv: list[str] | None = None) -> int:
                [shipped_policy_dir() / folder_name(d, args.kind, int(k))
                 for d in args.designs.split(",") for k in args.training_seeds.split(",")])
     for folder in folders:
-        rows = measure(folder, seeds)
+        rows = measure(folder, seeds, args.stroke_weight)
         out["folders"][rows["folder"]] = rows
         for speed in SPEEDS_KMH:
             r = rows[f"{speed:g}"]
