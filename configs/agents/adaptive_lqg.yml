@@ -6,10 +6,10 @@
 # refused before any work. The runs behind each value: docs/experiments.md, 2026-12-24
 # ("the recipe", "What an identified vehicle costs"), 2026-12-24 (evening) and (night).
 CapsuleEDS-v1:
-  episodes: 4000               # identification-phase data episodes (train role); 2000 misread 300 km/h (night)
+  episodes: 4000               # identification-phase data episodes (train role); fewer misread the vehicle at 300 km/h (night)
   phase_duration_s: 6.0        # three 2 s windows per data episode ("the recipe")
   window_steps: 200            # 2 s at 100 Hz, the first design's step: beat 1 s and 3 s ("the recipe")
-  refine_episodes: 600         # DAgger round (Ross et al. 2011), second identifier; 300 misread 300 km/h (night)
+  refine_episodes: 600         # DAgger round (Ross et al. 2011), second identifier; fewer misread 300 km/h (night)
   duration_s: 15.0             # DAgger episodes: seven windows after the first design
   identify: nominal            # the nominal family until the first design: rode better than robust
   guideways: [paper, german-low]  # both benchmark guideways in turn: it reads a vehicle on either (evening)
