@@ -20,7 +20,7 @@ seeds), `paper`, 30 s:
   family's designed on the true nominal vehicle (the folder's ``design_weights`` with the
   nominal model: what a perfect identification would give), with the ratios to `lqg`;
 * ``--stroke-weight``: the family (both rows) with that stroke weight, the identifiers the
-  folder's: what a less (or more) damped design costs on the same estimate;
+  folder's: what a design that uses more (or less) stroke costs on the same estimate;
 * **validation**: the folder's own ``meta.json`` validation at 600 km/h (the recipe's,
   `paper` and `rough` on the validation draws), copied for the record.
 
