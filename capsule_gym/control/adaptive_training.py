@@ -66,14 +66,13 @@ from ..config import ConfigError, show
 from ..io import LOCK_NAME as LOCK_FILE
 from .algorithms import RECIPES
 
-#: per recipe: its kind, the observation, the robust LQG (``identify: robust``), the design
-#: family, the shipped folder (``policies/``)
+#: per recipe: its kind, the robust LQG (``identify: robust``), the design family; its
+#: observation and shipped folder are its row's in the registry (:func:`shipped_folder`)
 KINDS: dict[str, dict[str, Any]] = {
-    "adaptive_lqg": {"kind": "sensors", "observation": "sensors", "identify": "robust_lqg",
-                     "design": "lqg", "preview": False, "folder": "{design}_adaptive"},
-    "adaptive_preview_lqg": {"kind": "preview", "observation": "sensors_preview",
-                             "identify": "robust_preview_lqg", "design": "preview_lqg",
-                             "preview": True, "folder": "{design}_adaptive_preview"},
+    "adaptive_lqg": {"kind": "sensors", "identify": "robust_lqg", "design": "lqg",
+                     "preview": False},
+    "adaptive_preview_lqg": {"kind": "preview", "identify": "robust_preview_lqg",
+                             "design": "preview_lqg", "preview": True},
 }
 #: the tool's kind names (tools/regenerate/train_adaptive.py --kinds) -> recipe
 RECIPE_OF_KIND: dict[str, str] = {v["kind"]: k for k, v in KINDS.items()}
@@ -213,6 +212,27 @@ _CHECKS: dict[str, Callable[[Any], Any]] = {
 }
 
 
+def observation(algo: str) -> str:
+    """The observation ``algo``'s recipe trains on: its registry row's
+    (:func:`~.registry.controller_spec`)."""
+    from .registry import controller_spec
+
+    obs = controller_spec(algo).observation
+    assert obs is not None  # the adaptive rows name theirs
+    return obs
+
+
+def shipped_folder(algo: str, design: str, seed: int = 0) -> str:
+    """The shipped policy folder (below ``policies/``) of ``algo``'s recipe for ``design``
+    and training ``seed``: the registry row's ``policy_folder``, ``_seed<k>`` for k > 0 (as
+    :func:`capsule_gym.studies.benchmark.shipped_runs` finds the further runs)."""
+    from .registry import controller_spec
+
+    base = controller_spec(algo).policy_folder
+    assert base is not None  # the adaptive rows name theirs
+    return base.format(design=design) + (f"_seed{seed}" if seed else "")
+
+
 def recipe_file(algo: str) -> Path:
     """The shipped file of ``algo``'s recipe: ``configs/agents/<algo>.yml``."""
     from ..config import config_dir
@@ -316,7 +336,7 @@ def env_kwargs(design: str, algo: str, speed: Any, duration_s: float | None = No
     """The env arguments of the recipe's episodes: ``design``, the recipe's observation,
     the ``realistic`` variation."""
     kw: dict[str, Any] = {"design": design, "speed_kmh": speed,
-                          "observation": KINDS[algo]["observation"],
+                          "observation": observation(algo),
                           "irregularity": irregularity, "variation": "realistic"}
     if duration_s is not None:
         kw["duration_s"] = duration_s
@@ -495,7 +515,7 @@ def save_stage_identifier(folder: Path, ident: Any) -> None:
     complete)."""
     from safetensors.numpy import save
 
-    from ..io import write_atomic, write_bytes
+    from ..io import write_bytes, write_json
 
     folder.mkdir(parents=True, exist_ok=True)
     blob = save({k: np.ascontiguousarray(v, dtype=np.float64) for k, v in ident.t.items()})
@@ -506,10 +526,10 @@ def save_stage_identifier(folder: Path, ident: Any) -> None:
     # since a matrix product's rounding may depend on its operands' layout
     fortran = sorted(k for k, v in ident.t.items()
                      if v.ndim == 2 and v.flags.f_contiguous and not v.flags.c_contiguous)
-    write_atomic(folder / "stage.json", json.dumps(
-        {"layers": ident.layers, "nominal": [float(x) for x in ident.nominal],
-         "window_steps": ident.window_steps, "fortran_order": fortran,
-         "weights_sha256": hashlib.sha256(blob).hexdigest()}, indent=1) + "\n")
+    write_json(folder / "stage.json",
+               {"layers": ident.layers, "nominal": [float(x) for x in ident.nominal],
+                "window_steps": ident.window_steps, "fortran_order": fortran,
+                "weights_sha256": hashlib.sha256(blob).hexdigest()})
 
 
 def load_stage_identifier(folder: Path) -> Any:
@@ -550,10 +570,10 @@ def _load_json(path: Path) -> Any:
 
 
 def _save_json(path: Path, obj: Any) -> None:
-    from ..io import write_atomic
+    from ..io import write_json
 
     path.parent.mkdir(parents=True, exist_ok=True)
-    write_atomic(path, json.dumps(obj, indent=1) + "\n")
+    write_json(path, obj)
 
 
 class _Stages:

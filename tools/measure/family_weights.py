@@ -26,7 +26,6 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
-import json
 import os
 import sys
 from pathlib import Path
@@ -47,7 +46,7 @@ from capsule_gym.control.policy_format import shipped_policy_dir  # noqa: E402
 from capsule_gym.control.privileged import context_channel  # noqa: E402
 from capsule_gym.envs.settings import make_settings  # noqa: E402
 from capsule_gym.envs.variation import variation_seeds  # noqa: E402
-from capsule_gym.io import write_atomic  # noqa: E402
+from capsule_gym.io import write_json  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[2]
 #: the default grid, force_weight:gap_vertical_weight: the force weight at no gap term,
@@ -89,8 +88,8 @@ def nominal(design: str, weights: LQGWeights, seeds: list[int]) -> dict[str, Any
     family's gain), `paper`, per speed of :data:`NOMINAL_SPEEDS_KMH`: mean RMS (mm/s^2)."""
     out = {}
     for speed in NOMINAL_SPEEDS_KMH:
-        kw = {"design": design, "speed_kmh": speed, "irregularity": "paper",
-              "observation": "sensors"}
+        kw: dict[str, Any] = {"design": design, "speed_kmh": speed, "irregularity": "paper",
+                              "observation": "sensors"}
         ctl = LQGController(make_settings(**kw), weights)
         ms = run_episodes(ctl.act, seeds, kw, reset=ctl.reset)
         out[f"{speed:g}"] = summary(ms, None)
@@ -149,7 +148,7 @@ def main(argv: list[str] | None = None) -> int:
                      f"{passive['mean_vertical_mm_s2']:.2f} / "
                      f"{passive['mean_lateral_mm_s2']:.2f} | |")
     Path(args.out).parent.mkdir(parents=True, exist_ok=True)
-    write_atomic(Path(args.out), json.dumps(out, indent=1) + "\n")
+    write_json(Path(args.out), out)
     print("\n".join(lines))
     return 0
 

@@ -31,7 +31,6 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
-import json
 import os
 import sys
 from pathlib import Path
@@ -44,6 +43,7 @@ import numpy as np  # noqa: E402
 
 from capsule_gym.config import from_dict, seed_role  # noqa: E402
 from capsule_gym.control.adaptive import AdaptiveLQGController, load_adaptive  # noqa: E402
+from capsule_gym.control.adaptive_training import RECIPE_OF_KIND, shipped_folder  # noqa: E402
 from capsule_gym.control.controllers import load_gains  # noqa: E402
 from capsule_gym.control.estimation import LQGWeights  # noqa: E402
 from capsule_gym.control.evaluate import run_episodes  # noqa: E402
@@ -52,7 +52,7 @@ from capsule_gym.control.lqg import LQGController, PreviewLQGController  # noqa:
 from capsule_gym.control.policy_env import read_meta  # noqa: E402
 from capsule_gym.control.policy_format import shipped_policy_dir  # noqa: E402
 from capsule_gym.envs.settings import make_settings  # noqa: E402
-from capsule_gym.io import write_atomic  # noqa: E402
+from capsule_gym.io import write_json  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[2]
 SPEEDS_KMH = (300.0, 600.0, 900.0)
@@ -69,12 +69,6 @@ def _validation(result: dict[str, Any]) -> list[Any]:
     """[vertical, lateral] mean RMS (mm/s^2) and the draws ended of a ``meta.json``
     validation result (the recipe's, on the validation draws at 600 km/h)."""
     return [result["mean_vertical_mm_s2"], result["mean_lateral_mm_s2"], result["ended"]]
-
-
-def folder_name(design: str, kind: str, training_seed: int) -> str:
-    """The shipped folder of ``design``, ``kind`` and ``training_seed``."""
-    return (f"{design}_adaptive{'_preview' if kind == 'preview' else ''}"
-            + (f"_seed{training_seed}" if training_seed else ""))
 
 
 def measure(folder: Path, seeds: list[int], stroke_weight: float | None = None
@@ -158,7 +152,7 @@ def main(argv: list[str] | None = None) -> int:
     lines = ["| folder | km/h | adaptive / lqg, v / l | family on the true nominal / lqg "
              "| largest estimate errors |", "|---|---|---|---|---|"]
     folders = ([Path(f) for f in args.folders.split(",")] if args.folders else
-               [shipped_policy_dir() / folder_name(d, args.kind, int(k))
+               [shipped_policy_dir() / shipped_folder(RECIPE_OF_KIND[args.kind], d, int(k))
                 for d in args.designs.split(",") for k in args.training_seeds.split(",")])
     for folder in folders:
         rows = measure(folder, seeds, args.stroke_weight)
@@ -174,7 +168,7 @@ def main(argv: list[str] | None = None) -> int:
                          + ", ".join(f"{n} {v:+.1%}" for n, v in worst) + " |")
             print(lines[-1], flush=True)
     Path(args.out).parent.mkdir(parents=True, exist_ok=True)
-    write_atomic(Path(args.out), json.dumps(out, indent=1) + "\n")
+    write_json(Path(args.out), out)
     print("\n".join(lines))
     return 0
 

@@ -61,8 +61,6 @@ from pathlib import Path
 from typing import Any
 
 ROOT = Path(__file__).resolve().parents[2]
-#: --kinds -> the recipe (capsule_gym.control.adaptive_training.KINDS)
-KINDS = ("sensors", "preview")
 
 
 def _threads() -> None:
@@ -131,17 +129,16 @@ def main(argv: list[str] | None = None) -> int:
                          "capsule-gym train does; only while the code is unchanged since)")
     args = ap.parse_args(argv)
     from capsule_gym.control.adaptive_training import (
-        KINDS as RECIPE_KINDS,
-    )
-    from capsule_gym.control.adaptive_training import (
         RECIPE_OF_KIND,
+        shipped_folder,
         train_adaptive,
         windows_cache_name,
     )
+    from capsule_gym.control.policy_env import read_meta
 
     for kind in args.kinds.split(","):
         if kind not in RECIPE_OF_KIND:
-            sys.exit(f"--kinds: {kind!r} is not known; allowed: " + ", ".join(KINDS))
+            sys.exit(f"--kinds: {kind!r} is not known; allowed: " + ", ".join(RECIPE_OF_KIND))
     command = "python tools/regenerate/train_adaptive.py " + " ".join(
         sys.argv[1:] if argv is None else argv)
     cache = Path(args.cache)
@@ -151,15 +148,12 @@ def main(argv: list[str] | None = None) -> int:
             recipe = recipe_for(algo, args)
             windows = cache / windows_cache_name(design, algo, recipe)
             for seed in (int(s) for s in args.seeds.split(",")):
-                base = RECIPE_KINDS[algo]["folder"].format(design=design)
-                name = base + (f"_seed{seed}" if seed else "")
+                name = shipped_folder(algo, design, seed)
                 folder = Path(args.out) / name
                 train_adaptive(algo, design, folder, seed=seed, recipe=recipe,
                                command=command, windows_path=windows,
                                stages_dir=cache / "stages" / name, resume=args.resume)
-                import json
-
-                meta = json.loads((folder / "meta.json").read_text())
+                meta = read_meta(folder)
                 best = meta["identifier"]
                 print({"folder": str(folder), "chosen": best, **meta["validation"][best]},
                       flush=True)
